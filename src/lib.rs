@@ -1,1 +1,13 @@
-//! auvspeed: the T-S fuzzy observer and state-driven speed switching of the paper, as a MAVLink companion.
+//! auvspeed: the T-S fuzzy observer and state-driven speed switching of
+//! Z. Wang et al., "Study on Application of T-S Fuzzy Observer in Speed Switching Control of AUVs
+//! Driven by States" (the paper in `../shared/paper.md`), as a MAVLink companion process.
+//!
+//! | module | paper | concern |
+//! |---|---|---|
+//! | [`model`] | eq. (1)–(2) | the observer's 5-state model A(x), D(x) from the vehicle file |
+//! | [`observer`] | eq. (3)–(12) | premises, memberships, 256 T-S rules, LMI gains, the adaptive observer |
+//! | [`speed`] | eq. (13)–(27) | lever-plane, vertical-plane and speed-kept strategies, PID, switching law |
+
+pub mod model;
+pub mod observer;
+pub mod speed;
