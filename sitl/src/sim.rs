@@ -1,12 +1,52 @@
-//! Plant + sensors + autopilot stepped on the simulated clock. (API skeleton; the sim work fills it
-//! in and keeps these signatures.)
+//! Plant + sensors + autopilot stepped on the simulated clock, and the truth log.
+//!
+//! One [`Sim::step`] is one fixed RK4 step of the plant (`physics_hz`, default 100 Hz). Every
+//! `physics_hz / control_hz` steps (default 2: control at 50 Hz) the sensors measure the plant and the
+//! autopilot computes new actuator demands, which are held for the whole control period (zero-order
+//! hold, like a real autopilot's output). Simulated time is an integer number of microseconds,
+//! `steps × 1e6 / physics_hz`, computed from the step count rather than accumulated, so it is exact
+//! and never drifts; the control period in seconds handed to the autopilot is derived from it.
+//! `physics_hz` must be a multiple of `control_hz` (otherwise [`SimError::Setup`]).
+//!
+//! Determinism: nothing here reads the wall clock or iterates a hash map; the only randomness is the
+//! sensors' ChaCha8 stream seeded from `SimConfig.seed`. The same configuration and the same inputs
+//! (commands, companion setpoints at the same simulated times) therefore give bit-identical states,
+//! which [`Sim::state_hash`] (FNV-1a over the bits of the 17 plant states, the held actuator demand,
+//! the mission seq and the time) lets tests and the vehicle module compare.
+//!
+//! Truth log (`SimConfig.truth_log`): a CSV, one row per physics step (the state at the start of the
+//! step and the demands applied during it), with a header row. Columns, SI units and radians:
+//!
+//! | column | meaning |
+//! |---|---|
+//! | `time_s` | simulated time [s] |
+//! | `u v w p q r x y z phi theta psi delta_r delta_s delta_bp delta_bs n_rpm` | the 17 plant states (as `auv-sitl xdot`) |
+//! | `mission_seq` | MISSION_CURRENT seq |
+//! | `mission_state` | MISSION_STATE value (1 none … 3 active, 4 paused, 5 complete) |
+//! | `mode` | 0 MANUAL, 1 HOLD, 2 MISSION |
+//! | `armed` | 0/1 |
+//! | `speed_source` | 0 own cruise-speed control, 1 companion |
+//! | `sp_kind` | last companion setpoint received: 0 none, 1 thrust [N], 2 speed [m/s] |
+//! | `sp_value` | its value (NaN when none) |
+//! | `sp_time_s` | simulated time it arrived [s] (NaN when none) |
+//! | `thrust_cmd_n` | thrust demand [N] |
+//! | `delta_r_cmd delta_s_cmd n_cmd_rpm` | actuator demands [rad, rad, rpm] |
+//! | `psi_cmd depth_cmd_m theta_cmd speed_cmd_mps` | guidance commands (NaN when not controlled) |
+//! | `cross_track_m` | LOS cross-track error of the current leg [m] |
+//!
+//! The writer is buffered; it is flushed by [`Sim::finish`] (which reports any I/O error) or on drop.
+//! A write error stops the log (logged once) rather than the simulation; `finish` returns it.
 
+use std::fs::File;
+use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 
-use crate::autopilot::{Autopilot, Event};
-use crate::mission::Home;
-use crate::plant::{Current, PlantState};
-use crate::sensors::Measurements;
+use vehicle_file::VehicleFile;
+
+use crate::autopilot::{Autopilot, Event, Mode, SpeedSetpoint, SpeedSource};
+use crate::mission::{self, CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, Home, MissionItem};
+use crate::plant::{ActuatorCmd, Current, Plant, PlantState};
+use crate::sensors::{Measurements, SensorNoise, Sensors};
 
 #[derive(Debug, Clone)]
 pub struct SimConfig {
@@ -25,6 +65,33 @@ pub struct SimConfig {
     pub truth_log: Option<PathBuf>,
 }
 
+/// Monterey Bay, NPS's home waters; `params/missions/adcp_sss.waypoints` uses the same home.
+pub const DEFAULT_HOME: Home = Home { lat_deg: 36.8, lon_deg: -121.9 };
+
+impl SimConfig {
+    /// Defaults: seed 1, noisy sensors, current 0.25 m/s towards +x (north), home 36.8 N 121.9 W,
+    /// physics 100 Hz, control 50 Hz, the paper's actuator limits, no truth log.
+    pub fn new(vehicle_file: PathBuf) -> Self {
+        Self {
+            vehicle_file,
+            seed: 1,
+            truth_sensors: false,
+            current: Current { speed_mps: 0.25, direction_rad: 0.0, vertical_mps: 0.0 },
+            home: DEFAULT_HOME,
+            physics_hz: 100,
+            control_hz: 50,
+            mss_limits: false,
+            truth_log: None,
+        }
+    }
+
+    /// [`SimConfig::new`] with the workspace's `params/vehicles/nps_auv.toml` (located from this
+    /// crate's manifest directory, for tests and benches).
+    pub fn default_nps_auv() -> Self {
+        Self::new(PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../params/vehicles/nps_auv.toml")))
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
     #[error("{0}")]
@@ -33,36 +100,353 @@ pub enum SimError {
     Io(#[from] std::io::Error),
 }
 
-pub struct Sim {}
+pub struct Sim {
+    cfg: SimConfig,
+    plant: Plant,
+    state: PlantState,
+    sensors: Sensors,
+    autopilot: Autopilot,
+    cmd: ActuatorCmd,
+    meas: Measurements,
+    steps: u64,
+    time_us: u64,
+    dt_s: f64,
+    control_dt_s: f64,
+    steps_per_control: u32,
+    log: Option<BufWriter<File>>,
+    log_error: Option<std::io::Error>,
+}
+
+impl std::fmt::Debug for Sim {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sim").field("time_us", &self.time_us).field("state", &self.state).finish_non_exhaustive()
+    }
+}
 
 impl Sim {
-    pub fn new(_cfg: SimConfig) -> Result<Sim, SimError> {
-        Ok(Sim {})
+    pub fn new(cfg: SimConfig) -> Result<Sim, SimError> {
+        if cfg.physics_hz == 0 || cfg.control_hz == 0 {
+            return Err(SimError::Setup(format!("physics_hz {} and control_hz {} must be > 0", cfg.physics_hz, cfg.control_hz)));
+        }
+        if cfg.physics_hz % cfg.control_hz != 0 {
+            return Err(SimError::Setup(format!("physics_hz {} must be a multiple of control_hz {}", cfg.physics_hz, cfg.control_hz)));
+        }
+        let c = cfg.current;
+        if !(c.speed_mps.is_finite() && c.direction_rad.is_finite() && c.vertical_mps.is_finite()) {
+            return Err(SimError::Setup(format!("current {c:?} must be finite")));
+        }
+        if !(cfg.home.lat_deg.is_finite() && cfg.home.lat_deg.abs() < 90.0 && cfg.home.lon_deg.is_finite() && cfg.home.lon_deg.abs() <= 180.0) {
+            return Err(SimError::Setup(format!("home {:?} is not a valid position", cfg.home)));
+        }
+        let vehicle = VehicleFile::load(&cfg.vehicle_file).map_err(|e| SimError::Setup(e.to_string()))?;
+        let plant = Plant::new(&vehicle).map_err(|e| SimError::Setup(e.to_string()))?;
+        let plant = apply_limits(plant, cfg.mss_limits);
+        let state = PlantState::default();
+        let mut sensors = Sensors::new(SensorNoise::default(), cfg.seed, cfg.truth_sensors, &state);
+        let meas = sensors.measure(&state, 0, 0.0);
+        let autopilot = Autopilot::new(cfg.home, &plant);
+        let log = match &cfg.truth_log {
+            Some(path) => {
+                let mut w = BufWriter::new(File::create(path)?);
+                writeln!(w, "{}", LOG_HEADER)?;
+                Some(w)
+            }
+            None => None,
+        };
+        let steps_per_control = cfg.physics_hz / cfg.control_hz;
+        Ok(Sim {
+            dt_s: 1.0 / f64::from(cfg.physics_hz),
+            control_dt_s: f64::from(steps_per_control) / f64::from(cfg.physics_hz),
+            steps_per_control,
+            cfg,
+            plant,
+            state,
+            sensors,
+            autopilot,
+            cmd: ActuatorCmd::default(),
+            meas,
+            steps: 0,
+            time_us: 0,
+            log,
+            log_error: None,
+        })
     }
     /// Simulated time since boot [µs] (every time_boot_ms on the wire comes from here).
     pub fn time_us(&self) -> u64 {
-        0
+        self.time_us
     }
     /// Advance one physics step (and the autopilot when its period is due); events are appended.
-    pub fn step(&mut self, _events: &mut Vec<Event>) {}
+    pub fn step(&mut self, events: &mut Vec<Event>) {
+        if self.steps % u64::from(self.steps_per_control) == 0 {
+            self.cmd = self.autopilot.update(&self.meas, self.time_us, self.control_dt_s, events);
+        }
+        if self.log.is_some() {
+            self.write_log_row();
+        }
+        self.plant.step_rk4(&mut self.state, &self.cmd, &self.cfg.current, self.dt_s);
+        self.steps += 1;
+        self.time_us = step_time_us(self.steps, self.cfg.physics_hz);
+        if self.steps % u64::from(self.steps_per_control) == 0 {
+            self.meas = self.sensors.measure(&self.state, self.time_us, self.control_dt_s);
+        }
+    }
     /// Physics steps per control period.
     pub fn steps_per_control(&self) -> u32 {
-        2
+        self.steps_per_control
     }
     pub fn truth(&self) -> &PlantState {
-        unimplemented!()
+        &self.state
     }
     pub fn measurements(&self) -> &Measurements {
-        unimplemented!()
+        &self.meas
     }
     pub fn autopilot(&self) -> &Autopilot {
-        unimplemented!()
+        &self.autopilot
     }
     pub fn autopilot_mut(&mut self) -> &mut Autopilot {
-        unimplemented!()
+        &mut self.autopilot
     }
-    /// A hash of the full true state (bit-exact determinism checks).
+    /// A hash of the full true state (bit-exact determinism checks): FNV-1a over the bits of the 17
+    /// plant states, the held actuator demand, the mission seq and the time.
     pub fn state_hash(&self) -> u64 {
-        0
+        let s = &self.state;
+        let mut h = Fnv1a::new();
+        for v in [
+            s.u, s.v, s.w, s.p, s.q, s.r, s.x, s.y, s.z, s.phi, s.theta, s.psi, s.delta_r, s.delta_s, s.delta_bp, s.delta_bs, s.n_rpm,
+            self.cmd.delta_r_rad, self.cmd.delta_s_rad, self.cmd.delta_bp_rad, self.cmd.delta_bs_rad, self.cmd.n_rpm,
+        ] {
+            h.write_u64(v.to_bits());
+        }
+        h.write_u64(u64::from(self.autopilot.current_seq()));
+        h.write_u64(self.time_us);
+        h.finish()
+    }
+
+    // ---- additions to the skeleton API ----
+
+    /// The configuration the sim was built with.
+    pub fn config(&self) -> &SimConfig {
+        &self.cfg
+    }
+    /// The plant (coefficients, propeller map, limits).
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+    /// The current.
+    pub fn current(&self) -> &Current {
+        &self.cfg.current
+    }
+    /// The actuator demand held during the current control period.
+    pub fn actuator_cmd(&self) -> &ActuatorCmd {
+        &self.cmd
+    }
+    /// The physics step [s].
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+    /// Physics steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// The sensor suite (biases drawn for this run).
+    pub fn sensors(&self) -> &Sensors {
+        &self.sensors
+    }
+    /// Replaces the true state (an initial condition other than rest at the origin); dead reckoning
+    /// keeps integrating from where it was, so call it before the first step.
+    pub fn set_truth(&mut self, s: PlantState) {
+        self.state = s;
+        self.sensors = Sensors::new(SensorNoise::default(), self.cfg.seed, self.cfg.truth_sensors, &s);
+        self.meas = self.sensors.measure(&s, self.time_us, 0.0);
+    }
+    /// Runs one control period (`steps_per_control` physics steps): the lockstep unit, one companion
+    /// setpoint per period.
+    pub fn step_control_period(&mut self, events: &mut Vec<Event>) {
+        for _ in 0..self.steps_per_control {
+            self.step(events);
+        }
+    }
+    /// Flushes the truth log and reports the first I/O error it met, if any.
+    pub fn finish(&mut self) -> Result<(), SimError> {
+        if let Some(e) = self.log_error.take() {
+            self.log = None;
+            return Err(SimError::Io(e));
+        }
+        if let Some(w) = self.log.as_mut() {
+            w.flush()?;
+        }
+        Ok(())
+    }
+
+    fn write_log_row(&mut self) {
+        let Some(w) = self.log.as_mut() else { return };
+        let s = &self.state;
+        let ap = &self.autopilot;
+        let g = ap.guidance();
+        let (sp_kind, sp_value, sp_time_s) = match ap.last_companion_setpoint() {
+            None => (0, f64::NAN, f64::NAN),
+            Some((SpeedSetpoint::ThrustN(v), t)) => (1, v, t as f64 * 1e-6),
+            Some((SpeedSetpoint::SpeedMps(v), t)) => (2, v, t as f64 * 1e-6),
+        };
+        let mode = match ap.mode() {
+            Mode::Manual => 0,
+            Mode::Hold => 1,
+            Mode::Mission => 2,
+        };
+        let source = match ap.speed_source() {
+            SpeedSource::Cruise => 0,
+            SpeedSource::Companion => 1,
+        };
+        let r = writeln!(
+            w,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.time_us as f64 * 1e-6,
+            s.u, s.v, s.w, s.p, s.q, s.r, s.x, s.y, s.z, s.phi, s.theta, s.psi, s.delta_r, s.delta_s, s.delta_bp, s.delta_bs, s.n_rpm,
+            ap.current_seq(),
+            ap.mission_state() as u8,
+            mode,
+            u8::from(ap.armed()),
+            source,
+            sp_kind,
+            sp_value,
+            sp_time_s,
+            g.thrust_n,
+            self.cmd.delta_r_rad,
+            self.cmd.delta_s_rad,
+            self.cmd.n_rpm,
+            g.heading_cmd_rad,
+            g.depth_cmd_m,
+            g.pitch_cmd_rad,
+            g.speed_cmd_mps,
+            g.cross_track_m,
+        );
+        if let Err(e) = r {
+            tracing::error!(error = %e, "truth log write failed; truth logging stopped");
+            self.log = None;
+            self.log_error = Some(e);
+        }
+    }
+}
+
+impl Drop for Sim {
+    fn drop(&mut self) {
+        if let Some(w) = self.log.as_mut()
+            && let Err(e) = w.flush()
+        {
+            tracing::error!(error = %e, "truth log flush failed");
+        }
+    }
+}
+
+/// The truth log's header row (see the module documentation).
+pub const LOG_HEADER: &str = "time_s,u,v,w,p,q,r,x,y,z,phi,theta,psi,delta_r,delta_s,delta_bp,delta_bs,n_rpm,\
+mission_seq,mission_state,mode,armed,speed_source,sp_kind,sp_value,sp_time_s,thrust_cmd_n,\
+delta_r_cmd,delta_s_cmd,n_cmd_rpm,psi_cmd,depth_cmd_m,theta_cmd,speed_cmd_mps,cross_track_m";
+
+fn step_time_us(steps: u64, physics_hz: u32) -> u64 {
+    // exact for any rate dividing 1e6; otherwise truncated, but never accumulating an error
+    ((u128::from(steps) * 1_000_000) / u128::from(physics_hz)) as u64
+}
+
+fn apply_limits(plant: Plant, _mss_limits: bool) -> Plant {
+    // TODO(plant API): the published ±20° / 1500 rpm limits, once the plant exposes them.
+    plant
+}
+
+struct Fnv1a(u64);
+
+impl Fnv1a {
+    fn new() -> Self {
+        Fnv1a(0xcbf2_9ce4_8422_2325)
+    }
+    fn write_u64(&mut self, v: u64) {
+        for b in v.to_le_bytes() {
+            self.0 ^= u64::from(b);
+            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// The Table 1 comb (DESIGN.md §5; m, local NED; the first column is the start = home).
+pub const TABLE1_NED_M: [[f64; 3]; 16] = [
+    [0.0, 0.0, 0.0],
+    [100.0, 0.0, 0.0],
+    [300.0, 0.0, 170.0],
+    [300.0, 1000.0, 170.0],
+    [450.0, 1000.0, 170.0],
+    [450.0, 0.0, 170.0],
+    [600.0, 0.0, 170.0],
+    [600.0, 1000.0, 170.0],
+    [750.0, 1000.0, 170.0],
+    [750.0, 0.0, 170.0],
+    [900.0, 0.0, 170.0],
+    [900.0, 1000.0, 170.0],
+    [1050.0, 1000.0, 170.0],
+    [1050.0, 0.0, 170.0],
+    [1150.0, 0.0, 170.0],
+    [1350.0, 0.0, 0.0],
+];
+
+/// The Table 1 mission as mission items: item 0 the home position (frame 0), items 1–15 the
+/// waypoints (frame 3, z = −depth, lat/lon from [`Home::to_lat_lon`] truncated to 1e-7°), acceptance
+/// radius 0 (the autopilot's WP_RADIUS_M). Returns None only if `home` is not a valid position.
+pub fn table1_mission(home: &Home) -> Option<Vec<MissionItem>> {
+    TABLE1_NED_M
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let (lat, lon) = home.to_lat_lon(p[0], p[1]);
+            Some(MissionItem {
+                seq: i as u16,
+                frame: if i == 0 { FRAME_GLOBAL } else { FRAME_GLOBAL_RELATIVE_ALT },
+                command: CMD_NAV_WAYPOINT,
+                current: i == 0,
+                autocontinue: true,
+                param1: 0.0,
+                param2: 0.0,
+                param3: 0.0,
+                param4: 0.0,
+                x: mission::deg_to_e7(lat)?,
+                y: mission::deg_to_e7(lon)?,
+                z: -(p[2] as f32),
+            })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn time_is_exact_integer_microseconds() {
+        assert_eq!(step_time_us(1, 100), 10_000);
+        assert_eq!(step_time_us(360_000, 100), 3_600_000_000);
+        assert_eq!(step_time_us(3, 300), 10_000);
+    }
+
+    #[test]
+    fn table1_items_round_trip_through_the_geodesy() {
+        let items = table1_mission(&DEFAULT_HOME).expect("valid home");
+        assert_eq!(items.len(), 16);
+        let lim = mission::MissionLimits::default();
+        for (it, p) in items.iter().zip(TABLE1_NED_M.iter()).skip(1) {
+            it.validate(&lim).expect("valid item");
+            let n = DEFAULT_HOME.item_ned(it);
+            assert!((n.north_m - p[0]).abs() < 0.02 && (n.east_m - p[1]).abs() < 0.02 && n.down_m == p[2], "{n:?} vs {p:?}");
+        }
+    }
+
+    #[test]
+    fn bad_rates_are_refused() {
+        let mut cfg = SimConfig::default_nps_auv();
+        cfg.control_hz = 30;
+        assert!(matches!(Sim::new(cfg), Err(SimError::Setup(_))));
+        let mut cfg = SimConfig::default_nps_auv();
+        cfg.physics_hz = 0;
+        assert!(matches!(Sim::new(cfg), Err(SimError::Setup(_))));
     }
 }

@@ -1,13 +1,49 @@
 //! A basic AUV autopilot: mission sequencer, LOS heading guidance → rudder PID, depth guidance →
-//! pitch command (±25°) → stern-plane PID, and the speed authority (companion setpoint stream, else
-//! the autopilot's own cruise-speed PID, with a stale-stream fallback). (API skeleton; the autopilot
-//! work fills it in and keeps these signatures.)
+//! pitch command (±`PITCH_MAX_DEG`) → stern-plane PID, and the speed authority (companion setpoint
+//! stream, else the autopilot's own cruise-speed PID, with a stale-stream fallback).
+//!
+//! Structure, as in PX4/ArduPilot: an outer sequencer picks the target from the mission, guidance
+//! turns it into heading and depth commands, and three inner loops ([`pid::Pid`]) turn those into
+//! fin angles and thrust. The autopilot sees the vehicle only through [`Measurements`] (never the
+//! plant's truth), and the only thing it takes from the plant is the propeller's thrust → shaft-speed
+//! map and the actuator limits, as a real autopilot's ESC/servo calibration would.
+//!
+//! Rules and choices (documented here because the vehicle module reports them on the wire):
+//! - **Sign conventions** (NPS AUV): positive rudder turns to PORT, positive stern plane pitches the nose
+//!   DOWN. The loops compute a "starboard-turn" and a "nose-up" demand and negate them.
+//! - **Sequencer**: seq 0 is home and is never flown; the first target is seq 1. NAV_WAYPOINT items are
+//!   converted to local NED with [`Home::item_ned`]. A waypoint is reached when the horizontal distance
+//!   is within the acceptance radius (`WP_RADIUS_M`, or the item's param2 when > 0) **or** the vehicle
+//!   has passed the end of the leg (along-track ≥ leg length, so a missed radius never makes it circle).
+//!   Intermediate waypoints are accepted horizontally: the depth command already is the target depth,
+//!   and a dive steeper than the pitch bound (Table 1: 170 m over 200 m) continues on the next leg.
+//!   The **last** waypoint must also be within `WP_DEPTH_TOL_M` in depth (the final ascent reaches the
+//!   surface); until then the vehicle flies on along the extended last leg. DO_CHANGE_SPEED items set
+//!   the cruise speed (param2 > 0; −1 is "no change") and are reported reached as they execute.
+//!   The NAV hold time (param1) is ignored: a torpedo AUV cannot hover.
+//! - **End of mission**: `ItemReached(last)`, `MissionComplete`, a STATUSTEXT, then mode HOLD (as PX4
+//!   does) holding the last leg's course and the last item's depth at cruise speed;
+//!   [`MissionState::Complete`] until the mission is replaced or restarted.
+//! - **Speed authority**: in MISSION mode (armed, mission not complete) the companion's setpoint stream
+//!   when it is live; otherwise the cruise-speed PID (feed-forward `SPD_FF`·u² + PID on the DVL surge
+//!   speed). The stream is stale when no setpoint arrived for `SP_TIMEOUT_S` of *simulated* time; the
+//!   stale and resumed transitions are each reported once (STATUSTEXT + log line). On the switch to
+//!   the own PID the integrator is preloaded with the last companion thrust (bumpless transfer).
+//! - **Arming**: arming is always allowed; disarmed (and MANUAL) means fins centred and zero thrust.
+//!   MISSION mode needs a mission with at least one item after home; entering MISSION after the
+//!   mission completed restarts it at seq 1. HOLD entered by command holds the heading and depth
+//!   measured at the next update. Clearing the mission while in MISSION switches to HOLD.
 
-use crate::mission::{Home, MissionItem};
-use crate::plant::ActuatorCmd;
+use crate::mission::{CMD_DO_CHANGE_SPEED, Home, MissionItem, MissionLimits, Ned};
+use crate::plant::{ActuatorCmd, Plant};
 use crate::sensors::Measurements;
 
+pub mod guidance;
 pub mod params;
+pub mod pid;
+
+use params::{P, ParamSet};
+use pid::{Pid, PidGains};
 
 /// Flight modes, encoded PX4-style in HEARTBEAT.custom_mode by the vehicle module.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -70,58 +106,557 @@ pub enum CommandError {
     Invalid(String),
 }
 
+/// MAV_SEVERITY_WARNING.
+pub const SEVERITY_WARNING: u8 = 4;
+/// MAV_SEVERITY_NOTICE.
+pub const SEVERITY_NOTICE: u8 = 5;
+/// MAV_SEVERITY_INFO.
+pub const SEVERITY_INFO: u8 = 6;
+
+/// What the loops demanded at the last update (for the truth log and telemetry). Angles in rad.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuidanceOutput {
+    /// Desired heading [rad] (NaN when no heading is controlled: disarmed, MANUAL).
+    pub heading_cmd_rad: f64,
+    /// Desired depth [m] (NaN when not controlled).
+    pub depth_cmd_m: f64,
+    /// Pitch command of the depth loop [rad] (NaN when not controlled).
+    pub pitch_cmd_rad: f64,
+    /// Speed the own speed PID tracks [m/s] (NaN when the companion commands thrust directly or off).
+    pub speed_cmd_mps: f64,
+    /// Thrust demand [N] (0 … max thrust).
+    pub thrust_n: f64,
+    /// LOS cross-track error of the current leg [m] (NaN outside a mission leg).
+    pub cross_track_m: f64,
+}
+
+impl GuidanceOutput {
+    const IDLE: GuidanceOutput = GuidanceOutput {
+        heading_cmd_rad: f64::NAN,
+        depth_cmd_m: f64::NAN,
+        pitch_cmd_rad: f64::NAN,
+        speed_cmd_mps: f64::NAN,
+        thrust_n: 0.0,
+        cross_track_m: f64::NAN,
+    };
+}
+
+/// Heading and depth held in HOLD.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct HoldTarget {
+    heading_rad: f64,
+    depth_m: f64,
+}
+
 #[derive(Debug, Clone)]
-pub struct Autopilot {}
+pub struct Autopilot {
+    params: ParamSet,
+    home: Home,
+    /// Only for the thrust → shaft-speed map and the actuator limits.
+    propulsion: Plant,
+    armed: bool,
+    mode: Mode,
+    items: Vec<MissionItem>,
+    /// Current target seq (0 when there is no mission).
+    seq: u16,
+    started: bool,
+    complete: bool,
+    /// Start of the current leg; None: the vehicle position at the next update.
+    leg_start: Option<Ned>,
+    /// Path angle of the last leg flown (the HOLD heading at mission end).
+    last_path_rad: Option<f64>,
+    /// Events raised by commands, emitted at the next update.
+    pending: Vec<Event>,
+    /// None in HOLD: capture heading and depth at the next update.
+    hold: Option<HoldTarget>,
+    cruise_override_mps: Option<f64>,
+    companion: Option<(SpeedSetpoint, u64)>,
+    stream_live: bool,
+    source: SpeedSource,
+    pid_speed: Pid,
+    pid_heading: Pid,
+    pid_depth: Pid,
+    pid_pitch: Pid,
+    last_u_mps: Option<f64>,
+    out: GuidanceOutput,
+    active: bool,
+}
 
 impl Autopilot {
-    pub fn armed(&self) -> bool {
-        false
+    /// A disarmed autopilot in MANUAL with no mission, default parameters, home `home`, and the
+    /// propeller map and actuator limits of `plant`.
+    pub fn new(home: Home, plant: &Plant) -> Self {
+        Self {
+            params: ParamSet::new(),
+            home,
+            propulsion: plant.clone(),
+            armed: false,
+            mode: Mode::Manual,
+            items: Vec::new(),
+            seq: 0,
+            started: false,
+            complete: false,
+            leg_start: None,
+            last_path_rad: None,
+            pending: Vec::new(),
+            hold: None,
+            cruise_override_mps: None,
+            companion: None,
+            stream_live: false,
+            source: SpeedSource::Cruise,
+            pid_speed: Pid::default(),
+            pid_heading: Pid::default(),
+            pid_depth: Pid::default(),
+            pid_pitch: Pid::default(),
+            last_u_mps: None,
+            out: GuidanceOutput::IDLE,
+            active: false,
+        }
     }
-    pub fn arm(&mut self, _arm: bool) -> Result<(), CommandError> {
+
+    pub fn armed(&self) -> bool {
+        self.armed
+    }
+    /// Arm or disarm; always allowed (disarmed: fins centred, zero thrust).
+    pub fn arm(&mut self, arm: bool) -> Result<(), CommandError> {
+        if arm != self.armed {
+            tracing::info!(armed = arm, "autopilot {}", if arm { "armed" } else { "disarmed" });
+        }
+        self.armed = arm;
         Ok(())
     }
     pub fn mode(&self) -> Mode {
-        Mode::Manual
+        self.mode
     }
-    pub fn set_mode(&mut self, _mode: Mode) -> Result<(), CommandError> {
+    /// Change mode. MISSION is denied without a flyable mission; after a completed mission it restarts
+    /// at seq 1. HOLD captures heading and depth at the next update.
+    pub fn set_mode(&mut self, mode: Mode) -> Result<(), CommandError> {
+        match mode {
+            Mode::Mission => {
+                if self.items.len() < 2 {
+                    return Err(CommandError::Denied("MISSION mode needs a mission (no items after home)".into()));
+                }
+                if self.complete {
+                    self.complete = false;
+                    self.started = false;
+                    self.restart_at(1);
+                }
+            }
+            Mode::Hold => {
+                if self.mode != Mode::Hold {
+                    self.hold = None;
+                }
+            }
+            Mode::Manual => {}
+        }
+        if mode != self.mode {
+            tracing::info!(?mode, "mode change");
+        }
+        self.mode = mode;
         Ok(())
     }
-    /// Replace the mission (already validated; seq 0 is home and is not flown).
-    pub fn set_mission(&mut self, _items: Vec<MissionItem>) {}
-    pub fn mission(&self) -> &[MissionItem] {
-        &[]
+    /// Replace the mission (already validated; seq 0 is home and is not flown). The sequencer starts
+    /// at seq 1.
+    pub fn set_mission(&mut self, items: Vec<MissionItem>) {
+        self.items = items;
+        self.complete = false;
+        self.started = false;
+        if self.items.len() >= 2 {
+            self.restart_at(1);
+        } else {
+            self.seq = 0;
+            self.leg_start = None;
+            if self.mode == Mode::Mission {
+                self.enter_hold_from_mission("mission has no items after home: holding");
+            }
+        }
     }
-    pub fn clear_mission(&mut self) {}
-    pub fn set_current(&mut self, _seq: u16) -> Result<(), CommandError> {
+    pub fn mission(&self) -> &[MissionItem] {
+        &self.items
+    }
+    pub fn clear_mission(&mut self) {
+        self.items.clear();
+        self.seq = 0;
+        self.complete = false;
+        self.started = false;
+        self.leg_start = None;
+        if self.mode == Mode::Mission {
+            self.enter_hold_from_mission("mission cleared: holding heading and depth");
+        }
+    }
+    /// MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: seq 0 (home) means seq 1; the leg starts at the
+    /// previous waypoint (PX4), or at the vehicle when there is none.
+    pub fn set_current(&mut self, seq: u16) -> Result<(), CommandError> {
+        if self.items.len() < 2 {
+            return Err(CommandError::Denied("no mission".into()));
+        }
+        if usize::from(seq) >= self.items.len() {
+            return Err(CommandError::Invalid(format!("seq {seq} beyond the last item {}", self.items.len() - 1)));
+        }
+        self.complete = false;
+        self.restart_at(seq.max(1));
         Ok(())
     }
     pub fn current_seq(&self) -> u16 {
-        0
+        self.seq
     }
     pub fn mission_state(&self) -> MissionState {
-        MissionState::NoMission
+        if self.items.len() < 2 {
+            MissionState::NoMission
+        } else if self.complete {
+            MissionState::Complete
+        } else if self.mode == Mode::Mission && self.armed {
+            MissionState::Active
+        } else if self.started {
+            MissionState::Paused
+        } else {
+            MissionState::NotStarted
+        }
     }
     pub fn home(&self) -> Home {
-        Home { lat_deg: 0.0, lon_deg: 0.0 }
+        self.home
     }
-    /// A companion setpoint received at `now_us` of simulated time.
-    pub fn companion_setpoint(&mut self, _sp: SpeedSetpoint, _now_us: u64) {}
-    /// A ground-station DO_CHANGE_SPEED (persists, like ArduPilot): the cruise speed [m/s].
-    pub fn set_cruise_speed(&mut self, _speed_mps: f64) -> Result<(), CommandError> {
+    /// A companion setpoint received at `now_us` of simulated time. Non-finite values are ignored
+    /// (logged); thrust is clamped to 0 … max thrust when used.
+    pub fn companion_setpoint(&mut self, sp: SpeedSetpoint, now_us: u64) {
+        let v = match sp {
+            SpeedSetpoint::ThrustN(v) | SpeedSetpoint::SpeedMps(v) => v,
+        };
+        if !v.is_finite() {
+            tracing::warn!(?sp, "companion setpoint ignored: not finite");
+            return;
+        }
+        self.companion = Some((sp, now_us));
+    }
+    /// A ground-station DO_CHANGE_SPEED (persists, like ArduPilot): the cruise speed [m/s]. −1 means
+    /// "no change"; otherwise it must lie within CRUISE_SPEED's bounds.
+    pub fn set_cruise_speed(&mut self, speed_mps: f64) -> Result<(), CommandError> {
+        if speed_mps == -1.0 {
+            return Ok(());
+        }
+        let d = &params::TABLE[P::CRUISE_SPEED as usize];
+        if !(speed_mps >= f64::from(d.min) && speed_mps <= f64::from(d.max)) {
+            return Err(CommandError::Invalid(format!("speed {speed_mps} m/s outside [{}, {}]", d.min, d.max)));
+        }
+        self.cruise_override_mps = Some(speed_mps);
         Ok(())
     }
     pub fn speed_source(&self) -> SpeedSource {
-        SpeedSource::Cruise
+        self.source
     }
     /// The autopilot's parameter table (SP_TIMEOUT_S, cruise speed, gains, ...).
     pub fn params(&self) -> &params::ParamSet {
-        unimplemented!()
+        &self.params
     }
     pub fn params_mut(&mut self) -> &mut params::ParamSet {
-        unimplemented!()
+        &mut self.params
     }
+
+    // ---- additions to the skeleton API ----
+
+    /// The cruise speed in force [m/s]: the last DO_CHANGE_SPEED, else CRUISE_SPEED.
+    pub fn cruise_speed_mps(&self) -> f64 {
+        self.cruise_override_mps.unwrap_or_else(|| self.params.value(P::CRUISE_SPEED))
+    }
+    /// Thrust demanded at the last update [N].
+    pub fn last_thrust_n(&self) -> f64 {
+        self.out.thrust_n
+    }
+    /// Everything the loops demanded at the last update.
+    pub fn guidance(&self) -> &GuidanceOutput {
+        &self.out
+    }
+    /// The last companion setpoint accepted and the simulated time [µs] it arrived.
+    pub fn last_companion_setpoint(&self) -> Option<(SpeedSetpoint, u64)> {
+        self.companion
+    }
+    /// Whether the companion's setpoint stream was live at the last update.
+    pub fn companion_stream_live(&self) -> bool {
+        self.stream_live
+    }
+    /// Validation limits for uploaded items (SEA_FLOOR_M).
+    pub fn mission_limits(&self) -> MissionLimits {
+        MissionLimits { sea_floor_depth_m: self.params.value(P::SEA_FLOOR_M) }
+    }
+
     /// One control update at `now_us` with period `dt_s`; returns the actuator demands and pushes events.
-    pub fn update(&mut self, _m: &Measurements, _now_us: u64, _dt_s: f64, _events: &mut Vec<Event>) -> ActuatorCmd {
-        ActuatorCmd::default()
+    pub fn update(&mut self, m: &Measurements, now_us: u64, dt_s: f64, events: &mut Vec<Event>) -> ActuatorCmd {
+        let dt = if dt_s.is_finite() && dt_s > 0.0 { dt_s } else { 0.0 };
+        events.append(&mut self.pending);
+        self.update_stream(now_us, events);
+
+        if !self.armed || self.mode == Mode::Manual {
+            self.deactivate();
+            return ActuatorCmd::default();
+        }
+        if !self.active {
+            self.active = true;
+            self.last_u_mps = None;
+        }
+
+        // Target: heading and depth (and the cross-track for the log).
+        let mut cross_track = f64::NAN;
+        let (heading_cmd, depth_cmd) = loop {
+            match self.mode {
+                Mode::Mission => match self.sequence(m, events) {
+                    Some((h, d, xt)) => {
+                        cross_track = xt;
+                        break (h, d);
+                    }
+                    None => continue, // mission ended: now in HOLD
+                },
+                _ => {
+                    let hold = *self.hold.get_or_insert(HoldTarget { heading_rad: m.yaw_rad, depth_m: m.depth_m });
+                    break (hold.heading_rad, hold.depth_m);
+                }
+            }
+        };
+        let depth_cmd = depth_cmd.clamp(0.0, self.params.value(P::SEA_FLOOR_M));
+
+        // Speed authority.
+        let source = if self.mode == Mode::Mission && self.stream_live { SpeedSource::Companion } else { SpeedSource::Cruise };
+        let u = surge_mps(m);
+        let accel = match self.last_u_mps {
+            Some(prev) if dt > 0.0 => (u - prev) / dt,
+            _ => 0.0,
+        };
+        self.last_u_mps = Some(u);
+        let max_thrust = self.propulsion.max_thrust_n();
+        let sp = if source == SpeedSource::Companion { self.companion.map(|c| c.0) } else { None };
+        let (thrust, speed_cmd) = match sp {
+            Some(SpeedSetpoint::ThrustN(t)) => (t.clamp(0.0, max_thrust), f64::NAN),
+            Some(SpeedSetpoint::SpeedMps(v)) => {
+                let v = v.max(0.0);
+                (self.speed_pid(v, u, accel, dt, max_thrust), v)
+            }
+            None => {
+                let v = self.cruise_speed_mps();
+                if self.source == SpeedSource::Companion {
+                    // bumpless: continue from the thrust the companion last produced
+                    let g = self.speed_gains(max_thrust);
+                    self.pid_speed.preload(&g, self.out.thrust_n - self.params.value(P::SPD_FF) * v * v);
+                }
+                (self.speed_pid(v, u, accel, dt, max_thrust), v)
+            }
+        };
+        self.source = source;
+
+        // Heading → rudder (positive rudder turns to port: negate the starboard-turn demand).
+        let max_fin = self.propulsion.max_fin_rad();
+        let (sphi, cphi) = m.roll_rad.sin_cos();
+        let cth = m.pitch_rad.cos().max(0.1);
+        let psi_dot = (m.pitch_rate_rps * sphi + m.yaw_rate_rps * cphi) / cth;
+        let theta_dot = m.pitch_rate_rps * cphi - m.yaw_rate_rps * sphi;
+        let e_psi = guidance::wrap_pi(heading_cmd - m.yaw_rad);
+        let g = PidGains {
+            kp: self.params.value(P::HDG_KP),
+            ki: self.params.value(P::HDG_KI),
+            kd: self.params.value(P::HDG_KD),
+            i_max: self.params.value(P::HDG_I_MAX),
+            out_min: -max_fin,
+            out_max: max_fin,
+        };
+        let delta_r = -self.pid_heading.update(&g, e_psi, -psi_dot, dt);
+
+        // Depth → pitch command (dive demand is nose-down, negative pitch).
+        let pitch_max = self.params.value(P::PITCH_MAX_DEG).to_radians();
+        let g = PidGains {
+            kp: self.params.value(P::DEPTH_KP),
+            ki: self.params.value(P::DEPTH_KI),
+            kd: self.params.value(P::DEPTH_KD),
+            i_max: self.params.value(P::DEPTH_I_MAX),
+            out_min: -pitch_max,
+            out_max: pitch_max,
+        };
+        let pitch_cmd = -self.pid_depth.update(&g, depth_cmd - m.depth_m, -m.vel_down_mps, dt);
+
+        // Pitch → stern plane (positive stern plane pitches nose down: negate the nose-up demand).
+        let g = PidGains {
+            kp: self.params.value(P::PITCH_KP),
+            ki: self.params.value(P::PITCH_KI),
+            kd: self.params.value(P::PITCH_KD),
+            i_max: self.params.value(P::PITCH_I_MAX),
+            out_min: -max_fin,
+            out_max: max_fin,
+        };
+        let delta_s = -self.pid_pitch.update(&g, pitch_cmd - m.pitch_rad, -theta_dot, dt);
+
+        self.out = GuidanceOutput {
+            heading_cmd_rad: heading_cmd,
+            depth_cmd_m: depth_cmd,
+            pitch_cmd_rad: pitch_cmd,
+            speed_cmd_mps: speed_cmd,
+            thrust_n: thrust,
+            cross_track_m: cross_track,
+        };
+        ActuatorCmd {
+            delta_r_rad: delta_r,
+            delta_s_rad: delta_s,
+            delta_bp_rad: 0.0,
+            delta_bs_rad: 0.0,
+            n_rpm: self.propulsion.thrust_to_rpm(thrust),
+        }
+    }
+
+    // ---- internals ----
+
+    fn speed_gains(&self, max_thrust: f64) -> PidGains {
+        PidGains {
+            kp: self.params.value(P::SPD_KP),
+            ki: self.params.value(P::SPD_KI),
+            kd: self.params.value(P::SPD_KD),
+            i_max: self.params.value(P::SPD_I_MAX),
+            out_min: -max_thrust,
+            out_max: max_thrust,
+        }
+    }
+
+    /// Feed-forward + PID on surge speed → thrust [N] in 0 … max (the PID's own bounds are shifted by
+    /// the feed-forward so its anti-windup sees the real saturation).
+    fn speed_pid(&mut self, v_cmd: f64, u: f64, accel: f64, dt: f64, max_thrust: f64) -> f64 {
+        let ff = (self.params.value(P::SPD_FF) * v_cmd * v_cmd).min(max_thrust);
+        let g = PidGains { out_min: -ff, out_max: max_thrust - ff, ..self.speed_gains(max_thrust) };
+        (ff + self.pid_speed.update(&g, v_cmd - u, -accel, dt)).clamp(0.0, max_thrust)
+    }
+
+    fn deactivate(&mut self) {
+        self.active = false;
+        self.source = SpeedSource::Cruise;
+        self.pid_speed.reset();
+        self.pid_heading.reset();
+        self.pid_depth.reset();
+        self.pid_pitch.reset();
+        self.out = GuidanceOutput::IDLE;
+    }
+
+    fn update_stream(&mut self, now_us: u64, events: &mut Vec<Event>) {
+        let timeout_s = self.params.value(P::SP_TIMEOUT_S);
+        let timeout_us = (timeout_s * 1e6).round() as u64;
+        let live = self.companion.is_some_and(|(_, t)| now_us.saturating_sub(t) <= timeout_us);
+        if live == self.stream_live {
+            return;
+        }
+        self.stream_live = live;
+        let text = if live {
+            "companion speed setpoints live: companion has speed authority in MISSION".to_string()
+        } else {
+            format!(
+                "companion speed setpoints stale ({timeout_s:.1} s): own speed control at {:.2} m/s",
+                self.cruise_speed_mps()
+            )
+        };
+        if live {
+            tracing::info!(time_us = now_us, "{text}");
+        } else {
+            tracing::warn!(time_us = now_us, "{text}");
+        }
+        events.push(Event::Status { severity: if live { SEVERITY_NOTICE } else { SEVERITY_WARNING }, text });
+    }
+
+    /// Makes `seq` the target: the leg starts at the previous NAV item after home, else at the vehicle.
+    fn restart_at(&mut self, seq: u16) {
+        self.seq = seq;
+        self.leg_start = self.items[1..usize::from(seq)].iter().rev().find(|it| it.is_nav()).map(|it| self.home.item_ned(it));
+        self.last_path_rad = None;
+        self.pending.push(Event::CurrentItem(seq));
+    }
+
+    fn enter_hold_from_mission(&mut self, why: &str) {
+        self.mode = Mode::Hold;
+        self.hold = None;
+        tracing::info!("{why}");
+        self.pending.push(Event::Status { severity: SEVERITY_INFO, text: why.to_string() });
+    }
+
+    fn last_nav_index(&self) -> Option<usize> {
+        self.items.iter().rposition(|it| it.is_nav())
+    }
+
+    /// Runs the sequencer: executes DO items, accepts reached waypoints, and returns the heading and
+    /// depth commands and the cross-track error for the current leg. Returns None when the mission has
+    /// just completed (the mode is then HOLD).
+    fn sequence(&mut self, m: &Measurements, events: &mut Vec<Event>) -> Option<(f64, f64, f64)> {
+        self.started = true;
+        // Each pass either returns or advances seq, so this terminates within items.len() passes.
+        for _ in 0..=self.items.len() {
+            let i = usize::from(self.seq);
+            let Some(item) = self.items.get(i).copied() else {
+                return self.complete_mission(m, events);
+            };
+            if item.command == CMD_DO_CHANGE_SPEED {
+                if item.param2 > 0.0 {
+                    self.cruise_override_mps = Some(f64::from(item.param2));
+                    tracing::info!(seq = item.seq, speed_mps = item.param2, "mission DO_CHANGE_SPEED");
+                }
+                events.push(Event::ItemReached(self.seq));
+                if self.advance(events) {
+                    continue;
+                }
+                return self.complete_mission(m, events);
+            }
+            if !item.is_nav() {
+                // validated missions carry no others; skip rather than stall
+                events.push(Event::ItemReached(self.seq));
+                if self.advance(events) {
+                    continue;
+                }
+                return self.complete_mission(m, events);
+            }
+            let target = self.home.item_ned(&item);
+            let start = *self.leg_start.get_or_insert(Ned { north_m: m.north_m, east_m: m.east_m, down_m: m.depth_m });
+            let g = guidance::los(&start, &target, m.north_m, m.east_m, self.params.value(P::LOS_LOOKAHEAD));
+            let radius = if item.param2 > 0.0 { f64::from(item.param2) } else { self.params.value(P::WP_RADIUS_M) };
+            let horizontal = g.dist_to_end_m <= radius || (g.leg_length_m >= 1.0 && g.along_track_m >= g.leg_length_m);
+            let is_last = self.last_nav_index() == Some(i);
+            let depth_ok = !is_last || (m.depth_m - target.down_m).abs() <= self.params.value(P::WP_DEPTH_TOL_M);
+            if g.leg_length_m >= 1.0 {
+                self.last_path_rad = Some(g.path_rad);
+            }
+            if horizontal && depth_ok {
+                events.push(Event::ItemReached(self.seq));
+                self.leg_start = Some(target);
+                if self.advance(events) {
+                    continue;
+                }
+                return self.complete_mission(m, events);
+            }
+            return Some((g.heading_cmd_rad, target.down_m, g.cross_track_m));
+        }
+        self.complete_mission(m, events)
+    }
+
+    /// Moves to the next item; false when there is none.
+    fn advance(&mut self, events: &mut Vec<Event>) -> bool {
+        if usize::from(self.seq) + 1 < self.items.len() {
+            self.seq += 1;
+            events.push(Event::CurrentItem(self.seq));
+            true
+        } else {
+            false
+        }
+    }
+
+    fn complete_mission(&mut self, m: &Measurements, events: &mut Vec<Event>) -> Option<(f64, f64, f64)> {
+        self.complete = true;
+        let depth = self.last_nav_index().map_or(m.depth_m, |i| self.home.item_ned(&self.items[i]).down_m);
+        let heading = self.last_path_rad.unwrap_or(m.yaw_rad);
+        self.mode = Mode::Hold;
+        self.hold = Some(HoldTarget { heading_rad: heading, depth_m: depth });
+        events.push(Event::MissionComplete);
+        let text = format!("mission complete: holding heading {:.0} deg, depth {:.1} m", heading.to_degrees(), depth);
+        tracing::info!("{text}");
+        events.push(Event::Status { severity: SEVERITY_INFO, text });
+        None
     }
 }
+
+/// Surge speed over ground [m/s]: the DVL's NED velocity rotated back into the body x axis with the
+/// measured attitude.
+fn surge_mps(m: &Measurements) -> f64 {
+    let (sth, cth) = m.pitch_rad.sin_cos();
+    let (sps, cps) = m.yaw_rad.sin_cos();
+    cth * cps * m.vel_north_mps + cth * sps * m.vel_east_mps - sth * m.vel_down_mps
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,5 +1,36 @@
 //! The autopilot's one declarative parameter table (ArduPilot style: one named, documented, bounded
-//! value per tunable). (API skeleton.)
+//! value per tunable), carried on the wire as MAV_PARAM_TYPE_REAL32.
+//!
+//! The table is written once, in the `params!` invocation below; the macro generates both the
+//! [`TABLE`] of [`ParamDef`]s (name, unit, bounds, default, description — what PARAM_VALUE and a
+//! ground station need) and the typed index [`P`] the autopilot reads with [`ParamSet::value`], so a
+//! parameter cannot be added to one and forgotten in the other. The order is fixed: it is
+//! PARAM_VALUE.param_index.
+//!
+//! Defaults and why (vehicle: the 5.3 m, 5.4 t NPS AUV at ~2 m/s; see `autopilot` for the loops):
+//! - `SP_TIMEOUT_S` 1 s: PX4's COM_OF_LOSS_T default for an offboard setpoint stream.
+//! - `CRUISE_SPEED` 2 m/s: the middle of the paper's 1.8–2.5 m/s band.
+//! - `SPD_FF` 55.4 N/(m/s)²: trim thrust T = 55.43·u² of the NPS AUV without current (reference
+//!   figures), so the speed PID only corrects the residual (current, turns, dives).
+//! - `SPD_KP`/`SPD_KI`: the surge mass incl. added mass is ≈ 6 000 kg; KP 600 N/(m/s) gives a ≈ 10 s
+//!   speed time constant (no thrust saturation on a 0.2 m/s step), KI 30 N/m removes the bias from the
+//!   current and drag-model error in ≈ 20 s.
+//! - Heading: the yaw time constant (I_z + added)/|N_r| is ≈ 1.6 s at 2 m/s; KP 1 rad/rad saturates the
+//!   30° rudder on a 30° error, KD 1.5 s adds damping on the measured yaw rate, a small KI trims the
+//!   asymmetry from the current and the Munk moment.
+//! - Depth → pitch: KP 0.04 rad/m reaches the 25° pitch bound for errors over ≈ 11 m, KD on the
+//!   measured vertical speed damps the approach; pitch → stern plane: KP 2, KD 1.5 s, KI 0.3 /s trims
+//!   the metacentric restoring moment (W·z_G ≈ 3.3 kN·m/rad) at ±25° pitch.
+//! - `LOS_LOOKAHEAD_M` 25 m (≈ 5 hull lengths) and `WP_RADIUS_M` 20 m: the Table 1 comb has 90° turns
+//!   150 m apart; a lookahead much shorter than the turning radius makes the LOS loop oscillate, a
+//!   radius of the order of the turning radius lets the vehicle start the turn early enough to meet the
+//!   next leg without circling (see the free-running mission test for the resulting overshoots).
+//! - `WP_DEPTH_TOL_M` 2 m: the final item must also be reached in depth (the ascent to the surface);
+//!   intermediate items are accepted horizontally, because Table 1's dive (170 m over 200 m, 40°)
+//!   cannot be flown at the 25° pitch bound: the vehicle keeps diving on the next leg.
+//! - `PITCH_MAX_DEG` 25: the paper's pitch bound. `SEA_FLOOR_M` 200: Table 1's sea depth.
+
+use std::fmt;
 
 /// One tunable.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,28 +52,147 @@ pub enum ParamError {
     OutOfRange { name: &'static str, value: f32, min: f32, max: f32 },
 }
 
+macro_rules! params {
+    ($( $id:ident : $name:literal, $unit:literal, $min:expr, $max:expr, $default:expr, $desc:literal; )*) => {
+        /// Typed index into [`TABLE`] (and [`ParamSet`]); `P::X as usize` is the param_index.
+        #[allow(non_camel_case_types)]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        #[repr(usize)]
+        pub enum P { $( $id, )* }
+
+        /// The parameter table, in PARAM_VALUE.param_index order.
+        pub static TABLE: &[ParamDef] = &[
+            $( ParamDef { name: $name, unit: $unit, min: $min, max: $max, default: $default, description: $desc }, )*
+        ];
+    };
+}
+
+params! {
+    SP_TIMEOUT_S:  "SP_TIMEOUT_S",   "s",          0.1, 60.0,   1.0,  "Companion speed setpoint stream is stale after this long (simulated time); then the cruise-speed PID takes over";
+    CRUISE_SPEED:  "CRUISE_SPEED",   "m/s",        0.3, 5.0,    2.0,  "Cruise surge speed over ground for the autopilot's own speed control";
+    SPD_FF:        "SPD_FF",         "N/(m/s)^2",  0.0, 500.0,  55.4, "Speed feed-forward: thrust = SPD_FF*u^2 at the demanded speed u (NPS AUV trim)";
+    SPD_KP:        "SPD_KP",         "N/(m/s)",    0.0, 10000.0, 600.0, "Speed PID proportional gain";
+    SPD_KI:        "SPD_KI",         "N/m",        0.0, 5000.0, 30.0, "Speed PID integral gain";
+    SPD_KD:        "SPD_KD",         "N.s/m",      0.0, 10000.0, 0.0, "Speed PID derivative gain (on measured acceleration)";
+    SPD_I_MAX:     "SPD_I_MAX",      "N",          0.0, 2000.0, 600.0, "Speed PID integrator authority";
+    HDG_KP:        "HDG_KP",         "rad/rad",    0.0, 20.0,   1.0,  "Heading PID proportional gain (rudder per heading error)";
+    HDG_KI:        "HDG_KI",         "1/s",        0.0, 5.0,    0.02, "Heading PID integral gain";
+    HDG_KD:        "HDG_KD",         "s",          0.0, 50.0,   1.5,  "Heading PID derivative gain (on measured yaw rate)";
+    HDG_I_MAX:     "HDG_I_MAX",      "rad",        0.0, 0.6,    0.1,  "Heading PID integrator authority (rudder)";
+    DEPTH_KP:      "DEPTH_KP",       "rad/m",      0.0, 2.0,    0.04, "Depth PID proportional gain (pitch command per depth error)";
+    DEPTH_KI:      "DEPTH_KI",       "rad/(m.s)",  0.0, 0.5,    0.0005, "Depth PID integral gain";
+    DEPTH_KD:      "DEPTH_KD",       "rad.s/m",    0.0, 20.0,   0.4,  "Depth PID derivative gain (on measured vertical speed)";
+    DEPTH_I_MAX:   "DEPTH_I_MAX",    "rad",        0.0, 0.8,    0.1,  "Depth PID integrator authority (pitch)";
+    PITCH_KP:      "PITCH_KP",       "rad/rad",    0.0, 20.0,   2.0,  "Pitch PID proportional gain (stern plane per pitch error)";
+    PITCH_KI:      "PITCH_KI",       "1/s",        0.0, 5.0,    0.3,  "Pitch PID integral gain";
+    PITCH_KD:      "PITCH_KD",       "s",          0.0, 50.0,   1.5,  "Pitch PID derivative gain (on measured pitch rate)";
+    PITCH_I_MAX:   "PITCH_I_MAX",    "rad",        0.0, 0.6,    0.3,  "Pitch PID integrator authority (stern plane)";
+    PITCH_MAX_DEG: "PITCH_MAX_DEG",  "deg",        1.0, 45.0,   25.0, "Pitch command bound of the depth loop (paper: 25 deg)";
+    LOS_LOOKAHEAD: "LOS_LOOKAHEAD_M", "m",         1.0, 1000.0, 25.0, "Line-of-sight guidance lookahead distance";
+    WP_RADIUS_M:   "WP_RADIUS_M",    "m",          1.0, 1000.0, 20.0, "Horizontal acceptance radius (a waypoint's param2 overrides it when > 0)";
+    WP_DEPTH_TOL_M:"WP_DEPTH_TOL_M", "m",          0.1, 100.0,  2.0,  "Depth tolerance for accepting the last waypoint (the final ascent)";
+    SEA_FLOOR_M:   "SEA_FLOOR_M",    "m",          1.0, 11000.0, 200.0, "Sea floor depth: deeper waypoints are refused, depth commands clamped";
+}
+
 /// The table and its current values; the order is fixed (PARAM_VALUE.param_index).
 #[derive(Debug, Clone)]
-pub struct ParamSet {}
+pub struct ParamSet {
+    values: Vec<f32>,
+}
+
+impl Default for ParamSet {
+    fn default() -> Self {
+        Self::new()
+    }
+}
 
 impl ParamSet {
+    /// All parameters at their defaults.
+    pub fn new() -> Self {
+        Self { values: TABLE.iter().map(|d| d.default).collect() }
+    }
     pub fn len(&self) -> usize {
-        0
+        self.values.len()
     }
     pub fn is_empty(&self) -> bool {
-        true
+        self.values.is_empty()
     }
-    pub fn def(&self, _index: usize) -> Option<&'static ParamDef> {
-        None
+    pub fn def(&self, index: usize) -> Option<&'static ParamDef> {
+        TABLE.get(index)
     }
-    pub fn index_of(&self, _name: &str) -> Option<usize> {
-        None
+    /// Index of `name`; MAVLink param_ids are case-sensitive upper case, but a ground station typing
+    /// lower case is forgiven. Trailing NULs (a 16-byte param_id) are ignored.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        let name = name.trim_end_matches('\0');
+        TABLE.iter().position(|d| d.name.eq_ignore_ascii_case(name))
     }
-    pub fn get(&self, _index: usize) -> Option<f32> {
-        None
+    pub fn get(&self, index: usize) -> Option<f32> {
+        self.values.get(index).copied()
     }
-    /// Set by name; out-of-range or non-finite values are refused and the old value kept.
-    pub fn set(&mut self, name: &str, _value: f32) -> Result<f32, ParamError> {
-        Err(ParamError::Unknown(name.to_string()))
+    /// The current value of a known parameter, widened to f64 for the control loops.
+    pub fn value(&self, p: P) -> f64 {
+        f64::from(self.values[p as usize])
+    }
+    /// Set by name; out-of-range or non-finite values are refused and the old value kept. Returns the
+    /// value now in force.
+    pub fn set(&mut self, name: &str, value: f32) -> Result<f32, ParamError> {
+        let i = self.index_of(name).ok_or_else(|| ParamError::Unknown(name.trim_end_matches('\0').to_string()))?;
+        let d = &TABLE[i];
+        // NaN fails both comparisons, so `!(..)` catches it with the infinities.
+        if !(value >= d.min && value <= d.max) {
+            return Err(ParamError::OutOfRange { name: d.name, value, min: d.min, max: d.max });
+        }
+        self.values[i] = value;
+        Ok(value)
+    }
+}
+
+impl fmt::Display for ParamDef {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} = {} {} [{}, {}]: {}", self.name, self.default, self.unit, self.min, self.max, self.description)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_is_well_formed() {
+        let set = ParamSet::new();
+        assert_eq!(set.len(), TABLE.len());
+        assert!(!set.is_empty());
+        for (i, d) in TABLE.iter().enumerate() {
+            assert!(d.name.len() <= 16, "{} longer than 16", d.name);
+            assert!(d.name.chars().all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_'), "{}", d.name);
+            assert!(d.min.is_finite() && d.max.is_finite() && d.min <= d.default && d.default <= d.max, "{d}");
+            assert!(!d.unit.is_empty() && !d.description.is_empty(), "{}", d.name);
+            assert_eq!(set.index_of(d.name), Some(i), "duplicate name {}", d.name);
+            assert_eq!(set.get(i), Some(d.default));
+        }
+        assert_eq!(set.value(P::SP_TIMEOUT_S), 1.0);
+        assert_eq!(set.value(P::PITCH_MAX_DEG), 25.0);
+        assert_eq!(set.value(P::SEA_FLOOR_M), 200.0);
+        assert_eq!(TABLE[P::LOS_LOOKAHEAD as usize].name, "LOS_LOOKAHEAD_M");
+        assert_eq!(set.def(TABLE.len()), None);
+        assert_eq!(set.get(TABLE.len()), None);
+    }
+
+    #[test]
+    fn set_refuses_out_of_range_and_non_finite_and_keeps_the_old_value() {
+        let mut set = ParamSet::new();
+        assert_eq!(set.set("CRUISE_SPEED", 2.3), Ok(2.3));
+        for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 100.0, 0.0, -1.0] {
+            let e = set.set("CRUISE_SPEED", bad).unwrap_err();
+            assert!(matches!(e, ParamError::OutOfRange { name: "CRUISE_SPEED", .. }), "{e}");
+            assert_eq!(set.value(P::CRUISE_SPEED), f64::from(2.3f32));
+        }
+        assert_eq!(set.set("NO_SUCH_PARAM", 1.0), Err(ParamError::Unknown("NO_SUCH_PARAM".into())));
+        // a 16-byte param_id with NUL padding, and lower case
+        assert_eq!(set.set("sp_timeout_s\0\0\0\0", 2.0), Ok(2.0));
+        assert_eq!(set.value(P::SP_TIMEOUT_S), 2.0);
+        // bounds are inclusive
+        assert_eq!(set.set("PITCH_MAX_DEG", 45.0), Ok(45.0));
+        assert!(set.set("PITCH_MAX_DEG", 45.01).is_err());
     }
 }
