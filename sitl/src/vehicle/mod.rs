@@ -1,1 +1,480 @@
-//! (in progress)
+//! The MAVLink side of auv-sitl: links, an ArduPilot-style router, the command, mission and parameter
+//! protocols, telemetry streams, and the pacing of the simulation (real time, `--speedup N|max`,
+//! `--lockstep`). It follows the conformance checklist of `shared/reference/mavlink-ecosystem.md` §2d.
+//!
+//! # Identity
+//! sysid `--sysid` (1), compid 1 (MAV_COMP_ID_AUTOPILOT1). HEARTBEAT at 1 Hz of **wall** time (so
+//! MAVSDK's 3 s connection timeout holds even when lockstep runs slower than real time) and at once on
+//! every arm/mode change: `type` SUBMARINE (12), `autopilot` PX4 (12), `base_mode`
+//! CUSTOM_MODE_ENABLED | STABILIZE (| MANUAL_INPUT in Manual, | AUTO | GUIDED in Hold/Mission)
+//! | SAFETY_ARMED when armed, `system_status` STANDBY disarmed / ACTIVE armed. Everything is sent as
+//! MAVLink 2 from the first byte; MAVLink 1 is accepted.
+//!
+//! # Mode scheme (PX4 custom_mode, chosen because MAVSDK has no ArduSub table, §2b/§7.4)
+//! | mode | HEARTBEAT.custom_mode | accepted DO_SET_MODE p1 / p2 / p3 and SET_MODE.custom_mode |
+//! |---|---|---|
+//! | Manual | `1<<16` = 65536 (PX4 MANUAL) | p2 = 1 (PX4 MANUAL / ArduSub ACRO), 7 (PX4 STABILIZED), 0 (ArduSub STABILIZE), 19 (ArduSub MANUAL) |
+//! | Hold | `0x03040000` (PX4 AUTO + LOITER "Hold") | p2 = 4, p3 = 3; p2 = 2 (ALTCTL / ArduSub ALT_HOLD); p2 = 16 (ArduSub POSHOLD) |
+//! | Mission | `0x04040000` (PX4 AUTO + MISSION) | p2 = 4, p3 = 4 (MAVSDK `start_mission()`, pymavlink `set_mode('MISSION')` with the px4 map); p2 = 4, p3 = 0; p2 = 3, p3 = 0 (ArduSub AUTO, as MAVProxy `mode AUTO` sends it) |
+//!
+//! p1 must have CUSTOM_MODE_ENABLED (1); its SAFETY_ARMED bit is ignored (arming is command 400).
+//! Without that bit, the standard base-mode flags are read: AUTO_ENABLED → Mission, GUIDED_ENABLED →
+//! Hold, MANUAL_INPUT_ENABLED → Manual. A SET_MODE message (id 11) carries the same either as a PX4
+//! custom_mode (main mode in bits 16..23, sub mode in 24..31) or as a small ArduSub number. The one
+//! collision: PX4 POSCTL (main 3, no sub mode) is read as ArduSub AUTO → Mission. Anything else →
+//! COMMAND_ACK UNSUPPORTED.
+//!
+//! # SERVO_OUTPUT_RAW scaling (what the companion decodes)
+//! - servo1 = rudder: `1500 + 500·δr/30°` µs (1000 = −30°, 2000 = +30°; positive = the plant's δr sign);
+//! - servo2 = stern plane: `1500 + 500·δs/30°` µs, same convention;
+//! - servo3 = propeller thrust: `1000 + 1000·T/2000 N` µs with T = the plant's propeller law at the
+//!   measured shaft speed and no current (`Plant::rpm_to_thrust`), so 1000 = 0 N, 2000 = 2000 N;
+//! - servo4 = shaft speed: `1000 + n/5` µs, n in rpm (n = 5000 rpm → 2000), for diagnostics.
+//!
+//! All clamped to 1000..2000. `time_usec` is simulated time (µs, wraps as a u32 after 71 min).
+//!
+//! # Streams
+//! Sent by default to every endpoint (PX4 style; MAVSDK never requests streams) on the **simulated**
+//! clock: ATTITUDE 10 Hz, LOCAL_POSITION_NED 10 Hz (DVL velocity NED, dead-reckoned position, depth),
+//! GLOBAL_POSITION_INT 5 Hz, SERVO_OUTPUT_RAW 10 Hz, VFR_HUD 4 Hz, GPS_RAW_INT 2 Hz (the dead-reckoned
+//! position presented as a 3-D fix, so GCS maps and MAVSDK health work), SCALED_PRESSURE 2 Hz,
+//! SYS_STATUS 1 Hz (gyro, accel, mag, pressure, GPS, motor, PREARM present/enabled/healthy),
+//! EXTENDED_SYS_STATE 1 Hz, SYSTEM_TIME 1 Hz, MISSION_CURRENT 1 Hz (and on every change) with `total`
+//! and `mission_state`, HOME_POSITION 0.2 Hz. `SET_MESSAGE_INTERVAL` (511) changes them (−1 off,
+//! 0 default, µs otherwise) for all endpoints; `REQUEST_MESSAGE` (512) sends one to the requester. Every
+//! `time_boot_ms`/`time_usec` is `Sim::time_us()`. Under `--speedup max` a stream is in addition sent at
+//! most 50 times per wall second ([`VehicleConfig::max_stream_wall_hz`]), so a ground station is not
+//! flooded with 20 000× real-time telemetry.
+//!
+//! # Router
+//! As ArduPilot: every (sysid, compid) seen is remembered with the endpoint it came from. Messages
+//! without target or with target_system 0 go to every other endpoint; addressed ones to the endpoints
+//! where the target was seen (target_component 0: any component of that system); never back to the
+//! source. Frames are forwarded unchanged (no re-encode), including ids the dialect does not know.
+//! A GCS on 14550 thus reads and sets the companion's (1, 191) parameters through the vehicle, and the
+//! companion's HEARTBEAT, PARAM_VALUE, STATUSTEXT and NAMED_VALUE_FLOAT reach the GCS.
+//!
+//! # Setpoints (speed authority, see `autopilot`)
+//! - SET_ATTITUDE_TARGET: with type_mask bit 32 (THRUST_BODY_SET) `thrust_body[0]`, otherwise
+//!   (unless bit 64 THROTTLE_IGNORE) `thrust`; normalised −1…1, negative clamped to 0, × 2000 N →
+//!   `SpeedSetpoint::ThrustN`. Attitude fields are ignored.
+//! - MANUAL_CONTROL.x (ArduSub convention, −1000…1000; INT16_MAX = axis unused): `max(x,0)/1000 ×
+//!   2000 N` → `ThrustN`.
+//! - COMMAND_LONG/INT DO_CHANGE_SPEED (178) from a companion (compid 191..=194) → `SpeedMps`; from
+//!   anyone else → `set_cruise_speed`.
+//!
+//! NaN, inf or out-of-range values are rejected, counted in [`StatsSnapshot::rejected_inputs`] and logged
+//! with the field name; the previous setpoint stays.
+//!
+//! # Time and lockstep protocol
+//! The simulation advances in control periods (`Sim::steps_per_control()` physics steps,
+//! [`SimConfig::control_hz`], 50 Hz by default). Inputs are applied between control periods, in arrival
+//! order. Real time: simulated time follows the wall clock × `--speedup N`; `--speedup max`: no waiting.
+//! Given the same seed and the same inputs at the same simulated times, the trajectory is bit for bit the
+//! same at any pace (no wall-clock value reaches the simulation).
+//!
+//! `--lockstep` (the companion's side is a later issue; this is the contract):
+//! 1. After control tick *k* (simulated time t_k, and at t_0 = 0 before the first), the vehicle sends
+//!    the streams due and, on every endpoint, ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW with
+//!    `time_boot_ms` = ⌊t_k / 1 ms⌋ (whatever their interval).
+//! 2. It then waits for a setpoint: a valid SET_ATTITUDE_TARGET whose `time_boot_ms` ≥ ⌊t_k / 1 ms⌋, or
+//!    any valid MANUAL_CONTROL, or any accepted DO_CHANGE_SPEED command from a companion compid (these
+//!    carry no timestamp). Messages are handled in arrival order up to and including that setpoint;
+//!    later ones wait for the next tick.
+//! 3. It waits at most `--lockstep-wait-ms` of wall time (200 ms default); then it advances on the last
+//!    setpoint (or its own speed control once the setpoint is stale), so a dead companion slows the vehicle
+//!    down but never freezes it. Heartbeats go on meanwhile.
+//!
+//! A companion answering each ATTITUDE at once with `SET_ATTITUDE_TARGET{time_boot_ms: ATTITUDE.time_boot_ms}`
+//! therefore gets one control period per setpoint, deterministically.
+//!
+//! # Logs
+//! `--truth-log` is written by the Sim ([`SimConfig::truth_log`]); `--tlog` by [`tlog`]. Mode and arm
+//! changes, `Event::Status`, rejected inputs (naming the field) and mission transfers are logged with
+//! `tracing` and, where a GCS should see them, sent as STATUSTEXT.
+
+pub mod frame;
+pub mod link;
+pub mod tlog;
+pub mod wpl;
+
+mod core;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::time::Duration;
+
+use tokio::task::JoinHandle;
+
+pub use frame::{LinkStats, StatsSnapshot};
+pub use link::{BoundLink, LinkSpec};
+
+use crate::mission::Home;
+use crate::plant::Current;
+use crate::sim::SimConfig;
+
+/// Errors that stop the vehicle (bad configuration, a link that cannot be bound, a failed Sim).
+#[derive(Debug, thiserror::Error)]
+pub enum VehicleError {
+    #[error("configuration: {0}")]
+    Config(String),
+    #[error("link: {0}")]
+    Link(String),
+    #[error("simulation: {0}")]
+    Sim(String),
+    #[error("tlog: {0}")]
+    Tlog(std::io::Error),
+    #[error("mission file: {0}")]
+    Mission(String),
+    #[error("vehicle thread ended unexpectedly")]
+    Thread,
+}
+
+/// How fast simulated time runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pace {
+    /// Simulated time = wall time × factor (1.0 = real time).
+    RealTime(f64),
+    /// As fast as the machine allows.
+    Max,
+}
+
+impl std::str::FromStr for Pace {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s.eq_ignore_ascii_case("max") {
+            return Ok(Pace::Max);
+        }
+        match s.parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 => Ok(Pace::RealTime(v)),
+            _ => Err(format!("--speedup `{s}`: expected a positive number or `max`")),
+        }
+    }
+}
+
+/// `auv-sitl run` options (the lead wires them into `main.rs`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    /// MAVLink link, repeatable: udpout:HOST:PORT, udpin:HOST:PORT, tcpin:HOST:PORT, serial:PATH:BAUD.
+    /// Default: udpout:127.0.0.1:14550 (ground station), udpout:127.0.0.1:14540 (MAVSDK/API),
+    /// udpin:127.0.0.1:14580 (companion).
+    #[arg(long = "link", value_name = "URL")]
+    pub links: Vec<String>,
+    /// Simulated seconds per wall second, or `max` (as fast as possible).
+    #[arg(long, default_value = "1", value_name = "N|max")]
+    pub speedup: String,
+    /// Advance one control period per companion setpoint (see the lockstep protocol in the docs).
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Longest wall-clock wait for a companion setpoint per control period in lockstep [ms].
+    #[arg(long, default_value_t = 200, value_name = "MS")]
+    pub lockstep_wait_ms: u64,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Sensors without noise or bias.
+    #[arg(long)]
+    pub truth: bool,
+    /// Write the true state, actuators, mission index and setpoints as CSV.
+    #[arg(long, value_name = "PATH")]
+    pub truth_log: Option<PathBuf>,
+    /// Write a MAVProxy-compatible .tlog of every link (both directions).
+    #[arg(long, value_name = "PATH")]
+    pub tlog: Option<PathBuf>,
+    /// Vehicle coefficient file.
+    #[arg(long, default_value = "params/vehicles/nps_auv.toml", value_name = "PATH")]
+    pub vehicle: PathBuf,
+    /// Current speed [m/s].
+    #[arg(long, default_value_t = 0.25)]
+    pub current_mps: f64,
+    /// Direction the current flows towards [deg from north].
+    #[arg(long, default_value_t = 0.0)]
+    pub current_dir_deg: f64,
+    /// Home position (origin of local NED) as LAT,LON [deg].
+    #[arg(long, default_value = "36.8,-121.9", value_name = "LAT,LON")]
+    pub home: String,
+    /// MAVLink system id of the vehicle.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u8).range(1..=255))]
+    pub sysid: u8,
+    /// Stop after this much simulated time [s].
+    #[arg(long, value_name = "S")]
+    pub duration_s: Option<f64>,
+    /// Exit once the mission is complete (last MISSION_ITEM_REACHED).
+    #[arg(long)]
+    pub exit_on_complete: bool,
+    /// Load this QGC WPL 110 mission at start.
+    #[arg(long, value_name = "PATH")]
+    pub mission: Option<PathBuf>,
+    /// Arm and enter MISSION mode at t = 0 (needs --mission): a run with no network input at all.
+    #[arg(long, requires = "mission")]
+    pub start_mission: bool,
+}
+
+/// Everything [`spawn`] needs.
+#[derive(Debug, Clone)]
+pub struct VehicleConfig {
+    pub links: Vec<LinkSpec>,
+    pub sim: SimConfig,
+    pub sysid: u8,
+    pub pace: Pace,
+    /// `Some(wait)`: lockstep with that bounded wall wait per control period.
+    pub lockstep: Option<Duration>,
+    pub duration_s: Option<f64>,
+    pub exit_on_complete: bool,
+    pub tlog: Option<PathBuf>,
+    /// Mission loaded before the first step.
+    pub mission: Option<Vec<crate::mission::MissionItem>>,
+    /// Arm and switch to Mission at t = 0.
+    pub start_mission: bool,
+    /// Upper bound on each stream's rate in wall time (`None`: unbounded). Defaults to 50 Hz under
+    /// `Pace::Max`, none otherwise.
+    pub max_stream_wall_hz: Option<f64>,
+}
+
+impl VehicleConfig {
+    /// The defaults of `auv-sitl run` with the given links and sim configuration.
+    pub fn new(links: Vec<LinkSpec>, sim: SimConfig) -> Self {
+        Self {
+            links,
+            sim,
+            sysid: 1,
+            pace: Pace::RealTime(1.0),
+            lockstep: None,
+            duration_s: None,
+            exit_on_complete: false,
+            tlog: None,
+            mission: None,
+            start_mission: false,
+            max_stream_wall_hz: None,
+        }
+    }
+
+    /// A SimConfig with this module's defaults (100 Hz physics, 50 Hz control, the paper's limits).
+    pub fn default_sim(vehicle_file: PathBuf) -> SimConfig {
+        SimConfig {
+            vehicle_file,
+            seed: 1,
+            truth_sensors: false,
+            current: Current { speed_mps: 0.25, direction_rad: 0.0, vertical_mps: 0.0 },
+            home: Home { lat_deg: 36.8, lon_deg: -121.9 },
+            physics_hz: 100,
+            control_hz: 50,
+            mss_limits: false,
+            truth_log: None,
+        }
+    }
+}
+
+pub const DEFAULT_LINKS: [&str; 3] = ["udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540", "udpin:127.0.0.1:14580"];
+
+fn parse_home(s: &str) -> Result<Home, VehicleError> {
+    let bad = || VehicleError::Config(format!("--home `{s}`: expected LAT,LON in degrees"));
+    let (a, b) = s.split_once(',').ok_or_else(bad)?;
+    let lat: f64 = a.trim().parse().map_err(|_| bad())?;
+    let lon: f64 = b.trim().parse().map_err(|_| bad())?;
+    if !(lat.is_finite() && (-90.0..=90.0).contains(&lat)) {
+        return Err(VehicleError::Config(format!("--home latitude {lat} is outside ±90°")));
+    }
+    if !(lon.is_finite() && (-180.0..=180.0).contains(&lon)) {
+        return Err(VehicleError::Config(format!("--home longitude {lon} is outside ±180°")));
+    }
+    Ok(Home { lat_deg: lat, lon_deg: lon })
+}
+
+impl RunArgs {
+    pub fn to_config(&self) -> Result<VehicleConfig, VehicleError> {
+        let urls: Vec<String> =
+            if self.links.is_empty() { DEFAULT_LINKS.iter().map(|s| s.to_string()).collect() } else { self.links.clone() };
+        let links = urls.iter().map(|u| u.parse::<LinkSpec>().map_err(VehicleError::Config)).collect::<Result<Vec<_>, _>>()?;
+        let pace: Pace = self.speedup.parse().map_err(VehicleError::Config)?;
+        if !(self.current_mps.is_finite() && self.current_mps >= 0.0) {
+            return Err(VehicleError::Config(format!("--current-mps {} must be finite and >= 0", self.current_mps)));
+        }
+        if !self.current_dir_deg.is_finite() {
+            return Err(VehicleError::Config(format!("--current-dir-deg {} must be finite", self.current_dir_deg)));
+        }
+        if let Some(d) = self.duration_s
+            && !(d.is_finite() && d > 0.0)
+        {
+            return Err(VehicleError::Config(format!("--duration-s {d} must be finite and > 0")));
+        }
+        let mut sim = VehicleConfig::default_sim(self.vehicle.clone());
+        sim.seed = self.seed;
+        sim.truth_sensors = self.truth;
+        sim.truth_log = self.truth_log.clone();
+        sim.current = Current { speed_mps: self.current_mps, direction_rad: self.current_dir_deg.to_radians(), vertical_mps: 0.0 };
+        sim.home = parse_home(&self.home)?;
+        let mission = match &self.mission {
+            Some(p) => Some(wpl::load_wpl(p).map_err(|e| VehicleError::Mission(e.to_string()))?),
+            None => None,
+        };
+        let mut cfg = VehicleConfig::new(links, sim);
+        cfg.sysid = self.sysid;
+        cfg.pace = pace;
+        cfg.lockstep = self.lockstep.then(|| Duration::from_millis(self.lockstep_wait_ms));
+        cfg.duration_s = self.duration_s;
+        cfg.exit_on_complete = self.exit_on_complete;
+        cfg.tlog = self.tlog.clone();
+        cfg.mission = mission;
+        cfg.start_mission = self.start_mission;
+        cfg.max_stream_wall_hz = if pace == Pace::Max { Some(50.0) } else { None };
+        Ok(cfg)
+    }
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    pub sim_time_us: u64,
+    pub state_hash: u64,
+    pub mission_complete: bool,
+    pub wall_s: f64,
+    /// Control periods in lockstep that ended by the wall-clock bound instead of a setpoint.
+    pub lockstep_timeouts: u64,
+    pub stats: StatsSnapshot,
+}
+
+/// A running vehicle: its bound links, counters, and the means to stop it.
+pub struct VehicleHandle {
+    pub links: Vec<BoundLink>,
+    stats: Arc<LinkStats>,
+    stop: Arc<AtomicBool>,
+    wake: std::sync::mpsc::Sender<link::Inbound>,
+    done: tokio::sync::oneshot::Receiver<RunSummary>,
+    tasks: Vec<JoinHandle<()>>,
+}
+
+impl VehicleHandle {
+    /// The local address of link `i` (in `VehicleConfig::links` order).
+    pub fn local_addr(&self, i: usize) -> Option<std::net::SocketAddr> {
+        self.links.get(i).and_then(|l| l.local)
+    }
+
+    pub fn stats(&self) -> StatsSnapshot {
+        self.stats.snapshot()
+    }
+
+    /// Asks the vehicle to stop (returns at once; [`VehicleHandle::wait`] for the summary).
+    pub fn stop(&self) {
+        self.stop.store(true, Ordering::SeqCst);
+        let _ = self.wake.send(link::Inbound::Wake);
+    }
+
+    /// Waits until the vehicle ends (duration, exit-on-complete, or [`VehicleHandle::stop`]).
+    pub async fn wait(mut self) -> Result<RunSummary, VehicleError> {
+        let r = (&mut self.done).await.map_err(|_| VehicleError::Thread);
+        for t in &self.tasks {
+            t.abort();
+        }
+        r
+    }
+
+    /// Stop and wait.
+    pub async fn shutdown(self) -> Result<RunSummary, VehicleError> {
+        self.stop();
+        self.wait().await
+    }
+}
+
+impl Drop for VehicleHandle {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::SeqCst);
+        let _ = self.wake.send(link::Inbound::Wake);
+        for t in &self.tasks {
+            t.abort();
+        }
+    }
+}
+
+/// Starts the vehicle in this process: binds the links (port 0 → see [`VehicleHandle::links`]), builds
+/// the Sim on its own thread and returns once both are up. Must be called inside a tokio runtime (any
+/// flavour: the simulation runs on a dedicated OS thread, link I/O on tokio tasks).
+pub async fn spawn(cfg: VehicleConfig) -> Result<VehicleHandle, VehicleError> {
+    if cfg.links.is_empty() {
+        tracing::warn!("no links: the vehicle runs deaf and mute");
+    }
+    let stats = Arc::new(LinkStats::default());
+    let (core_tx, core_rx) = std::sync::mpsc::channel();
+    let next_ep = Arc::new(AtomicU32::new(1));
+    let mut tasks = Vec::new();
+    let mut bound = Vec::new();
+    for (i, spec) in cfg.links.iter().enumerate() {
+        let ctx = link::LinkCtx { link: i, core: core_tx.clone(), stats: stats.clone(), next_ep: next_ep.clone() };
+        match link::start(spec, ctx, &mut tasks).await {
+            Ok(b) => {
+                tracing::info!("link {i}: {spec} bound at {:?}", b.local);
+                bound.push(b);
+            }
+            Err(e) => {
+                for t in &tasks {
+                    t.abort();
+                }
+                return Err(e);
+            }
+        }
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
+    let (done_tx, done_rx) = tokio::sync::oneshot::channel();
+    let thread_stats = stats.clone();
+    let thread_stop = stop.clone();
+    let spawned = std::thread::Builder::new().name("auv-sitl-vehicle".into()).spawn(move || {
+        core::run_thread(cfg, core_rx, thread_stats, thread_stop, ready_tx, done_tx);
+    });
+    if let Err(e) = spawned {
+        for t in &tasks {
+            t.abort();
+        }
+        return Err(VehicleError::Sim(format!("cannot start the vehicle thread: {e}")));
+    }
+    match ready_rx.await {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => {
+            for t in &tasks {
+                t.abort();
+            }
+            return Err(e);
+        }
+        Err(_) => {
+            for t in &tasks {
+                t.abort();
+            }
+            return Err(VehicleError::Thread);
+        }
+    }
+    Ok(VehicleHandle { links: bound, stats, stop, wake: core_tx, done: done_rx, tasks })
+}
+
+/// `auv-sitl run`: start on the configured links and run until Ctrl-C, `--duration-s` or
+/// `--exit-on-complete`.
+pub async fn run(args: RunArgs) -> Result<(), VehicleError> {
+    let cfg = args.to_config()?;
+    let handle = spawn(cfg).await?;
+    for (i, l) in handle.links.iter().enumerate() {
+        match l.local {
+            Some(a) => tracing::info!("link {i}: {} (local {a})", l.spec),
+            None => tracing::info!("link {i}: {}", l.spec),
+        }
+    }
+    let stop = handle.stop.clone();
+    let wake = handle.wake.clone();
+    let ctrl_c = tokio::spawn(async move {
+        if tokio::signal::ctrl_c().await.is_ok() {
+            tracing::info!("Ctrl-C: stopping");
+            stop.store(true, Ordering::SeqCst);
+            let _ = wake.send(link::Inbound::Wake);
+        }
+    });
+    let summary = handle.wait().await;
+    ctrl_c.abort();
+    let s = summary?;
+    tracing::info!(
+        "stopped at t = {:.3} s simulated after {:.3} s wall (state hash {:016x}, mission complete: {})",
+        s.sim_time_us as f64 * 1e-6,
+        s.wall_s,
+        s.state_hash,
+        s.mission_complete
+    );
+    Ok(())
+}

@@ -1,0 +1,323 @@
+//! Transports: `udpout:`, `udpin:`, `tcpin:` and `serial:` links on tokio, each split into
+//! *endpoints* (one per peer) so the router can send to one peer of a `udpin`/`tcpin` link.
+//!
+//! - `udpout:HOST:PORT` binds an ephemeral port (on 127.0.0.1 when HOST is loopback) and sends to
+//!   HOST:PORT; whatever arrives on that socket belongs to the same endpoint. One endpoint, up at once.
+//! - `udpin:HOST:PORT` binds HOST:PORT; every new source address becomes an endpoint (replies go to
+//!   that peer only, unlike rust-mavlink's `udpin`, which answers the last sender).
+//! - `tcpin:HOST:PORT` listens; every accepted client is an endpoint until it disconnects.
+//! - `serial:PATH:BAUD` opens the port; on EOF or error it is closed and reopened with a backoff
+//!   (1 s, doubling to 8 s), never spinning on a dead port.
+//!
+//! Link tasks only move bytes and frames: UDP datagrams are scanned one by one, TCP/serial bytes as a
+//! stream ([`super::frame::FrameScanner`]). Frames go to the vehicle core over a channel.
+
+use std::collections::HashMap;
+use std::fmt;
+use std::net::SocketAddr;
+use std::str::FromStr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::mpsc::Sender;
+use std::time::Duration;
+
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::{TcpListener, UdpSocket};
+use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
+use tokio::task::JoinHandle;
+
+use super::VehicleError;
+use super::frame::{Frame, FrameScanner, LinkStats, bump};
+
+/// A link as given on the command line (`--link URL`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum LinkSpec {
+    UdpOut(String),
+    UdpIn(String),
+    TcpIn(String),
+    Serial { path: String, baud: u32 },
+}
+
+impl fmt::Display for LinkSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LinkSpec::UdpOut(a) => write!(f, "udpout:{a}"),
+            LinkSpec::UdpIn(a) => write!(f, "udpin:{a}"),
+            LinkSpec::TcpIn(a) => write!(f, "tcpin:{a}"),
+            LinkSpec::Serial { path, baud } => write!(f, "serial:{path}:{baud}"),
+        }
+    }
+}
+
+impl FromStr for LinkSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let s = s.trim();
+        // MAVSDK spells them udpin://host:port; accept that too.
+        let (scheme, rest) = s.split_once(':').ok_or_else(|| format!("link `{s}`: expected SCHEME:ADDRESS"))?;
+        let rest = rest.strip_prefix("//").unwrap_or(rest);
+        let need_port = |r: &str| -> Result<String, String> {
+            let (host, port) = r.rsplit_once(':').ok_or_else(|| format!("link `{s}`: expected HOST:PORT"))?;
+            port.parse::<u16>().map_err(|_| format!("link `{s}`: port `{port}` is not a number 0..65535"))?;
+            let host = if host.is_empty() { "0.0.0.0" } else { host };
+            Ok(format!("{host}:{port}"))
+        };
+        match scheme {
+            "udpout" | "udp-out" => Ok(LinkSpec::UdpOut(need_port(rest)?)),
+            "udpin" | "udp" => Ok(LinkSpec::UdpIn(need_port(rest)?)),
+            "tcpin" => Ok(LinkSpec::TcpIn(need_port(rest)?)),
+            "serial" => {
+                let (path, baud) = rest.rsplit_once(':').ok_or_else(|| format!("link `{s}`: expected serial:PATH:BAUD"))?;
+                let baud = baud.parse::<u32>().map_err(|_| format!("link `{s}`: baud `{baud}` is not a number"))?;
+                if path.is_empty() {
+                    return Err(format!("link `{s}`: empty serial device path"));
+                }
+                Ok(LinkSpec::Serial { path: path.to_string(), baud })
+            }
+            other => Err(format!("link `{s}`: unknown scheme `{other}` (udpout, udpin, tcpin, serial)")),
+        }
+    }
+}
+
+/// One peer of one link.
+pub type EndpointId = u32;
+
+/// What link tasks tell the vehicle core.
+#[derive(Debug)]
+pub(crate) enum Inbound {
+    Up { ep: EndpointId, link: usize, tx: UnboundedSender<Arc<Vec<u8>>>, desc: String },
+    Down { ep: EndpointId },
+    Frame { ep: EndpointId, frame: Frame },
+    /// Wake the core (stop requested).
+    Wake,
+}
+
+/// What a link bound to (for tests: port 0 → the real port).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BoundLink {
+    pub spec: LinkSpec,
+    /// The local socket address (UDP/TCP); `None` for serial.
+    pub local: Option<SocketAddr>,
+}
+
+pub(crate) struct LinkCtx {
+    pub link: usize,
+    pub core: Sender<Inbound>,
+    pub stats: Arc<LinkStats>,
+    pub next_ep: Arc<AtomicU32>,
+}
+
+impl LinkCtx {
+    fn new_ep(&self) -> EndpointId {
+        self.next_ep.fetch_add(1, Ordering::Relaxed)
+    }
+}
+
+async fn resolve(addr: &str) -> Result<SocketAddr, VehicleError> {
+    let mut it = tokio::net::lookup_host(addr).await.map_err(|e| VehicleError::Link(format!("{addr}: {e}")))?;
+    it.next().ok_or_else(|| VehicleError::Link(format!("{addr}: no address")))
+}
+
+/// Binds/opens the link and spawns its tasks.
+pub(crate) async fn start(spec: &LinkSpec, ctx: LinkCtx, tasks: &mut Vec<JoinHandle<()>>) -> Result<BoundLink, VehicleError> {
+    match spec {
+        LinkSpec::UdpOut(addr) => {
+            let peer = resolve(addr).await?;
+            let bind: SocketAddr = match peer {
+                SocketAddr::V4(a) if a.ip().is_loopback() => "127.0.0.1:0".parse().map_err(|_| VehicleError::Link("bind".into()))?,
+                SocketAddr::V4(_) => "0.0.0.0:0".parse().map_err(|_| VehicleError::Link("bind".into()))?,
+                SocketAddr::V6(_) => "[::]:0".parse().map_err(|_| VehicleError::Link("bind".into()))?,
+            };
+            let sock = Arc::new(UdpSocket::bind(bind).await.map_err(|e| VehicleError::Link(format!("udpout:{addr}: bind: {e}")))?);
+            let local = sock.local_addr().ok();
+            let ep = ctx.new_ep();
+            let (tx, rx) = unbounded_channel();
+            let _ = ctx.core.send(Inbound::Up { ep, link: ctx.link, tx, desc: format!("udpout:{peer}") });
+            tasks.push(tokio::spawn(udp_writer(sock.clone(), peer, rx, ctx.stats.clone())));
+            tasks.push(tokio::spawn(udp_reader(sock, ctx, Some(ep))));
+            Ok(BoundLink { spec: spec.clone(), local })
+        }
+        LinkSpec::UdpIn(addr) => {
+            let a = resolve(addr).await?;
+            let sock = Arc::new(UdpSocket::bind(a).await.map_err(|e| VehicleError::Link(format!("udpin:{addr}: bind: {e}")))?);
+            let local = sock.local_addr().ok();
+            tasks.push(tokio::spawn(udp_reader(sock, ctx, None)));
+            Ok(BoundLink { spec: spec.clone(), local })
+        }
+        LinkSpec::TcpIn(addr) => {
+            let a = resolve(addr).await?;
+            let l = TcpListener::bind(a).await.map_err(|e| VehicleError::Link(format!("tcpin:{addr}: bind: {e}")))?;
+            let local = l.local_addr().ok();
+            tasks.push(tokio::spawn(tcp_acceptor(l, ctx)));
+            Ok(BoundLink { spec: spec.clone(), local })
+        }
+        LinkSpec::Serial { path, baud } => {
+            tasks.push(tokio::spawn(serial_loop(path.clone(), *baud, ctx)));
+            Ok(BoundLink { spec: spec.clone(), local: None })
+        }
+    }
+}
+
+async fn udp_writer(sock: Arc<UdpSocket>, peer: SocketAddr, mut rx: UnboundedReceiver<Arc<Vec<u8>>>, stats: Arc<LinkStats>) {
+    while let Some(bytes) = rx.recv().await {
+        match sock.send_to(&bytes, peer).await {
+            Ok(_) => bump(&stats.frames_sent),
+            // Nobody listening (ICMP unreachable) or a full buffer: UDP is lossy, carry on.
+            Err(e) => tracing::trace!("udp send to {peer}: {e}"),
+        }
+    }
+}
+
+/// `fixed`: the endpoint of a udpout link; `None`: a udpin link (an endpoint per source address).
+async fn udp_reader(sock: Arc<UdpSocket>, ctx: LinkCtx, fixed: Option<EndpointId>) {
+    let mut buf = vec![0u8; 65536];
+    let mut peers: HashMap<SocketAddr, EndpointId> = HashMap::new();
+    let mut scanner = FrameScanner::new();
+    let mut frames = Vec::new();
+    let mut errors = 0u32;
+    loop {
+        let (n, from) = match sock.recv_from(&mut buf).await {
+            Ok(r) => {
+                errors = 0;
+                r
+            }
+            Err(e) => {
+                // ECONNREFUSED from an earlier send to a closed port, etc.: not fatal; back off if it repeats.
+                errors = errors.saturating_add(1);
+                tracing::trace!("udp recv on link {}: {e}", ctx.link);
+                if errors > 3 {
+                    tokio::time::sleep(Duration::from_millis(10)).await;
+                }
+                continue;
+            }
+        };
+        let ep = match fixed {
+            Some(ep) => ep,
+            None => match peers.get(&from) {
+                Some(ep) => *ep,
+                None => {
+                    let ep = ctx.new_ep();
+                    let (tx, rx) = unbounded_channel();
+                    tokio::spawn(udp_writer(sock.clone(), from, rx, ctx.stats.clone()));
+                    tracing::info!("link {}: new peer {from}", ctx.link);
+                    if ctx.core.send(Inbound::Up { ep, link: ctx.link, tx, desc: format!("udpin peer {from}") }).is_err() {
+                        return;
+                    }
+                    peers.insert(from, ep);
+                    ep
+                }
+            },
+        };
+        frames.clear();
+        scanner.push_datagram(&buf[..n], &ctx.stats, &mut frames);
+        for frame in frames.drain(..) {
+            if ctx.core.send(Inbound::Frame { ep, frame }).is_err() {
+                return;
+            }
+        }
+    }
+}
+
+async fn tcp_acceptor(l: TcpListener, ctx: LinkCtx) {
+    loop {
+        let (stream, from) = match l.accept().await {
+            Ok(s) => s,
+            Err(e) => {
+                tracing::warn!("tcpin accept: {e}");
+                tokio::time::sleep(Duration::from_millis(100)).await;
+                continue;
+            }
+        };
+        let _ = stream.set_nodelay(true);
+        let ep = ctx.new_ep();
+        let (tx, rx) = unbounded_channel();
+        tracing::info!("link {}: TCP client {from}", ctx.link);
+        if ctx.core.send(Inbound::Up { ep, link: ctx.link, tx, desc: format!("tcpin client {from}") }).is_err() {
+            return;
+        }
+        let (r, w) = stream.into_split();
+        tokio::spawn(stream_writer(w, rx, ctx.stats.clone()));
+        tokio::spawn(stream_reader(r, ep, ctx.core.clone(), ctx.stats.clone()));
+    }
+}
+
+async fn stream_writer<W: AsyncWriteExt + Unpin>(mut w: W, mut rx: UnboundedReceiver<Arc<Vec<u8>>>, stats: Arc<LinkStats>) {
+    while let Some(bytes) = rx.recv().await {
+        if let Err(e) = w.write_all(&bytes).await {
+            tracing::debug!("stream write: {e}");
+            return;
+        }
+        bump(&stats.frames_sent);
+    }
+}
+
+/// Reads until EOF or error, then reports the endpoint down.
+async fn stream_reader<R: AsyncReadExt + Unpin>(mut r: R, ep: EndpointId, core: Sender<Inbound>, stats: Arc<LinkStats>) {
+    let mut buf = vec![0u8; 4096];
+    let mut scanner = FrameScanner::new();
+    let mut frames = Vec::new();
+    loop {
+        match r.read(&mut buf).await {
+            Ok(0) => break,
+            Ok(n) => {
+                frames.clear();
+                scanner.push_stream(&buf[..n], &stats, &mut frames);
+                for frame in frames.drain(..) {
+                    if core.send(Inbound::Frame { ep, frame }).is_err() {
+                        return;
+                    }
+                }
+            }
+            Err(e) => {
+                tracing::info!("stream read: {e}");
+                break;
+            }
+        }
+    }
+    let _ = core.send(Inbound::Down { ep });
+}
+
+async fn serial_loop(path: String, baud: u32, ctx: LinkCtx) {
+    let mut backoff = Duration::from_secs(1);
+    loop {
+        let port = tokio_serial::SerialStream::open(&tokio_serial::new(&path, baud));
+        match port {
+            Ok(port) => {
+                backoff = Duration::from_secs(1);
+                let ep = ctx.new_ep();
+                let (tx, rx) = unbounded_channel();
+                tracing::info!("serial {path} @ {baud} open");
+                if ctx.core.send(Inbound::Up { ep, link: ctx.link, tx, desc: format!("serial {path}") }).is_err() {
+                    return;
+                }
+                let (r, w) = tokio::io::split(port);
+                let writer = tokio::spawn(stream_writer(w, rx, ctx.stats.clone()));
+                stream_reader(r, ep, ctx.core.clone(), ctx.stats.clone()).await;
+                writer.abort();
+                tracing::warn!("serial {path}: closed; reopening in {backoff:?}");
+            }
+            Err(e) => tracing::warn!("serial {path}: {e}; retrying in {backoff:?}"),
+        }
+        tokio::time::sleep(backoff).await;
+        backoff = (backoff * 2).min(Duration::from_secs(8));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_link_urls() {
+        assert_eq!("udpout:127.0.0.1:14550".parse::<LinkSpec>(), Ok(LinkSpec::UdpOut("127.0.0.1:14550".into())));
+        assert_eq!("udpin://0.0.0.0:14580".parse::<LinkSpec>(), Ok(LinkSpec::UdpIn("0.0.0.0:14580".into())));
+        assert_eq!("tcpin::5760".parse::<LinkSpec>(), Ok(LinkSpec::TcpIn("0.0.0.0:5760".into())));
+        assert_eq!(
+            "serial:/dev/ttyUSB0:57600".parse::<LinkSpec>(),
+            Ok(LinkSpec::Serial { path: "/dev/ttyUSB0".into(), baud: 57600 })
+        );
+        assert!("udpout:host".parse::<LinkSpec>().is_err());
+        assert!("ftp:1:2".parse::<LinkSpec>().is_err());
+        assert!("udpin:1.2.3.4:99999".parse::<LinkSpec>().is_err());
+    }
+}

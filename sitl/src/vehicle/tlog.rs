@@ -1,0 +1,47 @@
+//! `.tlog` writer (MAVProxy/pymavlink format): records of an 8-byte big-endian timestamp [µs since the
+//! Unix epoch] followed by one raw frame, no file header.
+//!
+//! Timestamp = the wall-clock time at vehicle start + the *simulated* time of the record, so records are
+//! monotonic and spaced like the simulation at any `--speedup`, and still look like dates to
+//! `mavlogdump.py`. Its low 2 bits carry the link number, as MAVProxy does: frames received on link
+//! *k* get `k & 3` (links 0..=2; higher links share 2), frames this vehicle sends get 3 (logged once per
+//! frame, not per destination). Forwarded frames are logged once, as received.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+pub struct Tlog {
+    w: BufWriter<File>,
+    epoch_us: u64,
+    failed: bool,
+}
+
+impl Tlog {
+    pub fn create(path: &Path, epoch_us: u64) -> std::io::Result<Self> {
+        Ok(Self { w: BufWriter::new(File::create(path)?), epoch_us, failed: false })
+    }
+
+    /// `link`: the receiving link, or `None` for frames this vehicle sends.
+    pub fn record(&mut self, sim_us: u64, link: Option<usize>, frame: &[u8]) {
+        if self.failed {
+            return;
+        }
+        let tag = match link {
+            Some(l) => l.min(2) as u64,
+            None => 3,
+        };
+        let ts = ((self.epoch_us + sim_us) & !3) | tag;
+        let r = self.w.write_all(&ts.to_be_bytes()).and_then(|_| self.w.write_all(frame));
+        if let Err(e) = r {
+            tracing::error!("tlog write failed, logging stops: {e}");
+            self.failed = true;
+        }
+    }
+
+    pub fn flush(&mut self) {
+        if let Err(e) = self.w.flush() {
+            tracing::error!("tlog flush: {e}");
+        }
+    }
+}
