@@ -1,0 +1,199 @@
+//! `auvspeed design`: solve eq. (12) for the observer gains (feature `design`) or, with `--check`,
+//! re-verify the shipped `params/observer_gains.toml` against the current observer model (no solver,
+//! always compiled).
+//!
+//! The vertex set is the one the runtime observer uses: the vehicle file → [`ObserverModel`]
+//! (eq. 1–2) → [`TsModel`] with the default premise ranges (eq. 3–8) → the 256 matrices A_i; C = I
+//! (DESIGN.md §3.2: y = [u, v, w, q, r]).
+
+use std::path::PathBuf;
+
+use nalgebra::Matrix5;
+
+use super::{DEFAULT_GAINS_PATH, DesignOptions, GainsError, ObserverGains, input_hash, verify};
+
+/// Default vehicle coefficient file.
+pub const DEFAULT_VEHICLE_PATH: &str = "params/vehicles/nps_auv.toml";
+
+/// Arguments of `auvspeed design`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DesignArgs {
+    /// Re-verify the shipped gains file and its input hash against the current model (no solver).
+    #[arg(long)]
+    pub check: bool,
+    /// Decay rate α of the observer error (s⁻¹).
+    #[arg(long, default_value_t = DesignOptions::default().alpha)]
+    pub alpha: f64,
+    /// Gains file to write (or, with --check, to read).
+    #[arg(long, default_value = DEFAULT_GAINS_PATH)]
+    pub out: PathBuf,
+    /// Vehicle coefficient file the observer model is derived from.
+    #[arg(long, default_value = DEFAULT_VEHICLE_PATH)]
+    pub vehicle: PathBuf,
+}
+
+impl Default for DesignArgs {
+    fn default() -> Self {
+        DesignArgs {
+            check: false,
+            alpha: DesignOptions::default().alpha,
+            out: PathBuf::from(DEFAULT_GAINS_PATH),
+            vehicle: PathBuf::from(DEFAULT_VEHICLE_PATH),
+        }
+    }
+}
+
+/// Errors of `auvspeed design`.
+#[derive(Debug, thiserror::Error)]
+pub enum DesignCmdError {
+    #[error(transparent)]
+    Vehicle(#[from] vehicle_file::VehicleFileError),
+    #[error("observer model: {0}")]
+    Model(#[from] crate::model::ModelError),
+    #[error("premise ranges: {0}")]
+    Ranges(#[from] crate::observer::rules::RangesError),
+    #[error(transparent)]
+    Gains(#[from] GainsError),
+    #[cfg(feature = "design")]
+    #[error(transparent)]
+    Design(#[from] crate::observer::design::DesignError),
+    #[error("invalid option: {0}")]
+    Option(String),
+    #[error(
+        "this binary was built without the LMI solver; rebuild with --features design: \
+         `cargo run --release --features design -- design` (or use `design --check`)"
+    )]
+    FeatureOff,
+}
+
+/// The design inputs of the current model: the 256 vertex matrices A_i (T⁻¹ folded in) of the
+/// observer's T-S model with the default premise ranges, and its output matrix C (= I).
+pub fn current_design_inputs(vehicle: &std::path::Path) -> Result<(Vec<Matrix5<f64>>, Matrix5<f64>), DesignCmdError> {
+    let vf = vehicle_file::VehicleFile::load(vehicle)?;
+    let model = crate::model::ObserverModel::from_vehicle(&vf)?;
+    let ts = crate::observer::rules::TsModel::try_build(&model, &crate::observer::rules::PremiseRanges::default())?;
+    Ok((ts.a, ts.c))
+}
+
+/// Runs `auvspeed design` and returns the report to print.
+pub fn run_design(args: &DesignArgs) -> Result<String, DesignCmdError> {
+    if !(args.alpha.is_finite() && args.alpha >= 0.0) {
+        return Err(DesignCmdError::Option(format!("--alpha {} must be finite and >= 0", args.alpha)));
+    }
+    let t0 = std::time::Instant::now();
+    let (a, c) = current_design_inputs(&args.vehicle)?;
+    let model_time = t0.elapsed().as_secs_f64();
+    if args.check {
+        check(&a, &c, args, model_time)
+    } else {
+        solve(&a, &c, args, model_time)
+    }
+}
+
+fn check(a: &[Matrix5<f64>], c: &Matrix5<f64>, args: &DesignArgs, model_time: f64) -> Result<String, DesignCmdError> {
+    let g = ObserverGains::load(&args.out)?;
+    let expected = input_hash(a, c, &g.options());
+    g.check_inputs(&expected)?;
+    let r = verify(a, c, &g)?;
+    Ok(format!(
+        "design --check: {} is current (input hash {}, {} rules, model built in {:.3} s)\n\
+         design: alpha = {} 1/s, eps = {}, P >= {} I, gain bound mu* = {:.6}, solver {} in {} iterations\n{r}\n",
+        args.out.display(),
+        g.input_hash,
+        a.len(),
+        model_time,
+        g.alpha,
+        g.epsilon,
+        g.p_min,
+        g.gain_bound,
+        g.solver_status,
+        g.iterations,
+    ))
+}
+
+#[cfg(not(feature = "design"))]
+fn solve(_a: &[Matrix5<f64>], _c: &Matrix5<f64>, _args: &DesignArgs, _model_time: f64) -> Result<String, DesignCmdError> {
+    Err(DesignCmdError::FeatureOff)
+}
+
+#[cfg(feature = "design")]
+fn solve(a: &[Matrix5<f64>], c: &Matrix5<f64>, args: &DesignArgs, model_time: f64) -> Result<String, DesignCmdError> {
+    use crate::observer::design::design;
+    let opts = DesignOptions { alpha: args.alpha, ..DesignOptions::default() };
+    let (g, rep) = design(a, c, &opts)?;
+    g.write(&args.out)?;
+    // read back what was written and check it the way the runtime will
+    let back = ObserverGains::load(&args.out)?;
+    back.check_inputs(&input_hash(a, c, &opts))?;
+    verify(a, c, &back)?;
+    Ok(format!("{rep}\nmodel built in {model_time:.3} s\nwrote {} (input hash {})\n", args.out.display(), g.input_hash))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn repo(p: &str) -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(p)
+    }
+
+    fn repo_args() -> DesignArgs {
+        DesignArgs { out: repo(DEFAULT_GAINS_PATH), vehicle: repo(DEFAULT_VEHICLE_PATH), ..DesignArgs::default() }
+    }
+
+    /// The shipped `params/observer_gains.toml` is current (hash) and verifies against the current
+    /// T-S model. No solver needed. If this fails after a model change, regenerate the file.
+    #[test]
+    fn shipped_gains_verify_against_the_current_model() {
+        let args = DesignArgs { check: true, ..repo_args() };
+        match run_design(&args) {
+            Ok(report) => eprintln!("{report}"),
+            Err(e) => panic!("{e}"),
+        }
+        let (a, c) = current_design_inputs(&args.vehicle).expect("model");
+        let g = ObserverGains::load_checked(&args.out, &a, &c).expect("runtime start-up check");
+        assert_eq!(g.l.len(), 256);
+    }
+
+    #[test]
+    fn bad_alpha_is_refused() {
+        let args = DesignArgs { alpha: f64::NAN, ..repo_args() };
+        assert!(matches!(run_design(&args), Err(DesignCmdError::Option(_))));
+    }
+
+    #[cfg(not(feature = "design"))]
+    #[test]
+    fn solve_without_the_feature_says_how_to_rebuild() {
+        let out = std::env::temp_dir().join(format!("auvspeed-nofeature-{}.toml", std::process::id()));
+        let e = run_design(&DesignArgs { out: out.clone(), ..repo_args() }).expect_err("no solver");
+        assert!(e.to_string().contains("rebuild with --features design"), "{e}");
+        assert!(!out.exists());
+    }
+
+    /// Regenerates the shipped file (run in release):
+    /// `cargo test --release --features design --lib regenerate_shipped_gains -- --ignored --nocapture`
+    /// (`cargo run --release --features design -- design` does the same once main.rs is wired).
+    #[cfg(feature = "design")]
+    #[test]
+    #[ignore]
+    fn regenerate_shipped_gains() {
+        match run_design(&repo_args()) {
+            Ok(report) => eprintln!("{report}"),
+            Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// The 256-rule design into a temporary file (not the shipped one); slow in debug.
+    #[cfg(feature = "design")]
+    #[test]
+    #[ignore]
+    fn design_256_rules_into_a_temporary_file() {
+        let out = std::env::temp_dir().join(format!("auvspeed-design-{}.toml", std::process::id()));
+        let report = run_design(&DesignArgs { out: out.clone(), ..repo_args() }).unwrap_or_else(|e| panic!("{e}"));
+        eprintln!("{report}");
+        let check = run_design(&DesignArgs { out: out.clone(), check: true, ..repo_args() }).unwrap_or_else(|e| panic!("{e}"));
+        eprintln!("{check}");
+        let _ = std::fs::remove_file(&out);
+    }
+}
