@@ -1,1 +1,20 @@
-//! (in progress)
+//! Eq. (3)–(12): the T-S fuzzy observer.
+//!
+//! | module | paper | concern |
+//! |---|---|---|
+//! | [`rules`] | eq. (3)–(8) | premises, memberships, 256 rules, weights, the affine collapse |
+//! | [`ts_observer`] | eq. (9)–(11) | the adaptive T-S observer at run time, the [`StateObserver`] trait |
+//! | [`baseline`] | — | single-model Luenberger observer at the nominal point (comparison) |
+//! | [`gains`] | eq. (11)–(12) | P, L_i, their file and independent verification |
+//! | `design` | eq. (12) | the offline LMI design (feature `design`) |
+
+pub mod baseline;
+pub mod rules;
+pub mod ts_observer;
+
+pub mod gains;
+#[cfg(feature = "design")] pub mod design;
+
+pub use baseline::LuenbergerObserver;
+pub use rules::{PremiseRanges, TsModel};
+pub use ts_observer::{Estimate, ObserverError, ObserverParams, ObserverStats, RuleGains, StateObserver, TsObserver};
