@@ -184,10 +184,10 @@ mod tests {
         }
     }
 
-    /// The 256-rule design into a temporary file (not the shipped one); slow in debug.
+    /// The 256-rule design of the current model into a temporary file (not the shipped one), then
+    /// `--check` of that file; ~0.6 s at the test profile's opt-level 1.
     #[cfg(feature = "design")]
     #[test]
-    #[ignore]
     fn design_256_rules_into_a_temporary_file() {
         let out = std::env::temp_dir().join(format!("auvspeed-design-{}.toml", std::process::id()));
         let report = run_design(&DesignArgs { out: out.clone(), ..repo_args() }).unwrap_or_else(|e| panic!("{e}"));
