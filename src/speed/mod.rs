@@ -1,1 +1,304 @@
-//! (in progress)
+//! Eq. (13)–(27): state-driven speed strategies, the speed PID and the switching law.
+//!
+//! | file | paper | what |
+//! |---|---|---|
+//! | [`lever`] | (13)–(15) | lever-plane strategy f1(r̂), r̂ in deg/s, |r̂| clamped to [0, m] |
+//! | [`vertical`] | (17)–(19) | vertical-plane strategy f2(ŵ, q̂, θ̂), bell in q̂ [deg/s], sign reading |
+//! | [`kept`] | (20)–(21) | speed kept at u_max / u_min; u_com ∈ [u_min, u_max] always |
+//! | [`pid`] | (16) | PID on e = u_com − û, conditional-integration anti-windup, thrust ∈ [0, 2000] N |
+//! | [`switching`] | (22)–(27) | Sun (2009) min-projection switching with a Hurwitz check and dwell time |
+//! | [`params`] | — | every tunable, with unit, range, default and reason |
+//!
+//! [`SpeedController::tick`] is one control tick: the switching law picks σ from
+//! χ = [û − u_com, ŵ, q̂, r̂, θ̂]; the active strategy's increment moves u_com (rate form, scaled by
+//! the caller's dt — the vehicle's timestamps, never the wall clock); u_com is clamped to
+//! [u_min, u_max]; e(t) = u_com(t+1) − û(t) (15)/(19)/(21) goes through the PID (16).
+//! The paper's two baselines are strategies too: [`StrategyKind::Pid`] (speed kept at SPD_CRUISE by
+//! the same PID) and [`StrategyKind::Thrust`] (thrust kept at THR_CRUISE).
+
+pub mod kept;
+pub mod lever;
+pub mod params;
+pub mod pid;
+pub mod switching;
+pub mod vertical;
+
+pub use params::SpeedParams;
+pub use pid::{AntiWindup, Pid, PidOutput};
+pub use switching::{LinearPlant, Mat5, SwitchingError, SwitchingLaw, Vec5};
+
+/// The state estimate the speed module needs (from the observer; θ from ATTITUDE). Body frame,
+/// NED conventions: θ > 0 nose up, w > 0 down the body z axis.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct SpeedInput {
+    /// û, surge, m/s.
+    pub u_mps: f64,
+    /// v̂, sway, m/s (not used by f1: DESIGN §3.7).
+    pub v_mps: f64,
+    /// ŵ, heave, m/s.
+    pub w_mps: f64,
+    /// q̂, pitch rate, rad/s.
+    pub q_rps: f64,
+    /// r̂, yaw rate, rad/s.
+    pub r_rps: f64,
+    /// θ̂, pitch, rad.
+    pub theta_rad: f64,
+}
+
+impl SpeedInput {
+    fn is_finite(&self) -> bool {
+        [self.u_mps, self.v_mps, self.w_mps, self.q_rps, self.r_rps, self.theta_rad].iter().all(|x| x.is_finite())
+    }
+}
+
+/// The strategy that produced an output.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+pub enum Strategy {
+    /// σ = 1: lever plane, (13)–(16).
+    LeverPlane,
+    /// σ = 2: vertical plane, (17)–(19).
+    VerticalPlane,
+    /// σ = 3: speed kept, (20)–(21).
+    SpeedKept,
+    /// Baseline: speed kept at SPD_CRUISE by the PID.
+    PidCruise,
+    /// Baseline: thrust kept at THR_CRUISE.
+    ThrustKept,
+}
+
+impl Strategy {
+    /// The switched strategy of index σ − 1 (0, 1, 2).
+    pub fn from_sigma_index(i: usize) -> Self {
+        match i {
+            0 => Strategy::LeverPlane,
+            1 => Strategy::VerticalPlane,
+            _ => Strategy::SpeedKept,
+        }
+    }
+    /// σ as in the paper (1, 2, 3) for the switched strategies, 0 for the baselines.
+    pub fn sigma(self) -> u8 {
+        match self {
+            Strategy::LeverPlane => 1,
+            Strategy::VerticalPlane => 2,
+            Strategy::SpeedKept => 3,
+            Strategy::PidCruise | Strategy::ThrustKept => 0,
+        }
+    }
+}
+
+/// Which controller runs (`--strategy switching|pid|thrust`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum StrategyKind {
+    /// The paper's method: f1 / f2 / kept under the switching law (default).
+    #[default]
+    Switching,
+    /// Baseline: speed kept at SPD_CRUISE by the PID.
+    Pid,
+    /// Baseline: thrust kept at THR_CRUISE.
+    Thrust,
+}
+
+impl std::str::FromStr for StrategyKind {
+    type Err = SpeedError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "switching" => Ok(StrategyKind::Switching),
+            "pid" => Ok(StrategyKind::Pid),
+            "thrust" => Ok(StrategyKind::Thrust),
+            other => Err(SpeedError::UnknownStrategy(other.to_string())),
+        }
+    }
+}
+
+/// Result of one control tick.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SpeedOutput {
+    /// Thrust command X_prop, N, within [thrust_min, thrust_max].
+    pub thrust_n: f64,
+    /// Speed command u_com(t+1), m/s (the thrust baseline reports û: it has no speed command).
+    pub u_com_mps: f64,
+    /// Strategy in force on this tick.
+    pub strategy: Strategy,
+    /// Whether σ changed on this tick.
+    pub switched: bool,
+}
+
+/// Errors of the speed module.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SpeedError {
+    /// A parameter outside its range.
+    #[error("parameter {name} = {value} outside [{min}, {max}]")]
+    OutOfRange {
+        /// Field name.
+        name: &'static str,
+        /// Offending value.
+        value: f64,
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
+    },
+    /// Parameters inconsistent with each other.
+    #[error("inconsistent parameters: {0}")]
+    Inconsistent(&'static str),
+    /// The switching law could not be built (e.g. A_0 not Hurwitz).
+    #[error("switching law: {0}")]
+    Switching(#[from] SwitchingError),
+    /// Unknown `--strategy` name.
+    #[error("unknown strategy {0:?} (expected switching, pid or thrust)")]
+    UnknownStrategy(String),
+}
+
+/// The speed controller: one [`tick`](Self::tick) per control period.
+#[derive(Debug, Clone)]
+pub struct SpeedController {
+    params: SpeedParams,
+    kind: StrategyKind,
+    pid: Pid,
+    law: Option<SwitchingLaw>,
+    u_com_mps: f64,
+    started: bool,
+    last: SpeedOutput,
+    rejected_ticks: u64,
+}
+
+impl SpeedController {
+    /// A controller with the default [`LinearPlant`] for the switching law.
+    pub fn new(params: SpeedParams, kind: StrategyKind) -> Result<Self, SpeedError> {
+        Self::with_plant(params, kind, &LinearPlant::default())
+    }
+
+    /// A controller whose switching matrices A_i come from `plant`
+    /// ([`switching::strategy_matrices`]). Fails on invalid parameters or when A_0 is not Hurwitz.
+    pub fn with_plant(params: SpeedParams, kind: StrategyKind, plant: &LinearPlant) -> Result<Self, SpeedError> {
+        params.validate()?;
+        let law = match kind {
+            StrategyKind::Switching => Some(SwitchingLaw::new(
+                switching::strategy_matrices(plant, &params),
+                [params.w_lever, params.w_vertical, params.w_kept],
+                params.dwell_s,
+            )?),
+            _ => None,
+        };
+        Self::build(params, kind, law)
+    }
+
+    /// A switching controller from explicit A_i (e.g. the observer model's linearisation).
+    pub fn with_matrices(params: SpeedParams, a: [Mat5; switching::N_STRATEGIES]) -> Result<Self, SpeedError> {
+        params.validate()?;
+        let law = SwitchingLaw::new(a, [params.w_lever, params.w_vertical, params.w_kept], params.dwell_s)?;
+        Self::build(params, StrategyKind::Switching, Some(law))
+    }
+
+    fn build(params: SpeedParams, kind: StrategyKind, law: Option<SwitchingLaw>) -> Result<Self, SpeedError> {
+        let pid = Pid::new(
+            params.kp_n_per_mps,
+            params.ki_n_per_m,
+            params.kd_n_per_mps2,
+            params.d_filter_s,
+            params.thrust_min_n,
+            params.thrust_max_n,
+        );
+        let u_com_mps = kept::clamp_command(params.spd_cruise_mps, params.u_min_mps, params.u_max_mps);
+        let strategy = match kind {
+            StrategyKind::Switching => Strategy::LeverPlane,
+            StrategyKind::Pid => Strategy::PidCruise,
+            StrategyKind::Thrust => Strategy::ThrustKept,
+        };
+        let last = SpeedOutput { thrust_n: 0.0, u_com_mps, strategy, switched: false };
+        Ok(Self { params, kind, pid, law, u_com_mps, started: false, last, rejected_ticks: 0 })
+    }
+
+    /// One control tick. `dt_s` is the time since the previous tick from the vehicle's timestamps.
+    ///
+    /// A tick with a non-finite input or a dt that is not finite and > 0 changes no state, is
+    /// counted in [`rejected_ticks`](Self::rejected_ticks) and returns the previous output (with
+    /// `switched = false`). A dt above `max_dt_s` is integrated as `max_dt_s`.
+    pub fn tick(&mut self, input: &SpeedInput, dt_s: f64) -> SpeedOutput {
+        if !(dt_s.is_finite() && dt_s > 0.0) || !input.is_finite() {
+            self.rejected_ticks += 1;
+            return SpeedOutput { switched: false, ..self.last };
+        }
+        let dt = dt_s.min(self.params.max_dt_s);
+        let p = &self.params;
+        if !self.started {
+            // bumpless start: the integral holds the cruise trim thrust
+            self.pid.reset_to(p.thr_cruise_n, 0.0, 0.0);
+            self.pid.clear_measurement();
+            self.started = true;
+        }
+        let out = match self.kind {
+            StrategyKind::Thrust => SpeedOutput {
+                thrust_n: p.thr_cruise_n.clamp(p.thrust_min_n, p.thrust_max_n),
+                u_com_mps: input.u_mps,
+                strategy: Strategy::ThrustKept,
+                switched: false,
+            },
+            StrategyKind::Pid => {
+                self.u_com_mps = kept::clamp_command(p.spd_cruise_mps, p.u_min_mps, p.u_max_mps);
+                let o = self.pid.update(self.u_com_mps, input.u_mps, dt);
+                SpeedOutput { thrust_n: o.thrust_n, u_com_mps: self.u_com_mps, strategy: Strategy::PidCruise, switched: false }
+            }
+            StrategyKind::Switching => {
+                let chi = Vec5::from([
+                    input.u_mps - self.u_com_mps,
+                    input.w_mps,
+                    input.q_rps,
+                    input.r_rps,
+                    input.theta_rad,
+                ]);
+                let (sigma, switched) = match self.law.as_mut() {
+                    Some(law) => law.step(&chi, dt),
+                    None => (2, false), // unreachable by construction; hold the speed
+                };
+                let strategy = Strategy::from_sigma_index(sigma);
+                // the active strategy's increment, (13) / (17) / (20)
+                let u_next = match strategy {
+                    Strategy::LeverPlane => self.u_com_mps + lever::increment_mps(input.r_rps, p.m_yaw_dps, p.k1_mps2, dt),
+                    Strategy::VerticalPlane => {
+                        self.u_com_mps + vertical::increment_mps(input.w_mps, input.q_rps, input.theta_rad, p, dt)
+                    }
+                    _ => kept::kept_command(self.u_com_mps, p.u_min_mps, p.u_max_mps),
+                };
+                self.u_com_mps = kept::clamp_command(u_next, p.u_min_mps, p.u_max_mps);
+                // (15)/(19)/(21): e(t) = u_com(t+1) − û(t), then (16)
+                let o = self.pid.update(self.u_com_mps, input.u_mps, dt);
+                SpeedOutput { thrust_n: o.thrust_n, u_com_mps: self.u_com_mps, strategy, switched }
+            }
+        };
+        self.last = out;
+        out
+    }
+
+    /// The parameters in force.
+    pub fn params(&self) -> &SpeedParams {
+        &self.params
+    }
+    /// Which controller runs.
+    pub fn kind(&self) -> StrategyKind {
+        self.kind
+    }
+    /// Current speed command, m/s.
+    pub fn u_com_mps(&self) -> f64 {
+        self.u_com_mps
+    }
+    /// Number of strategy switches so far (0 for the baselines).
+    pub fn switches(&self) -> u64 {
+        self.law.as_ref().map_or(0, |l| l.switches())
+    }
+    /// The switching law (None for the baselines).
+    pub fn law(&self) -> Option<&SwitchingLaw> {
+        self.law.as_ref()
+    }
+    /// Ticks rejected for a non-finite input or a bad dt.
+    pub fn rejected_ticks(&self) -> u64 {
+        self.rejected_ticks
+    }
+    /// The last output.
+    pub fn last_output(&self) -> SpeedOutput {
+        self.last
+    }
+}
+
+#[cfg(test)]
+mod tests;
