@@ -1,0 +1,265 @@
+use super::*;
+use crate::model::{ModelCoefficients, ObserverModel};
+use crate::observer::baseline::LuenbergerObserver;
+use crate::observer::rules::{PremiseRanges, SplitMix64, TsModel};
+use nalgebra::{Vector3, Vector5};
+
+fn model() -> ObserverModel {
+    ObserverModel::from_coefficients(ModelCoefficients::nps_auv_reference()).expect("model")
+}
+
+fn ts_observer(m: &ObserverModel, params: ObserverParams, x0: Vector5<f64>) -> TsObserver {
+    let ts = TsModel::build(m, &PremiseRanges::default());
+    let gains = RuleGains::pole_shift(&ts, 0.5);
+    TsObserver::new(ts, gains, params, x0).expect("observer")
+}
+
+/// A manoeuvre inside the envelope: thrust around trim, rudder and stern planes as sines.
+fn input(t: f64) -> Vector3<f64> {
+    let deg = std::f64::consts::PI / 180.0;
+    Vector3::new(
+        250.0 + 60.0 * (0.05 * t).sin(),
+        15.0 * deg * (2.0 * std::f64::consts::PI * t / 25.0).sin(),
+        8.0 * deg * (2.0 * std::f64::consts::PI * t / 17.0).sin(),
+    )
+}
+
+/// Truth: ẋ = f(x, τ) + d, RK4 with 5 sub-steps per sample, τ held over the sample.
+fn plant_step(m: &ObserverModel, x: &Vector5<f64>, tau: &Vector3<f64>, d: &Vector5<f64>, dt: f64) -> Vector5<f64> {
+    let f = |x: &Vector5<f64>| m.f(x, tau) + d;
+    let mut x = *x;
+    for _ in 0..5 {
+        x = rk4_step(&f, &x, dt / 5.0);
+    }
+    x
+}
+
+struct Run {
+    err_end: f64,
+    err_rms_last_half: f64,
+    theta_max_first: f64,
+    theta_max_second: f64,
+    a_hat_end: Vector5<f64>,
+}
+
+fn run(obs: &mut dyn StateObserver, adaptive_norm: &dyn Fn(&dyn StateObserver) -> f64, d: Vector5<f64>, t_end: f64, noise: f64) -> Run {
+    let m = model();
+    let dt = 0.02;
+    let mut x = Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0);
+    let mut rng = SplitMix64(7);
+    let n = (t_end / dt) as usize;
+    let mut sq = 0.0;
+    let mut cnt = 0usize;
+    let (mut th1, mut th2): (f64, f64) = (0.0, 0.0);
+    let mut err_end = 0.0;
+    for k in 0..n {
+        let t = k as f64 * dt;
+        let tau = input(t);
+        x = plant_step(&m, &x, &tau, &d, dt);
+        let y = x + Vector5::from_fn(|_, _| noise * (2.0 * rng.next_f64() - 1.0));
+        let est = obs.update(&y, &tau, dt).expect("update").x_hat;
+        let e = (est - x).norm();
+        if k >= n / 2 {
+            sq += e * e;
+            cnt += 1;
+        }
+        let th = adaptive_norm(obs);
+        if k < n / 2 { th1 = th1.max(th) } else { th2 = th2.max(th) }
+        err_end = e;
+    }
+    Run {
+        err_end,
+        err_rms_last_half: (sq / cnt.max(1) as f64).sqrt(),
+        theta_max_first: th1,
+        theta_max_second: th2,
+        a_hat_end: obs.estimate().a_hat,
+    }
+}
+
+fn no_theta(_: &dyn StateObserver) -> f64 {
+    0.0
+}
+
+#[test]
+fn converges_on_the_model_itself_from_0_3_mps_off() {
+    let m = model();
+    let x0 = Vector5::new(2.3, 0.0, 0.0, 0.0, 0.0); // truth starts at 2.0 m/s
+    let mut o = ts_observer(&m, ObserverParams::default(), x0);
+    let r = run(&mut o, &no_theta, Vector5::zeros(), 20.0, 0.0);
+    println!("T-S observer on its own model: |e| after 20 s = {:.2e}, RMS over 10-20 s = {:.2e}", r.err_end, r.err_rms_last_half);
+    assert!(r.err_end < 2e-3, "{}", r.err_end);
+    // convergence rate: after 10 s the initial 0.3 m/s must be down by e^{-αt}-ish (α = 0.5)
+    let mut o = ts_observer(&m, ObserverParams { adaptive: false, ..Default::default() }, x0);
+    let r2 = run(&mut o, &no_theta, Vector5::zeros(), 10.0, 0.0);
+    println!("  without adaptation: |e| after 10 s = {:.2e}", r2.err_end);
+    // what remains without adaptation is the T-S approximation error (≈1e-2 m/s² here) over α
+    assert!(r2.err_end < 1.5e-2, "{}", r2.err_end);
+}
+
+#[test]
+fn collapsed_and_per_rule_blends_give_the_same_estimates() {
+    let m = model();
+    let x0 = Vector5::new(2.3, 0.05, 0.0, 0.0, 0.0);
+    let mut a = ts_observer(&m, ObserverParams::default(), x0);
+    let mut b = ts_observer(&m, ObserverParams { blend: BlendMode::PerRule, ..Default::default() }, x0);
+    assert!(a.gains_are_sparse());
+    let mut x = Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0);
+    for k in 0..500 {
+        let tau = input(k as f64 * 0.02);
+        x = plant_step(&m, &x, &tau, &Vector5::zeros(), 0.02);
+        let ea = a.update(&x, &tau, 0.02).unwrap().x_hat;
+        let eb = b.update(&x, &tau, 0.02).unwrap().x_hat;
+        assert!((ea - eb).amax() < 1e-11, "step {k}: {}", (ea - eb).amax());
+    }
+}
+
+#[test]
+fn rejects_non_finite_inputs_and_bad_dt_and_counts_them() {
+    let m = model();
+    let x0 = Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0);
+    let mut o = ts_observer(&m, ObserverParams::default(), x0);
+    let tau = Vector3::new(220.0, 0.0, 0.0);
+    let before = *o.estimate();
+    let mut y = x0;
+    y[3] = f64::NAN;
+    assert!(matches!(o.update(&y, &tau, 0.02), Err(ObserverError::NonFiniteInput { .. })));
+    assert!(matches!(o.update(&x0, &Vector3::new(f64::INFINITY, 0.0, 0.0), 0.02), Err(ObserverError::NonFiniteInput { .. })));
+    assert!(matches!(o.update(&x0, &tau, -0.02), Err(ObserverError::InvalidDt { .. })));
+    assert!(matches!(o.update(&x0, &tau, 0.0), Err(ObserverError::InvalidDt { .. })));
+    assert!(matches!(o.update(&x0, &tau, f64::NAN), Err(ObserverError::InvalidDt { .. })));
+    assert!(matches!(o.predict(f64::NAN), Err(ObserverError::InvalidDt { .. })));
+    assert_eq!(o.stats().rejected, 6);
+    assert_eq!(o.stats().updates, 0);
+    assert_eq!(*o.estimate(), before, "a rejected sample leaves the estimate alone");
+    assert!(o.update(&x0, &tau, 0.02).is_ok());
+}
+
+#[test]
+fn non_finite_estimate_resets_to_the_measurement_and_reports_it() {
+    let m = model();
+    let x0 = Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0);
+    let mut o = ts_observer(&m, ObserverParams::default(), x0);
+    let tau = Vector3::new(220.0, 0.0, 0.0);
+    let huge = Vector5::new(1e300, 1e300, -1e300, 1e300, 1e300); // finite, but the step overflows
+    let r = o.update(&huge, &tau, 0.02);
+    assert!(matches!(r, Err(ObserverError::EstimateReset { resets: 1 })), "{r:?}");
+    assert_eq!(o.stats().resets, 1);
+    let e = o.estimate();
+    assert!(e.x_hat.iter().all(|v| v.is_finite()));
+    let (ad, bd, a) = o.adaptive_estimates();
+    assert!(ad.amax() == 0.0 && bd.amax() == 0.0 && a.amax() == 0.0);
+    // and it carries on normally afterwards
+    o.reset(&x0);
+    assert!(o.update(&x0, &tau, 0.02).is_ok());
+}
+
+#[test]
+fn predict_without_measurements_and_reinit_after_a_gap() {
+    let m = model();
+    let (x0, tau0) = m.trim(2.0);
+    let mut o = ts_observer(&m, ObserverParams::default(), x0);
+    for _ in 0..50 {
+        o.update(&x0, &tau0, 0.02).unwrap();
+    }
+    for _ in 0..10 {
+        o.predict(0.02).unwrap();
+    }
+    let e = *o.estimate();
+    assert!((e.since_measurement_s - 0.2).abs() < 1e-12);
+    assert!((e.x_hat - x0).amax() < 1e-3, "{}", e.x_hat);
+    assert_eq!(o.stats().predictions, 10);
+    // a 5 s gap: re-initialised from y
+    let y = Vector5::new(2.2, 0.01, 0.0, 0.0, 0.0);
+    let e = o.update(&y, &tau0, 5.0).unwrap();
+    assert_eq!(e.x_hat, y);
+    assert_eq!(e.since_measurement_s, 0.0);
+    assert_eq!(o.stats().reinits, 1);
+}
+
+#[test]
+fn leakage_keeps_adaptive_estimates_bounded_under_a_constant_disturbance() {
+    let m = model();
+    let d = Vector5::new(0.02, -0.01, 0.015, 0.004, -0.003); // m/s², rad/s²
+    let theta = |o: &dyn StateObserver| o.estimate().disturbance.norm();
+    let x0 = Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0);
+    let noise = 0.005;
+    let mut with = ts_observer(&m, ObserverParams::default(), x0);
+    let adaptive_norm = |o: &TsObserver| {
+        let (ad, bd, a) = o.adaptive_estimates();
+        (ad.norm_squared() + bd.norm_squared() + a.norm_squared()).sqrt()
+    };
+    // run manually to watch the parameter norm
+    let dt = 0.02;
+    let mut x = x0;
+    let mut rng = SplitMix64(11);
+    let n = (600.0 / dt) as usize;
+    let (mut th1, mut th2): (f64, f64) = (0.0, 0.0);
+    let (mut sq_with, mut sq_without, mut cnt) = (0.0, 0.0, 0);
+    let mut without = ts_observer(&m, ObserverParams { adaptive: false, ..Default::default() }, x0);
+    for k in 0..n {
+        let tau = input(k as f64 * dt);
+        x = plant_step(&m, &x, &tau, &d, dt);
+        let y = x + Vector5::from_fn(|_, _| noise * (2.0 * rng.next_f64() - 1.0));
+        let e1 = with.update(&y, &tau, dt).unwrap().x_hat - x;
+        let e0 = without.update(&y, &tau, dt).unwrap().x_hat - x;
+        let th = adaptive_norm(&with);
+        if k < n / 2 { th1 = th1.max(th) } else { th2 = th2.max(th) }
+        if k > n / 2 {
+            sq_with += e1.norm_squared();
+            sq_without += e0.norm_squared();
+            cnt += 1;
+        }
+    }
+    let rms_with = (sq_with / cnt as f64).sqrt();
+    let rms_without = (sq_without / cnt as f64).sqrt();
+    let dist = with.estimate().disturbance;
+    println!(
+        "constant disturbance {d:?}: ||theta|| max 0-300 s {th1:.3}, 300-600 s {th2:.3}; RMS error {rms_with:.2e} (adaptive) vs {rms_without:.2e} (none); estimated disturbance {:?}; theta-norm of disturbance estimate {:.3}",
+        dist.as_slice(),
+        theta(&with)
+    );
+    assert!(th2.is_finite() && th2 < 1.0, "bounded: {th2}");
+    assert!(th2 <= 1.05 * th1 + 1e-3, "no drift: first half {th1}, second half {th2}");
+    assert!(rms_with < rms_without, "adaptation helps: {rms_with} vs {rms_without}");
+    // the estimated disturbance points the right way
+    assert!((dist - d).norm() < 0.5 * d.norm(), "{dist} vs {d}");
+}
+
+#[test]
+fn baseline_luenberger_converges_and_shares_the_api() {
+    let m = model();
+    let x0 = Vector5::new(2.3, 0.0, 0.0, 0.0, 0.0);
+    let mut b = LuenbergerObserver::at_nominal(&m, 2.0, 0.5, x0).expect("baseline");
+    // straight and level at the nominal point: exact model, converges like e^{-0.5 t}
+    let (xt, tau0) = m.trim(2.0);
+    for _ in 0..1000 {
+        b.update(&xt, &tau0, 0.02).unwrap();
+    }
+    let e = (b.estimate().x_hat - xt).norm();
+    assert!(e < 0.3 * (-0.5f64 * 20.0).exp() * 1.01 + 1e-9, "{e}");
+    // eigenvalues of A0 − L0 at −λ
+    let f = b.a0() - b.l0();
+    assert!((f + Matrix5::identity() * 0.5).amax() < 1e-12);
+    // the manoeuvre: both observers, same API (trait objects)
+    let mut ts = ts_observer(&m, ObserverParams::default(), x0);
+    let rt = run(&mut ts, &no_theta, Vector5::zeros(), 60.0, 0.0);
+    let mut b = LuenbergerObserver::at_nominal(&m, 2.0, 0.5, x0).unwrap();
+    let rb = run(&mut b, &no_theta, Vector5::zeros(), 60.0, 0.0);
+    println!("manoeuvre, RMS error 30-60 s: T-S {:.2e}, nominal Luenberger {:.2e}", rt.err_rms_last_half, rb.err_rms_last_half);
+    assert!(rb.err_rms_last_half < 0.1, "baseline stays reasonable: {}", rb.err_rms_last_half);
+    assert!(rt.err_rms_last_half < rb.err_rms_last_half);
+    // rejection behaviour is shared
+    assert!(b.update(&Vector5::repeat(f64::NAN), &tau0, 0.02).is_err());
+    assert_eq!(b.stats().rejected, 1);
+    let _ = (rt.theta_max_first, rt.theta_max_second, rt.a_hat_end);
+}
+
+#[test]
+fn gains_of_the_wrong_size_are_refused() {
+    let m = model();
+    let ts = TsModel::build(&m, &PremiseRanges::default());
+    let mut g = RuleGains::pole_shift(&ts, 0.5);
+    g.l.pop();
+    let r = TsObserver::new(ts, g, ObserverParams::default(), Vector5::zeros());
+    assert!(matches!(r, Err(ObserverError::GainCount { expected: 256, got: 255 })));
+}
