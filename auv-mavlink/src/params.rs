@@ -1,0 +1,164 @@
+//! The declarative parameter table (ArduPilot style: one named, documented, bounded value per
+//! tunable) and the current values over it.
+//!
+//! A program writes its table once as a `static` slice of [`ParamDef`]; [`ParamSet`] holds the
+//! values in table order, which is also `PARAM_VALUE.param_index`, so the order must not change
+//! while a ground station is connected (mavlink.io parameter protocol: the set is fixed after the
+//! first read). The API mirrors `auv-sitl`'s `autopilot::params::ParamSet` (`len`, `is_empty`,
+//! `def`, `index_of`, `get`, `set`) so the vehicle can move onto this crate without changing its
+//! call sites; the only difference is that the table is passed to [`ParamSet::new`].
+
+use std::fmt;
+
+/// One tunable.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamDef {
+    /// ≤ 16 characters, upper case, digits and `_` (MAVLink param_id).
+    pub name: &'static str,
+    pub unit: &'static str,
+    pub min: f32,
+    pub max: f32,
+    pub default: f32,
+    pub description: &'static str,
+}
+
+impl fmt::Display for ParamDef {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{} = {} {} [{}, {}]: {}", self.name, self.default, self.unit, self.min, self.max, self.description)
+    }
+}
+
+/// Why a value was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    #[error("unknown parameter {0}")]
+    Unknown(String),
+    #[error("{name} = {value} is outside [{min}, {max}]")]
+    OutOfRange { name: &'static str, value: f32, min: f32, max: f32 },
+}
+
+/// Checks a table once (tests and start-up): names ≤ 16 chars of `A-Z0-9_`, unique, finite
+/// bounds with min ≤ default ≤ max, unit and description present.
+pub fn validate_table(table: &[ParamDef]) -> Result<(), String> {
+    for (i, d) in table.iter().enumerate() {
+        if d.name.is_empty() || d.name.len() > 16 {
+            return Err(format!("{}: name must be 1..=16 characters", d.name));
+        }
+        if !d.name.chars().all(|c| c.is_ascii_uppercase() || c.is_ascii_digit() || c == '_') {
+            return Err(format!("{}: name must be upper case ASCII, digits and _", d.name));
+        }
+        if !(d.min.is_finite() && d.max.is_finite() && d.min <= d.default && d.default <= d.max) {
+            return Err(format!("{d}: bounds must be finite with min <= default <= max"));
+        }
+        if d.unit.is_empty() || d.description.is_empty() {
+            return Err(format!("{}: unit and description are required", d.name));
+        }
+        if table[..i].iter().any(|o| o.name == d.name) {
+            return Err(format!("{}: duplicate name", d.name));
+        }
+    }
+    Ok(())
+}
+
+/// A table and its current values; the order is fixed (PARAM_VALUE.param_index).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamSet {
+    table: &'static [ParamDef],
+    values: Vec<f32>,
+}
+
+impl ParamSet {
+    /// All parameters at their defaults.
+    pub fn new(table: &'static [ParamDef]) -> Self {
+        Self { table, values: table.iter().map(|d| d.default).collect() }
+    }
+    pub fn table(&self) -> &'static [ParamDef] {
+        self.table
+    }
+    pub fn len(&self) -> usize {
+        self.values.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.values.is_empty()
+    }
+    pub fn def(&self, index: usize) -> Option<&'static ParamDef> {
+        self.table.get(index)
+    }
+    /// Index of `name`; MAVLink param_ids are upper case, but a ground station typing lower case is
+    /// forgiven. Trailing NULs (a 16-byte param_id) are ignored.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        let name = name.trim_end_matches('\0');
+        self.table.iter().position(|d| d.name.eq_ignore_ascii_case(name))
+    }
+    pub fn get(&self, index: usize) -> Option<f32> {
+        self.values.get(index).copied()
+    }
+    /// The value of `name`, if it exists.
+    pub fn get_by_name(&self, name: &str) -> Option<f32> {
+        self.index_of(name).and_then(|i| self.get(i))
+    }
+    /// The value at `index` widened to f64 for the control loops (NaN for an index out of the
+    /// table, which a typed index of the owning program cannot produce).
+    pub fn value(&self, index: usize) -> f64 {
+        self.values.get(index).map_or(f64::NAN, |v| f64::from(*v))
+    }
+    /// Set by name; out-of-range or non-finite values are refused and the old value kept. Returns the
+    /// value now in force.
+    pub fn set(&mut self, name: &str, value: f32) -> Result<f32, ParamError> {
+        let i = self.index_of(name).ok_or_else(|| ParamError::Unknown(name.trim_end_matches('\0').to_string()))?;
+        self.set_index(i, value)
+    }
+    /// Set by index (same checks as [`ParamSet::set`]).
+    pub fn set_index(&mut self, index: usize, value: f32) -> Result<f32, ParamError> {
+        let d = self.table.get(index).ok_or_else(|| ParamError::Unknown(format!("#{index}")))?;
+        // NaN fails both comparisons, so `!(..)` catches it with the infinities.
+        if !(value >= d.min && value <= d.max) {
+            return Err(ParamError::OutOfRange { name: d.name, value, min: d.min, max: d.max });
+        }
+        self.values[index] = value;
+        Ok(value)
+    }
+    /// (definition, value) in table order.
+    pub fn iter(&self) -> impl Iterator<Item = (&'static ParamDef, f32)> + '_ {
+        self.table.iter().zip(self.values.iter().copied())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    static T: &[ParamDef] = &[
+        ParamDef { name: "SPD_CRUISE", unit: "m/s", min: 0.5, max: 4.0, default: 2.0, description: "cruise" },
+        ParamDef { name: "A_SIXTEEN_CHARS_", unit: "1", min: -1.0, max: 1.0, default: 0.0, description: "16 chars" },
+    ];
+
+    #[test]
+    fn table_and_api() {
+        validate_table(T).unwrap();
+        let mut s = ParamSet::new(T);
+        assert_eq!(s.len(), 2);
+        assert!(!s.is_empty());
+        assert_eq!(s.index_of("spd_cruise\0\0"), Some(0));
+        assert_eq!(s.get(0), Some(2.0));
+        assert_eq!(s.set("SPD_CRUISE", 2.5), Ok(2.5));
+        for bad in [f32::NAN, f32::INFINITY, 4.01, 0.0] {
+            assert!(matches!(s.set("SPD_CRUISE", bad), Err(ParamError::OutOfRange { name: "SPD_CRUISE", .. })));
+        }
+        assert_eq!(s.value(0), 2.5);
+        assert_eq!(s.set("NOPE", 1.0), Err(ParamError::Unknown("NOPE".into())));
+        assert_eq!(s.def(2), None);
+        assert!(s.value(9).is_nan());
+    }
+
+    #[test]
+    fn validate_rejects_bad_tables() {
+        static LONG: &[ParamDef] =
+            &[ParamDef { name: "SEVENTEEN_CHARS_X", unit: "1", min: 0.0, max: 1.0, default: 0.0, description: "x" }];
+        static LOWER: &[ParamDef] = &[ParamDef { name: "lower", unit: "1", min: 0.0, max: 1.0, default: 0.0, description: "x" }];
+        static DEF: &[ParamDef] = &[ParamDef { name: "X", unit: "1", min: 0.0, max: 1.0, default: 2.0, description: "x" }];
+        assert!(validate_table(LONG).is_err());
+        assert!(validate_table(LOWER).is_err());
+        assert!(validate_table(DEF).is_err());
+    }
+}
