@@ -18,8 +18,7 @@ use super::link::{EndpointId, Inbound};
 use super::tlog::Tlog;
 use super::{Pace, RunSummary, VehicleConfig, VehicleError};
 use crate::autopilot::{Event, MissionState as ApMissionState, Mode, SpeedSetpoint};
-use crate::mission::{FRAME_GLOBAL, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem, MissionLimits, deg_to_e7};
-use crate::plant::Plant;
+use crate::mission::{FRAME_GLOBAL, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem, deg_to_e7};
 use crate::sim::Sim;
 
 const COMPID: u8 = 1;
@@ -274,7 +273,6 @@ pub(crate) fn run_thread(
 struct Core {
     sysid: u8,
     sim: Sim,
-    plant: Plant,
     enc: Encoder,
     stats: Arc<LinkStats>,
     rx: Receiver<Inbound>,
@@ -301,16 +299,12 @@ struct Core {
     statustext_id: u16,
     last_state: (Mode, bool),
     last_mission_current: (u16, ApMissionState, usize),
-    limits: MissionLimits,
     start_mission: bool,
     initial_mission: Option<Vec<MissionItem>>,
 }
 
 impl Core {
     fn new(cfg: VehicleConfig, rx: Receiver<Inbound>, stats: Arc<LinkStats>, stop: Arc<AtomicBool>) -> Result<Self, VehicleError> {
-        let vf = vehicle_file::VehicleFile::load(&cfg.sim.vehicle_file)
-            .map_err(|e| VehicleError::Sim(format!("{}: {e}", cfg.sim.vehicle_file.display())))?;
-        let plant = Plant::new(&vf).map_err(|e| VehicleError::Sim(e.to_string()))?;
         let physics_hz = cfg.sim.physics_hz.max(1);
         let sim = Sim::new(cfg.sim.clone()).map_err(|e| VehicleError::Sim(e.to_string()))?;
         let period_us = (1e6 * f64::from(sim.steps_per_control().max(1)) / f64::from(physics_hz)).round() as u64;
@@ -332,7 +326,6 @@ impl Core {
         Ok(Core {
             sysid: cfg.sysid,
             sim,
-            plant,
             enc: Encoder::new(cfg.sysid, COMPID),
             stats,
             rx,
@@ -359,7 +352,6 @@ impl Core {
             statustext_id: 0,
             last_state: (Mode::Manual, false),
             last_mission_current: (u16::MAX, ApMissionState::Unknown, usize::MAX),
-            limits: MissionLimits::default(),
             start_mission: cfg.start_mission,
             initial_mission: cfg.mission,
         })
@@ -445,6 +437,9 @@ impl Core {
         if let Some(t) = self.tlog.as_mut() {
             t.flush();
         }
+        if let Err(e) = self.sim.finish() {
+            tracing::error!("truth log: {e}");
+        }
         RunSummary {
             sim_time_us: self.now_us(),
             state_hash: self.sim.state_hash(),
@@ -458,7 +453,7 @@ impl Core {
     fn startup(&mut self) {
         if let Some(items) = self.initial_mission.take() {
             for it in &items {
-                if let Err(e) = it.validate(&self.limits) {
+                if let Err(e) = it.validate(&self.sim.autopilot().mission_limits()) {
                     tracing::error!("--mission: {e}; mission not loaded");
                     return;
                 }
@@ -1128,7 +1123,7 @@ impl Core {
             self.reject(&format!("{field} = {normalised} (finite, -1..1)"));
             return false;
         }
-        let n = f64::from(normalised.max(0.0)) * self.plant.max_thrust_n();
+        let n = f64::from(normalised.max(0.0)) * self.sim.plant().max_thrust_n();
         let now = self.now_us();
         self.sim.autopilot_mut().companion_setpoint(SpeedSetpoint::ThrustN(n), now);
         true
@@ -1307,7 +1302,7 @@ impl Core {
             y,
             z: f32_at(&p, 24),
         };
-        if let Err(e) = item.validate(&self.limits) {
+        if let Err(e) = item.validate(&self.sim.autopilot().mission_limits()) {
             let code = e.field.mission_result();
             self.fail_upload(ep, src, code, &e.to_string());
             return;
@@ -1563,7 +1558,7 @@ impl Core {
     }
 
     fn thrust_n(&self) -> f64 {
-        self.plant.rpm_to_thrust(self.sim.measurements().shaft_rpm)
+        self.sim.plant().rpm_to_thrust(self.sim.measurements().shaft_rpm)
     }
 
     /// The current value of message `mid`, if this vehicle provides it.

@@ -252,17 +252,7 @@ impl VehicleConfig {
 
     /// A SimConfig with this module's defaults (100 Hz physics, 50 Hz control, the paper's limits).
     pub fn default_sim(vehicle_file: PathBuf) -> SimConfig {
-        SimConfig {
-            vehicle_file,
-            seed: 1,
-            truth_sensors: false,
-            current: Current { speed_mps: 0.25, direction_rad: 0.0, vertical_mps: 0.0 },
-            home: Home { lat_deg: 36.8, lon_deg: -121.9 },
-            physics_hz: 100,
-            control_hz: 50,
-            mss_limits: false,
-            truth_log: None,
-        }
+        SimConfig::new(vehicle_file)
     }
 }
 

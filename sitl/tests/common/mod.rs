@@ -1,0 +1,295 @@
+//! A small MAVLink test client over real UDP on loopback, and helpers to start the vehicle in-process.
+//!
+//! Each client binds 127.0.0.1:0; the vehicle gets one `udpout:` link per client (the usual SITL layout:
+//! the vehicle sends first, so there is no "who speaks first" problem). Every wait is bounded; nothing
+//! sleeps to synchronise.
+#![allow(dead_code)]
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use auv_sitl::sim::SimConfig;
+use auv_sitl::vehicle::frame::{Encoder, Frame, FrameScanner, LinkStats, crc_accumulate};
+use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig, VehicleHandle, spawn};
+use mavlink::Message;
+use mavlink::dialects::common::*;
+use tokio::net::UdpSocket;
+use tokio::time::{Instant, timeout_at};
+
+pub const WAIT: Duration = Duration::from_secs(10);
+
+pub fn repo_path(rel: &str) -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join(rel)
+}
+
+pub fn init_tracing() {
+    let _ = tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).with_test_writer().try_init();
+}
+
+pub struct Client {
+    pub sock: UdpSocket,
+    pub vehicle: Option<SocketAddr>,
+    pub enc: Encoder,
+    scanner: FrameScanner,
+    stats: LinkStats,
+    queue: std::collections::VecDeque<Frame>,
+    buf: Vec<u8>,
+}
+
+impl Client {
+    pub async fn bind(sysid: u8, compid: u8) -> Client {
+        let sock = UdpSocket::bind("127.0.0.1:0").await.expect("bind client");
+        Client {
+            sock,
+            vehicle: None,
+            enc: Encoder::new(sysid, compid),
+            scanner: FrameScanner::new(),
+            stats: LinkStats::default(),
+            queue: Default::default(),
+            buf: vec![0; 65536],
+        }
+    }
+
+    pub fn addr(&self) -> SocketAddr {
+        self.sock.local_addr().expect("local addr")
+    }
+
+    /// Next frame from the vehicle before `deadline`.
+    pub async fn next_frame(&mut self, deadline: Instant) -> Option<Frame> {
+        loop {
+            if let Some(f) = self.queue.pop_front() {
+                return Some(f);
+            }
+            let (n, from) = timeout_at(deadline, self.sock.recv_from(&mut self.buf)).await.ok()?.ok()?;
+            self.vehicle.get_or_insert(from);
+            let mut out = Vec::new();
+            self.scanner.push_datagram(&self.buf[..n], &self.stats, &mut out);
+            self.queue.extend(out);
+        }
+    }
+
+    /// Waits (bounded) for the first frame `f` maps to `Some`.
+    pub async fn wait_for<T>(&mut self, within: Duration, mut f: impl FnMut(&Frame, Option<&MavMessage>) -> Option<T>) -> Option<T> {
+        let deadline = Instant::now() + within;
+        loop {
+            let fr = self.next_frame(deadline).await?;
+            let msg = if fr.known { fr.decode().ok() } else { None };
+            if let Some(t) = f(&fr, msg.as_ref()) {
+                return Some(t);
+            }
+        }
+    }
+
+    pub async fn wait_msg<T>(&mut self, within: Duration, mut f: impl FnMut(&MavMessage) -> Option<T>) -> Option<T> {
+        self.wait_for(within, |fr, m| if fr.sysid == 1 && fr.compid == 1 { m.and_then(&mut f) } else { None }).await
+    }
+
+    pub async fn send_bytes(&self, bytes: &[u8]) {
+        let to = self.vehicle.expect("vehicle address known (wait for a heartbeat first)");
+        self.sock.send_to(bytes, to).await.expect("send");
+    }
+
+    pub async fn send(&mut self, msg: &MavMessage) {
+        let b = self.enc.encode(msg);
+        self.send_bytes(&b).await;
+    }
+
+    /// A MAVLink 1 frame of `msg`.
+    pub fn encode_v1(&mut self, msg: &MavMessage, seq: u8) -> Vec<u8> {
+        let mut payload = [0u8; 255];
+        let n = msg.ser(mavlink::MavlinkVersion::V1, &mut payload);
+        let mut f = vec![0xFE, n as u8, seq, self.enc.sysid, self.enc.compid, msg.message_id() as u8];
+        f.extend_from_slice(&payload[..n]);
+        let mut crc = crc_accumulate(0xffff, &f[1..]);
+        crc = crc_accumulate(crc, &[MavMessage::extra_crc(msg.message_id())]);
+        f.extend_from_slice(&crc.to_le_bytes());
+        f
+    }
+
+    pub async fn heartbeat(&mut self) {
+        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_GCS,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
+        self.send(&hb).await;
+    }
+
+    /// Waits for the vehicle's heartbeat (learns its address) and answers with ours.
+    pub async fn connect(&mut self) -> HEARTBEAT_DATA {
+        let hb = self
+            .wait_msg(WAIT, |m| if let MavMessage::HEARTBEAT(h) = m { Some(h.clone()) } else { None })
+            .await
+            .expect("vehicle heartbeat");
+        self.heartbeat().await;
+        hb
+    }
+
+    pub fn command_long_msg(cmd: MavCmd, p: [f32; 7]) -> MavMessage {
+        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: p[0],
+            param2: p[1],
+            param3: p[2],
+            param4: p[3],
+            param5: p[4],
+            param6: p[5],
+            param7: p[6],
+            command: cmd,
+            target_system: 1,
+            target_component: 0,
+            confirmation: 0,
+        })
+    }
+
+    /// Sends a COMMAND_LONG with any command id (patched into the payload) and returns the ACK result.
+    pub async fn command_raw(&mut self, cmd: u16, p: [f32; 7]) -> Option<u8> {
+        let m = Self::command_long_msg(MavCmd::MAV_CMD_NAV_WAYPOINT, p);
+        let bytes = self.enc.encode_patched(&m, 33, |pl| pl[28..30].copy_from_slice(&cmd.to_le_bytes()));
+        self.send_bytes(&bytes).await;
+        self.wait_ack(cmd).await
+    }
+
+    /// Reads a COMMAND_ACK for `cmd` from raw bytes (the command may be unknown to the crate).
+    pub async fn wait_ack(&mut self, cmd: u16) -> Option<u8> {
+        self.wait_for(WAIT, |fr, _| {
+            if fr.msgid == 77 && fr.compid == 1 {
+                let p = fr.payload_padded(10);
+                (u16::from_le_bytes([p[0], p[1]]) == cmd).then_some(p[2])
+            } else {
+                None
+            }
+        })
+        .await
+    }
+
+    pub async fn command(&mut self, cmd: MavCmd, p: [f32; 7]) -> Option<u8> {
+        let m = Self::command_long_msg(cmd, p);
+        self.send(&m).await;
+        self.wait_ack(cmd as u16).await
+    }
+
+    /// MISSION_ACK result code (raw byte) from the vehicle.
+    pub async fn wait_mission_ack(&mut self) -> Option<u8> {
+        self.wait_for(WAIT, |fr, _| (fr.msgid == 47 && fr.compid == 1).then(|| fr.payload_padded(4)[2])).await
+    }
+
+    /// Uploads items (as MISSION_ITEM_INT, answering MISSION_REQUEST_INT); returns the final MISSION_ACK code.
+    pub async fn upload(&mut self, items: &[auv_sitl::mission::MissionItem]) -> Option<u8> {
+        let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: 1,
+            target_component: 0,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            opaque_id: 0,
+        });
+        self.send(&count).await;
+        loop {
+            enum Next {
+                Req(u16),
+                Ack(u8),
+            }
+            let next = self
+                .wait_for(WAIT, |fr, m| match (fr.msgid, m) {
+                    (51, Some(MavMessage::MISSION_REQUEST_INT(r))) => Some(Next::Req(r.seq)),
+                    (47, _) if fr.compid == 1 => Some(Next::Ack(fr.payload_padded(4)[2])),
+                    _ => None,
+                })
+                .await?;
+            match next {
+                Next::Ack(code) => return Some(code),
+                Next::Req(seq) => {
+                    let it = items.get(usize::from(seq))?;
+                    let bytes = self.item_int_bytes(it);
+                    self.send_bytes(&bytes).await;
+                }
+            }
+        }
+    }
+
+    pub fn item_int_bytes(&mut self, it: &auv_sitl::mission::MissionItem) -> Vec<u8> {
+        let m = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+            param1: it.param1,
+            param2: it.param2,
+            param3: it.param3,
+            param4: it.param4,
+            x: it.x,
+            y: it.y,
+            z: it.z,
+            seq: it.seq,
+            target_system: 1,
+            target_component: 0,
+            current: u8::from(it.current),
+            autocontinue: u8::from(it.autocontinue),
+            ..Default::default()
+        });
+        let (cmd, frame) = (it.command, it.frame);
+        self.enc.encode_patched(&m, 38, |p| {
+            p[30..32].copy_from_slice(&cmd.to_le_bytes());
+            p[34] = frame;
+        })
+    }
+
+    /// Downloads the mission (MISSION_REQUEST_LIST / REQUEST_INT) as raw MISSION_ITEM_INT payloads.
+    pub async fn download(&mut self) -> Option<Vec<auv_sitl::mission::MissionItem>> {
+        let req = MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 0,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        });
+        self.send(&req).await;
+        let count = self.wait_msg(WAIT, |m| if let MavMessage::MISSION_COUNT(c) = m { Some(c.count) } else { None }).await?;
+        let mut out = Vec::new();
+        for seq in 0..count {
+            let r = MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+                seq,
+                target_system: 1,
+                target_component: 0,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            });
+            self.send(&r).await;
+            let p = self.wait_for(WAIT, |fr, _| (fr.msgid == 73 && fr.compid == 1).then(|| fr.payload_padded(38))).await?;
+            let f = |o: usize| f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]);
+            let i = |o: usize| i32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]);
+            out.push(auv_sitl::mission::MissionItem {
+                seq: u16::from_le_bytes([p[28], p[29]]),
+                frame: p[34],
+                command: u16::from_le_bytes([p[30], p[31]]),
+                current: p[35] != 0,
+                autocontinue: p[36] != 0,
+                param1: f(0),
+                param2: f(4),
+                param3: f(8),
+                param4: f(12),
+                x: i(16),
+                y: i(20),
+                z: f(24),
+            });
+        }
+        let ack = MavMessage::MISSION_ACK(MISSION_ACK_DATA { target_system: 1, target_component: 1, ..Default::default() });
+        self.send(&ack).await;
+        Some(out)
+    }
+}
+
+/// Test defaults: truth sensors, real time (protocol tests need no speed), one udpout link per client.
+pub fn config(clients: &[&Client]) -> VehicleConfig {
+    let links = clients.iter().map(|c| LinkSpec::UdpOut(c.addr().to_string())).collect();
+    let mut sim = SimConfig::default_nps_auv();
+    sim.truth_sensors = true;
+    let mut cfg = VehicleConfig::new(links, sim);
+    cfg.pace = Pace::RealTime(1.0);
+    cfg
+}
+
+pub async fn start(cfg: VehicleConfig) -> VehicleHandle {
+    spawn(cfg).await.expect("vehicle starts")
+}
+
+/// The Table 1 mission as shipped.
+pub fn table1_items() -> Vec<auv_sitl::mission::MissionItem> {
+    auv_sitl::vehicle::wpl::load_wpl(&repo_path("params/missions/adcp_sss.waypoints")).expect("params/missions/adcp_sss.waypoints")
+}
