@@ -1,0 +1,93 @@
+//! Pacing and determinism: the same inputs give the same state hash at any `--speedup`, and in
+//! `--lockstep` with a scripted companion (the lockstep protocol of `auv_sitl::vehicle`).
+
+mod common;
+
+use std::time::Duration;
+
+use auv_sitl::vehicle::{Pace, RunSummary};
+use common::*;
+use mavlink::dialects::common::*;
+
+fn mission_cfg(clients: &[&Client], pace: Pace, duration_s: f64) -> auv_sitl::vehicle::VehicleConfig {
+    let mut cfg = config(clients);
+    cfg.sim.truth_sensors = false;
+    cfg.pace = pace;
+    cfg.duration_s = Some(duration_s);
+    cfg.mission = Some(table1_items());
+    cfg.start_mission = true;
+    cfg
+}
+
+#[tokio::test]
+async fn speedup_does_not_change_the_trajectory() {
+    init_tracing();
+    let mut hashes = Vec::new();
+    for pace in [Pace::Max, Pace::RealTime(40.0), Pace::Max] {
+        let gcs = Client::bind(255, 190).await;
+        let v = start(mission_cfg(&[&gcs], pace, 20.0)).await;
+        let s: RunSummary = v.wait().await.expect("runs to --duration-s");
+        assert_eq!(s.sim_time_us, 20_000_000);
+        hashes.push(s.state_hash);
+    }
+    assert_eq!(hashes[0], hashes[1], "max vs 40x");
+    assert_eq!(hashes[0], hashes[2], "max twice");
+}
+
+/// A scripted companion: answers each ATTITUDE at once with a thrust setpoint stamped with the
+/// ATTITUDE's time_boot_ms; thrust follows a fixed schedule of simulated time.
+async fn lockstep_run(gain: f32) -> (RunSummary, u32) {
+    let mut comp = Client::bind(1, 191).await;
+    let mut cfg = mission_cfg(&[&comp], Pace::RealTime(1.0), 10.0);
+    cfg.lockstep = Some(Duration::from_secs(5));
+    let v = start(cfg).await;
+    comp.connect().await;
+    let mut answered = 0u32;
+    while let Some(t) = comp
+        .wait_msg(Duration::from_secs(3), |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None })
+        .await
+    {
+        let x = gain * (0.4 + 0.2 * (t as f32 * 1e-3).sin());
+        let sp = MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+            time_boot_ms: t,
+            q: [1.0, 0.0, 0.0, 0.0],
+            target_system: 1,
+            target_component: 1,
+            type_mask: AttitudeTargetTypemask::from_bits_retain(32 | 128 | 7),
+            thrust_body: [x, 0.0, 0.0],
+            ..Default::default()
+        });
+        comp.send(&sp).await;
+        answered += 1;
+        if t >= 10_000 {
+            break;
+        }
+    }
+    (v.wait().await.expect("runs to --duration-s"), answered)
+}
+
+#[tokio::test]
+async fn lockstep_with_a_scripted_companion_is_bit_for_bit_repeatable() {
+    init_tracing();
+    let (a, na) = lockstep_run(1.0).await;
+    let (b, nb) = lockstep_run(1.0).await;
+    let (c, _) = lockstep_run(0.5).await;
+    assert_eq!(a.sim_time_us, 10_000_000);
+    assert_eq!((a.lockstep_timeouts, b.lockstep_timeouts), (0, 0), "every tick advanced on a setpoint");
+    // 50 Hz control: ticks at 0, 20, ..., 10 000 ms.
+    assert_eq!((na, nb), (501, 501));
+    assert_eq!(a.state_hash, b.state_hash, "same companion script, same trajectory");
+    assert_ne!(a.state_hash, c.state_hash, "the setpoints do steer the plant");
+}
+
+#[tokio::test]
+async fn lockstep_without_a_companion_still_advances() {
+    init_tracing();
+    let gcs = Client::bind(255, 190).await;
+    let mut cfg = mission_cfg(&[&gcs], Pace::RealTime(1.0), 0.2);
+    cfg.lockstep = Some(Duration::from_millis(5));
+    let v = start(cfg).await;
+    let s = tokio::time::timeout(Duration::from_secs(20), v.wait()).await.expect("bounded").expect("runs");
+    assert_eq!(s.sim_time_us, 200_000);
+    assert_eq!(s.lockstep_timeouts, 10, "one bounded wait per control period");
+}
