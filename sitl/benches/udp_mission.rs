@@ -1,0 +1,253 @@
+//! Bench: the Table 1 mission over UDP with a ground station attached, as a real-time factor, and as a
+//! ratio against the same mission free-running in-process (Sim stepped directly), measured in the
+//! same run.
+//!
+//! UDP run: `auv_sitl::vehicle::spawn` at `--speedup max` with one `udpout:` link to a ground-station
+//! socket on loopback; the GCS uploads `params/missions/adcp_sss.waypoints` over the mission protocol,
+//! arms, sets MISSION (DO_SET_MODE 1/4/4) and reads every frame until MISSION_ITEM_REACHED of the last
+//! item. The wall time is counted from the MISSION ACK to that message; the simulated time over the
+//! same span is taken from the SYSTEM_TIME/ATTITUDE stamps. Streams are capped at 50 Hz of wall time
+//! per message (the `--speedup max` default).
+//!
+//! `cargo bench -p auv-sitl --bench udp_mission` (figures only; nothing is asserted).
+
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use auv_sitl::autopilot::{Event, Mode};
+use auv_sitl::mission::MissionItem;
+use auv_sitl::sim::{Sim, SimConfig};
+use auv_sitl::vehicle::frame::{Encoder, Frame, FrameScanner, LinkStats};
+use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig, spawn, wpl};
+use mavlink::dialects::common::*;
+use tokio::net::UdpSocket;
+
+const RUNS: usize = 3;
+
+fn mission_items() -> Result<Vec<MissionItem>, String> {
+    let p = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../params/missions/adcp_sss.waypoints"));
+    wpl::load_wpl(&p).map_err(|e| e.to_string())
+}
+
+/// (simulated s, wall s) of the mission from MISSION mode to completion, in-process.
+fn in_process(items: &[MissionItem]) -> Result<(f64, f64), String> {
+    let mut sim = Sim::new(SimConfig::default_nps_auv()).map_err(|e| e.to_string())?;
+    let ap = sim.autopilot_mut();
+    ap.set_mission(items.to_vec());
+    ap.arm(true).map_err(|e| e.to_string())?;
+    ap.set_mode(Mode::Mission).map_err(|e| e.to_string())?;
+    let mut ev = Vec::new();
+    let t0 = Instant::now();
+    loop {
+        sim.step_control_period(&mut ev);
+        if ev.iter().any(|e| matches!(e, Event::MissionComplete)) {
+            break;
+        }
+        ev.clear();
+        if sim.time_us() > 8_000_000_000 {
+            return Err("in-process mission did not complete".into());
+        }
+    }
+    Ok((sim.time_us() as f64 * 1e-6, t0.elapsed().as_secs_f64()))
+}
+
+struct Gcs {
+    sock: UdpSocket,
+    to: Option<SocketAddr>,
+    enc: Encoder,
+    scan: FrameScanner,
+    stats: LinkStats,
+    q: std::collections::VecDeque<Frame>,
+    buf: Vec<u8>,
+    frames: u64,
+    last_ms: u32,
+}
+
+impl Gcs {
+    async fn next(&mut self) -> Result<(Frame, Option<MavMessage>), String> {
+        loop {
+            if let Some(f) = self.q.pop_front() {
+                self.frames += 1;
+                let m = f.decode().ok();
+                match &m {
+                    Some(MavMessage::ATTITUDE(a)) => self.last_ms = self.last_ms.max(a.time_boot_ms),
+                    Some(MavMessage::SYSTEM_TIME(t)) => self.last_ms = self.last_ms.max(t.time_boot_ms),
+                    _ => {}
+                }
+                return Ok((f, m));
+            }
+            let (n, from) = tokio::time::timeout(Duration::from_secs(60), self.sock.recv_from(&mut self.buf))
+                .await
+                .map_err(|_| "GCS: nothing for 60 s".to_string())?
+                .map_err(|e| e.to_string())?;
+            self.to.get_or_insert(from);
+            let mut out = Vec::new();
+            self.scan.push_datagram(&self.buf[..n], &self.stats, &mut out);
+            self.q.extend(out);
+        }
+    }
+    async fn send(&mut self, m: &MavMessage) -> Result<(), String> {
+        let b = self.enc.encode(m);
+        self.send_bytes(&b).await
+    }
+    async fn send_bytes(&mut self, b: &[u8]) -> Result<(), String> {
+        let to = self.to.ok_or("no vehicle address yet")?;
+        self.sock.send_to(b, to).await.map(|_| ()).map_err(|e| e.to_string())
+    }
+    async fn ack(&mut self, cmd: u16) -> Result<u8, String> {
+        loop {
+            let (f, _) = self.next().await?;
+            if f.msgid == 77 {
+                let p = f.payload_padded(3);
+                if u16::from_le_bytes([p[0], p[1]]) == cmd {
+                    return Ok(p[2]);
+                }
+            }
+        }
+    }
+}
+
+fn cmd(c: MavCmd, p: [f32; 3]) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        command: c,
+        target_system: 1,
+        target_component: 0,
+        ..Default::default()
+    })
+}
+
+/// (simulated s, wall s, frames read by the GCS) from MISSION mode to the last MISSION_ITEM_REACHED.
+async fn over_udp(items: &[MissionItem]) -> Result<(f64, f64, u64), String> {
+    let sock = UdpSocket::bind("127.0.0.1:0").await.map_err(|e| e.to_string())?;
+    let addr = sock.local_addr().map_err(|e| e.to_string())?;
+    let mut cfg = VehicleConfig::new(vec![LinkSpec::UdpOut(addr.to_string())], SimConfig::default_nps_auv());
+    cfg.pace = Pace::Max;
+    cfg.max_stream_wall_hz = Some(50.0);
+    let v = spawn(cfg).await.map_err(|e| e.to_string())?;
+    let mut g = Gcs {
+        sock,
+        to: None,
+        enc: Encoder::new(255, 190),
+        scan: FrameScanner::new(),
+        stats: LinkStats::default(),
+        q: Default::default(),
+        buf: vec![0; 65536],
+        frames: 0,
+        last_ms: 0,
+    };
+    g.next().await?; // the vehicle's greeting heartbeat; learns its address
+    let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+        count: items.len() as u16,
+        target_system: 1,
+        target_component: 0,
+        ..Default::default()
+    });
+    g.send(&count).await?;
+    loop {
+        let (f, m) = g.next().await?;
+        if let Some(MavMessage::MISSION_REQUEST_INT(r)) = m {
+            let it = items.get(usize::from(r.seq)).ok_or("bad seq requested")?;
+            let msg = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+                param1: it.param1,
+                param2: it.param2,
+                param3: it.param3,
+                param4: it.param4,
+                x: it.x,
+                y: it.y,
+                z: it.z,
+                seq: it.seq,
+                target_system: 1,
+                target_component: 0,
+                current: u8::from(it.current),
+                autocontinue: 1,
+                ..Default::default()
+            });
+            let (c, fr) = (it.command, it.frame);
+            let b = g.enc.encode_patched(&msg, 38, |p| {
+                p[30..32].copy_from_slice(&c.to_le_bytes());
+                p[34] = fr;
+            });
+            g.send_bytes(&b).await?;
+        } else if f.msgid == 47 {
+            let code = f.payload_padded(3)[2];
+            if code != 0 {
+                return Err(format!("upload refused: {code}"));
+            }
+            break;
+        }
+    }
+    g.send(&cmd(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0])).await?;
+    if g.ack(400).await? != 0 {
+        return Err("arm refused".into());
+    }
+    g.send(&cmd(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0, 4.0])).await?;
+    if g.ack(176).await? != 0 {
+        return Err("MISSION refused".into());
+    }
+    let start_ms = g.last_ms;
+    let t0 = Instant::now();
+    let last = (items.len() - 1) as u16;
+    loop {
+        let (_, m) = g.next().await?;
+        if let Some(MavMessage::MISSION_ITEM_REACHED(r)) = m
+            && r.seq == last
+        {
+            break;
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let s = v.shutdown().await.map_err(|e| e.to_string())?;
+    let sim_s = (s.sim_time_us as f64 * 1e-3 - f64::from(start_ms)) * 1e-3;
+    Ok((sim_s, wall, g.frames))
+}
+
+fn main() {
+    let items = match mission_items() {
+        Ok(i) => i,
+        Err(e) => {
+            eprintln!("udp_mission: {e}");
+            std::process::exit(1);
+        }
+    };
+    let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build() {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("udp_mission: tokio: {e}");
+            std::process::exit(1);
+        }
+    };
+    let mut best_in = f64::MAX;
+    let mut best_udp = f64::MAX;
+    let (mut sim_in, mut sim_udp, mut frames) = (0.0, 0.0, 0);
+    for run in 0..RUNS {
+        match in_process(&items) {
+            Ok((s, w)) => {
+                println!("run {run}: in-process  {s:8.1} s simulated in {w:.3} s wall = {:9.0}x real time", s / w);
+                sim_in = s;
+                best_in = best_in.min(w / s);
+            }
+            Err(e) => eprintln!("run {run}: in-process failed: {e}"),
+        }
+        match rt.block_on(over_udp(&items)) {
+            Ok((s, w, f)) => {
+                println!("run {run}: over UDP    {s:8.1} s simulated in {w:.3} s wall = {:9.0}x real time ({f} frames read by the GCS)", s / w);
+                sim_udp = s;
+                frames = f;
+                best_udp = best_udp.min(w / s);
+            }
+            Err(e) => eprintln!("run {run}: over UDP failed: {e}"),
+        }
+    }
+    if best_in < f64::MAX && best_udp < f64::MAX {
+        println!(
+            "best of {RUNS}: in-process {:.0}x, over UDP with a GCS {:.0}x real time; UDP/in-process = {:.2} \
+             (mission {sim_in:.0} s in-process, {sim_udp:.0} s over UDP; {frames} frames to the GCS)",
+            1.0 / best_in,
+            1.0 / best_udp,
+            best_in / best_udp
+        );
+    }
+}
