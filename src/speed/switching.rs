@@ -38,6 +38,14 @@
 //! are from the NPS AUV (`../shared/reference/nps-auv.md`: ½ρL^k scaling, mass 5443 kg, I_y = I_z =
 //! 13 587 kg·m² plus added inertia); the lead will replace [`LinearPlant`] by the linearisation of
 //! the observer model, which is why the construction is a function of that struct only.
+//!
+//! **Finding with these defaults** (test `own_plane_coupling_raises_own_form`): because χ_1 is the
+//! speed error û − u_com, a strategy that moves u_com with its plane's rate creates speed error, and
+//! the forms charge that more than they credit the ~1 % extra damping; the rule then does not pick
+//! a plane's strategy for its own plane (straight and level: ties → σ = 1, lever; a scripted dive
+//! stays on σ = 1). The forms differ by only a few per cent, so the choice is weakly determined:
+//! the law, the Hurwitz check, P, the Q_i, the instants and the dwell time are implemented and
+//! tested as specified, but the A_i need the real linearisation before σ means much.
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Schur};
 
