@@ -128,7 +128,7 @@ impl Sim {
         if cfg.physics_hz == 0 || cfg.control_hz == 0 {
             return Err(SimError::Setup(format!("physics_hz {} and control_hz {} must be > 0", cfg.physics_hz, cfg.control_hz)));
         }
-        if cfg.physics_hz % cfg.control_hz != 0 {
+        if !cfg.physics_hz.is_multiple_of(cfg.control_hz) {
             return Err(SimError::Setup(format!("physics_hz {} must be a multiple of control_hz {}", cfg.physics_hz, cfg.control_hz)));
         }
         let c = cfg.current;
@@ -139,9 +139,9 @@ impl Sim {
             return Err(SimError::Setup(format!("home {:?} is not a valid position", cfg.home)));
         }
         let vehicle = VehicleFile::load(&cfg.vehicle_file).map_err(|e| SimError::Setup(e.to_string()))?;
-        let plant = Plant::new(&vehicle).map_err(|e| SimError::Setup(e.to_string()))?;
-        let plant = apply_limits(plant, cfg.mss_limits);
-        let state = PlantState::default();
+        let plant = if cfg.mss_limits { Plant::with_mss_limits(&vehicle) } else { Plant::new(&vehicle) };
+        let plant = plant.map_err(|e| SimError::Setup(e.to_string()))?;
+        let state = initial_state(&plant, f64::from(crate::autopilot::params::TABLE[crate::autopilot::params::P::CRUISE_SPEED as usize].default));
         let mut sensors = Sensors::new(SensorNoise::default(), cfg.seed, cfg.truth_sensors, &state);
         let meas = sensors.measure(&state, 0, 0.0);
         let autopilot = Autopilot::new(cfg.home, &plant);
@@ -177,7 +177,7 @@ impl Sim {
     }
     /// Advance one physics step (and the autopilot when its period is due); events are appended.
     pub fn step(&mut self, events: &mut Vec<Event>) {
-        if self.steps % u64::from(self.steps_per_control) == 0 {
+        if self.steps.is_multiple_of(u64::from(self.steps_per_control)) {
             self.cmd = self.autopilot.update(&self.meas, self.time_us, self.control_dt_s, events);
         }
         if self.log.is_some() {
@@ -186,7 +186,7 @@ impl Sim {
         self.plant.step_rk4(&mut self.state, &self.cmd, &self.cfg.current, self.dt_s);
         self.steps += 1;
         self.time_us = step_time_us(self.steps, self.cfg.physics_hz);
-        if self.steps % u64::from(self.steps_per_control) == 0 {
+        if self.steps.is_multiple_of(u64::from(self.steps_per_control)) {
             self.meas = self.sensors.measure(&self.state, self.time_us, self.control_dt_s);
         }
     }
@@ -343,14 +343,19 @@ pub const LOG_HEADER: &str = "time_s,u,v,w,p,q,r,x,y,z,phi,theta,psi,delta_r,del
 mission_seq,mission_state,mode,armed,speed_source,sp_kind,sp_value,sp_time_s,thrust_cmd_n,\
 delta_r_cmd,delta_s_cmd,n_cmd_rpm,psi_cmd,depth_cmd_m,theta_cmd,speed_cmd_mps,cross_track_m";
 
+/// The initial state: at the origin, at the surface, heading north, straight and level at `speed_mps`
+/// with the shaft at the speed the autopilot's feed-forward would demand (SPD_FF·u²). Starting
+/// underway, as the paper's runs do, rather than at rest: the published propeller law
+/// (η = 0.012·n/u, force ∝ u_r²) gives no thrust at u = u_current, so a vehicle at rest in a current
+/// never gets going in this model. [`Sim::set_truth`] sets any other initial condition.
+pub fn initial_state(plant: &Plant, speed_mps: f64) -> PlantState {
+    let ff = f64::from(crate::autopilot::params::TABLE[crate::autopilot::params::P::SPD_FF as usize].default);
+    PlantState { u: speed_mps, n_rpm: plant.thrust_to_rpm(ff * speed_mps * speed_mps), ..PlantState::default() }
+}
+
 fn step_time_us(steps: u64, physics_hz: u32) -> u64 {
     // exact for any rate dividing 1e6; otherwise truncated, but never accumulating an error
     ((u128::from(steps) * 1_000_000) / u128::from(physics_hz)) as u64
-}
-
-fn apply_limits(plant: Plant, _mss_limits: bool) -> Plant {
-    // TODO(plant API): the published ±20° / 1500 rpm limits, once the plant exposes them.
-    plant
 }
 
 struct Fnv1a(u64);

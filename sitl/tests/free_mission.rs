@@ -98,8 +98,12 @@ fn fly_table1(sim: &mut Sim, bound_s: f64, after_s: f64) -> Report {
 
 #[test]
 fn table1_completes_under_own_speed_control() {
-    let mut sim = start(SimConfig::default_nps_auv());
+    let mut cfg = SimConfig::default_nps_auv();
+    // AUV_TRUTH_LOG=path writes the run's truth log (for plots and tuning)
+    cfg.truth_log = std::env::var_os("AUV_TRUTH_LOG").map(Into::into);
+    let mut sim = start(cfg);
     let r = fly_table1(&mut sim, TABLE1_BOUND_S, 120.0);
+    sim.finish().expect("truth log");
     println!("Table 1, own speed control, noisy sensors, seed 1, current 0.25 m/s along +x:");
     println!("  mission time:           {:.1} s (bound {TABLE1_BOUND_S} s)", r.complete_s.unwrap_or(f64::NAN));
     println!("  items reached:          {:?}", r.items_reached);
@@ -129,7 +133,7 @@ fn stale_companion_stream_falls_back_and_resumes_on_simulated_time() {
     let control_us = 1_000_000 / 50;
     // 20 s with companion thrust setpoints every control period
     while sim.time_us() < 20_000_000 {
-        if sim.steps() % spc == 0 {
+        if sim.steps().is_multiple_of(spc) {
             let t = sim.time_us();
             sim.autopilot_mut().companion_setpoint(SpeedSetpoint::ThrustN(250.0), t);
         }

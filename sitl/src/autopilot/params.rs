@@ -19,12 +19,18 @@
 //!   30° rudder on a 30° error, KD 1.5 s adds damping on the measured yaw rate, a small KI trims the
 //!   asymmetry from the current and the Munk moment.
 //! - Depth → pitch: KP 0.04 rad/m reaches the 25° pitch bound for errors over ≈ 11 m, KD on the
-//!   measured vertical speed damps the approach; pitch → stern plane: KP 2, KD 1.5 s, KI 0.3 /s trims
-//!   the metacentric restoring moment (W·z_G ≈ 3.3 kN·m/rad) at ±25° pitch.
-//! - `LOS_LOOKAHEAD_M` 25 m (≈ 5 hull lengths) and `WP_RADIUS_M` 20 m: the Table 1 comb has 90° turns
-//!   150 m apart; a lookahead much shorter than the turning radius makes the LOS loop oscillate, a
-//!   radius of the order of the turning radius lets the vehicle start the turn early enough to meet the
-//!   next leg without circling (see the free-running mission test for the resulting overshoots).
+//!   measured vertical speed damps the approach (Table 1: 1.7 m past 170 m); pitch → stern plane:
+//!   KP 3, KD 3 s, KI 0.3 /s trims the metacentric restoring moment (W·z_G ≈ 3.3 kN·m/rad) at ±25°
+//!   pitch (the pitch overshoots the 25° command by ≈ 1° at the start of the final ascent).
+//! - `LOS_LOOKAHEAD_M` 25 m (≈ 5 hull lengths) and `WP_RADIUS_M` 15 m: the Table 1 comb has 90° turns
+//!   150 m apart at ~2 m/s. A radius of the order of the turning radius starts the turn early enough
+//!   to meet the next leg; the "passed the end of the leg" rule means a missed radius never makes it
+//!   circle. Measured on Table 1 (free-running test): the DESIGN §4 overshoot along x/y is ≈ radius +
+//!   3 m (it counts from the switch, when the vehicle is still one radius from the new leg): 13 m at
+//!   10 m, 17–18 m at 15 m, 22–23 m at 20 m, 18 m at 5 m (the turn then overshoots the new leg); the
+//!   peak roll in the turns falls from 22° (10 m) to 17° (20 m). The lookahead barely changes the
+//!   overshoot (15–40 m: ±0.5 m) and trades RMS cross-track (2.7 m at 15 m, 4.6 m at 40 m) against
+//!   roll; 25 m is the middle.
 //! - `WP_DEPTH_TOL_M` 2 m: the final item must also be reached in depth (the ascent to the surface);
 //!   intermediate items are accepted horizontally, because Table 1's dive (170 m over 200 m, 40°)
 //!   cannot be flown at the 25° pitch bound: the vehicle keeps diving on the next leg.
@@ -83,13 +89,13 @@ params! {
     DEPTH_KI:      "DEPTH_KI",       "rad/(m.s)",  0.0, 0.5,    0.0005, "Depth PID integral gain";
     DEPTH_KD:      "DEPTH_KD",       "rad.s/m",    0.0, 20.0,   0.4,  "Depth PID derivative gain (on measured vertical speed)";
     DEPTH_I_MAX:   "DEPTH_I_MAX",    "rad",        0.0, 0.8,    0.1,  "Depth PID integrator authority (pitch)";
-    PITCH_KP:      "PITCH_KP",       "rad/rad",    0.0, 20.0,   2.0,  "Pitch PID proportional gain (stern plane per pitch error)";
+    PITCH_KP:      "PITCH_KP",       "rad/rad",    0.0, 20.0,   3.0,  "Pitch PID proportional gain (stern plane per pitch error)";
     PITCH_KI:      "PITCH_KI",       "1/s",        0.0, 5.0,    0.3,  "Pitch PID integral gain";
-    PITCH_KD:      "PITCH_KD",       "s",          0.0, 50.0,   1.5,  "Pitch PID derivative gain (on measured pitch rate)";
+    PITCH_KD:      "PITCH_KD",       "s",          0.0, 50.0,   3.0,  "Pitch PID derivative gain (on measured pitch rate)";
     PITCH_I_MAX:   "PITCH_I_MAX",    "rad",        0.0, 0.6,    0.3,  "Pitch PID integrator authority (stern plane)";
     PITCH_MAX_DEG: "PITCH_MAX_DEG",  "deg",        1.0, 45.0,   25.0, "Pitch command bound of the depth loop (paper: 25 deg)";
     LOS_LOOKAHEAD: "LOS_LOOKAHEAD_M", "m",         1.0, 1000.0, 25.0, "Line-of-sight guidance lookahead distance";
-    WP_RADIUS_M:   "WP_RADIUS_M",    "m",          1.0, 1000.0, 20.0, "Horizontal acceptance radius (a waypoint's param2 overrides it when > 0)";
+    WP_RADIUS_M:   "WP_RADIUS_M",    "m",          1.0, 1000.0, 15.0, "Horizontal acceptance radius (a waypoint's param2 overrides it when > 0)";
     WP_DEPTH_TOL_M:"WP_DEPTH_TOL_M", "m",          0.1, 100.0,  2.0,  "Depth tolerance for accepting the last waypoint (the final ascent)";
     SEA_FLOOR_M:   "SEA_FLOOR_M",    "m",          1.0, 11000.0, 200.0, "Sea floor depth: deeper waypoints are refused, depth commands clamped";
 }

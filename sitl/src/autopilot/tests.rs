@@ -116,17 +116,17 @@ fn sequencer_reaches_items_executes_do_items_and_completes_into_hold() {
     assert_eq!(a.current_seq(), 3);
     ev.clear();
     // overshooting the end of the leg (passed, outside the radius) also counts: no circling
-    step(&mut a, at(130.0, 160.0, 20.0, 1.57), &mut ev);
+    step(&mut a, at(130.0, 160.0, 20.0, std::f64::consts::FRAC_PI_2), &mut ev);
     assert_eq!(ev, vec![Event::ItemReached(3), Event::CurrentItem(4)]);
     ev.clear();
     // the last item is at the surface: horizontally there, 10 m deep → not reached, fly on
-    step(&mut a, at(5.0, 150.0, 10.0, 3.14), &mut ev);
+    step(&mut a, at(5.0, 150.0, 10.0, std::f64::consts::PI), &mut ev);
     assert!(ev.is_empty(), "{ev:?}");
     assert_eq!(a.mission_state(), MissionState::Active);
     let g = *a.guidance();
     assert_eq!(g.depth_cmd_m, 0.0);
     // passed the end, within the depth tolerance → complete, then HOLD on the last leg's course
-    step(&mut a, at(-20.0, 150.0, 1.5, 3.14), &mut ev);
+    step(&mut a, at(-20.0, 150.0, 1.5, std::f64::consts::PI), &mut ev);
     assert_eq!(ev[..3], [Event::ItemReached(4), Event::MissionComplete, ev[2].clone()]);
     assert!(matches!(&ev[2], Event::Status { text, .. } if text.contains("mission complete")), "{ev:?}");
     assert_eq!(a.mission_state(), MissionState::Complete);
@@ -218,7 +218,8 @@ fn stale_companion_setpoints_fall_back_and_resume_on_simulated_time() {
         a.update(&m, t, DT, &mut ev);
     }
     assert_eq!(a.speed_source(), SpeedSource::Companion);
-    assert_eq!(a.last_thrust_n(), 2000.0, "clamped to the 2000 N bound");
+    let max = plant().max_thrust_n();
+    assert!((max - 2000.0).abs() < 1e-6 && a.last_thrust_n() == max, "clamped to the 2000 N bound: {}", a.last_thrust_n());
     let live: Vec<_> = ev.iter().filter(|e| matches!(e, Event::Status { .. })).collect();
     assert_eq!(live.len(), 1, "{ev:?}");
     ev.clear();
