@@ -59,25 +59,22 @@ fn plant_only(steps: u64) -> Result<f64, String> {
 fn main() {
     // `cargo bench` passes `--bench`; `cargo test --benches` passes nothing: run once, quietly, then.
     let full = std::env::args().any(|a| a == "--bench");
-    let reps = if full { 3 } else { 1 };
+    let reps = if full { 5 } else { 1 };
+    // mission and baseline interleaved, best of `reps` each, so a shared machine's load hits both alike
     let mut best: Option<(f64, u64, f64)> = None;
+    let mut base = f64::INFINITY;
     for _ in 0..reps {
-        match mission_once() {
-            Ok(r) => {
-                if best.is_none_or(|b| r.2 < b.2) {
-                    best = Some(r);
-                }
-            }
+        let r = match mission_once() {
+            Ok(r) => r,
             Err(e) => {
                 eprintln!("mission bench failed: {e}");
                 std::process::exit(1);
             }
+        };
+        if best.is_none_or(|b| r.2 < b.2) {
+            best = Some(r);
         }
-    }
-    let Some((sim_s, steps, wall)) = best else { return };
-    let mut base = f64::INFINITY;
-    for _ in 0..reps {
-        match plant_only(steps) {
+        match plant_only(r.1) {
             Ok(w) => base = base.min(w),
             Err(e) => {
                 eprintln!("plant baseline failed: {e}");
@@ -85,7 +82,8 @@ fn main() {
             }
         }
     }
-    println!("Table 1 mission, free-running in-process (best of {reps}):");
+    let Some((sim_s, steps, wall)) = best else { return };
+    println!("Table 1 mission, free-running in-process (best of {reps}, interleaved with the baseline):");
     println!("  simulated time:        {sim_s:.1} s ({steps} RK4 steps at 100 Hz, autopilot at 50 Hz)");
     println!("  wall time:             {:.3} s", wall);
     println!("  real-time factor:      {:.0}x", sim_s / wall);
