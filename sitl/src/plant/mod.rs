@@ -501,6 +501,12 @@ impl Plant {
         &self.m_inv
     }
 
+    /// Recomputes M⁻¹ from M (what the plant avoids per step: kept for tests and for the benchmark's
+    /// baseline; the plant itself uses the inverse cached at construction).
+    pub fn mass_matrix_inverse_recomputed(&self) -> Result<[[f64; 6]; 6], PlantError> {
+        invert6(&self.m_mat).ok_or(PlantError::SingularMassMatrix)
+    }
+
     /// Mass m = W/g [kg].
     pub fn mass_kg(&self) -> f64 {
         self.mass_kg
@@ -520,20 +526,21 @@ impl Plant {
     pub fn step_rk4(&self, s: &mut PlantState, cmd: &ActuatorCmd, current: &Current, dt_s: f64) {
         let x0 = s.to_array();
         let h = dt_s;
-        let k1 = self.xdot(&x0, cmd, current);
+        let current = &CurrentDir::new(current);
+        let k1 = self.xdot_with(&x0, cmd, current);
         let mut xt = [0.0; 17];
         for i in 0..17 {
             xt[i] = x0[i] + 0.5 * h * k1[i];
         }
-        let k2 = self.xdot(&xt, cmd, current);
+        let k2 = self.xdot_with(&xt, cmd, current);
         for i in 0..17 {
             xt[i] = x0[i] + 0.5 * h * k2[i];
         }
-        let k3 = self.xdot(&xt, cmd, current);
+        let k3 = self.xdot_with(&xt, cmd, current);
         for i in 0..17 {
             xt[i] = x0[i] + h * k3[i];
         }
-        let k4 = self.xdot(&xt, cmd, current);
+        let k4 = self.xdot_with(&xt, cmd, current);
         let h6 = h / 6.0;
         for i in 0..17 {
             xt[i] = x0[i] + h6 * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
@@ -627,6 +634,11 @@ impl Plant {
     /// The 17 state derivatives (array form of [`Plant::derivatives`]).
     #[inline]
     pub fn xdot(&self, x: &[f64; 17], cmd: &ActuatorCmd, current: &Current) -> [f64; 17] {
+        self.xdot_with(x, cmd, &CurrentDir::new(current))
+    }
+
+    #[inline]
+    fn xdot_with(&self, x: &[f64; 17], cmd: &ActuatorCmd, current: &CurrentDir) -> [f64; 17] {
         let (u, v, w, p, q, r) = (x[0], x[1], x[2], x[3], x[4], x[5]);
         let (phi, theta, psi) = (x[9], x[10], x[11]);
         let lim = &self.limits;
@@ -652,15 +664,12 @@ impl Plant {
         let (sphi, cphi) = phi.sin_cos();
         let (sth, cth) = theta.sin_cos();
         let (spsi, cpsi) = psi.sin_cos();
-        let (uc, vc, wc) = if current.speed_mps == 0.0 {
-            (0.0, 0.0, current.vertical_mps)
-        } else {
-            let (sb, cb) = current.direction_rad.sin_cos();
-            // cos(β − ψ), sin(β − ψ) from the already computed sin/cos of ψ.
-            let c = cb * cpsi + sb * spsi;
-            let s = sb * cpsi - cb * spsi;
-            (current.speed_mps * c, current.speed_mps * s, current.vertical_mps)
-        };
+        // cos(β − ψ), sin(β − ψ) from the sin/cos of ψ and of β (computed once per step).
+        let (uc, vc, wc) = (
+            current.vn * cpsi + current.ve * spsi,
+            current.ve * cpsi - current.vn * spsi,
+            current.wc,
+        );
         let (ur, vr, wr) = (u - uc, v - vc, w - wc);
 
         let d = &self.d;
@@ -833,15 +842,35 @@ impl Plant {
         let xdot = cpsi * cth * u + (cpsi * sth * sphi - spsi * cphi) * v + (spsi * sphi + cpsi * cphi * sth) * w;
         let ydot = spsi * cth * u + (cpsi * cphi + sphi * sth * spsi) * v + (sth * spsi * cphi - cpsi * sphi) * w;
         let zdot = -sth * u + cth * sphi * v + cth * cphi * w;
-        let tth = sth / cth;
+        let inv_cth = 1.0 / cth;
+        let tth = sth * inv_cth;
         let phidot = p + sphi * tth * q + cphi * tth * r;
         let thetadot = cphi * q - sphi * r;
-        let psidot = (sphi * q + cphi * r) / cth;
+        let psidot = (sphi * q + cphi * r) * inv_cth;
 
         [
             nudot[0], nudot[1], nudot[2], nudot[3], nudot[4], nudot[5], xdot, ydot, zdot, phidot, thetadot, psidot,
             act[0], act[1], act[2], act[3], act[4],
         ]
+    }
+}
+
+/// The current as NED components (V cos β, V sin β, w_c), so that the body components at heading ψ
+/// are a rotation by ψ: u_c = V cos(β − ψ) = v_n cos ψ + v_e sin ψ, v_c = V sin(β − ψ).
+struct CurrentDir {
+    vn: f64,
+    ve: f64,
+    wc: f64,
+}
+
+impl CurrentDir {
+    #[inline]
+    fn new(c: &Current) -> Self {
+        if c.speed_mps == 0.0 {
+            return CurrentDir { vn: 0.0, ve: 0.0, wc: c.vertical_mps };
+        }
+        let (sb, cb) = c.direction_rad.sin_cos();
+        CurrentDir { vn: c.speed_mps * cb, ve: c.speed_mps * sb, wc: c.vertical_mps }
     }
 }
 
