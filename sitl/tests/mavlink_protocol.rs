@@ -82,6 +82,16 @@ async fn bad_input_is_counted_and_survived() {
     assert!(s.truncated > before.truncated, "{s:?}");
     assert!(s.unknown_ids > before.unknown_ids, "{s:?}");
 
+    // COMMAND_INT is answered like COMMAND_LONG.
+    let ci = MavMessage::COMMAND_INT(COMMAND_INT_DATA {
+        param1: 242.0,
+        command: MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        target_system: 1,
+        target_component: 1,
+        ..Default::default()
+    });
+    gcs.send(&ci).await;
+    assert_eq!(gcs.wait_ack(512).await, Some(0));
     // Unknown command id (not in the crate's MavCmd): COMMAND_ACK UNSUPPORTED with that id.
     assert_eq!(gcs.command_raw(60000, [0.0; 7]).await, Some(3));
     // NaN / out-of-range parameters: DENIED, counted.
@@ -369,6 +379,11 @@ async fn router_companion_params_reach_the_gcs() {
     assert_eq!(gcs.command(MavCmd::MAV_CMD_GET_HOME_POSITION, [0.0; 7]).await, Some(0));
     let fwd = comp.wait_for(WAIT, |f, _| (f.msgid == 76 && f.sysid == 255).then_some(())).await;
     assert!(fwd.is_some(), "COMMAND_LONG to 1/0 forwarded to the companion");
+    // A message id the dialect does not know is still routed (unchanged bytes).
+    let unk = gcs.enc.encode_payload(0x00AB_CD, &[9, 8, 7]);
+    gcs.send_bytes(&unk).await;
+    let fwd = comp.wait_for(WAIT, |f, _| (f.msgid == 0x00AB_CD).then(|| f.raw.clone())).await;
+    assert_eq!(fwd, Some(unk), "unknown id forwarded byte for byte");
     assert!(v.stats().frames_forwarded >= 2);
     v.shutdown().await.expect("stops");
 }
@@ -459,4 +474,39 @@ async fn companion_setpoints_take_authority_and_go_stale() {
     assert!(resumed.is_some());
     assert!(v.stats().rejected_inputs > r1);
     v.shutdown().await.expect("stops");
+}
+
+#[tokio::test]
+async fn tlog_records_both_directions_with_link_numbers() {
+    init_tracing();
+    let mut gcs = Client::bind(255, 190).await;
+    let path = std::env::temp_dir().join(format!("auv-sitl-test-{}.tlog", std::process::id()));
+    let mut cfg = config(&[&gcs]);
+    cfg.tlog = Some(path.clone());
+    let v = start(cfg).await;
+    gcs.connect().await;
+    assert_eq!(gcs.command(MavCmd::MAV_CMD_REQUEST_MESSAGE, [148.0, 0., 0., 0., 0., 0., 0.]).await, Some(0));
+    v.shutdown().await.expect("stops");
+    let bytes = std::fs::read(&path).expect("tlog written");
+    let _ = std::fs::remove_file(&path);
+    let (mut i, mut sent, mut received, mut last_ts) = (0usize, 0, 0, 0u64);
+    while i + 8 < bytes.len() {
+        let ts = u64::from_be_bytes(bytes[i..i + 8].try_into().expect("8 bytes"));
+        let f = &bytes[i + 8..];
+        let len = match f[0] {
+            0xFD => 12 + usize::from(f[1]) + if f[2] & 1 != 0 { 13 } else { 0 },
+            0xFE => 8 + usize::from(f[1]),
+            other => panic!("record at {i}: magic {other:#x}"),
+        };
+        match ts & 3 {
+            3 => sent += 1,
+            0 => received += 1,
+            l => panic!("link number {l} on a one-link vehicle"),
+        }
+        assert!(ts >= last_ts & !3, "monotonic");
+        last_ts = ts;
+        i += 8 + len;
+    }
+    assert_eq!(i, bytes.len(), "records tile the file");
+    assert!(sent > 0 && received >= 2, "sent {sent} received {received}");
 }
