@@ -193,6 +193,38 @@ mod tests {
         assert_eq!(g.l.len(), 256);
     }
 
+    /// DESIGN.md §3.6 numerically: with C_i = C for every rule, the pair conditions of eq. (12),
+    /// He(P(A_i − L_iC + A_j − L_jC)) + 4αP ≺ 0 for all j ≥ i, hold for the shipped gains — they are
+    /// sums of two vertex blocks, so the 256 vertex conditions imply all 32 896 of them.
+    #[test]
+    fn shipped_gains_satisfy_all_pairwise_conditions_of_eq_12() {
+        let args = repo_args();
+        let (a, c) = current_design_inputs(&args.vehicle).expect("model");
+        let g = ObserverGains::load_checked(&args.out, &a, &c).expect("shipped gains");
+        let q: Vec<Matrix5<f64>> = a
+            .iter()
+            .zip(&g.l)
+            .map(|(ai, li)| {
+                let pa = g.p * (ai - li * c);
+                pa + pa.transpose() + g.p * (2.0 * g.alpha)
+            })
+            .collect();
+        let mut worst = f64::NEG_INFINITY;
+        let mut pairs = 0usize;
+        for i in 0..q.len() {
+            for j in i..q.len() {
+                let e = nalgebra::SymmetricEigen::new(q[i] + q[j]);
+                worst = worst.max(e.eigenvalues.max());
+                pairs += 1;
+            }
+        }
+        assert_eq!(pairs, 256 * 257 / 2);
+        assert!(
+            worst <= -2.0 * g.epsilon * (1.0 - 1e-4),
+            "worst pair eigenvalue {worst}"
+        );
+    }
+
     #[test]
     fn bad_alpha_is_refused() {
         let args = DesignArgs {
@@ -229,6 +261,36 @@ mod tests {
         match run_design(&repo_args()) {
             Ok(report) => eprintln!("{report}"),
             Err(e) => panic!("{e}"),
+        }
+    }
+
+    /// The μ*–α trade-off on the current model (figures for the report):
+    /// `cargo test --release --features design --lib alpha_sweep -- --ignored --nocapture`
+    #[cfg(feature = "design")]
+    #[test]
+    #[ignore]
+    fn alpha_sweep() {
+        let (a, c) = current_design_inputs(&repo(DEFAULT_VEHICLE_PATH)).expect("model");
+        for alpha in [0.0, 0.25, 0.5, 1.0, 2.0, 4.0] {
+            let opts = DesignOptions {
+                alpha,
+                ..DesignOptions::default()
+            };
+            match crate::observer::design::design(&a, &c, &opts) {
+                Ok((g, r)) => eprintln!(
+                    "alpha {alpha:4}: {} {:2} it, solve {:.3} s, mu* {:.4}, max||L||_2 {:.4}, cond P {:.3}, \
+                     max Re(A-LC) {:.4}, lmi_max {:.3e}",
+                    r.status,
+                    r.iterations,
+                    r.solve_time,
+                    g.gain_bound,
+                    r.verify.max_l_norm,
+                    r.verify.p_eig_max / r.verify.p_eig_min,
+                    r.verify.closed_max_re,
+                    r.verify.lmi_max
+                ),
+                Err(e) => eprintln!("alpha {alpha}: {e}"),
+            }
         }
     }
 
