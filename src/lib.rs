@@ -11,3 +11,6 @@
 pub mod model;
 pub mod observer;
 pub mod speed;
+pub mod link;
+pub mod params;
+pub mod companion;

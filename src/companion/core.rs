@@ -1,0 +1,584 @@
+//! The companion's state machine, free of I/O: frames in, frames out, on the vehicle's clock.
+//!
+//! [`Core::on_frame`] takes every decoded frame and [`Core::on_timer`] is called on a wall-clock
+//! ticker; both append the messages to send to `out`. The async runner in [`super`] moves them to
+//! and from the [`crate::link::Link`]. Keeping this synchronous makes the control path testable and
+//! lets the latency bench time it without the network.
+//!
+//! Control path (one step per vehicle ATTITUDE, the driver of the lockstep protocol):
+//! 1. ATTITUDE from the configured vehicle (sysid, compid 1), every field finite, `time_boot_ms` not
+//!    going backwards (else rejected and counted; five jumps back in a row of more than 1 s are read
+//!    as a vehicle restart: the time base and the observer are reset, and it is logged).
+//! 2. y = [u, v, w, q, r]: the latest LOCAL_POSITION_NED velocity rotated into the body frame with
+//!    this ATTITUDE ([`super::telemetry`]), if it is at most `SPD_MEAS_TMO_S` old on vehicle time;
+//!    τ from the latest SERVO_OUTPUT_RAW. The vehicle sends ATTITUDE first in a tick, so the velocity
+//!    used is the one of the previous tick (one control period, 20 ms at 50 Hz, of measurement lag;
+//!    the alternative — waiting for the velocity — would tie the step to the message order).
+//! 3. dt = Δ`time_boot_ms` (vehicle time, never the wall clock); the first step after (re)start
+//!    uses 1/`SPD_CTRL_HZ`. Observer: update(y, τ, dt) with a fresh velocity, predict(dt) otherwise.
+//! 4. Speed controller tick with x̂ and θ from ATTITUDE → thrust, u_com, σ.
+//! 5. Setpoint (unless stale): every ATTITUDE in `--lockstep`, else when `1/SPD_SP_HZ` of vehicle
+//!    time has passed since the last one, with `time_boot_ms` = this ATTITUDE's (the lockstep
+//!    protocol of `sitl/src/vehicle/mod.rs`). NAMED_VALUE_FLOAT at `SPD_NVF_HZ` on vehicle time.
+//!
+//! Staleness is judged on **wall** time: a vehicle that stops sending also stops its clock, so
+//! "no telemetry for `SPD_NAV_TMO_S` of wall time" is the only observable. Then the companion stops
+//! commanding (the vehicle's own fallback takes over after its SP_TIMEOUT_S), logs and sends one
+//! STATUSTEXT, and says so again when telemetry resumes.
+
+use std::time::{Duration, Instant};
+
+use auv_mavlink::{ParamSet, param_value, serve_param_message};
+use mavlink::MavHeader;
+use mavlink::dialects::common::*;
+use mavlink::types::CharArray;
+use nalgebra::Vector3;
+
+use crate::observer::ObserverError;
+use crate::params::{self, P};
+use crate::speed::{SpeedController, SpeedInput, SpeedOutput, StrategyKind};
+
+use super::estimator::BoxedObserver;
+use super::telemetry;
+
+/// Our component id: MAV_COMP_ID_ONBOARD_COMPUTER.
+pub const COMPANION_COMPID: u8 = 191;
+/// The autopilot's component id.
+pub const AUTOPILOT_COMPID: u8 = 1;
+
+const ID_ATTITUDE: u32 = 30;
+const ID_LOCAL_POSITION_NED: u32 = 32;
+const ID_SERVO_OUTPUT_RAW: u32 = 36;
+const STREAMS: [u32; 3] = [ID_ATTITUDE, ID_LOCAL_POSITION_NED, ID_SERVO_OUTPUT_RAW];
+
+/// `--output`: how the thrust reaches the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum OutputMode {
+    /// SET_ATTITUDE_TARGET, type_mask THRUST_BODY_SET (32) | ATTITUDE_IGNORE (128) | body rates
+    /// ignored (1|2|4), thrust_body[0] = T / SPD_THR_FULL (auv-sitl, close to PX4 UUV offboard).
+    #[default]
+    Thrust,
+    /// MANUAL_CONTROL.x = T / SPD_THR_FULL · 1000 (ArduSub convention; z = 500 neutral).
+    ManualControl,
+    /// COMMAND_LONG MAV_CMD_DO_CHANGE_SPEED (p1 = 1 ground speed, p2 = u_com, p3 = −1): for
+    /// autopilots that close the speed loop themselves.
+    Speed,
+}
+
+/// Link/telemetry state as seen by the companion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinkState {
+    /// No vehicle telemetry yet.
+    Waiting,
+    /// Telemetry fresh: setpoints are sent.
+    Commanding,
+    /// No telemetry for SPD_NAV_TMO_S of wall time: setpoints stopped.
+    Stale,
+}
+
+/// Counters (never reset).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CompanionStats {
+    pub frames_in: u64,
+    /// Frames from anyone but the configured vehicle autopilot that we did not otherwise serve.
+    pub ignored_foreign: u64,
+    /// CRC-valid frames whose payload the dialect rejects.
+    pub undecodable: u64,
+    /// Telemetry samples rejected: non-finite field, time going backwards, bad servo value.
+    pub rejected_samples: u64,
+    /// ATTITUDE with the same time_boot_ms as the previous one.
+    pub duplicate_samples: u64,
+    pub control_steps: u64,
+    pub observer_updates: u64,
+    pub observer_predictions: u64,
+    pub observer_errors: u64,
+    pub setpoints_sent: u64,
+    pub nvf_sent: u64,
+    pub heartbeats_sent: u64,
+    pub interval_requests: u64,
+    pub param_requests: u64,
+    pub param_sets_refused: u64,
+    pub stale_events: u64,
+    pub resumes: u64,
+    pub link_losses: u64,
+    pub reconnects: u64,
+    pub strategy_switches: u64,
+}
+
+/// What [`Core`] needs besides the parameters.
+#[derive(Debug, Clone)]
+pub struct CoreConfig {
+    /// The vehicle's sysid; `None`: learned from the first autopilot heartbeat (1 until then).
+    pub sysid: Option<u8>,
+    pub strategy: StrategyKind,
+    pub output: OutputMode,
+    pub lockstep: bool,
+}
+
+/// The latest output, for tests and the GCS.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlSnapshot {
+    pub time_boot_ms: u32,
+    pub x_hat: [f64; 5],
+    pub out: SpeedOutput,
+}
+
+struct Rate {
+    count: u32,
+    first_ms: Option<u32>,
+    last_ms: u32,
+}
+
+/// The companion state machine.
+pub struct Core {
+    cfg: CoreConfig,
+    params: ParamSet,
+    observer: BoxedObserver,
+    speed: SpeedController,
+    sysid: u8,
+    sysid_known: bool,
+    state: LinkState,
+    started: Instant,
+    last_vehicle_wall: Option<Instant>,
+    last_heartbeat: Option<Instant>,
+    last_interval_check: Option<Instant>,
+    rates: [Rate; 3],
+    last_ctrl_ms: Option<u32>,
+    backwards_run: u32,
+    lpn: Option<(u32, [f64; 3])>,
+    tau: Option<(u32, Vector3<f64>)>,
+    last_sp_ms: Option<u32>,
+    last_nvf_ms: Option<u32>,
+    last: Option<ControlSnapshot>,
+    last_strategy_sigma: Option<u8>,
+    stats: CompanionStats,
+    reject_logs: u64,
+    statustext_id: u16,
+}
+
+impl Core {
+    pub fn new(cfg: CoreConfig, params: ParamSet, observer: BoxedObserver) -> Result<Self, super::CompanionError> {
+        let speed = SpeedController::new(params::speed_params(&params), cfg.strategy).map_err(|e| super::CompanionError::Speed(e.to_string()))?;
+        let rate = || Rate { count: 0, first_ms: None, last_ms: 0 };
+        Ok(Self {
+            sysid: cfg.sysid.unwrap_or(1),
+            sysid_known: cfg.sysid.is_some(),
+            cfg,
+            params,
+            observer,
+            speed,
+            state: LinkState::Waiting,
+            started: Instant::now(),
+            last_vehicle_wall: None,
+            last_heartbeat: None,
+            last_interval_check: None,
+            rates: [rate(), rate(), rate()],
+            last_ctrl_ms: None,
+            backwards_run: 0,
+            lpn: None,
+            tau: None,
+            last_sp_ms: None,
+            last_nvf_ms: None,
+            last: None,
+            last_strategy_sigma: None,
+            stats: CompanionStats::default(),
+            reject_logs: 0,
+            statustext_id: 0,
+        })
+    }
+
+    /// Our sysid (= the vehicle's).
+    pub fn sysid(&self) -> u8 {
+        self.sysid
+    }
+    pub fn stats(&self) -> CompanionStats {
+        self.stats
+    }
+    pub fn stats_mut(&mut self) -> &mut CompanionStats {
+        &mut self.stats
+    }
+    pub fn state(&self) -> LinkState {
+        self.state
+    }
+    pub fn params(&self) -> &ParamSet {
+        &self.params
+    }
+    pub fn last_control(&self) -> Option<ControlSnapshot> {
+        self.last
+    }
+    pub fn observer_name(&self) -> &'static str {
+        self.observer.name()
+    }
+
+    fn p(&self, p: P) -> f64 {
+        params::get(&self.params, p)
+    }
+
+    // ------------------------------------------------------------------ timers
+
+    /// A (re)opened link: heartbeat and interval requests at once.
+    pub fn on_link_up(&mut self, now: Instant, out: &mut Vec<MavMessage>) {
+        self.last_heartbeat = None;
+        self.last_interval_check = None;
+        self.on_timer(now, out);
+    }
+
+    /// Wall-clock housekeeping: 1 Hz heartbeat, staleness, interval (re-)requests.
+    pub fn on_timer(&mut self, now: Instant, out: &mut Vec<MavMessage>) {
+        if self.last_heartbeat.is_none_or(|t| now.duration_since(t) >= Duration::from_secs(1)) {
+            self.last_heartbeat = Some(now);
+            self.stats.heartbeats_sent += 1;
+            out.push(heartbeat());
+        }
+        let tmo = Duration::from_secs_f64(self.p(P::SPD_NAV_TMO_S));
+        if self.state == LinkState::Commanding && self.last_vehicle_wall.is_some_and(|t| now.duration_since(t) > tmo) {
+            self.state = LinkState::Stale;
+            self.stats.stale_events += 1;
+            let text = format!("auvspeed: no telemetry {:.1} s, setpoints stopped", tmo.as_secs_f64());
+            tracing::warn!("vehicle telemetry stale for {:.1} s (wall time): setpoints stopped until it resumes", tmo.as_secs_f64());
+            out.push(self.statustext(MavSeverity::MAV_SEVERITY_WARNING, &text));
+        }
+        let period = Duration::from_secs_f64(self.p(P::SPD_REQ_S));
+        if self.last_interval_check.is_none_or(|t| now.duration_since(t) >= period) {
+            self.last_interval_check = Some(now);
+            self.check_intervals(out);
+        }
+    }
+
+    fn check_intervals(&mut self, out: &mut Vec<MavMessage>) {
+        let hz = self.p(P::SPD_CTRL_HZ);
+        for (k, id) in STREAMS.iter().enumerate() {
+            let r = &mut self.rates[k];
+            let span_s = r.first_ms.map_or(0.0, |f| f64::from(r.last_ms.saturating_sub(f)) * 1e-3);
+            let measured = if span_s > 0.0 { f64::from(r.count.saturating_sub(1)) / span_s } else { 0.0 };
+            let ok = r.count >= 2 && measured >= 0.7 * hz;
+            if !ok {
+                self.stats.interval_requests += 1;
+                tracing::debug!("requesting message {id} at {hz} Hz (measured {measured:.1} Hz over {span_s:.2} s)");
+                out.push(MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                    param1: *id as f32,
+                    param2: (1e6 / hz) as f32,
+                    param3: 0.0,
+                    param4: 0.0,
+                    param5: 0.0,
+                    param6: 0.0,
+                    param7: 0.0,
+                    command: MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+                    target_system: self.sysid,
+                    target_component: AUTOPILOT_COMPID,
+                    confirmation: 0,
+                }));
+            }
+            *r = Rate { count: 0, first_ms: None, last_ms: 0 };
+        }
+    }
+
+    fn note_rate(&mut self, id: u32, t_ms: u32) {
+        if let Some(k) = STREAMS.iter().position(|s| *s == id) {
+            let r = &mut self.rates[k];
+            r.count += 1;
+            r.first_ms.get_or_insert(t_ms);
+            r.last_ms = t_ms;
+        }
+    }
+
+    // ------------------------------------------------------------------ frames
+
+    /// One decoded frame.
+    pub fn on_frame(&mut self, header: &MavHeader, msg: &MavMessage, now: Instant, out: &mut Vec<MavMessage>) {
+        self.stats.frames_in += 1;
+        // Parameter protocol: anyone may ask (a GCS through the vehicle's router).
+        let before = self.params.clone();
+        if let Some(reply) = serve_param_message(&mut self.params, (self.sysid, COMPANION_COMPID), msg) {
+            self.stats.param_requests += 1;
+            let mut values = reply.values;
+            if let Some(why) = &reply.refused {
+                self.stats.param_sets_refused += u64::from(matches!(msg, MavMessage::PARAM_SET(_)));
+                tracing::warn!("from {}/{}: {why}", header.system_id, header.component_id);
+            }
+            if let Some(i) = reply.changed
+                && let Err(why) = self.apply_param_change(i)
+            {
+                self.params = before;
+                self.stats.param_sets_refused += 1;
+                tracing::warn!("PARAM_SET {} refused: {why}", self.params.def(i).map_or("?", |d| d.name));
+                values = param_value(&self.params, i).into_iter().collect();
+            } else if let Some(i) = reply.changed {
+                tracing::info!("parameter {} = {} (set by {}/{})", self.params.def(i).map_or("?", |d| d.name), self.params.value(i), header.system_id, header.component_id);
+            }
+            out.extend(values.into_iter().map(MavMessage::PARAM_VALUE));
+            return;
+        }
+        let from_autopilot = header.component_id == AUTOPILOT_COMPID;
+        if !self.sysid_known
+            && from_autopilot
+            && let MavMessage::HEARTBEAT(h) = msg
+            && h.autopilot != MavAutopilot::MAV_AUTOPILOT_INVALID
+            && let Ok(s) = u8::try_from(header.system_id)
+            && s != 0
+        {
+            self.sysid = s;
+            self.sysid_known = true;
+            tracing::info!("vehicle sysid {s} learned from its heartbeat");
+        }
+        if !(from_autopilot && header.system_id == u32::from(self.sysid)) {
+            self.stats.ignored_foreign += 1;
+            return;
+        }
+        match msg {
+            MavMessage::ATTITUDE(a) => self.on_attitude(a, now, out),
+            MavMessage::LOCAL_POSITION_NED(l) => {
+                let f = [("vx", l.vx), ("vy", l.vy), ("vz", l.vz)];
+                if let Some((name, v)) = f.iter().find(|(_, v)| !v.is_finite()) {
+                    self.reject(&format!("LOCAL_POSITION_NED.{name} = {v}"));
+                    return;
+                }
+                if let Some((t, _)) = self.lpn
+                    && l.time_boot_ms < t
+                {
+                    self.reject(&format!("LOCAL_POSITION_NED.time_boot_ms = {} went back from {t}", l.time_boot_ms));
+                    return;
+                }
+                self.note_rate(ID_LOCAL_POSITION_NED, l.time_boot_ms);
+                self.lpn = Some((l.time_boot_ms, [f64::from(l.vx), f64::from(l.vy), f64::from(l.vz)]));
+            }
+            MavMessage::SERVO_OUTPUT_RAW(s) => match telemetry::servo_to_tau(s.servo1_raw, s.servo2_raw, s.servo3_raw) {
+                Ok(tau) => {
+                    let t_ms = s.time_usec / 1000;
+                    self.note_rate(ID_SERVO_OUTPUT_RAW, t_ms);
+                    self.tau = Some((s.time_usec, tau));
+                }
+                Err(why) => self.reject(&why),
+            },
+            MavMessage::COMMAND_ACK(a) => {
+                tracing::debug!("COMMAND_ACK {:?}: {:?}", a.command, a.result);
+            }
+            _ => {}
+        }
+    }
+
+    fn reject(&mut self, why: &str) {
+        self.stats.rejected_samples += 1;
+        // a clear line naming the field; at 50 Hz only the first few and then every 100th
+        if self.reject_logs < 5 || self.stats.rejected_samples % 100 == 0 {
+            tracing::warn!("telemetry sample rejected: {why} (rejected so far: {})", self.stats.rejected_samples);
+        }
+        self.reject_logs += 1;
+    }
+
+    fn on_attitude(&mut self, a: &ATTITUDE_DATA, now: Instant, out: &mut Vec<MavMessage>) {
+        let fields = [("roll", a.roll), ("pitch", a.pitch), ("yaw", a.yaw), ("rollspeed", a.rollspeed), ("pitchspeed", a.pitchspeed), ("yawspeed", a.yawspeed)];
+        if let Some((name, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
+            self.reject(&format!("ATTITUDE.{name} = {v}"));
+            return;
+        }
+        let t = a.time_boot_ms;
+        if let Some(prev) = self.last_ctrl_ms {
+            if t < prev {
+                self.reject(&format!("ATTITUDE.time_boot_ms = {t} went back from {prev}"));
+                if prev - t > 1000 {
+                    self.backwards_run += 1;
+                    if self.backwards_run >= 5 {
+                        tracing::warn!("vehicle time restarted ({prev} ms → {t} ms): observer and time base reset");
+                        self.restart_time_base();
+                    }
+                }
+                return;
+            }
+            if t == prev {
+                self.stats.duplicate_samples += 1;
+                if self.cfg.lockstep
+                    && self.state == LinkState::Commanding
+                    && let Some(s) = self.last
+                {
+                    out.push(self.setpoint(t, &s.out));
+                    self.stats.setpoints_sent += 1;
+                }
+                return;
+            }
+        }
+        self.backwards_run = 0;
+        self.note_rate(ID_ATTITUDE, t);
+        self.last_vehicle_wall = Some(now);
+        match self.state {
+            LinkState::Waiting => {
+                tracing::info!("telemetry from vehicle {}: commanding ({:?} output, {} observer)", self.sysid, self.cfg.output, self.observer.name());
+                self.state = LinkState::Commanding;
+            }
+            LinkState::Stale => {
+                self.state = LinkState::Commanding;
+                self.stats.resumes += 1;
+                tracing::info!("vehicle telemetry resumed: commanding again");
+                out.push(self.statustext(MavSeverity::MAV_SEVERITY_NOTICE, "auvspeed: telemetry resumed, commanding"));
+                self.restart_time_base();
+            }
+            LinkState::Commanding => {}
+        }
+        let first = self.last_ctrl_ms.is_none();
+        let dt = match self.last_ctrl_ms {
+            Some(prev) => f64::from(t - prev) * 1e-3,
+            None => 1.0 / self.p(P::SPD_CTRL_HZ),
+        };
+        self.last_ctrl_ms = Some(t);
+        self.stats.control_steps += 1;
+
+        let meas_tmo_ms = self.p(P::SPD_MEAS_TMO_S) * 1e3;
+        let y = self.lpn.filter(|(tl, _)| f64::from(t.abs_diff(*tl)) <= meas_tmo_ms).map(|(_, v)| {
+            telemetry::measurement(v, f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw), f64::from(a.pitchspeed), f64::from(a.yawspeed))
+        });
+        let tau = self
+            .tau
+            .filter(|(us, _)| f64::from((t.wrapping_mul(1000)).wrapping_sub(*us) as i32).abs() <= meas_tmo_ms * 1e3)
+            .map(|(_, tau)| tau);
+        if first && let Some(y) = y {
+            self.observer.reset(&y);
+        }
+        let result = match (y, tau) {
+            (Some(y), Some(tau)) => {
+                self.stats.observer_updates += 1;
+                self.observer.update(&y, &tau, dt).map(|_| ())
+            }
+            (Some(y), None) => {
+                // no actuator feedback yet: use the last thrust we commanded, fins neutral
+                let thrust = self.last.map_or(0.0, |s| s.out.thrust_n);
+                self.stats.observer_updates += 1;
+                self.observer.update(&y, &Vector3::new(thrust, 0.0, 0.0), dt).map(|_| ())
+            }
+            (None, _) => {
+                self.stats.observer_predictions += 1;
+                self.observer.predict(dt).map(|_| ())
+            }
+        };
+        if let Err(e) = result {
+            self.stats.observer_errors += 1;
+            match e {
+                ObserverError::EstimateReset { .. } | ObserverError::PredictionReset { .. } => tracing::warn!("observer: {e}"),
+                _ => tracing::debug!("observer: {e}"),
+            }
+        }
+        let x = self.observer.estimate().x_hat;
+        let input = SpeedInput { u_mps: x[0], v_mps: x[1], w_mps: x[2], q_rps: x[3], r_rps: x[4], theta_rad: f64::from(a.pitch) };
+        let o = self.speed.tick(&input, dt);
+        if o.switched {
+            self.stats.strategy_switches += 1;
+            tracing::info!("strategy switch → σ = {} ({:?}) at t = {:.2} s", o.strategy.sigma(), o.strategy, f64::from(t) * 1e-3);
+        }
+        self.last_strategy_sigma = Some(o.strategy.sigma());
+        let snap = ControlSnapshot { time_boot_ms: t, x_hat: [x[0], x[1], x[2], x[3], x[4]], out: o };
+        self.last = Some(snap);
+
+        if self.state == LinkState::Commanding {
+            let sp_ms = 1000.0 / self.p(P::SPD_SP_HZ);
+            let due = self.cfg.lockstep || self.last_sp_ms.is_none_or(|l| f64::from(t - l) >= sp_ms - 0.5);
+            if due {
+                self.last_sp_ms = Some(t);
+                self.stats.setpoints_sent += 1;
+                out.push(self.setpoint(t, &o));
+            }
+        }
+        let nvf_hz = self.p(P::SPD_NVF_HZ);
+        if nvf_hz > 0.0 && self.last_nvf_ms.is_none_or(|l| f64::from(t - l) >= 1000.0 / nvf_hz - 0.5) {
+            self.last_nvf_ms = Some(t);
+            self.stats.nvf_sent += 1;
+            let named = [
+                ("SPD_U", x[0]),
+                ("SPD_V", x[1]),
+                ("SPD_W", x[2]),
+                ("SPD_Q", x[3]),
+                ("SPD_R", x[4]),
+                ("SPD_SIGMA", f64::from(o.strategy.sigma())),
+                ("SPD_UCOM", o.u_com_mps),
+                ("SPD_THR", o.thrust_n),
+            ];
+            for (name, v) in named {
+                out.push(MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA { time_boot_ms: t, value: v as f32, name: CharArray::from(name) }));
+            }
+        }
+    }
+
+    fn restart_time_base(&mut self) {
+        self.last_ctrl_ms = None;
+        self.last_sp_ms = None;
+        self.last_nvf_ms = None;
+        self.lpn = None;
+        self.tau = None;
+        self.backwards_run = 0;
+    }
+
+    /// The setpoint message for output `o` answering vehicle time `t`.
+    pub fn setpoint(&self, t_ms: u32, o: &SpeedOutput) -> MavMessage {
+        let full = self.p(P::SPD_THR_FULL);
+        let norm = (o.thrust_n / full).clamp(0.0, 1.0) as f32;
+        match self.cfg.output {
+            OutputMode::Thrust => MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+                time_boot_ms: t_ms,
+                q: [1.0, 0.0, 0.0, 0.0],
+                body_roll_rate: 0.0,
+                body_pitch_rate: 0.0,
+                body_yaw_rate: 0.0,
+                thrust: norm,
+                target_system: self.sysid,
+                target_component: AUTOPILOT_COMPID,
+                type_mask: AttitudeTargetTypemask::from_bits_retain(1 | 2 | 4 | 32 | 128),
+                thrust_body: [norm, 0.0, 0.0],
+            }),
+            OutputMode::ManualControl => MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
+                x: (f64::from(norm) * 1000.0).round() as i16,
+                y: 0,
+                z: 500,
+                r: 0,
+                target: self.sysid,
+                ..Default::default()
+            }),
+            OutputMode::Speed => MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                param1: 1.0,
+                param2: o.u_com_mps as f32,
+                param3: -1.0,
+                param4: 0.0,
+                param5: 0.0,
+                param6: 0.0,
+                param7: 0.0,
+                command: MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+                target_system: self.sysid,
+                target_component: AUTOPILOT_COMPID,
+                confirmation: 0,
+            }),
+        }
+    }
+
+    fn statustext(&mut self, severity: MavSeverity, text: &str) -> MavMessage {
+        self.statustext_id = self.statustext_id.wrapping_add(1);
+        let text: String = text.chars().take(50).collect();
+        MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity, text: CharArray::from(text.as_str()), id: 0, chunk_seq: 0 })
+    }
+
+    /// A PARAM_SET was accepted for `index`: apply it (live for the speed group, rates and
+    /// timeouts; OBS_* at the next start). Err: the new set is inconsistent and must be reverted.
+    fn apply_param_change(&mut self, index: usize) -> Result<(), String> {
+        if index < P::SPD_CTRL_HZ as usize {
+            let sp = params::speed_params(&self.params);
+            let c = SpeedController::new(sp, self.cfg.strategy).map_err(|e| e.to_string())?;
+            self.speed = c;
+        } else if index >= P::OBS_GAMMA_A as usize {
+            tracing::info!("observer parameters take effect at the next start");
+        }
+        Ok(())
+    }
+
+    /// Time since construction, for the runner's logs.
+    pub fn uptime(&self, now: Instant) -> Duration {
+        now.duration_since(self.started)
+    }
+}
+
+/// Our HEARTBEAT (mavlink-ecosystem.md §6): ONBOARD_CONTROLLER, autopilot INVALID, base_mode 0.
+pub fn heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: MavType::MAV_TYPE_ONBOARD_CONTROLLER,
+        autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: MavModeFlag::empty(),
+        system_status: MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}

@@ -1,0 +1,344 @@
+//! `auvspeed run`: the companion process. Telemetry from the vehicle → observer (eq. 9–11) →
+//! speed controller (eq. 13–27) → thrust setpoint back to the vehicle, over MAVLink.
+//!
+//! | file | what |
+//! |---|---|
+//! | [`core`] | the I/O-free state machine: filtering by (sysid, compid 1), y and τ from ATTITUDE / LOCAL_POSITION_NED / SERVO_OUTPUT_RAW, dt from the vehicle's clock, observer and speed steps, setpoints, NAMED_VALUE_FLOAT, parameter protocol, heartbeat, interval requests, staleness |
+//! | [`telemetry`] | NED → body rotation, SERVO_OUTPUT_RAW scaling |
+//! | [`estimator`] | `--observer ts \| ts-pole-shift \| luenberger \| passthrough` |
+//! | this file | [`RunArgs`], [`spawn`] / [`CompanionHandle`] (in-process, for tests and the demo), [`run`] (the CLI), the connection loop with reconnection |
+//!
+//! Identity (mavlink-ecosystem.md §6): the vehicle's sysid (`--sysid`, or learned from the first
+//! autopilot heartbeat; 1 until then), compid 191 (MAV_COMP_ID_ONBOARD_COMPUTER), HEARTBEAT at 1 Hz
+//! with type ONBOARD_CONTROLLER, autopilot INVALID, base_mode 0, custom_mode 0, state ACTIVE, so
+//! pymavlink and MAVSDK keep the vehicle (compid 1) as their target and mode source.
+//!
+//! Connection loop: open the link ([`crate::link::Link`]); on TCP/serial EOF or I/O error, or a
+//! failed open, wait with exponential backoff (250 ms → 8 s, reset after a link that delivered
+//! frames) and reopen. UDP links are opened once (their receive never fails).
+
+pub mod core;
+pub mod estimator;
+pub mod telemetry;
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use tokio::sync::{mpsc, oneshot};
+
+use crate::link::{Backoff, ConnectUrl, Inbound, Link, LinkError, SharedTlog, create_tlog, load_signing_key};
+use crate::speed::StrategyKind;
+
+pub use self::core::{COMPANION_COMPID, CompanionStats, ControlSnapshot, Core, CoreConfig, LinkState, OutputMode};
+pub use estimator::{ObserverKind, build_observer};
+
+/// Errors that stop the companion (at start-up; a running companion survives link loss).
+#[derive(Debug, thiserror::Error)]
+pub enum CompanionError {
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    #[error("parameters: {0}")]
+    Params(#[from] auv_mavlink::ParmError),
+    #[error("observer: {0}")]
+    Observer(String),
+    #[error("speed controller: {0}")]
+    Speed(String),
+    #[error("companion task ended unexpectedly: {0}")]
+    Task(String),
+}
+
+/// `--strategy` values (clap), mapped onto [`StrategyKind`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum StrategyArg {
+    #[default]
+    Switching,
+    Pid,
+    Thrust,
+}
+
+impl From<StrategyArg> for StrategyKind {
+    fn from(s: StrategyArg) -> Self {
+        match s {
+            StrategyArg::Switching => StrategyKind::Switching,
+            StrategyArg::Pid => StrategyKind::Pid,
+            StrategyArg::Thrust => StrategyKind::Thrust,
+        }
+    }
+}
+
+/// `auvspeed run` options (the lead wires them into `main.rs`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    /// MAVLink connection: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT, serial:PATH:BAUD.
+    /// With auv-sitl's defaults: udpout:127.0.0.1:14580.
+    #[arg(long, value_name = "URL")]
+    pub connect: String,
+    /// Speed strategy: the paper's switching law, or one of its two baselines.
+    #[arg(long, value_enum, default_value_t = StrategyArg::Switching)]
+    pub strategy: StrategyArg,
+    /// How the thrust reaches the vehicle.
+    #[arg(long, value_enum, default_value_t = OutputMode::Thrust)]
+    pub output: OutputMode,
+    /// Parameter file (ArduPilot .parm: NAME VALUE). Without it the table defaults apply.
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+    /// The vehicle's MAVLink system id (default: learned from its first heartbeat, 1 until then).
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=255))]
+    pub sysid: Option<u8>,
+    /// MAVLink 2 signing key file: 32 raw bytes or 64 hex digits.
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: Option<PathBuf>,
+    /// Record both directions as a MAVProxy-compatible .tlog.
+    #[arg(long, value_name = "PATH")]
+    pub tlog: Option<PathBuf>,
+    /// Answer every ATTITUDE at once (auv-sitl --lockstep).
+    #[arg(long)]
+    pub lockstep: bool,
+    /// State estimator.
+    #[arg(long, value_enum, default_value_t = ObserverKind::Ts)]
+    pub observer: ObserverKind,
+    /// Vehicle coefficient file (the observer's model).
+    #[arg(long, default_value = "params/vehicles/nps_auv.toml", value_name = "PATH")]
+    pub vehicle: PathBuf,
+    /// LMI observer gains (from `auvspeed design`).
+    #[arg(long, default_value = "params/observer_gains.toml", value_name = "PATH")]
+    pub gains: PathBuf,
+}
+
+/// Everything [`spawn`] needs, already parsed.
+#[derive(Debug, Clone)]
+pub struct CompanionConfig {
+    pub url: ConnectUrl,
+    pub core: CoreConfig,
+    pub params: Option<PathBuf>,
+    pub signing_key: Option<[u8; 32]>,
+    pub tlog: Option<PathBuf>,
+    pub observer: ObserverKind,
+    pub vehicle: PathBuf,
+    pub gains: PathBuf,
+    /// Wall-clock housekeeping period (heartbeat, staleness, interval checks).
+    pub timer: Duration,
+}
+
+impl CompanionConfig {
+    /// Defaults for an in-process companion on `url`: switching strategy, thrust output, table
+    /// defaults, the `ts-pole-shift` observer (no gains file needed), not lockstep.
+    pub fn new(url: ConnectUrl) -> Self {
+        Self {
+            url,
+            core: CoreConfig { sysid: None, strategy: StrategyKind::Switching, output: OutputMode::Thrust, lockstep: false },
+            params: None,
+            signing_key: None,
+            tlog: None,
+            observer: ObserverKind::TsPoleShift,
+            vehicle: PathBuf::from("params/vehicles/nps_auv.toml"),
+            gains: PathBuf::from("params/observer_gains.toml"),
+            timer: Duration::from_millis(50),
+        }
+    }
+}
+
+impl RunArgs {
+    pub fn to_config(&self) -> Result<CompanionConfig, CompanionError> {
+        let url: ConnectUrl = self.connect.parse()?;
+        let signing_key = match &self.signing_key {
+            Some(p) => Some(load_signing_key(p)?),
+            None => None,
+        };
+        let mut c = CompanionConfig::new(url);
+        c.core = CoreConfig { sysid: self.sysid, strategy: self.strategy.into(), output: self.output, lockstep: self.lockstep };
+        c.params = self.params.clone();
+        c.signing_key = signing_key;
+        c.tlog = self.tlog.clone();
+        c.observer = self.observer;
+        c.vehicle = self.vehicle.clone();
+        c.gains = self.gains.clone();
+        Ok(c)
+    }
+}
+
+/// A running in-process companion.
+pub struct CompanionHandle {
+    stop: Option<oneshot::Sender<()>>,
+    task: tokio::task::JoinHandle<Result<(), CompanionError>>,
+    shared: Arc<Mutex<Shared>>,
+}
+
+/// What the task publishes for the handle.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Shared {
+    pub stats: CompanionStats,
+    pub last: Option<ControlSnapshot>,
+    pub state: Option<LinkState>,
+}
+
+impl CompanionHandle {
+    pub fn stats(&self) -> CompanionStats {
+        self.shared.lock().map(|s| s.stats).unwrap_or_default()
+    }
+    pub fn snapshot(&self) -> Shared {
+        self.shared.lock().map(|s| *s).unwrap_or_default()
+    }
+    /// Stop cleanly and wait.
+    pub async fn shutdown(mut self) -> Result<(), CompanionError> {
+        if let Some(s) = self.stop.take() {
+            let _ = s.send(());
+        }
+        match (&mut self.task).await {
+            Ok(r) => r,
+            Err(e) => Err(CompanionError::Task(e.to_string())),
+        }
+    }
+    /// Kill at once (a companion crash, for the fallback test): nothing more is sent.
+    pub fn kill(self) {
+        self.task.abort();
+    }
+}
+
+/// Builds the parameter set, observer and controller (errors here stop the start) and starts the
+/// companion on the current tokio runtime.
+pub async fn spawn(cfg: CompanionConfig) -> Result<CompanionHandle, CompanionError> {
+    let mut set = crate::params::defaults();
+    if let Some(p) = &cfg.params {
+        let n = set.load_parm_file(p)?;
+        tracing::info!("{}: {n} parameters loaded", p.display());
+    }
+    let observer = build_observer(cfg.observer, &set, &cfg.vehicle, &cfg.gains)?;
+    let core = Core::new(cfg.core.clone(), set, observer)?;
+    let tlog = match &cfg.tlog {
+        Some(p) => Some(create_tlog(p)?),
+        None => None,
+    };
+    let shared = Arc::new(Mutex::new(Shared::default()));
+    let (stop_tx, stop_rx) = oneshot::channel();
+    let task = tokio::spawn(connection_loop(cfg, core, tlog, stop_rx, shared.clone()));
+    Ok(CompanionHandle { stop: Some(stop_tx), task, shared })
+}
+
+/// `auvspeed run`: until Ctrl-C.
+pub async fn run(args: RunArgs) -> Result<(), CompanionError> {
+    let cfg = args.to_config()?;
+    tracing::info!("auvspeed run: {} ({:?} strategy, {:?} output, {:?} observer)", cfg.url, cfg.core.strategy, cfg.core.output, cfg.observer);
+    let handle = spawn(cfg).await?;
+    let _ = tokio::signal::ctrl_c().await;
+    tracing::info!("Ctrl-C: stopping");
+    let stats = handle.stats();
+    let r = handle.shutdown().await;
+    tracing::info!("stopped: {stats:?}");
+    r
+}
+
+fn publish(shared: &Arc<Mutex<Shared>>, core: &Core) {
+    if let Ok(mut s) = shared.lock() {
+        s.stats = core.stats();
+        s.last = core.last_control();
+        s.state = Some(core.state());
+    }
+}
+
+async fn connection_loop(
+    cfg: CompanionConfig,
+    mut core: Core,
+    tlog: Option<SharedTlog>,
+    mut stop: oneshot::Receiver<()>,
+    shared: Arc<Mutex<Shared>>,
+) -> Result<(), CompanionError> {
+    let mut backoff = Backoff::default();
+    let mut out = Vec::with_capacity(32);
+    let mut last_open_error: Option<String> = None;
+    loop {
+        let (tx, mut rx) = mpsc::channel(1024);
+        let opened = Link::open(&cfg.url, core.sysid(), COMPANION_COMPID, cfg.signing_key, tlog.clone(), tx).await;
+        let mut link = match opened {
+            Ok(l) => {
+                tracing::info!("link {} open", cfg.url);
+                last_open_error = None;
+                l
+            }
+            Err(e) => {
+                let msg = e.to_string();
+                if last_open_error.as_deref() != Some(msg.as_str()) {
+                    tracing::warn!("{msg}; retrying with backoff");
+                    last_open_error = Some(msg);
+                }
+                core.stats_mut().reconnects += 1;
+                publish(&shared, &core);
+                let d = backoff.next_delay();
+                tokio::select! {
+                    _ = &mut stop => return Ok(()),
+                    _ = tokio::time::sleep(d) => continue,
+                }
+            }
+        };
+        let mut ticker = tokio::time::interval(cfg.timer);
+        ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+        core.on_link_up(Instant::now(), &mut out);
+        let mut got_frames = false;
+        let lost = loop {
+            if !out.is_empty() {
+                link.set_sysid(core.sysid());
+                let mut send_failed = None;
+                for m in out.drain(..) {
+                    if let Err(e) = link.send(&m).await {
+                        if cfg.url.is_stream() {
+                            send_failed = Some(e.to_string());
+                            break;
+                        }
+                        // UDP: ICMP unreachable and full buffers are not fatal
+                        tracing::trace!("send: {e}");
+                    }
+                }
+                if let Some(e) = send_failed {
+                    break Some(e);
+                }
+            }
+            tokio::select! {
+                biased;
+                _ = &mut stop => return Ok(()),
+                item = rx.recv() => match item {
+                    Some(Inbound::Frame { header, msg }) => {
+                        got_frames = true;
+                        core.on_frame(&header, &msg, Instant::now(), &mut out);
+                        publish(&shared, &core);
+                    }
+                    Some(Inbound::Undecodable { msg_id, sysid, compid, reason }) => undecodable(&mut core, msg_id, sysid, compid, &reason),
+                    Some(Inbound::Lost(e)) => break Some(e),
+                    None => break Some("receive task ended".to_string()),
+                },
+                _ = ticker.tick() => {
+                    core.on_timer(Instant::now(), &mut out);
+                    publish(&shared, &core);
+                    if !link.is_receiving() && rx.is_empty() {
+                        break Some("receive task ended".to_string());
+                    }
+                }
+            }
+        };
+        // flush what is queued for a dead link: nothing to do, drop it
+        out.clear();
+        if let Some(e) = lost {
+            tracing::warn!("link {} lost: {e}; reconnecting with backoff", cfg.url);
+        }
+        core.stats_mut().link_losses += 1;
+        publish(&shared, &core);
+        drop(link);
+        if got_frames {
+            backoff.reset();
+        }
+        let d = backoff.next_delay();
+        tokio::select! {
+            _ = &mut stop => return Ok(()),
+            _ = tokio::time::sleep(d) => {}
+        }
+        core.stats_mut().reconnects += 1;
+    }
+}
+
+fn undecodable(core: &mut Core, msg_id: u32, sysid: u32, compid: u8, reason: &str) {
+    let s = core.stats_mut();
+    s.undecodable += 1;
+    if s.undecodable <= 5 || s.undecodable % 100 == 0 {
+        tracing::warn!("frame id {msg_id} from {sysid}/{compid} does not decode: {reason} (undecodable so far: {})", s.undecodable);
+    }
+}

@@ -1,0 +1,77 @@
+//! Decoding the vehicle's telemetry into the observer's measurement y = [u, v, w, q, r] and input
+//! τ = [X_prop, δr, δs] (DESIGN §3.2: C = I, velocities ground-referenced, body frame).
+//!
+//! - Velocity: LOCAL_POSITION_NED (vx, vy, vz) in NED, rotated into the body frame with the ATTITUDE
+//!   Euler angles (ZYX: ψ, θ, φ): v_b = R(φ, θ, ψ)ᵀ v_n.
+//! - Rates: ATTITUDE.pitchspeed = q, yawspeed = r (body rates, rad/s).
+//! - Actuators: SERVO_OUTPUT_RAW as documented by auv-sitl (`sitl/src/vehicle/mod.rs`): servo1 rudder
+//!   `1500 + 500·δr/30°`, servo2 stern plane the same, servo3 thrust `1000 + 1000·T/2000 N`.
+//!   Values outside 1000..2000 µs (0 = channel unused) are rejected naming the field.
+
+use nalgebra::{Vector3, Vector5};
+
+/// The fin deflection at ±500 µs from neutral.
+pub const FIN_FULL_SCALE_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
+/// The thrust at servo3 = 2000 µs.
+pub const THRUST_FULL_SCALE_N: f64 = 2000.0;
+
+/// NED velocity → body frame with roll φ, pitch θ, yaw ψ (rad).
+pub fn ned_to_body(v_ned: [f64; 3], roll: f64, pitch: f64, yaw: f64) -> [f64; 3] {
+    let (sf, cf) = roll.sin_cos();
+    let (st, ct) = pitch.sin_cos();
+    let (sp, cp) = yaw.sin_cos();
+    let [n, e, d] = v_ned;
+    // rows of Rᵀ (R = Rz(ψ) Ry(θ) Rx(φ), body → NED)
+    let u = ct * cp * n + ct * sp * e - st * d;
+    let v = (sf * st * cp - cf * sp) * n + (sf * st * sp + cf * cp) * e + sf * ct * d;
+    let w = (cf * st * cp + sf * sp) * n + (cf * st * sp - sf * cp) * e + cf * ct * d;
+    [u, v, w]
+}
+
+/// y = [u, v, w, q, r].
+pub fn measurement(v_ned: [f64; 3], roll: f64, pitch: f64, yaw: f64, q: f64, r: f64) -> Vector5<f64> {
+    let [u, v, w] = ned_to_body(v_ned, roll, pitch, yaw);
+    Vector5::new(u, v, w, q, r)
+}
+
+/// τ = [X_prop N, δr rad, δs rad] from servo1..3 (µs); the error names the field.
+pub fn servo_to_tau(servo1: u16, servo2: u16, servo3: u16) -> Result<Vector3<f64>, String> {
+    for (name, v) in [("servo1_raw", servo1), ("servo2_raw", servo2), ("servo3_raw", servo3)] {
+        if !(1000..=2000).contains(&v) {
+            return Err(format!("SERVO_OUTPUT_RAW.{name} = {v} µs (expected 1000..2000)"));
+        }
+    }
+    let fin = |us: u16| (f64::from(us) - 1500.0) / 500.0 * FIN_FULL_SCALE_RAD;
+    let thrust = (f64::from(servo3) - 1000.0) / 1000.0 * THRUST_FULL_SCALE_N;
+    Ok(Vector3::new(thrust, fin(servo1), fin(servo2)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn body_frame_rotation() {
+        let c = |a: [f64; 3], b: [f64; 3]| a.iter().zip(b.iter()).all(|(x, y)| (x - y).abs() < 1e-12);
+        assert!(c(ned_to_body([2.0, 0.0, 0.0], 0.0, 0.0, 0.0), [2.0, 0.0, 0.0]));
+        // heading east, moving east: pure surge
+        assert!(c(ned_to_body([0.0, 2.0, 0.0], 0.0, 0.0, std::f64::consts::FRAC_PI_2), [2.0, 0.0, 0.0]));
+        // nose down 90°, moving down: pure surge
+        assert!(c(ned_to_body([0.0, 0.0, 1.5], 0.0, -std::f64::consts::FRAC_PI_2, 0.0), [1.5, 0.0, 0.0]));
+        // rolled 90° to starboard, moving down: body y points down → v
+        assert!(c(ned_to_body([0.0, 0.0, 1.0], std::f64::consts::FRAC_PI_2, 0.0, 0.0), [0.0, 1.0, 0.0]));
+        // norm preserved
+        let b = ned_to_body([1.0, -2.0, 0.5], 0.3, -0.4, 2.0);
+        assert!((b.iter().map(|x| x * x).sum::<f64>() - 5.25).abs() < 1e-12);
+    }
+
+    #[test]
+    fn servo_scaling_as_documented_by_the_vehicle() {
+        let t = servo_to_tau(2000, 1000, 1500).unwrap();
+        assert!((t[0] - 1000.0).abs() < 1e-9);
+        assert!((t[1] - 30f64.to_radians()).abs() < 1e-12);
+        assert!((t[2] + 30f64.to_radians()).abs() < 1e-12);
+        let e = servo_to_tau(1500, 0, 1500).unwrap_err();
+        assert!(e.contains("servo2_raw = 0"), "{e}");
+    }
+}

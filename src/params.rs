@@ -1,0 +1,225 @@
+//! Every tunable of `auvspeed run` in one declarative table (name ≤ 16 chars, unit, range, default,
+//! description), built on [`auv_mavlink::ParamSet`]: loaded from `params/speed.parm` (ArduPilot
+//! `NAME VALUE`; an unknown name or an out-of-range value is an error naming the line) and served
+//! over the MAVLink parameter protocol as component 191 (REAL32).
+//!
+//! The `params!` invocation below is the only place a parameter is written: it generates the
+//! [`TABLE`] (what PARAM_VALUE and the `.parm` loader use) and the typed index [`P`] the companion
+//! reads, so a parameter cannot be added to one and forgotten in the other. The order is
+//! PARAM_VALUE.param_index and must only grow at the end.
+//!
+//! Groups and where the defaults come from:
+//! - `SPD_*`, `THR_CRUISE`: the speed strategies, PID and switching law of eq. (13)–(27); defaults,
+//!   units and ranges are those of [`crate::speed::SpeedParams`] (its docs say why), checked by a
+//!   unit test. The three switching weights are normalised to sum to 1 ([`speed_params`]) because
+//!   1/3 is not exact in REAL32.
+//! - Rates and timeouts of the companion: `SPD_CTRL_HZ` (telemetry interval requested with
+//!   SET_MESSAGE_INTERVAL for ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW; 50 Hz = the SITL's control
+//!   rate), `SPD_SP_HZ` (setpoint rate on vehicle time; in lockstep one per ATTITUDE), `SPD_NVF_HZ`
+//!   (NAMED_VALUE_FLOAT telemetry for a GCS, 0 = off), `SPD_NAV_TMO_S` (wall time without vehicle
+//!   telemetry after which the companion stops commanding: 1 s, PX4's COM_OF_LOSS_T),
+//!   `SPD_MEAS_TMO_S` (a velocity or actuator sample older than this, on vehicle time, is not used:
+//!   the observer predicts only).
+//! - `OBS_*`: the observer's adaptation gains and leakage (eq. 11) and its premise ranges (eq. 3,
+//!   8); defaults are [`crate::observer::ObserverParams::default`] and
+//!   [`crate::observer::PremiseRanges::default`]. They are read at start-up only (the T-S vertex
+//!   matrices and the LMI gains depend on the premise ranges; a changed range makes the shipped gains
+//!   file stale, which start-up refuses).
+//!
+//! Live changes over PARAM_SET: rates, timeouts and `SPD_*` take effect at once (the speed
+//! controller is rebuilt with its PID preloaded at the current thrust; a set that makes the speed
+//! parameters inconsistent, e.g. `SPD_U_MIN` ≥ `SPD_U_MAX`, is refused and the old value echoed).
+
+use auv_mavlink::{ParamDef, ParamSet};
+
+use crate::observer::{ObserverParams, PremiseRanges};
+use crate::speed::SpeedParams;
+
+macro_rules! params {
+    ($( $id:ident : $name:literal, $unit:literal, $min:expr, $max:expr, $default:expr, $desc:literal; )*) => {
+        /// Typed index into [`TABLE`]; `P::X as usize` is the param_index.
+        #[allow(non_camel_case_types)]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        #[repr(usize)]
+        pub enum P { $( $id, )* }
+
+        /// The parameter table, in PARAM_VALUE.param_index order.
+        pub static TABLE: &[ParamDef] = &[
+            $( ParamDef { name: $name, unit: $unit, min: $min, max: $max, default: $default, description: $desc }, )*
+        ];
+    };
+}
+
+params! {
+    // ---- speed strategies, eq. (13)-(21)
+    SPD_K1:        "SPD_K1",        "m/s^2",   0.0, 1.0,     0.05,  "k1 of eq. (13): lever-plane gain, applied as a rate u_com += k1*f1*dt";
+    SPD_K2:        "SPD_K2",        "m/s^2",   0.0, 1.0,     0.05,  "k2 of eq. (17): vertical-plane gain, applied as a rate";
+    SPD_M_YAW:     "SPD_M_YAW",     "deg/s",   0.5, 60.0,    6.0,   "m of eq. (14): yaw-rate bound |r| <= m";
+    SPD_C_PITCH:   "SPD_C_PITCH",   "deg/s",   -20.0, 20.0,  0.0,   "c of eq. (18): centre of the bell in pitch rate q";
+    SPD_BELL_W:    "SPD_BELL_W",    "deg/s",   0.1, 50.0,    4.0,   "Width of the bell of eq. (18) in q (the paper's constant 4)";
+    SPD_EPS1:      "SPD_EPS1",      "deg",     0.0, 10.0,    2.0,   "eps1 of eq. (18): pitch dead band around the pitch bound";
+    SPD_EPS2:      "SPD_EPS2",      "m/s",     0.0, 0.5,     0.03,  "eps2 of eq. (18): heave dead band (not manoeuvring vertically)";
+    SPD_THETA_MIN: "SPD_THETA_MIN", "deg",     -45.0, 0.0,   -25.0, "theta_min of eq. (18): lower (nose-down) pitch bound";
+    SPD_THETA_MAX: "SPD_THETA_MAX", "deg",     0.0, 45.0,    25.0,  "theta_max of eq. (18): upper (nose-up) pitch bound";
+    SPD_U_MIN:     "SPD_U_MIN",     "m/s",     0.5, 3.0,     1.8,   "u_min of eq. (20): lower bound of u_com";
+    SPD_U_MAX:     "SPD_U_MAX",     "m/s",     0.5, 4.0,     2.5,   "u_max of eq. (20): upper bound of u_com";
+    // ---- PID, eq. (16)
+    SPD_KP:        "SPD_KP",        "N/(m/s)", 0.0, 50000.0, 6500.0, "Speed PID proportional gain";
+    SPD_KI:        "SPD_KI",        "N/m",     0.0, 10000.0, 900.0, "Speed PID integral gain";
+    SPD_KD:        "SPD_KD",        "N.s^2/m", 0.0, 20000.0, 0.0,   "Speed PID derivative gain (on the filtered measured acceleration)";
+    SPD_D_FILT:    "SPD_D_FILT",    "s",       0.01, 10.0,   0.5,   "Time constant of the derivative filter";
+    SPD_THR_MIN:   "SPD_THR_MIN",   "N",       -2000.0, 2000.0, 0.0, "Lower thrust bound (0: no reverse thrust)";
+    SPD_THR_MAX:   "SPD_THR_MAX",   "N",       0.0, 5000.0,  2000.0, "Upper thrust bound (paper: 2000 N)";
+    // ---- switching law, eq. (22)-(27), and the baselines
+    SPD_DWELL:     "SPD_DWELL",     "s",       0.0, 60.0,    2.0,   "Dwell time: minimum time between two strategy switches";
+    SPD_CRUISE:    "SPD_CRUISE",    "m/s",     0.5, 4.0,     2.0,   "Speed held by --strategy pid, and the initial u_com";
+    THR_CRUISE:    "THR_CRUISE",    "N",       0.0, 5000.0,  222.0, "Thrust held by --strategy thrust (and the PID's bumpless start)";
+    SPD_W_LEVER:   "SPD_W_LEVER",   "1",       0.0, 1.0,     0.333333, "Weight w1 (lever plane) of eq. (23); the three weights are normalised";
+    SPD_W_VERT:    "SPD_W_VERT",    "1",       0.0, 1.0,     0.333333, "Weight w2 (vertical plane) of eq. (23)";
+    SPD_W_KEPT:    "SPD_W_KEPT",    "1",       0.0, 1.0,     0.333333, "Weight w3 (speed kept) of eq. (23)";
+    SPD_MAX_DT:    "SPD_MAX_DT",    "s",       0.001, 5.0,   0.5,   "Largest dt one speed tick integrates (longer gaps are clipped)";
+    // ---- companion rates and timeouts
+    SPD_CTRL_HZ:   "SPD_CTRL_HZ",   "Hz",      1.0, 200.0,   50.0,  "Rate requested for ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW";
+    SPD_SP_HZ:     "SPD_SP_HZ",     "Hz",      1.0, 200.0,   50.0,  "Setpoint rate on vehicle time (lockstep: one per ATTITUDE)";
+    SPD_NVF_HZ:    "SPD_NVF_HZ",    "Hz",      0.0, 50.0,    5.0,   "NAMED_VALUE_FLOAT rate of x-hat, sigma and u_com for a GCS (0: off)";
+    SPD_NAV_TMO_S: "SPD_NAV_TMO_S", "s",       0.1, 60.0,    1.0,   "Wall time without vehicle telemetry before the companion stops commanding";
+    SPD_MEAS_TMO_S:"SPD_MEAS_TMO_S","s",       0.01, 5.0,    0.3,   "Velocity/actuator samples older than this (vehicle time) are not used: predict only";
+    SPD_REQ_S:     "SPD_REQ_S",     "s",       0.5, 60.0,    2.0,   "Period of the check that re-requests missing or slow telemetry";
+    SPD_THR_FULL:  "SPD_THR_FULL",  "N",       1.0, 10000.0, 2000.0, "Thrust that maps to thrust_body[0] = 1 and MANUAL_CONTROL.x = 1000";
+    // ---- observer, eq. (9)-(11) (read at start-up)
+    OBS_GAMMA_A:   "OBS_GAMMA_A",   "1/s",     0.0, 100.0,   0.2,   "Adaptation gain of A-delta (eq. 11)";
+    OBS_GAMMA_B:   "OBS_GAMMA_B",   "1/s",     0.0, 100.0,   0.5,   "Adaptation gain of B-delta (eq. 11)";
+    OBS_GAMMA_C:   "OBS_GAMMA_C",   "1/s",     0.0, 100.0,   2.0,   "Adaptation gain of the unknown input a (eq. 11)";
+    OBS_SIGMA_A:   "OBS_SIGMA_A",   "1/s",     0.0, 10.0,    0.05,  "Leakage (sigma-modification) of A-delta";
+    OBS_SIGMA_B:   "OBS_SIGMA_B",   "1/s",     0.0, 10.0,    0.05,  "Leakage of B-delta";
+    OBS_SIGMA_C:   "OBS_SIGMA_C",   "1/s",     0.0, 10.0,    0.05,  "Leakage of a";
+    OBS_ADAPT:     "OBS_ADAPT",     "bool",    0.0, 1.0,     1.0,   "Adaptive unknown-input estimation on (1) or off (0)";
+    OBS_MAX_DT:    "OBS_MAX_DT",    "s",       0.01, 10.0,   1.0,   "A measurement gap longer than this re-initialises x-hat from y";
+    OBS_ALPHA:     "OBS_ALPHA",     "1/s",     0.01, 50.0,   1.0,   "Error decay rate of the pole-shift T-S gains and of the Luenberger baseline";
+    OBS_U0:        "OBS_U0",        "m/s",     0.5, 4.0,     2.0,   "Nominal surge speed of the Luenberger baseline";
+    OBS_U_MIN:     "OBS_U_MIN",     "m/s",     0.0, 4.0,     1.0,   "Premise range of u: lower end (eq. 8)";
+    OBS_U_MAX:     "OBS_U_MAX",     "m/s",     0.1, 6.0,     2.8,   "Premise range of u: upper end";
+    OBS_VW_MAX:    "OBS_VW_MAX",    "m/s",     0.01, 3.0,    0.4,   "Premise ranges of v and w: +-this; sqrt(v2+w2) in [0, this*sqrt 2]";
+    OBS_Q_MAX:     "OBS_Q_MAX",     "rad/s",   0.01, 3.0,    0.2,   "Premise range of q: +-this";
+    OBS_R_MAX:     "OBS_R_MAX",     "rad/s",   0.01, 3.0,    0.3,   "Premise range of r: +-this";
+    OBS_FIN_MAX:   "OBS_FIN_MAX",   "deg",     1.0, 60.0,    30.0,  "Premise ranges of the rudder and stern plane: +-this";
+}
+
+/// All parameters at their defaults.
+pub fn defaults() -> ParamSet {
+    ParamSet::new(TABLE)
+}
+
+/// Typed read.
+pub fn get(set: &ParamSet, p: P) -> f64 {
+    set.value(p as usize)
+}
+
+/// The speed controller's parameters (weights normalised to sum to 1).
+pub fn speed_params(set: &ParamSet) -> SpeedParams {
+    let g = |p| get(set, p);
+    let (w1, w2, w3) = (g(P::SPD_W_LEVER), g(P::SPD_W_VERT), g(P::SPD_W_KEPT));
+    let sum = w1 + w2 + w3;
+    let (w1, w2, w3) = if sum > 0.0 { (w1 / sum, w2 / sum, 1.0 - w1 / sum - w2 / sum) } else { (1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0) };
+    SpeedParams {
+        k1_mps2: g(P::SPD_K1),
+        k2_mps2: g(P::SPD_K2),
+        m_yaw_dps: g(P::SPD_M_YAW),
+        c_pitch_dps: g(P::SPD_C_PITCH),
+        bell_width_dps: g(P::SPD_BELL_W),
+        eps1_deg: g(P::SPD_EPS1),
+        eps2_mps: g(P::SPD_EPS2),
+        theta_min_deg: g(P::SPD_THETA_MIN),
+        theta_max_deg: g(P::SPD_THETA_MAX),
+        u_min_mps: g(P::SPD_U_MIN),
+        u_max_mps: g(P::SPD_U_MAX),
+        kp_n_per_mps: g(P::SPD_KP),
+        ki_n_per_m: g(P::SPD_KI),
+        kd_n_per_mps2: g(P::SPD_KD),
+        d_filter_s: g(P::SPD_D_FILT),
+        thrust_min_n: g(P::SPD_THR_MIN),
+        thrust_max_n: g(P::SPD_THR_MAX),
+        dwell_s: g(P::SPD_DWELL),
+        spd_cruise_mps: g(P::SPD_CRUISE),
+        thr_cruise_n: g(P::THR_CRUISE),
+        w_lever: w1,
+        w_vertical: w2,
+        w_kept: w3,
+        max_dt_s: g(P::SPD_MAX_DT),
+    }
+}
+
+/// The observer's adaptation parameters.
+pub fn observer_params(set: &ParamSet) -> ObserverParams {
+    let g = |p| get(set, p);
+    ObserverParams {
+        gamma_a: g(P::OBS_GAMMA_A),
+        gamma_b: g(P::OBS_GAMMA_B),
+        gamma_c: g(P::OBS_GAMMA_C),
+        sigma_a: g(P::OBS_SIGMA_A),
+        sigma_b: g(P::OBS_SIGMA_B),
+        sigma_c: g(P::OBS_SIGMA_C),
+        max_dt_s: g(P::OBS_MAX_DT),
+        adaptive: g(P::OBS_ADAPT) >= 0.5,
+        ..ObserverParams::default()
+    }
+}
+
+/// The observer's premise ranges (eq. 8).
+pub fn premise_ranges(set: &ParamSet) -> PremiseRanges {
+    use crate::observer::rules::Range;
+    let g = |p| get(set, p);
+    let vw = g(P::OBS_VW_MAX);
+    let fin = g(P::OBS_FIN_MAX).to_radians();
+    PremiseRanges {
+        u_mps: Range::new(g(P::OBS_U_MIN), g(P::OBS_U_MAX)),
+        v_mps: Range::new(-vw, vw),
+        w_mps: Range::new(-vw, vw),
+        q_radps: Range::new(-g(P::OBS_Q_MAX), g(P::OBS_Q_MAX)),
+        r_radps: Range::new(-g(P::OBS_R_MAX), g(P::OBS_R_MAX)),
+        vw_mps: Range::new(0.0, vw * std::f64::consts::SQRT_2),
+        delta_r_rad: Range::new(-fin, fin),
+        delta_s_rad: Range::new(-fin, fin),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn close(a: f64, b: f64) -> bool {
+        (a - b).abs() <= 1e-6 * (1.0 + b.abs())
+    }
+
+    #[test]
+    fn table_is_well_formed_and_matches_the_module_defaults() {
+        auv_mavlink::validate_table(TABLE).unwrap();
+        let set = defaults();
+        let sp = speed_params(&set);
+        sp.validate().unwrap();
+        let d = SpeedParams::default();
+        for ((n, v, lo, hi), (_, dv, dlo, dhi)) in sp.ranges().iter().zip(d.ranges().iter()) {
+            assert!(close(*v, *dv), "{n}: table default {v} vs SpeedParams {dv}");
+            assert!(close(*lo, *dlo) && close(*hi, *dhi), "{n}: range");
+        }
+        let op = observer_params(&set);
+        let od = ObserverParams::default();
+        assert!(close(op.gamma_a, od.gamma_a) && close(op.gamma_c, od.gamma_c) && close(op.sigma_b, od.sigma_b));
+        assert_eq!(op.adaptive, od.adaptive);
+        let pr = premise_ranges(&set).as_array();
+        let pd = PremiseRanges::default().as_array();
+        for (a, b) in pr.iter().zip(pd.iter()) {
+            assert!(close(a.min, b.min) && close(a.max, b.max), "{a:?} vs {b:?}");
+        }
+        assert_eq!(TABLE[P::OBS_FIN_MAX as usize].name, "OBS_FIN_MAX");
+    }
+
+    #[test]
+    fn shipped_parm_file_loads() {
+        let mut set = defaults();
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/speed.parm");
+        let n = set.load_parm_file(&path).unwrap();
+        assert_eq!(n, TABLE.len(), "every parameter appears once in params/speed.parm");
+        speed_params(&set).validate().unwrap();
+    }
+}

@@ -1,0 +1,231 @@
+//! The companion against the in-process auv-sitl over real UDP on loopback (ephemeral ports):
+//! - it holds its setpoint stream and the vehicle reports it live (STATUSTEXT "companion speed
+//!   setpoints live", the vehicle's speed authority switching to the companion);
+//! - a ground station (a plain tokio UDP socket speaking MAVLink through the mavlink crate) reads,
+//!   sets and lists companion parameters THROUGH the vehicle's router; an out-of-range PARAM_SET
+//!   is refused and the current value echoed;
+//! - a companion killed mid-mission makes the vehicle fall back (STATUSTEXT "... stale");
+//! - in lockstep the vehicle advances on the companion's setpoints (no wall-clock timeouts).
+//!
+//! Every wait is bounded; run with `cargo test -p auvspeed --test companion_sitl -- --nocapture`.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig, VehicleHandle};
+use auvspeed::companion::{self, CompanionConfig, LinkState};
+use auvspeed::link::ConnectUrl;
+use mavlink::dialects::common::*;
+use mavlink::types::CharArray;
+use mavlink::{MavHeader, MavlinkReader};
+use tokio::net::UdpSocket;
+
+fn vehicle_file() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("params/vehicles/nps_auv.toml")
+}
+
+/// Vehicle with link 0 = companion (udpin), link 1 = GCS (udpin), flying Table 1 from t = 0.
+async fn start_vehicle(pace: Pace, lockstep: Option<Duration>, duration_s: Option<f64>) -> VehicleHandle {
+    let links = vec![LinkSpec::UdpIn("127.0.0.1:0".into()), LinkSpec::UdpIn("127.0.0.1:0".into())];
+    let sim = VehicleConfig::default_sim(vehicle_file());
+    let home = sim.home;
+    let mut cfg = VehicleConfig::new(links, sim);
+    cfg.pace = pace;
+    cfg.lockstep = lockstep;
+    cfg.duration_s = duration_s;
+    cfg.mission = Some(auv_sitl::sim::table1_mission(&home).expect("Table 1 mission"));
+    cfg.start_mission = true;
+    auv_sitl::vehicle::spawn(cfg).await.expect("vehicle spawn")
+}
+
+fn companion_cfg(vehicle: &VehicleHandle) -> CompanionConfig {
+    let port = vehicle.local_addr(0).expect("companion link address").port();
+    let url: ConnectUrl = format!("udpout:127.0.0.1:{port}").parse().expect("url");
+    let mut c = CompanionConfig::new(url);
+    c.vehicle = vehicle_file();
+    c
+}
+
+/// A minimal ground station: sysid 255, compid 190.
+struct Gcs {
+    sock: UdpSocket,
+    peer: SocketAddr,
+    seq: u8,
+    buf: Vec<u8>,
+}
+
+impl Gcs {
+    async fn new(peer: SocketAddr) -> Gcs {
+        let sock = UdpSocket::bind("127.0.0.1:0").await.expect("bind");
+        Gcs { sock, peer, seq: 0, buf: vec![0; 65536] }
+    }
+    async fn send(&mut self, msg: &MavMessage) {
+        let mut v = Vec::new();
+        let h = MavHeader { system_id: 255, component_id: 190, sequence: self.seq };
+        self.seq = self.seq.wrapping_add(1);
+        mavlink::write_v2_msg(&mut v, h, msg).expect("encode");
+        self.sock.send_to(&v, self.peer).await.expect("send");
+    }
+    async fn heartbeat(&mut self) {
+        self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_GCS,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        }))
+        .await;
+    }
+    /// Receives until `f` returns Some, or `within` passes (then None). Heartbeats every 0.5 s.
+    async fn until<T>(&mut self, within: Duration, mut f: impl FnMut(&MavHeader, &MavMessage) -> Option<T>) -> Option<T> {
+        let end = Instant::now() + within;
+        let mut hb = Instant::now();
+        loop {
+            let now = Instant::now();
+            if now >= end {
+                return None;
+            }
+            if now >= hb {
+                self.heartbeat().await;
+                hb = now + Duration::from_millis(500);
+            }
+            let wait = (end - now).min(Duration::from_millis(100));
+            let Ok(Ok((n, _))) = tokio::time::timeout(wait, self.sock.recv_from(&mut self.buf)).await else { continue };
+            let mut r = MavlinkReader::new(&self.buf[..n]);
+            while let Ok((h, m)) = r.read_any_message::<MavMessage>() {
+                if let Some(t) = f(&h, &m) {
+                    return Some(t);
+                }
+            }
+        }
+    }
+}
+
+fn statustext(m: &MavMessage) -> Option<String> {
+    match m {
+        MavMessage::STATUSTEXT(s) => s.text.to_str().ok().map(str::to_string),
+        _ => None,
+    }
+}
+
+fn param_from_191(h: &MavHeader, m: &MavMessage) -> Option<PARAM_VALUE_DATA> {
+    match m {
+        MavMessage::PARAM_VALUE(p) if h.system_id == 1 && h.component_id == 191 => Some(p.clone()),
+        _ => None,
+    }
+}
+
+fn param_set(name: &str, v: f32) -> MavMessage {
+    MavMessage::PARAM_SET(PARAM_SET_DATA {
+        param_value: v,
+        target_system: 1,
+        target_component: 191,
+        param_id: CharArray::from(name),
+        param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+    })
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn companion_is_live_serves_params_through_the_vehicle_and_its_death_triggers_the_fallback() {
+    let vehicle = start_vehicle(Pace::RealTime(2.0), None, None).await;
+    let mut gcs = Gcs::new(vehicle.local_addr(1).expect("gcs link")).await;
+    gcs.heartbeat().await;
+    let comp = companion::spawn(companion_cfg(&vehicle)).await.expect("companion spawn");
+
+    // 1. the vehicle reports the companion live
+    let live = gcs.until(Duration::from_secs(10), |_, m| statustext(m).filter(|t| t.contains("companion speed setpoints live"))).await;
+    assert!(live.is_some(), "no 'companion speed setpoints live' STATUSTEXT; companion stats {:?}", comp.stats());
+    let s0 = comp.stats();
+    assert_eq!(comp.snapshot().state, Some(LinkState::Commanding));
+    // 2. the stream is held: at 2x real time and 50 Hz, ≥ 40 setpoints per wall second expected
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let s1 = comp.stats();
+    let per_s = s1.setpoints_sent - s0.setpoints_sent;
+    assert!(per_s >= 40, "only {per_s} setpoints in 1 s wall: {s1:?}");
+    assert!(s1.observer_updates > 0 && s1.control_steps > 0, "{s1:?}");
+    let snap = comp.snapshot().last.expect("control output");
+    assert!(snap.out.thrust_n.is_finite() && snap.out.thrust_n >= 0.0 && snap.out.thrust_n <= 2000.0, "{snap:?}");
+    assert!((1.8..=2.5).contains(&snap.out.u_com_mps), "{snap:?}");
+    println!("companion after the live check: {s1:?}\nlast output: {snap:?}");
+
+    // 3. a GCS reads a companion parameter through the vehicle
+    gcs.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+        param_index: -1,
+        target_system: 1,
+        target_component: 191,
+        param_id: CharArray::from("SPD_CRUISE"),
+    }))
+    .await;
+    let p = gcs.until(Duration::from_secs(3), param_from_191).await.expect("PARAM_VALUE from 1/191");
+    assert_eq!(p.param_id.to_str().ok(), Some("SPD_CRUISE"));
+    assert_eq!(p.param_value, 2.0);
+    assert_eq!(p.param_type, MavParamType::MAV_PARAM_TYPE_REAL32);
+    let count = usize::from(p.param_count);
+    assert_eq!(count, auvspeed::params::TABLE.len());
+
+    // 4. ... and sets it
+    gcs.send(&param_set("SPD_CRUISE", 2.2)).await;
+    let p = gcs
+        .until(Duration::from_secs(3), |h, m| param_from_191(h, m).filter(|p| p.param_id.to_str() == Ok("SPD_CRUISE")))
+        .await
+        .expect("PARAM_VALUE echo");
+    assert_eq!(p.param_value, 2.2);
+
+    // 5. out of range: refused, the current value echoed
+    gcs.send(&param_set("SPD_CRUISE", 40.0)).await;
+    let p = gcs
+        .until(Duration::from_secs(3), |h, m| param_from_191(h, m).filter(|p| p.param_id.to_str() == Ok("SPD_CRUISE")))
+        .await
+        .expect("PARAM_VALUE echo of the refused set");
+    assert_eq!(p.param_value, 2.2, "refused set must echo the value in force");
+    assert!(comp.stats().param_sets_refused >= 1);
+    // an inconsistent one (u_min above u_max) too
+    gcs.send(&param_set("SPD_U_MIN", 2.9)).await;
+    let p = gcs
+        .until(Duration::from_secs(3), |h, m| param_from_191(h, m).filter(|p| p.param_id.to_str() == Ok("SPD_U_MIN")))
+        .await
+        .expect("PARAM_VALUE echo of SPD_U_MIN");
+    assert!((p.param_value - 1.8).abs() < 1e-6, "SPD_U_MIN >= SPD_U_MAX must be refused, got {}", p.param_value);
+
+    // 6. the whole list, addressed to component 0 (as QGC and pymavlink do): both components answer
+    gcs.send(&MavMessage::PARAM_REQUEST_LIST(PARAM_REQUEST_LIST_DATA { target_system: 1, target_component: 0 })).await;
+    let mut seen = std::collections::BTreeSet::new();
+    let _ = gcs
+        .until(Duration::from_secs(5), |h, m| {
+            if let Some(p) = param_from_191(h, m) {
+                seen.insert(p.param_index);
+            }
+            (seen.len() == count).then_some(())
+        })
+        .await;
+    assert_eq!(seen.len(), count, "PARAM_REQUEST_LIST(1, 0): companion indices seen {seen:?}");
+
+    // 7. kill the companion mid-mission: the vehicle falls back on its own speed control
+    comp.kill();
+    let stale = gcs.until(Duration::from_secs(8), |_, m| statustext(m).filter(|t| t.contains("companion speed setpoints stale"))).await;
+    assert!(stale.is_some(), "no fallback STATUSTEXT from the vehicle after the companion died");
+    let summary = vehicle.shutdown().await.expect("vehicle summary");
+    println!("vehicle: {summary:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn lockstep_vehicle_advances_on_the_companion_setpoints() {
+    let sim_s = 20.0;
+    let vehicle = start_vehicle(Pace::Max, Some(Duration::from_millis(200)), Some(sim_s)).await;
+    let mut cfg = companion_cfg(&vehicle);
+    cfg.core.lockstep = true;
+    let comp = companion::spawn(cfg).await.expect("companion spawn");
+    let t0 = Instant::now();
+    let summary = tokio::time::timeout(Duration::from_secs(60), vehicle.wait()).await.expect("bounded").expect("summary");
+    let wall = t0.elapsed();
+    let s = comp.stats();
+    println!("lockstep: {sim_s} s simulated in {wall:?}; vehicle {summary:?}\ncompanion {s:?}");
+    assert!(summary.sim_time_us >= 19_900_000, "{summary:?}");
+    // the first periods time out until the vehicle has learned the companion's endpoint
+    assert!(summary.lockstep_timeouts <= 10, "{} periods ended by the wall-clock bound", summary.lockstep_timeouts);
+    assert!(s.setpoints_sent as f64 >= 0.95 * sim_s * 50.0, "{s:?}");
+    assert_eq!(s.rejected_samples, 0, "{s:?}");
+    let _ = comp.shutdown().await;
+}
