@@ -510,3 +510,31 @@ async fn tlog_records_both_directions_with_link_numbers() {
     assert_eq!(i, bytes.len(), "records tile the file");
     assert!(sent > 0 && received >= 2, "sent {sent} received {received}");
 }
+
+#[tokio::test]
+async fn tcpin_serves_several_clients() {
+    use auv_sitl::vehicle::frame::{Encoder, FrameScanner, LinkStats};
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    init_tracing();
+    let mut cfg = config(&[]);
+    cfg.links = vec![auv_sitl::vehicle::LinkSpec::TcpIn("127.0.0.1:0".into())];
+    let v = start(cfg).await;
+    let addr = v.local_addr(0).expect("bound");
+    for n in 0..2u8 {
+        let mut s = tokio::net::TcpStream::connect(addr).await.expect("connect");
+        let mut enc = Encoder::new(255, 190 + n);
+        let m = Client::command_long_msg(MavCmd::MAV_CMD_REQUEST_MESSAGE, [148.0, 0., 0., 0., 0., 0., 0.]);
+        s.write_all(&enc.encode(&m)).await.expect("write");
+        let (stats, mut sc, mut buf) = (LinkStats::default(), FrameScanner::new(), vec![0u8; 4096]);
+        let deadline = tokio::time::Instant::now() + WAIT;
+        let mut got = false;
+        while !got {
+            let k = tokio::time::timeout_at(deadline, s.read(&mut buf)).await.expect("in time").expect("read");
+            assert!(k > 0, "connection open");
+            let mut out = Vec::new();
+            sc.push_stream(&buf[..k], &stats, &mut out);
+            got = out.iter().any(|f| f.msgid == 148);
+        }
+    }
+    v.shutdown().await.expect("stops");
+}
