@@ -817,22 +817,18 @@ impl Core {
             MavMessage::PARAM_SET(d) => self.handle_param_set(ep, src, &d),
             MavMessage::SET_ATTITUDE_TARGET(d) => self.handle_attitude_target(&d),
             MavMessage::MANUAL_CONTROL(d) => self.handle_manual_control(&d),
-            MavMessage::TIMESYNC(d) => {
-                if d.tc1 == 0 {
-                    let m = MavMessage::TIMESYNC(TIMESYNC_DATA {
-                        tc1: (self.now_us() as i64).saturating_mul(1000),
-                        ts1: d.ts1,
-                        target_system: src.0,
-                        target_component: src.1,
-                    });
-                    self.reply(ep, &m);
-                }
+            MavMessage::TIMESYNC(d) if d.tc1 == 0 => {
+                let m = MavMessage::TIMESYNC(TIMESYNC_DATA {
+                    tc1: (self.now_us() as i64).saturating_mul(1000),
+                    ts1: d.ts1,
+                    target_system: src.0,
+                    target_component: src.1,
+                });
+                self.reply(ep, &m);
             }
-            MavMessage::PING(d) => {
-                if d.target_system == 0 && d.target_component == 0 {
-                    let m = MavMessage::PING(PING_DATA { time_usec: d.time_usec, seq: d.seq, target_system: src.0, target_component: src.1 });
-                    self.reply(ep, &m);
-                }
+            MavMessage::PING(d) if d.target_system == 0 && d.target_component == 0 => {
+                let m = MavMessage::PING(PING_DATA { time_usec: d.time_usec, seq: d.seq, target_system: src.0, target_component: src.1 });
+                self.reply(ep, &m);
             }
             MavMessage::FILE_TRANSFER_PROTOCOL(d) => {
                 // No MAVLink FTP: NAK at once so MAVProxy's `param fetch` falls back to PARAM_REQUEST_LIST
@@ -952,11 +948,11 @@ impl Core {
             // MAV_CMD_MISSION_START
             300 => {
                 let first = finite_int(cmd.p[0]).filter(|v| *v > 0);
-                if let Some(f) = first {
-                    if let Err(e) = self.sim.autopilot_mut().set_current(f as u16) {
-                        self.reject(&format!("{kind} 300 param1 = {f}: {e}"));
-                        return Result(DENIED);
-                    }
+                if let Some(f) = first
+                    && let Err(e) = self.sim.autopilot_mut().set_current(f as u16)
+                {
+                    self.reject(&format!("{kind} 300 param1 = {f}: {e}"));
+                    return Result(DENIED);
                 }
                 Result(self.set_mode(Mode::Mission, kind))
             }
