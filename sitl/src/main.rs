@@ -32,6 +32,8 @@ enum Command {
     Run(auv_sitl::vehicle::RunArgs),
     /// Plant derivatives for CSV rows on stdin (for comparison with published implementations).
     Xdot(auv_sitl::plant::xdot::XdotArgs),
+    /// IMO MSC.137(76) turning circle or 10/10 zig-zag on the bare plant, with labelled figures.
+    Maneuver(auv_sitl::maneuver::ManeuverArgs),
 }
 
 fn init_logging() {
@@ -63,6 +65,16 @@ fn main() -> ExitCode {
     match cli.command {
         None => run_vehicle(cli.run),
         Some(Command::Run(args)) => run_vehicle(args),
+        Some(Command::Maneuver(args)) => match auv_sitl::maneuver::run_maneuver(&args) {
+            Ok(report) => {
+                print!("{report}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("auv-sitl maneuver: {e}");
+                ExitCode::FAILURE
+            }
+        },
         Some(Command::Xdot(args)) => {
             let stdin = std::io::stdin().lock();
             let mut out = BufWriter::new(std::io::stdout().lock());
