@@ -11,7 +11,11 @@
 //! Rules and choices (documented here because the vehicle module reports them on the wire):
 //! - **Sign conventions** (NPS AUV): positive rudder turns to PORT, positive stern plane pitches the nose
 //!   DOWN. The loops compute a "starboard-turn" and a "nose-up" demand and negate them.
-//! - **Sequencer**: seq 0 is home and is never flown; the first target is seq 1. NAV_WAYPOINT items are
+//! - **Sequencer**: a seq 0 in frame 0 (MAV_FRAME_GLOBAL, a NAV_WAYPOINT) is the home position in
+//!   ArduPilot's convention (QGC WPL files, pymavlink `mavwp`, MAVProxy) and is never flown; the first
+//!   target is then seq 1. Any other seq 0 is flown: MAVSDK, talking to a PX4-style vehicle like this
+//!   one, uploads its first waypoint as seq 0 in frame 6 (3.x) or 3 (4.x) and inserts no home. See
+//!   [`first_flown_seq`]. NAV_WAYPOINT items are
 //!   converted to local NED with [`Home::item_ned`]. A waypoint is reached when the horizontal distance
 //!   is within the acceptance radius (`WP_RADIUS_M`, or the item's param2 when > 0) **or** the vehicle
 //!   has passed the end of the leg (along-track ≥ leg length, so a missed radius never makes it circle).
@@ -30,7 +34,7 @@
 //!   stale and resumed transitions are each reported once (STATUSTEXT + log line). On the switch to
 //!   the own PID the integrator is preloaded with the last companion thrust (bumpless transfer).
 //! - **Arming**: arming is always allowed; disarmed (and MANUAL) means fins centred and zero thrust.
-//!   MISSION mode needs a mission with at least one item after home; entering MISSION after the
+//!   MISSION mode needs a mission with at least one item to fly; entering MISSION after the
 //!   mission completed restarts it at seq 1. HOLD entered by command holds the heading and depth
 //!   measured at the next update. Clearing the mission while in MISSION switches to HOLD.
 
@@ -157,6 +161,8 @@ pub struct Autopilot {
     armed: bool,
     mode: Mode,
     items: Vec<MissionItem>,
+    /// The first seq flown: [`first_flown_seq`] of `items`.
+    first_seq: u16,
     /// Current target seq (0 when there is no mission).
     seq: u16,
     started: bool,
@@ -193,6 +199,7 @@ impl Autopilot {
             armed: false,
             mode: Mode::Manual,
             items: Vec::new(),
+            first_seq: 0,
             seq: 0,
             started: false,
             complete: false,
@@ -233,13 +240,13 @@ impl Autopilot {
     pub fn set_mode(&mut self, mode: Mode) -> Result<(), CommandError> {
         match mode {
             Mode::Mission => {
-                if self.items.len() < 2 {
+                if self.items.len() <= usize::from(self.first_seq) {
                     return Err(CommandError::Denied("MISSION mode needs a mission (no items after home)".into()));
                 }
                 if self.complete {
                     self.complete = false;
                     self.started = false;
-                    self.restart_at(1);
+                    self.restart_at(self.first_seq);
                 }
             }
             Mode::Hold => {
@@ -255,14 +262,15 @@ impl Autopilot {
         self.mode = mode;
         Ok(())
     }
-    /// Replace the mission (already validated; seq 0 is home and is not flown). The sequencer starts
-    /// at seq 1.
+    /// Replace the mission (already validated). The sequencer starts at [`first_flown_seq`]: seq 1
+    /// when seq 0 is an ArduPilot-style home item, else seq 0.
     pub fn set_mission(&mut self, items: Vec<MissionItem>) {
+        self.first_seq = first_flown_seq(&items);
         self.items = items;
         self.complete = false;
         self.started = false;
-        if self.items.len() >= 2 {
-            self.restart_at(1);
+        if self.items.len() > usize::from(self.first_seq) {
+            self.restart_at(self.first_seq);
         } else {
             self.seq = 0;
             self.leg_start = None;
@@ -284,24 +292,24 @@ impl Autopilot {
             self.enter_hold_from_mission("mission cleared: holding heading and depth");
         }
     }
-    /// MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: seq 0 (home) means seq 1; the leg starts at the
+    /// MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: a home seq 0 means seq 1; the leg starts at the
     /// previous waypoint (PX4), or at the vehicle when there is none.
     pub fn set_current(&mut self, seq: u16) -> Result<(), CommandError> {
-        if self.items.len() < 2 {
+        if self.items.len() <= usize::from(self.first_seq) {
             return Err(CommandError::Denied("no mission".into()));
         }
         if usize::from(seq) >= self.items.len() {
             return Err(CommandError::Invalid(format!("seq {seq} beyond the last item {}", self.items.len() - 1)));
         }
         self.complete = false;
-        self.restart_at(seq.max(1));
+        self.restart_at(seq.max(self.first_seq));
         Ok(())
     }
     pub fn current_seq(&self) -> u16 {
         self.seq
     }
     pub fn mission_state(&self) -> MissionState {
-        if self.items.len() < 2 {
+        if self.items.len() <= usize::from(self.first_seq) {
             MissionState::NoMission
         } else if self.complete {
             MissionState::Complete
@@ -556,7 +564,8 @@ impl Autopilot {
     /// Makes `seq` the target: the leg starts at the previous NAV item after home, else at the vehicle.
     fn restart_at(&mut self, seq: u16) {
         self.seq = seq;
-        self.leg_start = self.items[1..usize::from(seq)].iter().rev().find(|it| it.is_nav()).map(|it| self.home.item_ned(it));
+        let from = usize::from(self.first_seq).min(usize::from(seq));
+        self.leg_start = self.items[from..usize::from(seq)].iter().rev().find(|it| it.is_nav()).map(|it| self.home.item_ned(it));
         self.last_path_rad = None;
         self.pending.push(Event::CurrentItem(seq));
     }
@@ -647,6 +656,17 @@ impl Autopilot {
         tracing::info!("{text}");
         events.push(Event::Status { severity: SEVERITY_INFO, text });
         None
+    }
+}
+
+/// The first item the sequencer flies: 1 when seq 0 is a home item in ArduPilot's convention (a
+/// NAV_WAYPOINT in frame 0, MAV_FRAME_GLOBAL, as QGC WPL files and MAVProxy carry it), else 0.
+/// MAVSDK uploads to PX4-style vehicles without a home item, its first waypoint at seq 0 in frame 6
+/// or 3: treating that as home would silently drop the user's first waypoint.
+pub fn first_flown_seq(items: &[MissionItem]) -> u16 {
+    match items.first() {
+        Some(it) if it.is_nav() && it.frame == crate::mission::FRAME_GLOBAL => 1,
+        _ => 0,
     }
 }
 

@@ -267,3 +267,23 @@ fn stale_companion_setpoints_fall_back_and_resume_on_simulated_time() {
     a.update(&m, t, DT, &mut ev);
     assert_eq!(a.speed_source(), SpeedSource::Cruise);
 }
+
+#[test]
+fn mavsdk_style_mission_without_home_flies_seq_0() {
+    // MAVSDK uploads to a PX4-style vehicle without a home item: seq 0 is its first waypoint (frame 6).
+    let mut first = wp(0, 200.0, 0.0, 10.0);
+    first.frame = crate::mission::FRAME_GLOBAL_RELATIVE_ALT_INT;
+    let items = vec![first, wp(1, 400.0, 0.0, 10.0)];
+    assert_eq!(first_flown_seq(&items), 0);
+    let a = armed_in_mission(items);
+    assert_eq!(a.current_seq(), 0, "want the first MAVSDK waypoint (seq 0) targeted, got seq {}", a.current_seq());
+    assert_eq!(a.mission_state(), MissionState::Active);
+    // A WPL/ArduPilot-style mission keeps seq 0 as home.
+    let wpl = vec![wp(0, 0.0, 0.0, 0.0), wp(1, 200.0, 0.0, 10.0)];
+    assert_eq!(first_flown_seq(&wpl), 1);
+    assert_eq!(armed_in_mission(wpl).current_seq(), 1);
+    // A single MAVSDK waypoint is a flyable mission.
+    let mut only = wp(0, 200.0, 0.0, 10.0);
+    only.frame = crate::mission::FRAME_GLOBAL_RELATIVE_ALT;
+    assert!(armed_in_mission(vec![only]).mission_state() == MissionState::Active);
+}
