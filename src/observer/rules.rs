@@ -205,6 +205,9 @@ pub fn naive_weights(mu: &[f64; N_PREMISES], out: &mut [f64; N_RULES]) {
 pub struct MultilinearBlend<const R: usize, const C: usize> {
     /// (subset mask, C_S), sorted by mask; empty when `dense` is used.
     terms: Vec<(u8, SMatrix<f64, R, C>)>,
+    /// The non-zero columns of the C_S, flattened: (term index, column, entries). Most C_S touch one
+    /// or two columns (the columns of the state a premise multiplies), so this is what `eval` walks.
+    cols: Vec<(u8, u8, [f64; R])>,
     /// The vertex data, when the expansion is not sparse.
     dense: Option<Vec<SMatrix<f64, R, C>>>,
 }
@@ -236,9 +239,18 @@ impl<const R: usize, const C: usize> MultilinearBlend<R, C> {
             .map(|(i, g)| (i as u8, g))
             .collect();
         if terms.len() <= MAX_SPARSE_TERMS {
-            MultilinearBlend { terms, dense: None }
+            let mut cols = Vec::new();
+            for (t, (_, g)) in terms.iter().enumerate() {
+                for c in 0..C {
+                    let col: [f64; R] = std::array::from_fn(|r| g[(r, c)]);
+                    if col.iter().any(|v| v.abs() > tol || (t == 0 && *v != 0.0)) {
+                        cols.push((t as u8, c as u8, col));
+                    }
+                }
+            }
+            MultilinearBlend { terms, cols, dense: None }
         } else {
-            MultilinearBlend { terms: Vec::new(), dense: Some(v.to_vec()) }
+            MultilinearBlend { terms: Vec::new(), cols: Vec::new(), dense: Some(v.to_vec()) }
         }
     }
 
@@ -273,18 +285,31 @@ impl<const R: usize, const C: usize> MultilinearBlend<R, C> {
 
     #[inline]
     fn eval_sparse(&self, mu: &[f64; N_PREMISES]) -> SMatrix<f64, R, C> {
-        let mut acc = SMatrix::<f64, R, C>::zeros();
-        for (mask, g) in &self.terms {
-            let mut k = 1.0;
+        let mut coef = [0.0; MAX_SPARSE_TERMS];
+        for (k, (mask, _)) in coef.iter_mut().zip(&self.terms) {
+            let mut p = 1.0;
             let mut m = *mask;
             while m != 0 {
-                let j = m.trailing_zeros() as usize;
-                k *= mu[j];
+                p *= mu[m.trailing_zeros() as usize];
                 m &= m - 1;
             }
-            axpy(&mut acc, k, g);
+            *k = p;
+        }
+        let mut acc = SMatrix::<f64, R, C>::zeros();
+        let a = acc.as_mut_slice();
+        for (t, c, col) in &self.cols {
+            let k = coef[*t as usize];
+            let dst = &mut a[*c as usize * R..(*c as usize + 1) * R];
+            for (d, v) in dst.iter_mut().zip(col) {
+                *d += k * v;
+            }
         }
         acc
+    }
+
+    /// Number of non-zero (term, column) pairs walked by the sparse evaluation.
+    pub fn sparse_columns(&self) -> usize {
+        self.cols.len()
     }
 }
 

@@ -23,15 +23,17 @@
 //!   `auvspeed design` suffice (lmi-solver.md §4 caveat). Only [`StateObserver::predict`] (no
 //!   measurement) uses premises from x̂.
 //! * dt comes from the vehicle's timestamps (the caller passes it), never the wall clock.
-//! * Integration: classical **RK4** with a zero-order hold on y, τ and the weights over the step; a step
-//!   longer than `max_substep_s` is split into equal sub-steps. The premise-dependent matrices are
-//!   blended once per step (weights are constant over it), so the four stages only do 5×5 algebra.
+//! * Integration: zero-order hold on y, τ and the weights over the step; a step longer than
+//!   `max_substep_s` is split into equal sub-steps. Per sub-step x̂ advances by classical **RK4** with
+//!   the adaptive estimates held, then the estimates by one semi-implicit Euler step of their laws
+//!   (see `integrate`). The premise-dependent matrices are blended once per step (the weights are
+//!   constant over it), so the four RK4 stages only do 5×5 algebra.
 //! * Non-finite y, τ or dt, or dt ≤ 0 (timestamps going backwards): the sample is rejected, counted,
 //!   and the state is left as it was. A gap longer than `max_dt_s` re-initialises x̂ from y (counted).
 //!   A non-finite estimate after a step resets the observer to x̂ = y with zero adaptive estimates and
 //!   returns [`ObserverError::EstimateReset`].
 
-use nalgebra::{Matrix5, SMatrix, Vector3, Vector5};
+use nalgebra::{Matrix5, SMatrix, SVector, Vector3, Vector5};
 
 use super::rules::{MultilinearBlend, N_RULES, TsModel, dense_sum, naive_weights, tree_weights};
 use crate::model::ObserverModel;
@@ -176,27 +178,25 @@ pub trait StateObserver {
     fn name(&self) -> &'static str;
 }
 
-/// State integrated by RK4: x̂ and the adaptive estimates.
+/// State integrated by RK4: x̂ and the adaptive estimates Θ = [Â_δ | B̂_δ | â] ∈ R^{5×9}, so that
+/// τ̂_d = Θ φ with the regressor φ = [x̂; τ̃; 1].
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct AdaptiveState {
     x: Vector5<f64>,
-    ad: Matrix5<f64>,
-    bd: SMatrix<f64, 5, 3>,
-    a: Vector5<f64>,
+    th: SMatrix<f64, 5, 9>,
 }
 
 impl AdaptiveState {
     fn zero_with(x: Vector5<f64>) -> Self {
-        AdaptiveState { x, ad: Matrix5::zeros(), bd: SMatrix::zeros(), a: Vector5::zeros() }
+        AdaptiveState { x, th: SMatrix::zeros() }
     }
 
-    #[inline(always)]
-    fn plus(&self, h: f64, d: &AdaptiveState) -> AdaptiveState {
-        AdaptiveState { x: self.x + d.x * h, ad: self.ad + d.ad * h, bd: self.bd + d.bd * h, a: self.a + d.a * h }
-    }
-
+    /// All 50 numbers finite: their sum is finite iff none is NaN/±inf (or the sum overflows, which
+    /// only happens for an estimate that deserves a reset anyway).
+    #[inline]
     fn is_finite(&self) -> bool {
-        self.x.iter().chain(self.ad.iter()).chain(self.bd.iter()).chain(self.a.iter()).all(|v| v.is_finite())
+        let s: f64 = self.x.iter().sum::<f64>() + self.th.iter().sum::<f64>();
+        s.is_finite()
     }
 }
 
@@ -206,7 +206,8 @@ struct StepMatrices {
     f: Matrix5<f64>,
     /// D(z) τ + L(z) y
     g: Vector5<f64>,
-    m: Matrix5<f64>,
+    /// M(z), or None when it is the identity (the default model)
+    m: Option<Matrix5<f64>>,
     /// N = M(z)ᵀ P C⁺
     n: Matrix5<f64>,
     y: Vector5<f64>,
@@ -220,6 +221,13 @@ pub struct TsObserver {
     p: Matrix5<f64>,
     l: Vec<Matrix5<f64>>,
     l_blend: MultilinearBlend<5, 5>,
+    /// [A_i − L_i | D_i | L_i] jointly collapsed, when that is sparse (structured gains).
+    fdl_blend: Option<MultilinearBlend<5, 13>>,
+    /// M_i = I for every rule: skip the products with M and use N = P.
+    m_identity: bool,
+    /// Per-column adaptation gains and leakages of Θ.
+    gamma: SVector<f64, 9>,
+    sigma: SVector<f64, 9>,
     params: ObserverParams,
     state: AdaptiveState,
     tau_last: Vector3<f64>,
@@ -257,11 +265,36 @@ impl TsObserver {
             return Err(ObserverError::InvalidParam("x0, P and L_i must be finite".into()));
         }
         let l_blend = MultilinearBlend::from_vertices(&gains.l, super::rules::MOBIUS_REL_TOL);
+        let fdl: Vec<SMatrix<f64, 5, 13>> = (0..N_RULES)
+            .map(|i| {
+                let mut g = SMatrix::<f64, 5, 13>::zeros();
+                g.fixed_view_mut::<5, 5>(0, 0).copy_from(&(ts.a[i] - gains.l[i] * ts.c));
+                g.fixed_view_mut::<5, 3>(0, 5).copy_from(&ts.d[i]);
+                g.fixed_view_mut::<5, 5>(0, 8).copy_from(&gains.l[i]);
+                g
+            })
+            .collect();
+        let fdl_blend = Some(MultilinearBlend::from_vertices(&fdl, super::rules::MOBIUS_REL_TOL)).filter(|b| b.is_sparse());
+        let m_identity = ts.m.iter().all(|m| *m == Matrix5::identity());
+        let gamma = SVector::<f64, 9>::from_fn(|j, _| match j {
+            0..5 => ps.gamma_a,
+            5..8 => ps.gamma_b,
+            _ => ps.gamma_c,
+        });
+        let sigma = SVector::<f64, 9>::from_fn(|j, _| match j {
+            0..5 => ps.sigma_a,
+            5..8 => ps.sigma_b,
+            _ => ps.sigma_c,
+        });
         let mut o = TsObserver {
             ts,
             p: gains.p,
             l: gains.l,
             l_blend,
+            fdl_blend,
+            m_identity,
+            gamma,
+            sigma,
             params,
             state: AdaptiveState::zero_with(x0),
             tau_last: Vector3::zeros(),
@@ -276,7 +309,7 @@ impl TsObserver {
             stats: ObserverStats::default(),
             w: Box::new([0.0; N_RULES]),
         };
-        o.refresh_estimate(&Matrix5::identity());
+        o.refresh_estimate(None);
         Ok(o)
     }
 
@@ -295,78 +328,93 @@ impl TsObserver {
 
     /// Current adaptive estimates (Â_δ, B̂_δ, â).
     pub fn adaptive_estimates(&self) -> (Matrix5<f64>, SMatrix<f64, 5, 3>, Vector5<f64>) {
-        (self.state.ad, self.state.bd, self.state.a)
+        let th = &self.state.th;
+        (th.fixed_view::<5, 5>(0, 0).into_owned(), th.fixed_view::<5, 3>(0, 5).into_owned(), th.column(8).into_owned())
     }
 
-    fn blend(&mut self, z: &[f64; 8]) -> (Matrix5<f64>, SMatrix<f64, 5, 3>, Matrix5<f64>, Matrix5<f64>) {
+    /// Matrices of the step, from the premises: (A − LC, D, L, M or None for M = I).
+    fn blend(&mut self, z: &[f64; 8]) -> (Matrix5<f64>, SMatrix<f64, 5, 3>, Matrix5<f64>, Option<Matrix5<f64>>) {
         let mu = self.ts.mu(z);
+        let m = |o: &Self, w: &[f64; N_RULES]| if o.m_identity { None } else { Some(o.ts.blend_m().eval(&mu, w)) };
         match self.params.blend {
             BlendMode::Collapsed => {
+                if let Some(b) = &self.fdl_blend {
+                    let g = b.eval(&mu, &self.w);
+                    let f = g.fixed_view::<5, 5>(0, 0).into_owned();
+                    let d = g.fixed_view::<5, 3>(0, 5).into_owned();
+                    let l = g.fixed_view::<5, 5>(0, 8).into_owned();
+                    return (f, d, l, m(self, &self.w));
+                }
                 let (a, d) = self.ts.blend_a_d(&mu);
-                let m = self.ts.blend_m().eval(&mu, &self.w);
-                let l = if self.l_blend.needs_weights() {
+                if self.l_blend.needs_weights() {
                     tree_weights(&mu, &mut self.w);
-                    self.l_blend.eval(&mu, &self.w)
-                } else {
-                    self.l_blend.eval(&mu, &self.w)
-                };
-                (a, d, l, m)
+                }
+                let l = self.l_blend.eval(&mu, &self.w);
+                (a - l * self.ts.c, d, l, m(self, &self.w))
             }
             BlendMode::PerRule => {
                 naive_weights(&mu, &mut self.w);
                 let w = &*self.w;
-                (dense_sum(&self.ts.a, w), dense_sum(&self.ts.d, w), dense_sum(&self.l, w), dense_sum(&self.ts.m, w))
+                let l = dense_sum(&self.l, w);
+                let mm = if self.m_identity { None } else { Some(dense_sum(&self.ts.m, w)) };
+                (dense_sum(&self.ts.a, w) - l * self.ts.c, dense_sum(&self.ts.d, w), l, mm)
             }
         }
     }
 
-    #[inline]
-    fn rhs(&self, k: &StepMatrices, s: &AdaptiveState) -> AdaptiveState {
-        let td = s.ad * s.x + s.bd * k.tn + s.a;
-        let dx = k.f * s.x + k.g + k.m * td;
-        if !self.params.adaptive {
-            return AdaptiveState { x: dx, ad: Matrix5::zeros(), bd: SMatrix::zeros(), a: Vector5::zeros() };
-        }
-        let ne = k.n * (k.y - s.x);
-        let p = &self.params;
-        AdaptiveState {
-            x: dx,
-            ad: ne * s.x.transpose() * p.gamma_a - s.ad * p.sigma_a,
-            bd: ne * k.tn.transpose() * p.gamma_b - s.bd * p.sigma_b,
-            a: ne * p.gamma_c - s.a * p.sigma_c,
-        }
-    }
-
+    /// One step of length dt_s in sub-steps h ≤ max_substep_s. Per sub-step: x̂ by classical RK4 of
+    /// ẋ̂ = (F + MÂ) x̂ + g + M(B̂τ̃ + â) with Θ = [Â | B̂ | â] held over the sub-step (a linear 5-state
+    /// ODE), then Θ by one semi-implicit Euler step of its update law with e_y and φ taken at the end
+    /// of the sub-step. The adaptation is slow against h (coupled frequency ≈ √(γ|φ|²) ≈ 2 rad/s with
+    /// the defaults, h·ω ≈ 0.04 at 50 Hz), so the split costs nothing in accuracy and keeps the step
+    /// at 5×5 algebra.
     fn integrate(&mut self, k: &StepMatrices, dt_s: f64) {
         let n = (dt_s / self.params.max_substep_s).ceil().clamp(1.0, 10_000.0) as usize;
         let h = dt_s / n as f64;
-        let mut s = self.state;
+        let mut x = self.state.x;
+        let mut th = self.state.th;
         for _ in 0..n {
-            let k1 = self.rhs(k, &s);
-            let k2 = self.rhs(k, &s.plus(0.5 * h, &k1));
-            let k3 = self.rhs(k, &s.plus(0.5 * h, &k2));
-            let k4 = self.rhs(k, &s.plus(h, &k3));
-            s = AdaptiveState {
-                x: s.x + (k1.x + (k2.x + k3.x) * 2.0 + k4.x) * (h / 6.0),
-                ad: s.ad + (k1.ad + (k2.ad + k3.ad) * 2.0 + k4.ad) * (h / 6.0),
-                bd: s.bd + (k1.bd + (k2.bd + k3.bd) * 2.0 + k4.bd) * (h / 6.0),
-                a: s.a + (k1.a + (k2.a + k3.a) * 2.0 + k4.a) * (h / 6.0),
+            // x̂: RK4, Θ frozen
+            let ad = th.fixed_view::<5, 5>(0, 0).into_owned();
+            let c = th.fixed_view::<5, 3>(0, 5) * k.tn + th.column(8);
+            let (fa, ga) = match &k.m {
+                None => (k.f + ad, k.g + c),
+                Some(m) => (k.f + m * ad, k.g + m * c),
             };
+            let k1 = fa * x + ga;
+            let k2 = fa * (x + k1 * (0.5 * h)) + ga;
+            let k3 = fa * (x + k2 * (0.5 * h)) + ga;
+            let k4 = fa * (x + k3 * h) + ga;
+            x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+            // Θ: semi-implicit Euler of Θ̇ = Γ N e φᵀ − σΘ
+            if self.params.adaptive {
+                let ne = k.n * (k.y - x);
+                let phi = [x[0], x[1], x[2], x[3], x[4], k.tn[0], k.tn[1], k.tn[2], 1.0];
+                for j in 0..9 {
+                    let gp = h * self.gamma[j] * phi[j];
+                    let keep = 1.0 - h * self.sigma[j];
+                    for i in 0..5 {
+                        th[(i, j)] = keep * th[(i, j)] + gp * ne[i];
+                    }
+                }
+            }
         }
-        self.state = s;
+        self.state = AdaptiveState { x, th };
     }
 
-    fn refresh_estimate(&mut self, m: &Matrix5<f64>) {
+    fn refresh_estimate(&mut self, m: Option<&Matrix5<f64>>) {
         let tn = self.tau_last.component_div(&self.params.tau_ref);
         let s = &self.state;
+        let phi = SVector::<f64, 9>::from([s.x[0], s.x[1], s.x[2], s.x[3], s.x[4], tn[0], tn[1], tn[2], 1.0]);
+        let td = s.th * phi;
         self.est.x_hat = s.x;
-        self.est.a_hat = s.a;
-        self.est.disturbance = m * (s.ad * s.x + s.bd * tn + s.a);
+        self.est.a_hat = s.th.column(8).into_owned();
+        self.est.disturbance = m.map_or(td, |m| m * td);
     }
 
     fn hard_reset(&mut self, x: Vector5<f64>) {
         self.state = AdaptiveState::zero_with(x);
-        self.refresh_estimate(&Matrix5::identity());
+        self.refresh_estimate(None);
     }
 }
 
@@ -401,17 +449,17 @@ impl StateObserver for TsObserver {
         if dt_s > self.params.max_dt_s {
             self.stats.reinits += 1;
             self.state.x = *y;
-            self.refresh_estimate(&Matrix5::identity());
+            self.refresh_estimate(None);
             return Ok(&self.est);
         }
         // premises from the measurement and the measured actuator positions
         let z = ObserverModel::premises(y, tau);
-        let (a, d, l, m) = self.blend(&z);
+        let (f, d, l, m) = self.blend(&z);
         let k = StepMatrices {
-            f: a - l,
+            f,
             g: d * tau + l * y,
+            n: m.as_ref().map_or(self.p, |m| m.transpose() * self.p),
             m,
-            n: m.transpose() * self.p,
             y: *y,
             tn: tau.component_div(&self.params.tau_ref),
         };
@@ -421,7 +469,7 @@ impl StateObserver for TsObserver {
             self.hard_reset(*y);
             return Err(ObserverError::EstimateReset { resets: self.stats.resets });
         }
-        self.refresh_estimate(&m);
+        self.refresh_estimate(k.m.as_ref());
         Ok(&self.est)
     }
 
@@ -436,9 +484,11 @@ impl StateObserver for TsObserver {
         // premises from the estimate (no measurement); no correction, adaptive estimates frozen
         let tau = self.tau_last;
         let z = ObserverModel::premises(&self.state.x, &tau);
-        let (a, d, _l, m) = self.blend(&z);
+        let (f, d, l, m) = self.blend(&z);
+        let a = f + l * self.ts.c; // no correction term during prediction
+        let m = m.unwrap_or_else(Matrix5::identity);
         let tn = tau.component_div(&self.params.tau_ref);
-        let (ad, bd, ah) = (self.state.ad, self.state.bd, self.state.a);
+        let (ad, bd, ah) = self.adaptive_estimates();
         let n = (dt_s / self.params.max_substep_s).ceil().clamp(1.0, 10_000.0) as usize;
         let h = dt_s / n as f64;
         let rhs = |x: &Vector5<f64>| a * x + d * tau + m * (ad * x + bd * tn + ah);
@@ -453,7 +503,7 @@ impl StateObserver for TsObserver {
             return Err(ObserverError::PredictionReset { resets: self.stats.resets });
         }
         self.state.x = x;
-        self.refresh_estimate(&m);
+        self.refresh_estimate(Some(&m));
         Ok(&self.est)
     }
 
