@@ -74,6 +74,17 @@ fn time_ns(iters: u32, mut f: impl FnMut()) -> f64 {
     t0.elapsed().as_secs_f64() * 1e9 / f64::from(iters)
 }
 
+/// CPU time of this thread [s] from /proc/thread-self/stat (utime + stime, clock ticks of 10 ms):
+/// on a shared, oversubscribed machine wall time includes the time other processes hold the core.
+fn thread_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    let after = stat.rsplit_once(')')?.1;
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let utime: f64 = f.get(11)?.parse().ok()?;
+    let stime: f64 = f.get(12)?.parse().ok()?;
+    Some((utime + stime) / 100.0)
+}
+
 fn main() {
     let c = match case() {
         Ok(c) => c,
@@ -119,8 +130,35 @@ fn main() {
         }
         step_reinverting(&c, black_box(&mut s2));
     });
+    // CPU-time figure of the RK4 step over ~3 s (load-independent to the 10 ms tick).
+    let cpu_ns = (|| {
+        let n = 2_000_000u32;
+        let c0 = thread_cpu_s()?;
+        let mut s3 = c.state;
+        for i in 0..n {
+            if i % 1000 == 0 {
+                s3 = c.state;
+            }
+            step(&c, black_box(&mut s3));
+        }
+        let c1 = thread_cpu_s()?;
+        let mut s4 = c.state;
+        let d0 = thread_cpu_s()?;
+        for _ in 0..n {
+            black_box(derivatives(&c, black_box(&s4)));
+            s4.u += 0.0;
+        }
+        let d1 = thread_cpu_s()?;
+        Some(((c1 - c0) * 1e9 / f64::from(n), (d1 - d0) * 1e9 / f64::from(n)))
+    })();
+    if let Some((step_cpu, der_cpu)) = cpu_ns {
+        println!(
+            "summary (thread CPU time): rk4 step {step_cpu:.0} ns, derivatives {der_cpu:.0} ns, ratio {:.2}",
+            step_cpu / der_cpu
+        );
+    }
     println!(
-        "summary: rk4 step {t_step:.0} ns (goal <= 1000 ns); derivatives {t_der:.0} ns, step/derivatives = {:.2}; \
+        "summary (wall): rk4 step {t_step:.0} ns (goal <= 1000 ns); derivatives {t_der:.0} ns, step/derivatives = {:.2}; \
          step re-inverting M {t_reinv:.0} ns, re-inverting/cached = {:.2}",
         t_step / t_der,
         t_reinv / t_step

@@ -73,6 +73,7 @@
 //! u = −0.1 m/s (going astern, outside the model's range). For η_p < 0 (reversing shaft or going astern)
 //! the square root in ε is clamped at 0 instead of turning NaN.
 
+mod trig;
 pub mod xdot;
 
 #[cfg(test)]
@@ -631,6 +632,40 @@ impl Plant {
         (thrust, eps)
     }
 
+    /// Strip sums (C_y, C_z, C_m, C_n) of the cross-flow drag (module doc, τ_cf = −ρ/2 · sums).
+    /// Written as separate passes over small stack arrays so that the square roots and divisions
+    /// vectorise; a station with U_i = 0 contributes exactly 0 (its numerator is 0; the divisor is
+    /// bounded below by the smallest normal number, which no U_i > 0 reaches).
+    #[inline]
+    fn cross_flow_sums(&self, vr: f64, wr: f64, q: f64, r: f64) -> (f64, f64, f64, f64) {
+        const STACK: usize = 12; // 11 stations in one chunk, an even lane count for 2-wide SIMD
+        let xs = &self.strip_x_m[..];
+        let (ky, kz) = (self.strip_cy, self.strip_cz);
+        let (mut cy, mut cz, mut cm, mut cn) = (0.0, 0.0, 0.0, 0.0);
+        for chunk in xs.chunks(STACK) {
+            let n = chunk.len();
+            let mut vl = [0.0; STACK];
+            let mut wl = [0.0; STACK];
+            let mut f = [0.0; STACK];
+            for i in 0..n {
+                vl[i] = vr + chunk[i] * r;
+                wl[i] = wr - chunk[i] * q;
+            }
+            for i in 0..STACK {
+                let (a, b) = (vl[i], wl[i]);
+                f[i] = (ky * a * a + kz * b * b) / (a * a + b * b).sqrt().max(f64::MIN_POSITIVE);
+            }
+            for i in 0..n {
+                let x = chunk[i];
+                cy += f[i] * vl[i];
+                cz += f[i] * wl[i];
+                cm += f[i] * (wr + x * q) * x;
+                cn += f[i] * vl[i] * x;
+            }
+        }
+        (cy, cz, cm, cn)
+    }
+
     /// The 17 state derivatives (array form of [`Plant::derivatives`]).
     #[inline]
     pub fn xdot(&self, x: &[f64; 17], cmd: &ActuatorCmd, current: &Current) -> [f64; 17] {
@@ -661,9 +696,9 @@ impl Plant {
         ];
 
         // Water-relative velocity (current constant in NED, projected on the horizontal body axes).
-        let (sphi, cphi) = phi.sin_cos();
-        let (sth, cth) = theta.sin_cos();
-        let (spsi, cpsi) = psi.sin_cos();
+        let (sphi, cphi) = trig::sin_cos(phi);
+        let (sth, cth) = trig::sin_cos(theta);
+        let (spsi, cpsi) = trig::sin_cos(psi);
         // cos(β − ψ), sin(β − ψ) from the sin/cos of ψ and of β (computed once per step).
         let (uc, vc, wc) = (
             current.vn * cpsi + current.ve * spsi,
@@ -682,19 +717,7 @@ impl Plant {
         let x_prop = thrust - self.cd0_r2 * ur * ur;
 
         // --- Cross-flow drag, strip theory (pitch-moment quirk (w_r + x q) kept, see module doc).
-        let (mut cy, mut cz, mut cm, mut cn) = (0.0, 0.0, 0.0, 0.0);
-        for &xs in &self.strip_x_m {
-            let vl = vr + xs * r;
-            let wl = wr - xs * q;
-            let ucf2 = vl * vl + wl * wl;
-            if ucf2 > 0.0 {
-                let drag = (self.strip_cy * vl * vl + self.strip_cz * wl * wl) / ucf2.sqrt();
-                cy += drag * vl;
-                cz += drag * wl;
-                cm += drag * (wr + xs * q) * xs;
-                cn += drag * vl * xs;
-            }
-        }
+        let (cy, cz, cm, cn) = self.cross_flow_sums(vr, wr, q, r);
         let hr = self.half_rho;
 
         // --- Restoring forces −g(η) (Fossen ch. 4).
