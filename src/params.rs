@@ -27,8 +27,9 @@
 //!   file stale, which start-up refuses).
 //!
 //! Live changes over PARAM_SET: rates, timeouts and `SPD_*` take effect at once (the speed
-//! controller is rebuilt with its PID preloaded at the current thrust; a set that makes the speed
-//! parameters inconsistent, e.g. `SPD_U_MIN` ≥ `SPD_U_MAX`, is refused and the old value echoed).
+//! controller is rebuilt, so its PID restarts bumplessly from `THR_CRUISE` and u_com from
+//! `SPD_CRUISE`; a set that makes the speed parameters inconsistent, e.g. `SPD_U_MIN` ≥
+//! `SPD_U_MAX`, is refused and the old value echoed).
 
 use auv_mavlink::{ParamDef, ParamSet};
 

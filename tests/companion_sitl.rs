@@ -216,6 +216,8 @@ async fn lockstep_vehicle_advances_on_the_companion_setpoints() {
     let vehicle = start_vehicle(Pace::Max, Some(Duration::from_millis(200)), Some(sim_s)).await;
     let mut cfg = companion_cfg(&vehicle);
     cfg.core.lockstep = true;
+    let tlog = std::env::temp_dir().join(format!("auvspeed-companion-{}.tlog", std::process::id()));
+    cfg.tlog = Some(tlog.clone());
     let comp = companion::spawn(cfg).await.expect("companion spawn");
     let t0 = Instant::now();
     let summary = tokio::time::timeout(Duration::from_secs(60), vehicle.wait()).await.expect("bounded").expect("summary");
@@ -227,5 +229,23 @@ async fn lockstep_vehicle_advances_on_the_companion_setpoints() {
     assert!(summary.lockstep_timeouts <= 10, "{} periods ended by the wall-clock bound", summary.lockstep_timeouts);
     assert!(s.setpoints_sent as f64 >= 0.95 * sim_s * 50.0, "{s:?}");
     assert_eq!(s.rejected_samples, 0, "{s:?}");
-    let _ = comp.shutdown().await;
+    comp.shutdown().await.expect("shutdown");
+    // --tlog: both directions, MAVProxy layout (link 3 = ours, 0 = received)
+    let bytes = std::fs::read(&tlog).expect("tlog written");
+    let recs = auv_mavlink::read_tlog(&bytes);
+    let sent = recs.iter().filter(|r| r.link == 3).count();
+    let recv = recs.iter().filter(|r| r.link == 0).count();
+    println!("tlog: {} records, {sent} sent, {recv} received, {} bytes", recs.len(), bytes.len());
+    assert!(sent as u64 >= s.setpoints_sent && recv as u64 >= s.frames_in, "{sent} sent / {recv} received vs {s:?}");
+    assert_eq!(recs.iter().map(|r| 8 + r.frame.len()).sum::<usize>(), bytes.len(), "every byte accounted for");
+    let _ = std::fs::remove_file(&tlog);
+
+    // determinism: the same run again gives the same trajectory, bit for bit
+    let vehicle = start_vehicle(Pace::Max, Some(Duration::from_millis(200)), Some(sim_s)).await;
+    let mut cfg = companion_cfg(&vehicle);
+    cfg.core.lockstep = true;
+    let comp = companion::spawn(cfg).await.expect("companion spawn");
+    let again = tokio::time::timeout(Duration::from_secs(60), vehicle.wait()).await.expect("bounded").expect("summary");
+    comp.shutdown().await.expect("shutdown");
+    assert_eq!(again.state_hash, summary.state_hash, "lockstep runs differ: {again:?} vs {summary:?}");
 }

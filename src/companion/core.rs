@@ -686,6 +686,32 @@ mod tests {
     }
 
     #[test]
+    fn missing_or_slow_streams_are_requested_again() {
+        let mut c = core(OutputMode::Thrust, false);
+        let t0 = Instant::now();
+        let mut out = Vec::new();
+        c.on_link_up(t0, &mut out);
+        out.clear();
+        for k in 1..=100u32 {
+            c.on_frame(&hdr(1, 1), &att(20 * k, 0.0), t0, &mut out); // ATTITUDE at 50 Hz
+            if k % 10 == 0 {
+                c.on_frame(&hdr(1, 1), &lpn(20 * k, 2.0), t0, &mut out); // LPN at 5 Hz only
+            }
+        }
+        out.clear();
+        c.on_timer(t0 + Duration::from_secs(2), &mut out);
+        let mut ids: Vec<u32> = out
+            .iter()
+            .filter_map(|m| match m {
+                MavMessage::COMMAND_LONG(d) if d.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => Some(d.param1 as u32),
+                _ => None,
+            })
+            .collect();
+        ids.sort();
+        assert_eq!(ids, vec![32, 36], "LOCAL_POSITION_NED too slow, SERVO_OUTPUT_RAW missing, ATTITUDE fine");
+    }
+
+    #[test]
     fn setpoint_rate_follows_spd_sp_hz_on_vehicle_time() {
         let mut c = core(OutputMode::Thrust, false);
         c.params.set("SPD_SP_HZ", 10.0).unwrap();

@@ -239,6 +239,23 @@ fn publish(shared: &Arc<Mutex<Shared>>, core: &Core) {
 
 async fn connection_loop(
     cfg: CompanionConfig,
+    core: Core,
+    tlog: Option<SharedTlog>,
+    stop: oneshot::Receiver<()>,
+    shared: Arc<Mutex<Shared>>,
+) -> Result<(), CompanionError> {
+    let r = connection_loop_inner(cfg, core, tlog.clone(), stop, shared).await;
+    if let Some(t) = &tlog
+        && let Ok(mut w) = t.lock()
+        && let Err(e) = w.flush()
+    {
+        tracing::warn!("tlog flush: {e}");
+    }
+    r
+}
+
+async fn connection_loop_inner(
+    cfg: CompanionConfig,
     mut core: Core,
     tlog: Option<SharedTlog>,
     mut stop: oneshot::Receiver<()>,
