@@ -360,7 +360,7 @@ impl Core {
     fn reject(&mut self, why: &str) {
         self.stats.rejected_samples += 1;
         // a clear line naming the field; at 50 Hz only the first few and then every 100th
-        if self.reject_logs < 5 || self.stats.rejected_samples % 100 == 0 {
+        if self.reject_logs < 5 || self.stats.rejected_samples.is_multiple_of(100) {
             tracing::warn!("telemetry sample rejected: {why} (rejected so far: {})", self.stats.rejected_samples);
         }
         self.reject_logs += 1;

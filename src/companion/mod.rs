@@ -355,7 +355,7 @@ async fn connection_loop_inner(
 fn undecodable(core: &mut Core, msg_id: u32, sysid: u32, compid: u8, reason: &str) {
     let s = core.stats_mut();
     s.undecodable += 1;
-    if s.undecodable <= 5 || s.undecodable % 100 == 0 {
+    if s.undecodable <= 5 || s.undecodable.is_multiple_of(100) {
         tracing::warn!("frame id {msg_id} from {sysid}/{compid} does not decode: {reason} (undecodable so far: {})", s.undecodable);
     }
 }

@@ -133,7 +133,9 @@ pub fn load_signing_key(path: &Path) -> Result<[u8; 32], LinkError> {
     }
 }
 
-/// What the receive task hands over.
+/// What the receive task hands over. `Frame` is the common case and carries the message by value
+/// (boxing it would allocate once per frame at 150 frames/s for nothing).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum Inbound {
     /// A decoded frame.
