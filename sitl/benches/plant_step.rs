@@ -43,9 +43,23 @@ fn case() -> Result<Case, String> {
         n_rpm: 1800.0,
         ..Default::default()
     };
-    let cmd = ActuatorCmd { delta_r_rad: 0.25, delta_s_rad: -0.05, n_rpm: 2000.0, ..Default::default() };
-    let current = Current { speed_mps: 0.25, direction_rad: 0.0, vertical_mps: 0.0 };
-    Ok(Case { plant, state, cmd, current })
+    let cmd = ActuatorCmd {
+        delta_r_rad: 0.25,
+        delta_s_rad: -0.05,
+        n_rpm: 2000.0,
+        ..Default::default()
+    };
+    let current = Current {
+        speed_mps: 0.25,
+        direction_rad: 0.0,
+        vertical_mps: 0.0,
+    };
+    Ok(Case {
+        plant,
+        state,
+        cmd,
+        current,
+    })
 }
 
 const DT_S: f64 = 0.01;
@@ -101,7 +115,11 @@ fn main() {
         });
         g.bench_function("derivatives", |b| b.iter(|| derivatives(&c, black_box(&c.state))));
         g.bench_function("rk4_step_reinverting_M", |b| {
-            b.iter_batched_ref(|| c.state, |s| step_reinverting(&c, black_box(s)), criterion::BatchSize::SmallInput)
+            b.iter_batched_ref(
+                || c.state,
+                |s| step_reinverting(&c, black_box(s)),
+                criterion::BatchSize::SmallInput,
+            )
         });
         g.finish();
     }
@@ -113,7 +131,7 @@ fn main() {
     let mut k = 0u32;
     let t_step = time_ns(iters, || {
         k += 1;
-        if k % 1000 == 0 {
+        if k.is_multiple_of(1000) {
             s = c.state;
         }
         step(&c, black_box(&mut s));
@@ -125,7 +143,7 @@ fn main() {
     let mut k2 = 0u32;
     let t_reinv = time_ns(iters, || {
         k2 += 1;
-        if k2 % 1000 == 0 {
+        if k2.is_multiple_of(1000) {
             s2 = c.state;
         }
         step_reinverting(&c, black_box(&mut s2));

@@ -48,7 +48,10 @@ pub enum VehicleFileError {
     #[error("key `{key}`: {reason}")]
     Inconsistent { key: String, reason: String },
     #[error("{path}: {source}")]
-    InFile { path: String, source: Box<VehicleFileError> },
+    InFile {
+        path: String,
+        source: Box<VehicleFileError>,
+    },
 }
 
 impl VehicleFileError {
@@ -273,9 +276,9 @@ impl VehicleFile {
 
     /// Parses and validates TOML text.
     pub fn from_toml_str(text: &str) -> Result<Self> {
-        let table: Table = text
-            .parse::<Table>()
-            .map_err(|e| VehicleFileError::Syntax { reason: e.to_string().trim_end().to_string() })?;
+        let table: Table = text.parse::<Table>().map_err(|e| VehicleFileError::Syntax {
+            reason: e.to_string().trim_end().to_string(),
+        })?;
         let root = Section::new(&table, "");
         let name = root.string("name")?;
 
@@ -287,7 +290,9 @@ impl VehicleFile {
         env_s.finish()?;
 
         let geo_s = root.section("geometry")?;
-        let geometry = Geometry { length_m: geo_s.num_pos("length_m", 200.0)? };
+        let geometry = Geometry {
+            length_m: geo_s.num_pos("length_m", 200.0)?,
+        };
         geo_s.finish()?;
         let l = geometry.length_m;
 
@@ -330,7 +335,11 @@ impl VehicleFile {
         let paper = read_limits(&a_s.section("paper")?)?;
         let mss = read_limits(&a_s.section("mss")?)?;
         a_s.finish()?;
-        let actuators = Actuators { time_constant_s, paper, mss };
+        let actuators = Actuators {
+            time_constant_s,
+            paper,
+            mss,
+        };
 
         let h_s = root.section("hydro")?;
         let hydro = Hydro {
@@ -344,7 +353,16 @@ impl VehicleFile {
         h_s.finish()?;
         root.finish()?;
 
-        Ok(VehicleFile { name, environment, geometry, mass, cross_flow, propulsion, actuators, hydro })
+        Ok(VehicleFile {
+            name,
+            environment,
+            geometry,
+            mass,
+            cross_flow,
+            propulsion,
+            actuators,
+            hydro,
+        })
     }
 
     /// Mass m = W / g [kg].
@@ -361,7 +379,10 @@ fn read_coeffs<T>(h: &Section<'_>, axis: &str, read: fn(&Section<'_>) -> Result<
 }
 
 fn read_limits(s: &Section<'_>) -> Result<FinLimits> {
-    let deg = |k: &str| s.num(k, 0.0, 90.0, "a fin bound between 0 and 90 degrees").map(f64::to_radians);
+    let deg = |k: &str| {
+        s.num(k, 0.0, 90.0, "a fin bound between 0 and 90 degrees")
+            .map(f64::to_radians)
+    };
     let rudder_max_rad = deg("rudder_max_deg")?;
     let stern_plane_max_rad = deg("stern_plane_max_deg")?;
     let bow_plane_max_rad = deg("bow_plane_max_deg")?;
@@ -371,7 +392,7 @@ fn read_limits(s: &Section<'_>) -> Result<FinLimits> {
         (true, false) => {
             let min_n = s.num("thrust_min_n", -1e7, 1e7, "|thrust| <= 1e7 N")?;
             let max_n = s.num("thrust_max_n", -1e7, 1e7, "|thrust| <= 1e7 N")?;
-            if !(max_n > min_n) {
+            if max_n <= min_n {
                 return Err(VehicleFileError::Inconsistent {
                     key: s.key("thrust_max_n"),
                     reason: format!("thrust_max_n ({max_n}) must exceed thrust_min_n ({min_n})"),
@@ -382,7 +403,7 @@ fn read_limits(s: &Section<'_>) -> Result<FinLimits> {
         (false, true) => {
             let min_rpm = s.num("shaft_speed_min_rpm", -1e5, 1e5, "|shaft speed| <= 1e5 rpm")?;
             let max_rpm = s.num("shaft_speed_max_rpm", -1e5, 1e5, "|shaft speed| <= 1e5 rpm")?;
-            if !(max_rpm > min_rpm) {
+            if max_rpm <= min_rpm {
                 return Err(VehicleFileError::Inconsistent {
                     key: s.key("shaft_speed_max_rpm"),
                     reason: format!("shaft_speed_max_rpm ({max_rpm}) must exceed shaft_speed_min_rpm ({min_rpm})"),
@@ -397,10 +418,19 @@ fn read_limits(s: &Section<'_>) -> Result<FinLimits> {
                     .into(),
             });
         }
-        (false, false) => return Err(VehicleFileError::Missing { key: s.key("thrust_max_n") }),
+        (false, false) => {
+            return Err(VehicleFileError::Missing {
+                key: s.key("thrust_max_n"),
+            });
+        }
     };
     s.finish()?;
-    Ok(FinLimits { rudder_max_rad, stern_plane_max_rad, bow_plane_max_rad, shaft })
+    Ok(FinLimits {
+        rudder_max_rad,
+        stern_plane_max_rad,
+        bow_plane_max_rad,
+        shaft,
+    })
 }
 
 /// Sylvester's criterion on the 3×3 inertia tensor.
@@ -428,11 +458,19 @@ struct Section<'a> {
 
 impl<'a> Section<'a> {
     fn new(table: &'a Table, path: &str) -> Self {
-        Section { table, path: path.to_string(), taken: RefCell::new(Vec::new()) }
+        Section {
+            table,
+            path: path.to_string(),
+            taken: RefCell::new(Vec::new()),
+        }
     }
 
     fn key(&self, k: &str) -> String {
-        if self.path.is_empty() { k.to_string() } else { format!("{}.{}", self.path, k) }
+        if self.path.is_empty() {
+            k.to_string()
+        } else {
+            format!("{}.{}", self.path, k)
+        }
     }
 
     fn has(&self, k: &str) -> bool {
@@ -441,20 +479,28 @@ impl<'a> Section<'a> {
 
     fn get(&self, k: &str) -> Result<&'a Value> {
         self.taken.borrow_mut().push(k.to_string());
-        self.table.get(k).ok_or_else(|| VehicleFileError::Missing { key: self.key(k) })
+        self.table
+            .get(k)
+            .ok_or_else(|| VehicleFileError::Missing { key: self.key(k) })
     }
 
     fn section(&self, k: &str) -> Result<Section<'a>> {
         match self.get(k)? {
             Value::Table(t) => Ok(Section::new(t, &self.key(k))),
-            _ => Err(VehicleFileError::WrongType { key: self.key(k), expected: "a table" }),
+            _ => Err(VehicleFileError::WrongType {
+                key: self.key(k),
+                expected: "a table",
+            }),
         }
     }
 
     fn string(&self, k: &str) -> Result<String> {
         match self.get(k)? {
             Value::String(s) => Ok(s.clone()),
-            _ => Err(VehicleFileError::WrongType { key: self.key(k), expected: "a string" }),
+            _ => Err(VehicleFileError::WrongType {
+                key: self.key(k),
+                expected: "a string",
+            }),
         }
     }
 
@@ -462,7 +508,12 @@ impl<'a> Section<'a> {
         let x = match v {
             Value::Float(x) => *x,
             Value::Integer(i) => *i as f64,
-            _ => return Err(VehicleFileError::WrongType { key, expected: "a number" }),
+            _ => {
+                return Err(VehicleFileError::WrongType {
+                    key,
+                    expected: "a number",
+                });
+            }
         };
         if !x.is_finite() {
             return Err(VehicleFileError::NonFinite { key, value: x });
@@ -474,7 +525,11 @@ impl<'a> Section<'a> {
     fn num(&self, k: &str, lo: f64, hi: f64, reason: &str) -> Result<f64> {
         let x = self.value_f64(self.key(k), self.get(k)?)?;
         if x < lo || x > hi {
-            return Err(VehicleFileError::OutOfRange { key: self.key(k), value: x, reason: reason.to_string() });
+            return Err(VehicleFileError::OutOfRange {
+                key: self.key(k),
+                value: x,
+                reason: reason.to_string(),
+            });
         }
         Ok(x)
     }
@@ -511,7 +566,10 @@ impl<'a> Section<'a> {
                 value: *i as f64,
                 reason: format!("an integer between {lo} and {hi}"),
             }),
-            _ => Err(VehicleFileError::WrongType { key: self.key(k), expected: "an integer" }),
+            _ => Err(VehicleFileError::WrongType {
+                key: self.key(k),
+                expected: "an integer",
+            }),
         }
     }
 
@@ -519,7 +577,12 @@ impl<'a> Section<'a> {
     fn vec3(&self, k: &str, bound: f64) -> Result<[f64; 3]> {
         let arr = match self.get(k)? {
             Value::Array(a) if a.len() == 3 => a,
-            _ => return Err(VehicleFileError::WrongType { key: self.key(k), expected: "an array of 3 numbers" }),
+            _ => {
+                return Err(VehicleFileError::WrongType {
+                    key: self.key(k),
+                    expected: "an array of 3 numbers",
+                });
+            }
         };
         let mut out = [0.0; 3];
         for (i, v) in arr.iter().enumerate() {
@@ -592,8 +655,20 @@ mod tests {
         assert_eq!(v.hydro.m.ds, -4.1e-2);
         assert_eq!(v.hydro.x.udot, -7.6e-3);
         assert_eq!(v.cross_flow.strips, 11);
-        assert_eq!(v.actuators.paper.shaft, ShaftLimit::Thrust { min_n: 0.0, max_n: 2000.0 });
-        assert_eq!(v.actuators.mss.shaft, ShaftLimit::ShaftSpeed { min_rpm: -1500.0, max_rpm: 1500.0 });
+        assert_eq!(
+            v.actuators.paper.shaft,
+            ShaftLimit::Thrust {
+                min_n: 0.0,
+                max_n: 2000.0
+            }
+        );
+        assert_eq!(
+            v.actuators.mss.shaft,
+            ShaftLimit::ShaftSpeed {
+                min_rpm: -1500.0,
+                max_rpm: 1500.0
+            }
+        );
         assert!((v.actuators.paper.rudder_max_rad - 30f64.to_radians()).abs() < 1e-15);
         assert_eq!(v.actuators.paper.bow_plane_max_rad, 0.0);
         assert!((v.actuators.mss.stern_plane_max_rad - 20f64.to_radians()).abs() < 1e-15);
@@ -603,7 +678,12 @@ mod tests {
     fn missing_key_is_named() {
         let text = edit(&shipped_text(), "hydro.x", "udot", "");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert_eq!(e, VehicleFileError::Missing { key: "hydro.x.udot".into() });
+        assert_eq!(
+            e,
+            VehicleFileError::Missing {
+                key: "hydro.x.udot".into()
+            }
+        );
         assert!(e.to_string().contains("hydro.x.udot"), "{e}");
 
         let text = edit(&shipped_text(), "geometry", "length_m", "");
@@ -615,11 +695,17 @@ mod tests {
     fn nan_and_inf_are_rejected_naming_the_key() {
         let text = edit(&shipped_text(), "hydro.m", "uw ", "uw = nan");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert!(matches!(&e, VehicleFileError::NonFinite { key, value } if key == "hydro.m.uw" && value.is_nan()), "{e}");
+        assert!(
+            matches!(&e, VehicleFileError::NonFinite { key, value } if key == "hydro.m.uw" && value.is_nan()),
+            "{e}"
+        );
 
         let text = edit(&shipped_text(), "mass", "weight_n", "weight_n = inf");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert!(matches!(&e, VehicleFileError::NonFinite { key, .. } if key == "mass.weight_n"), "{e}");
+        assert!(
+            matches!(&e, VehicleFileError::NonFinite { key, .. } if key == "mass.weight_n"),
+            "{e}"
+        );
         assert!(e.to_string().contains("not finite"));
     }
 
@@ -629,15 +715,28 @@ mod tests {
             ("geometry", "length_m", "length_m = -5.3", "geometry.length_m"),
             ("environment", "rho_kg_m3", "rho_kg_m3 = 1.025", "environment.rho_kg_m3"),
             ("hydro.z", "w ", "w = -300.0", "hydro.z.w"),
-            ("actuators.paper", "rudder_max_deg", "rudder_max_deg = 120", "actuators.paper.rudder_max_deg"),
-            ("actuators", "time_constant_s", "time_constant_s = 0", "actuators.time_constant_s"),
+            (
+                "actuators.paper",
+                "rudder_max_deg",
+                "rudder_max_deg = 120",
+                "actuators.paper.rudder_max_deg",
+            ),
+            (
+                "actuators",
+                "time_constant_s",
+                "time_constant_s = 0",
+                "actuators.time_constant_s",
+            ),
             ("cross_flow", "strips", "strips = 1", "cross_flow.strips"),
             ("mass", "r_g_m", "r_g_m = [0.0, 0.0, 61.0]", "mass.r_g_m[2]"),
         ];
         for (table, prefix, line, key) in cases {
             let text = edit(&shipped_text(), table, prefix, line);
             let e = VehicleFile::from_toml_str(&text).unwrap_err();
-            assert!(matches!(&e, VehicleFileError::OutOfRange { key: k, .. } if k == key), "{line}: {e}");
+            assert!(
+                matches!(&e, VehicleFileError::OutOfRange { key: k, .. } if k == key),
+                "{line}: {e}"
+            );
             assert!(e.to_string().contains("out of range"), "{e}");
         }
     }
@@ -646,19 +745,35 @@ mod tests {
     fn unknown_wrong_type_and_inconsistent_keys() {
         let text = edit(&shipped_text(), "hydro.x", "udot", "udot = -7.6e-3\nXudot = -7.6e-3");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert_eq!(e, VehicleFileError::UnknownKey { key: "hydro.x.Xudot".into() });
+        assert_eq!(
+            e,
+            VehicleFileError::UnknownKey {
+                key: "hydro.x.Xudot".into()
+            }
+        );
 
         let text = edit(&shipped_text(), "hydro.n", "dr ", "dr = \"-1.3e-2\"");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert!(matches!(&e, VehicleFileError::WrongType { key, .. } if key == "hydro.n.dr"), "{e}");
+        assert!(
+            matches!(&e, VehicleFileError::WrongType { key, .. } if key == "hydro.n.dr"),
+            "{e}"
+        );
 
-        let text = edit(&shipped_text(), "actuators.paper", "thrust_max_n", "thrust_max_n = -1.0");
+        let text = edit(
+            &shipped_text(),
+            "actuators.paper",
+            "thrust_max_n",
+            "thrust_max_n = -1.0",
+        );
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
         assert_eq!(e.key(), Some("actuators.paper.thrust_max_n"));
 
         let text = edit(&shipped_text(), "mass", "ixy_kg_m2", "ixy_kg_m2 = 1e6");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert!(matches!(&e, VehicleFileError::Inconsistent { key, .. } if key == "mass"), "{e}");
+        assert!(
+            matches!(&e, VehicleFileError::Inconsistent { key, .. } if key == "mass"),
+            "{e}"
+        );
 
         let e = VehicleFile::from_toml_str("name = [").unwrap_err();
         assert!(matches!(e, VehicleFileError::Syntax { .. }));

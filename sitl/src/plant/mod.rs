@@ -125,8 +125,23 @@ impl PlantState {
     #[inline]
     pub fn to_array(&self) -> [f64; 17] {
         [
-            self.u, self.v, self.w, self.p, self.q, self.r, self.x, self.y, self.z, self.phi, self.theta, self.psi,
-            self.delta_r, self.delta_s, self.delta_bp, self.delta_bs, self.n_rpm,
+            self.u,
+            self.v,
+            self.w,
+            self.p,
+            self.q,
+            self.r,
+            self.x,
+            self.y,
+            self.z,
+            self.phi,
+            self.theta,
+            self.psi,
+            self.delta_r,
+            self.delta_s,
+            self.delta_bp,
+            self.delta_bs,
+            self.n_rpm,
         ]
     }
 
@@ -412,11 +427,19 @@ impl Plant {
     }
 
     /// The plant with the chosen limit set.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // the negated comparisons also reject NaN
     pub fn with_limits(vehicle: &VehicleFile, set: LimitSet) -> Result<Self, PlantError> {
         let d = Dimensional::new(vehicle);
         let mass_kg = vehicle.mass_kg();
         let mp = &vehicle.mass;
-        let inertia = [mp.ix_kg_m2, mp.iy_kg_m2, mp.iz_kg_m2, mp.ixy_kg_m2, mp.iyz_kg_m2, mp.ixz_kg_m2];
+        let inertia = [
+            mp.ix_kg_m2,
+            mp.iy_kg_m2,
+            mp.iz_kg_m2,
+            mp.ixy_kg_m2,
+            mp.iyz_kg_m2,
+            mp.ixz_kg_m2,
+        ];
         let m_mat = mass_matrix(mass_kg, mp.r_g_m, &mp.inertia_tensor_kg_m2(), &d);
         let m_inv = invert6(&m_mat).ok_or(PlantError::SingularMassMatrix)?;
 
@@ -430,7 +453,9 @@ impl Plant {
         let ct_k = pr.ct_gain * l * l / 2.0;
         let ct1_den = (ct_k + 1.0).sqrt() - 1.0;
         if !(ct1_den > 0.0) {
-            return Err(PlantError::Vehicle("propulsion.ct_gain must be positive for the wash correction".into()));
+            return Err(PlantError::Vehicle(
+                "propulsion.ct_gain must be positive for the wash correction".into(),
+            ));
         }
 
         let mut plant = Plant {
@@ -472,7 +497,9 @@ impl Plant {
             ShaftLimit::ShaftSpeed { min_rpm, max_rpm } => (min_rpm, max_rpm),
         };
         if !(n_min_rpm.is_finite() && n_max_rpm.is_finite() && n_min_rpm <= n_max_rpm) {
-            return Err(PlantError::Limits(format!("shaft speed bounds {n_min_rpm}..{n_max_rpm} rpm")));
+            return Err(PlantError::Limits(format!(
+                "shaft speed bounds {n_min_rpm}..{n_max_rpm} rpm"
+            )));
         }
         plant.limits = ActuatorLimits {
             set,
@@ -572,7 +599,11 @@ impl Plant {
 
     /// The straight-and-level trim state at `n_rpm`: u = 0.012·n, everything else zero but n.
     pub fn trim_state(&self, n_rpm: f64) -> PlantState {
-        PlantState { u: self.trim_speed_mps(n_rpm), n_rpm, ..PlantState::default() }
+        PlantState {
+            u: self.trim_speed_mps(n_rpm),
+            n_rpm,
+            ..PlantState::default()
+        }
     }
 
     /// The propeller force X_prop [N] acting at `s` (for propulsive energy ∫ X_prop·u dt): the thrust
@@ -890,17 +921,29 @@ impl CurrentDir {
     #[inline]
     fn new(c: &Current) -> Self {
         if c.speed_mps == 0.0 {
-            return CurrentDir { vn: 0.0, ve: 0.0, wc: c.vertical_mps };
+            return CurrentDir {
+                vn: 0.0,
+                ve: 0.0,
+                wc: c.vertical_mps,
+            };
         }
         let (sb, cb) = c.direction_rad.sin_cos();
-        CurrentDir { vn: c.speed_mps * cb, ve: c.speed_mps * sb, wc: c.vertical_mps }
+        CurrentDir {
+            vn: c.speed_mps * cb,
+            ve: c.speed_mps * sb,
+            wc: c.vertical_mps,
+        }
     }
 }
 
 /// Saturation; NaN maps to 0 clamped into [lo, hi] (neutral). Requires lo <= hi.
 #[inline]
 fn sat(x: f64, lo: f64, hi: f64) -> f64 {
-    if x.is_nan() { 0.0f64.max(lo).min(hi) } else { x.max(lo).min(hi) }
+    if x.is_nan() {
+        0.0f64.max(lo).min(hi)
+    } else {
+        x.max(lo).min(hi)
+    }
 }
 
 /// Sign with sgn(0) = 0 (MATLAB's `sign`; Rust's `signum` gives ±1 at ±0).
@@ -917,6 +960,7 @@ fn sgn0(x: f64) -> f64 {
 
 /// M = M_RB + M_A (Fossen's 6×6 form) from the mass, r_G, the inertia tensor about the origin and the
 /// dimensional acceleration derivatives.
+#[allow(clippy::needless_range_loop)] // index form mirrors the block matrix
 fn mass_matrix(m: f64, rg: [f64; 3], i_o: &[[f64; 3]; 3], d: &Dimensional) -> [[f64; 6]; 6] {
     let [xg, yg, zg] = rg;
     let mut mm = [[0.0; 6]; 6];
@@ -953,6 +997,7 @@ fn mass_matrix(m: f64, rg: [f64; 3], i_o: &[[f64; 3]; 3], d: &Dimensional) -> [[
 
 /// Gauss–Jordan inversion with partial pivoting; `None` if singular (relative pivot < 1e-12) or not
 /// finite.
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(pivot > tol)` also rejects NaN
 fn invert6(a: &[[f64; 6]; 6]) -> Option<[[f64; 6]; 6]> {
     let mut m = *a;
     let mut inv = [[0.0; 6]; 6];

@@ -1,5 +1,6 @@
+#![allow(clippy::excessive_precision)] // the fdlibm constants are kept digit for digit as published
 //! sin and cos of one angle together, for the plant's hot path (three angles per derivative evaluation,
-//! four evaluations per RK4 step: std's `sin_cos` is two separate libm calls, about 45 % of a step).
+//! four evaluations per RK4 step: std's `sin_cos` is two separate libm calls, a large share of a step).
 //!
 //! Method (as in fdlibm): Cody–Waite reduction x = k·π/2 + t with π/2 split in three parts (the first
 //! two with 33 significant bits, so k·part is exact for |k| < 2²⁰), |t| ≤ π/4, then the fdlibm kernel
@@ -28,6 +29,7 @@ const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 
 /// (sin x, cos x).
 #[inline]
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(|x| < 1e5)` also sends NaN to std
 pub(crate) fn sin_cos(x: f64) -> (f64, f64) {
     if !(x.abs() < 1e5) {
         return x.sin_cos();
@@ -68,7 +70,10 @@ mod tests {
                 worst = worst.max((s - s0).abs().max((c - c0).abs()) / f64::EPSILON);
                 if s0.abs() > 1e-300 {
                     // relative for tiny sin
-                    assert!(((s - s0) / s0).abs() < 4.0 * f64::EPSILON || (s - s0).abs() < 2.0 * f64::EPSILON, "sin({x}) = {s} vs {s0}");
+                    assert!(
+                        ((s - s0) / s0).abs() < 4.0 * f64::EPSILON || (s - s0).abs() < 2.0 * f64::EPSILON,
+                        "sin({x}) = {s} vs {s0}"
+                    );
                 }
             }
         }
@@ -76,7 +81,10 @@ mod tests {
         for x in [0.0, -0.0, 1e-300, 1e5, -3e7, f64::NAN, f64::INFINITY] {
             let (s, c) = sin_cos(x);
             let (s0, c0) = x.sin_cos();
-            assert!((s == s0 || (s.is_nan() && s0.is_nan())) && (c == c0 || (c.is_nan() && c0.is_nan())), "{x}");
+            assert!(
+                (s == s0 || (s.is_nan() && s0.is_nan())) && (c == c0 || (c.is_nan() && c0.is_nan())),
+                "{x}"
+            );
         }
     }
 }
