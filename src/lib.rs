@@ -14,3 +14,4 @@ pub mod speed;
 pub mod link;
 pub mod params;
 pub mod companion;
+pub mod report;

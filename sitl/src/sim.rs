@@ -34,6 +34,8 @@
 //! | `psi_cmd depth_cmd_m theta_cmd speed_cmd_mps` | guidance commands (NaN when not controlled) |
 //! | `cross_track_m` | LOS cross-track error of the current leg [m] |
 //!
+//! With [`SimConfig::truth_log_every`] = N only every N-th physics step is written (a decimated log).
+//!
 //! The writer is buffered; it is flushed by [`Sim::finish`] (which reports any I/O error) or on drop.
 //! A write error stops the log (logged once) rather than the simulation; `finish` returns it.
 
@@ -63,6 +65,10 @@ pub struct SimConfig {
     /// Published ±20° / 1500 rpm actuator limits instead of the paper's.
     pub mss_limits: bool,
     pub truth_log: Option<PathBuf>,
+    /// Write one truth-log row every this many physics steps (1: every step, the default; 10 at
+    /// 100 Hz: a 10 Hz log). Rows are the steps whose index is a multiple of it, so t = 0 is always
+    /// logged. Added for `auvspeed demo`, whose three full missions would otherwise log ~150 MB each.
+    pub truth_log_every: u32,
 }
 
 /// Monterey Bay, NPS's home waters; `params/missions/adcp_sss.waypoints` uses the same home.
@@ -82,6 +88,7 @@ impl SimConfig {
             control_hz: 50,
             mss_limits: false,
             truth_log: None,
+            truth_log_every: 1,
         }
     }
 
@@ -130,6 +137,9 @@ impl Sim {
         }
         if !cfg.physics_hz.is_multiple_of(cfg.control_hz) {
             return Err(SimError::Setup(format!("physics_hz {} must be a multiple of control_hz {}", cfg.physics_hz, cfg.control_hz)));
+        }
+        if cfg.truth_log_every == 0 {
+            return Err(SimError::Setup("truth_log_every must be >= 1".into()));
         }
         let c = cfg.current;
         if !(c.speed_mps.is_finite() && c.direction_rad.is_finite() && c.vertical_mps.is_finite()) {
@@ -180,7 +190,7 @@ impl Sim {
         if self.steps.is_multiple_of(u64::from(self.steps_per_control)) {
             self.cmd = self.autopilot.update(&self.meas, self.time_us, self.control_dt_s, events);
         }
-        if self.log.is_some() {
+        if self.log.is_some() && self.steps.is_multiple_of(u64::from(self.cfg.truth_log_every)) {
             self.write_log_row();
         }
         self.plant.step_rk4(&mut self.state, &self.cmd, &self.cfg.current, self.dt_s);

@@ -1,0 +1,148 @@
+//! Table 2 (DESIGN §4) for our three runs beside the paper's values, and `report.md`.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::metrics::RunMetrics;
+use super::{DemoManifest, LoadedRun};
+
+/// The paper's Table 2 [m], per strategy in [`super::STRATEGIES`] order: diving, surfacing
+/// ("surging"), max along x, max along y.
+pub const PAPER_TABLE2_M: [[f64; 4]; 3] = [[12.33, 1.50, 34.96, 20.02], [10.73, 1.50, 20.31, 12.86], [0.0, 0.72, 10.28, 7.71]];
+
+/// Column titles of the strategies.
+pub fn title(strategy: &str) -> &'static str {
+    match strategy {
+        "pid" => "speed kept by PID",
+        "thrust" => "thrust kept",
+        "switching" => "switching (paper's method)",
+        _ => "?",
+    }
+}
+
+fn paper_index(strategy: &str) -> Option<usize> {
+    super::STRATEGIES.iter().position(|s| *s == strategy)
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:.digits$}"),
+        Some(_) => "non-finite".into(),
+        None => "n/a".into(),
+    }
+}
+
+/// One table row: name and the cell of each run (ours) with the paper's value beside it when it has
+/// one.
+type Row = (&'static str, fn(&RunMetrics) -> String, Option<usize>);
+
+fn rows() -> Vec<Row> {
+    vec![
+        ("Diving overlength [m]", |m| opt(m.diving_overlength_m, 2), Some(0)),
+        ("Surfacing overlength [m]", |m| opt(m.surfacing_overlength_m, 2), Some(1)),
+        ("Max overlength along x [m]", |m| opt(m.max_overlength_x_m, 2), Some(2)),
+        ("Max overlength along y [m]", |m| opt(m.max_overlength_y_m, 2), Some(3)),
+        ("Mission time [s]", |m| format!("{:.1}", m.mission_time_s), None),
+        ("Mean surge speed [m/s]", |m| format!("{:.3}", m.mean_surge_mps), None),
+        ("Propulsive energy ∫X_prop·u dt [kJ]", |m| format!("{:.1}", m.propulsive_energy_j * 1e-3), None),
+        ("RMS cross-track error [m]", |m| format!("{:.2}", m.rms_cross_track_m), None),
+        (
+            "Observer RMS error û, v̂, ŵ [m/s]",
+            |m| m.observer_rms.map_or("n/a".into(), |r| format!("{:.3}, {:.3}, {:.3}", r[0], r[1], r[2])),
+            None,
+        ),
+        (
+            "Observer RMS error q̂, r̂ [deg/s]",
+            |m| m.observer_rms.map_or("n/a".into(), |r| format!("{:.3}, {:.3}", r[3].to_degrees(), r[4].to_degrees())),
+            None,
+        ),
+        ("Strategy switches", |m| m.strategy_switches.to_string(), None),
+    ]
+}
+
+/// The names of the table's rows (for tests).
+pub fn row_names() -> Vec<&'static str> {
+    rows().into_iter().map(|r| r.0).collect()
+}
+
+/// The Markdown table: one column per run ("ours"), each followed by the paper's value for the
+/// Table 2 rows.
+pub fn markdown_table(runs: &[LoadedRun]) -> String {
+    let mut s = String::from("| figure |");
+    for r in runs {
+        let _ = write!(s, " {} — ours | paper |", title(&r.manifest.strategy));
+    }
+    s.push_str("\n|---|");
+    for _ in runs {
+        s.push_str("---:|---:|");
+    }
+    s.push('\n');
+    for (name, cell, paper) in rows() {
+        let _ = write!(s, "| {name} |");
+        for r in runs {
+            let p = match (paper, paper_index(&r.manifest.strategy)) {
+                (Some(k), Some(i)) => format!("{:.2}", PAPER_TABLE2_M[i][k]),
+                _ => "—".into(),
+            };
+            let _ = write!(s, " {} | {p} |", cell(&r.metrics));
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The whole `report.md`.
+pub fn report_markdown(runs: &[LoadedRun], demo: Option<&DemoManifest>, figures: &[PathBuf], dir: &Path) -> String {
+    let mut s = String::from("# auvspeed demo: the paper's §5 ADCP/SSS mission\n\n");
+    match demo {
+        Some(d) => {
+            let _ = writeln!(s, "- command: `{}`", d.command);
+            let _ = writeln!(s, "- version: `{}`", d.version);
+            let _ = writeln!(
+                s,
+                "- seed {}, sensors {}, current {:.2} m/s towards +x, mission `{}`",
+                d.seed,
+                if d.truth_sensors { "noise-free (--truth)" } else { "noisy" },
+                d.current_mps,
+                d.mission_file
+            );
+            let rt = if d.wall_s > 0.0 { d.sim_s / d.wall_s } else { 0.0 };
+            let _ = writeln!(s, "- wall time of the runs {:.1} s for {:.0} s simulated ({rt:.0}× real time), lockstep over UDP on loopback", d.wall_s, d.sim_s);
+            let _ = writeln!(s, "- thrust baseline: {}", d.thrust_baseline);
+        }
+        None => {
+            let _ = writeln!(s, "- (no demo.toml: command and version unknown)");
+        }
+    }
+    for r in runs {
+        let m = &r.manifest;
+        let _ = writeln!(
+            s,
+            "- `{}`: {} items reached, mission {}, {:.0} s simulated in {:.1} s wall, SPD_CRUISE {:.2} m/s, THR_CRUISE {:.0} N, observer `{}`, {} lockstep timeouts, {} estimate ticks logged",
+            m.strategy,
+            m.items_reached.len(),
+            if m.mission_complete { "complete" } else { "NOT complete" },
+            m.sim_time_s,
+            m.wall_s,
+            m.spd_cruise_mps,
+            m.thr_cruise_n,
+            m.observer,
+            m.lockstep_timeouts,
+            m.estimate_ticks
+        );
+    }
+    s.push_str("\n## Table 2 (DESIGN §4 definitions) and beyond\n\n");
+    s.push_str(&markdown_table(runs));
+    s.push_str(
+        "\nPaper: MATLAB, its own nonlinear model and autopilot. Ours: the NPS AUV plant and autopilot of \
+         `auv-sitl`, the companion over MAVLink; same mission (Table 1), current and definitions.\n",
+    );
+    if !figures.is_empty() {
+        s.push_str("\n## Figures\n\n");
+        for f in figures.iter().filter(|f| f.extension().is_some_and(|e| e == "png")) {
+            let rel = f.strip_prefix(dir).unwrap_or(f);
+            let _ = writeln!(s, "![{}]({})", rel.display(), rel.display());
+        }
+    }
+    s
+}
