@@ -12,6 +12,8 @@
 //! * `per_rule_dense_gains` — the baseline: naive per-rule weights (256 products of 8) and the plain
 //!   per-rule sums of A_i, D_i, L_i, M_i.
 //! * `luenberger_nominal` — the single-model baseline observer, for scale.
+//! * `collapsed_lmi_gains`, `per_rule_lmi_gains` — the shipped gains of `params/observer_gains.toml`
+//!   (when they match the model), fast path and plain per-rule sum.
 //!
 //! After criterion, a plain timing loop prints ns/step for each case and the ratios.
 
@@ -19,6 +21,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use auvspeed::model::{ModelCoefficients, ObserverModel};
+use auvspeed::observer::gains::ObserverGains;
 use auvspeed::observer::rules::SplitMix64;
 use auvspeed::observer::ts_observer::BlendMode;
 use auvspeed::observer::{LuenbergerObserver, ObserverParams, PremiseRanges, RuleGains, StateObserver, TsModel, TsObserver};
@@ -72,12 +75,23 @@ fn observers() -> Vec<(&'static str, Box<dyn StateObserver>)> {
         Ok(o) => o,
         Err(e) => panic!("baseline: {e}"),
     };
-    vec![
+    let mut v = vec![
         ("collapsed_sparse_gains", mk(&sparse, BlendMode::Collapsed)),
         ("collapsed_dense_gains", mk(&dense, BlendMode::Collapsed)),
         ("per_rule_dense_gains", mk(&dense, BlendMode::PerRule)),
-        ("luenberger_nominal", Box::new(lb)),
-    ]
+        ("luenberger_nominal", Box::new(lb) as Box<dyn StateObserver>),
+    ];
+    // the shipped LMI gains, when they match the model (dense: no one-premise structure)
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/observer_gains.toml");
+    match ObserverGains::load_checked(&path, &ts.a, &ts.c) {
+        Ok(g) => {
+            let g = RuleGains::from(&g);
+            v.push(("collapsed_lmi_gains", mk(&g, BlendMode::Collapsed)));
+            v.push(("per_rule_lmi_gains", mk(&g, BlendMode::PerRule)));
+        }
+        Err(e) => eprintln!("shipped LMI gains not benchmarked: {e}"),
+    }
+    v
 }
 
 fn bench(c: &mut Criterion) {
@@ -119,9 +133,10 @@ fn summary() {
     }
     let get = |n: &str| ns.iter().find(|(k, _)| *k == n).map(|(_, v)| *v).unwrap_or(f64::NAN);
     println!(
-        "  ratio per-rule / collapsed: {:.1}x (sparse gains), {:.1}x (dense gains)",
+        "  ratio per-rule / collapsed: {:.1}x (sparse gains), {:.1}x (dense gains), {:.1}x (shipped LMI gains)",
         get("per_rule_dense_gains") / get("collapsed_sparse_gains"),
-        get("per_rule_dense_gains") / get("collapsed_dense_gains")
+        get("per_rule_dense_gains") / get("collapsed_dense_gains"),
+        get("per_rule_lmi_gains") / get("collapsed_lmi_gains")
     );
 }
 

@@ -263,3 +263,28 @@ fn gains_of_the_wrong_size_are_refused() {
     let r = TsObserver::new(ts, g, ObserverParams::default(), Vector5::zeros());
     assert!(matches!(r, Err(ObserverError::GainCount { expected: 256, got: 255 })));
 }
+
+/// With the shipped LMI gains (`params/observer_gains.toml`, eq. 12), when they match the model:
+/// load, hash-check and verify them as the companion does, then converge from 0.3 m/s off.
+#[test]
+fn converges_with_the_shipped_lmi_gains() {
+    use crate::observer::gains::{GainsError, ObserverGains};
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let v = vehicle_file::VehicleFile::load(&root.join("params/vehicles/nps_auv.toml")).expect("vehicle file");
+    let m = ObserverModel::from_vehicle(&v).expect("model");
+    let ts = TsModel::build(&m, &PremiseRanges::default());
+    let g = match ObserverGains::load_checked(root.join("params/observer_gains.toml"), &ts.a, &ts.c) {
+        Ok(g) => g,
+        Err(e @ (GainsError::Io { .. } | GainsError::Stale { .. })) => {
+            eprintln!("skipped: shipped gains unavailable or stale ({e})");
+            return;
+        }
+        Err(e) => panic!("shipped gains rejected: {e}"),
+    };
+    let x0 = Vector5::new(2.3, 0.0, 0.0, 0.0, 0.0);
+    let mut o = TsObserver::new(ts, RuleGains::from(&g), ObserverParams::default(), x0).expect("observer");
+    assert!(!o.gains_are_sparse(), "LMI gains have no one-premise structure");
+    let r = run(&mut o, &no_theta, Vector5::zeros(), 20.0, 0.0);
+    println!("LMI gains: |e| after 20 s = {:.2e}, RMS 10-20 s = {:.2e}", r.err_end, r.err_rms_last_half);
+    assert!(r.err_end < 5e-3, "{}", r.err_end);
+}
