@@ -150,6 +150,24 @@ async fn companion_is_live_serves_params_through_the_vehicle_and_its_death_trigg
     assert!((1.8..=2.5).contains(&snap.out.u_com_mps), "{snap:?}");
     println!("companion after the live check: {s1:?}\nlast output: {snap:?}");
 
+    // the GCS can plot x̂, σ and u_com: NAMED_VALUE_FLOAT from 1/191 reach it through the router
+    let mut names = std::collections::BTreeMap::new();
+    let _ = gcs
+        .until(Duration::from_secs(3), |h, m| {
+            if let MavMessage::NAMED_VALUE_FLOAT(n) = m
+                && (h.system_id, h.component_id) == (1, 191)
+                && let Ok(name) = n.name.to_str()
+            {
+                names.insert(name.to_string(), n.value);
+            }
+            (names.len() >= 8).then_some(())
+        })
+        .await;
+    for k in ["SPD_U", "SPD_V", "SPD_W", "SPD_Q", "SPD_R", "SPD_SIGMA", "SPD_UCOM", "SPD_THR"] {
+        assert!(names.contains_key(k), "NAMED_VALUE_FLOAT {k} not seen by the GCS: {names:?}");
+    }
+    assert!((1.8..=2.5).contains(&names["SPD_UCOM"]), "{names:?}");
+
     // 3. a GCS reads a companion parameter through the vehicle
     gcs.send(&MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
         param_index: -1,
@@ -248,4 +266,23 @@ async fn lockstep_vehicle_advances_on_the_companion_setpoints() {
     let again = tokio::time::timeout(Duration::from_secs(60), vehicle.wait()).await.expect("bounded").expect("summary");
     comp.shutdown().await.expect("shutdown");
     assert_eq!(again.state_hash, summary.state_hash, "lockstep runs differ: {again:?} vs {summary:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn manual_control_and_change_speed_outputs_drive_the_lockstep_vehicle() {
+    for output in [companion::OutputMode::ManualControl, companion::OutputMode::Speed] {
+        let sim_s = 5.0;
+        let vehicle = start_vehicle(Pace::Max, Some(Duration::from_millis(200)), Some(sim_s)).await;
+        let mut cfg = companion_cfg(&vehicle);
+        cfg.core.lockstep = true;
+        cfg.core.output = output;
+        let comp = companion::spawn(cfg).await.expect("companion spawn");
+        let summary = tokio::time::timeout(Duration::from_secs(30), vehicle.wait()).await.expect("bounded").expect("summary");
+        let s = comp.stats();
+        comp.shutdown().await.expect("shutdown");
+        println!("{output:?}: {summary:?}\n  companion {s:?}");
+        assert!(summary.lockstep_timeouts <= 10, "{output:?}: {} lockstep timeouts", summary.lockstep_timeouts);
+        assert_eq!(summary.stats.rejected_inputs, 0, "{output:?}: the vehicle rejected setpoints");
+        assert!(s.setpoints_sent as f64 >= 0.95 * sim_s * 50.0, "{output:?}: {s:?}");
+    }
 }
