@@ -111,14 +111,22 @@ pub fn defaults() -> ParamSet {
     ParamSet::new(TABLE)
 }
 
-/// Typed read.
+/// Typed read (the REAL32 value widened: 0.4 reads as 0.4000000059604645).
 pub fn get(set: &ParamSet, p: P) -> f64 {
     set.value(p as usize)
 }
 
+/// Typed read of the value as written: the shortest decimal that round-trips the REAL32, parsed as
+/// f64 (0.4 reads as 0.4). Used where the value feeds a hash or a design — the premise ranges
+/// enter the input hash of `params/observer_gains.toml`, which must match the design's f64 ranges.
+pub fn get_decimal(set: &ParamSet, p: P) -> f64 {
+    let v = set.get(p as usize).unwrap_or(f32::NAN);
+    format!("{v}").parse::<f64>().unwrap_or(f64::from(v))
+}
+
 /// The speed controller's parameters (weights normalised to sum to 1).
 pub fn speed_params(set: &ParamSet) -> SpeedParams {
-    let g = |p| get(set, p);
+    let g = |p| get_decimal(set, p);
     let (w1, w2, w3) = (g(P::SPD_W_LEVER), g(P::SPD_W_VERT), g(P::SPD_W_KEPT));
     let sum = w1 + w2 + w3;
     let (w1, w2, w3) = if sum > 0.0 { (w1 / sum, w2 / sum, 1.0 - w1 / sum - w2 / sum) } else { (1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0) };
@@ -152,7 +160,7 @@ pub fn speed_params(set: &ParamSet) -> SpeedParams {
 
 /// The observer's adaptation parameters.
 pub fn observer_params(set: &ParamSet) -> ObserverParams {
-    let g = |p| get(set, p);
+    let g = |p| get_decimal(set, p);
     ObserverParams {
         gamma_a: g(P::OBS_GAMMA_A),
         gamma_b: g(P::OBS_GAMMA_B),
@@ -169,7 +177,7 @@ pub fn observer_params(set: &ParamSet) -> ObserverParams {
 /// The observer's premise ranges (eq. 8).
 pub fn premise_ranges(set: &ParamSet) -> PremiseRanges {
     use crate::observer::rules::Range;
-    let g = |p| get(set, p);
+    let g = |p| get_decimal(set, p);
     let vw = g(P::OBS_VW_MAX);
     let fin = g(P::OBS_FIN_MAX).to_radians();
     PremiseRanges {
@@ -210,7 +218,8 @@ mod tests {
         let pr = premise_ranges(&set).as_array();
         let pd = PremiseRanges::default().as_array();
         for (a, b) in pr.iter().zip(pd.iter()) {
-            assert!(close(a.min, b.min) && close(a.max, b.max), "{a:?} vs {b:?}");
+            // exactly: the ranges enter the input hash of the shipped LMI gains
+            assert!(a.min == b.min && a.max == b.max, "{a:?} vs {b:?}");
         }
         assert_eq!(TABLE[P::OBS_FIN_MAX as usize].name, "OBS_FIN_MAX");
     }

@@ -295,3 +295,22 @@ async fn manual_control_and_change_speed_outputs_drive_the_lockstep_vehicle() {
         assert!(s.setpoints_sent as f64 >= 0.95 * sim_s * 50.0, "{output:?}: {s:?}");
     }
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_lmi_observer_from_the_shipped_gains_runs_the_lockstep_mission_start() {
+    let sim_s = 10.0;
+    let vehicle = start_vehicle(Pace::Max, Some(Duration::from_millis(200)), Some(sim_s)).await;
+    let mut cfg = companion_cfg(&vehicle);
+    cfg.core.lockstep = true;
+    cfg.observer = companion::ObserverKind::Ts;
+    cfg.gains = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("params/observer_gains.toml");
+    let comp = companion::spawn(cfg).await.expect("companion with params/observer_gains.toml (stale or missing gains are refused)");
+    let summary = tokio::time::timeout(Duration::from_secs(60), vehicle.wait()).await.expect("bounded").expect("summary");
+    let s = comp.stats();
+    let snap = comp.snapshot().last.expect("output");
+    comp.shutdown().await.expect("shutdown");
+    println!("ts observer (LMI gains): {summary:?}\n  companion {s:?}\n  last {snap:?}");
+    assert!(summary.lockstep_timeouts <= 10);
+    assert_eq!(s.observer_errors, 0, "{s:?}");
+    assert!((snap.x_hat[0] - 2.0).abs() < 0.3, "û near the 2 m/s start speed: {snap:?}");
+}
