@@ -25,7 +25,7 @@ use auvspeed::observer::gains::ObserverGains;
 use auvspeed::observer::rules::SplitMix64;
 use auvspeed::observer::ts_observer::BlendMode;
 use auvspeed::observer::{LuenbergerObserver, ObserverParams, PremiseRanges, RuleGains, StateObserver, TsModel, TsObserver};
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, criterion_group};
 use nalgebra::{Matrix5, Vector3, Vector5};
 
 fn model() -> ObserverModel {

@@ -1,3 +1,5 @@
+#![allow(clippy::field_reassign_with_default, clippy::needless_range_loop)]
+
 use super::*;
 use crate::model::{ModelCoefficients, ObserverModel};
 use nalgebra::{Vector3, Vector5};
