@@ -15,3 +15,4 @@ pub mod link;
 pub mod params;
 pub mod companion;
 pub mod report;
+pub mod demo;

@@ -19,17 +19,23 @@ enum Command {
     /// Design the observer gains by LMI (eq. 12) and write params/observer_gains.toml;
     /// `--check` re-verifies the shipped file against the current model.
     Design(auvspeed::observer::gains::DesignArgs),
+    /// The paper's §5 experiment over MAVLink: the bundled SITL in lockstep, the three strategies
+    /// on the ADCP/SSS mission, Table 2 and the figures in out/.
+    Demo(auvspeed::demo::DemoArgs),
+    /// Recompute the table and figures of a demo run folder without re-running.
+    Report(auvspeed::report::ReportArgs),
 }
 
-fn init_logging() {
+fn init_logging(default: &str) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    init_logging();
+    // demo/report: warnings only by default (the SITL and companion log every switch at info level)
+    init_logging(if matches!(cli.command, Command::Demo(_) | Command::Report(_)) { "warn" } else { "info" });
     match cli.command {
         Command::Design(args) => match auvspeed::observer::gains::run_design(&args) {
             Ok(report) => {
@@ -38,6 +44,26 @@ fn main() -> ExitCode {
             }
             Err(e) => {
                 eprintln!("auvspeed design: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::Demo(args) => match auvspeed::demo::main(&args) {
+            Ok(report) => {
+                print!("{report}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("auvspeed demo: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        Command::Report(args) => match auvspeed::report::run_report(&args) {
+            Ok(report) => {
+                print!("{report}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("auvspeed report: {e}");
                 ExitCode::FAILURE
             }
         },
