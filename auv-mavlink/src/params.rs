@@ -99,8 +99,8 @@ impl ParamSet {
     }
     /// The value at `index` widened to f64 for the control loops (NaN for an index out of the
     /// table, which a typed index of the owning program cannot produce).
-    pub fn value(&self, index: usize) -> f64 {
-        self.values.get(index).map_or(f64::NAN, |v| f64::from(*v))
+    pub fn value(&self, index: impl Into<usize>) -> f64 {
+        self.values.get(index.into()).map_or(f64::NAN, |v| f64::from(*v))
     }
     /// Set by name; out-of-range or non-finite values are refused and the old value kept. Returns the
     /// value now in force.

@@ -193,7 +193,7 @@ impl Autopilot {
     /// propeller map and actuator limits of `plant`.
     pub fn new(home: Home, plant: &Plant) -> Self {
         Self {
-            params: ParamSet::new(),
+            params: params::defaults(),
             home,
             propulsion: plant.clone(),
             armed: false,

@@ -36,27 +36,7 @@
 //!   cannot be flown at the 25° pitch bound: the vehicle keeps diving on the next leg.
 //! - `PITCH_MAX_DEG` 25: the paper's pitch bound. `SEA_FLOOR_M` 200: Table 1's sea depth.
 
-use std::fmt;
-
-/// One tunable.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ParamDef {
-    /// ≤ 16 characters, upper case (MAVLink param_id).
-    pub name: &'static str,
-    pub unit: &'static str,
-    pub min: f32,
-    pub max: f32,
-    pub default: f32,
-    pub description: &'static str,
-}
-
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ParamError {
-    #[error("unknown parameter {0}")]
-    Unknown(String),
-    #[error("{name} = {value} is outside [{min}, {max}]")]
-    OutOfRange { name: &'static str, value: f32, min: f32, max: f32 },
-}
+pub use auv_mavlink::{ParamDef, ParamError, ParamSet};
 
 macro_rules! params {
     ($( $id:ident : $name:literal, $unit:literal, $min:expr, $max:expr, $default:expr, $desc:literal; )*) => {
@@ -100,63 +80,16 @@ params! {
     SEA_FLOOR_M:   "SEA_FLOOR_M",    "m",          1.0, 11000.0, 200.0, "Sea floor depth: deeper waypoints are refused, depth commands clamped";
 }
 
-/// The table and its current values; the order is fixed (PARAM_VALUE.param_index).
-#[derive(Debug, Clone)]
-pub struct ParamSet {
-    values: Vec<f32>,
-}
-
-impl Default for ParamSet {
-    fn default() -> Self {
-        Self::new()
+impl From<P> for usize {
+    fn from(p: P) -> usize {
+        p as usize
     }
 }
 
-impl ParamSet {
-    /// All parameters at their defaults.
-    pub fn new() -> Self {
-        Self { values: TABLE.iter().map(|d| d.default).collect() }
-    }
-    pub fn len(&self) -> usize {
-        self.values.len()
-    }
-    pub fn is_empty(&self) -> bool {
-        self.values.is_empty()
-    }
-    pub fn def(&self, index: usize) -> Option<&'static ParamDef> {
-        TABLE.get(index)
-    }
-    /// Index of `name`; MAVLink param_ids are case-sensitive upper case, but a ground station typing
-    /// lower case is forgiven. Trailing NULs (a 16-byte param_id) are ignored.
-    pub fn index_of(&self, name: &str) -> Option<usize> {
-        let name = name.trim_end_matches('\0');
-        TABLE.iter().position(|d| d.name.eq_ignore_ascii_case(name))
-    }
-    pub fn get(&self, index: usize) -> Option<f32> {
-        self.values.get(index).copied()
-    }
-    /// The current value of a known parameter, widened to f64 for the control loops.
-    pub fn value(&self, p: P) -> f64 {
-        f64::from(self.values[p as usize])
-    }
-    /// Set by name; out-of-range or non-finite values are refused and the old value kept. Returns the
-    /// value now in force.
-    pub fn set(&mut self, name: &str, value: f32) -> Result<f32, ParamError> {
-        let i = self.index_of(name).ok_or_else(|| ParamError::Unknown(name.trim_end_matches('\0').to_string()))?;
-        let d = &TABLE[i];
-        // NaN fails both comparisons, so `!(..)` catches it with the infinities.
-        if !(value >= d.min && value <= d.max) {
-            return Err(ParamError::OutOfRange { name: d.name, value, min: d.min, max: d.max });
-        }
-        self.values[i] = value;
-        Ok(value)
-    }
-}
-
-impl fmt::Display for ParamDef {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{} = {} {} [{}, {}]: {}", self.name, self.default, self.unit, self.min, self.max, self.description)
-    }
+/// The autopilot's parameters at their defaults (the set, its checks and the parameter protocol
+/// are `auv-mavlink`'s, shared with the companion).
+pub fn defaults() -> ParamSet {
+    ParamSet::new(TABLE)
 }
 
 #[cfg(test)]
@@ -165,7 +98,7 @@ mod tests {
 
     #[test]
     fn table_is_well_formed() {
-        let set = ParamSet::new();
+        let set = defaults();
         assert_eq!(set.len(), TABLE.len());
         assert!(!set.is_empty());
         for (i, d) in TABLE.iter().enumerate() {
@@ -186,7 +119,7 @@ mod tests {
 
     #[test]
     fn set_refuses_out_of_range_and_non_finite_and_keeps_the_old_value() {
-        let mut set = ParamSet::new();
+        let mut set = defaults();
         assert_eq!(set.set("CRUISE_SPEED", 2.3), Ok(2.3));
         for bad in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY, 100.0, 0.0, -1.0] {
             let e = set.set("CRUISE_SPEED", bad).unwrap_err();
