@@ -7,19 +7,22 @@
 //! *k* get `k & 3` (links 0..=2; higher links share 2), frames this vehicle sends get 3 (logged once per
 //! frame, not per destination). Forwarded frames are logged once, as received.
 
-use std::fs::File;
-use std::io::{BufWriter, Write};
+//! The record format is `auv-mavlink`'s [`TlogWriter`], shared with the companion; this wrapper adds
+//! the simulated-time stamping and stops logging (once, loudly) on the first write error.
+
 use std::path::Path;
 
+use auv_mavlink::tlog::{LINK_OUTGOING, TlogWriter};
+
 pub struct Tlog {
-    w: BufWriter<File>,
+    w: TlogWriter,
     epoch_us: u64,
     failed: bool,
 }
 
 impl Tlog {
     pub fn create(path: &Path, epoch_us: u64) -> std::io::Result<Self> {
-        Ok(Self { w: BufWriter::new(File::create(path)?), epoch_us, failed: false })
+        Ok(Self { w: TlogWriter::create(path)?, epoch_us, failed: false })
     }
 
     /// `link`: the receiving link, or `None` for frames this vehicle sends.
@@ -27,13 +30,8 @@ impl Tlog {
         if self.failed {
             return;
         }
-        let tag = match link {
-            Some(l) => l.min(2) as u64,
-            None => 3,
-        };
-        let ts = ((self.epoch_us + sim_us) & !3) | tag;
-        let r = self.w.write_all(&ts.to_be_bytes()).and_then(|_| self.w.write_all(frame));
-        if let Err(e) = r {
+        let tag = link.map_or(LINK_OUTGOING, |l| l.min(2) as u8);
+        if let Err(e) = self.w.write_at(self.epoch_us + sim_us, tag, frame) {
             tracing::error!("tlog write failed, logging stops: {e}");
             self.failed = true;
         }
