@@ -114,6 +114,29 @@ fn collapsed_and_per_rule_blends_give_the_same_estimates() {
 }
 
 #[test]
+fn collapsed_and_per_rule_agree_with_dense_gains_too() {
+    let m = model();
+    let ts = TsModel::build(&m, &PremiseRanges::default());
+    let mut g = RuleGains::pole_shift(&ts, 0.5);
+    let mut rng = SplitMix64(9);
+    for l in g.l.iter_mut() {
+        *l += Matrix5::from_fn(|_, _| 0.02 * (rng.next_f64() - 0.5));
+    }
+    let x0 = Vector5::new(2.3, 0.05, 0.0, 0.0, 0.0);
+    let mut a = TsObserver::new(ts.clone(), g.clone(), ObserverParams::default(), x0).unwrap();
+    let mut b = TsObserver::new(ts, g, ObserverParams { blend: BlendMode::PerRule, ..Default::default() }, x0).unwrap();
+    assert!(!a.gains_are_sparse());
+    let mut x = Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0);
+    for k in 0..500 {
+        let tau = input(k as f64 * 0.02);
+        x = plant_step(&m, &x, &tau, &Vector5::zeros(), 0.02);
+        let ea = a.update(&x, &tau, 0.02).unwrap().x_hat;
+        let eb = b.update(&x, &tau, 0.02).unwrap().x_hat;
+        assert!((ea - eb).amax() < 1e-11, "step {k}: {}", (ea - eb).amax());
+    }
+}
+
+#[test]
 fn rejects_non_finite_inputs_and_bad_dt_and_counts_them() {
     let m = model();
     let x0 = Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0);
