@@ -76,8 +76,9 @@ pub struct ParamReply {
     pub refused: Option<String>,
 }
 
+/// Target 0 is a broadcast (MAVLink routing): to every system, or every component of a system.
 fn addressed(own: (u8, u8), ts: u8, tc: u8) -> bool {
-    ts == own.0 && (tc == own.1 || tc == 0)
+    (ts == own.0 || ts == 0) && (tc == own.1 || tc == 0)
 }
 
 /// Handles `msg` if it is a parameter request addressed to `own` = (sysid, compid); None if it is

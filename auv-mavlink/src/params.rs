@@ -145,10 +145,10 @@ mod tests {
         for bad in [f32::NAN, f32::INFINITY, 4.01, 0.0] {
             assert!(matches!(s.set("SPD_CRUISE", bad), Err(ParamError::OutOfRange { name: "SPD_CRUISE", .. })));
         }
-        assert_eq!(s.value(0), 2.5);
+        assert_eq!(s.value(0usize), 2.5);
         assert_eq!(s.set("NOPE", 1.0), Err(ParamError::Unknown("NOPE".into())));
         assert_eq!(s.def(2), None);
-        assert!(s.value(9).is_nan());
+        assert!(s.value(9usize).is_nan());
     }
 
     #[test]

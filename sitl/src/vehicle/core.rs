@@ -791,30 +791,9 @@ impl Core {
                 let mc = self.mission_current();
                 self.broadcast(&mc);
             }
-            MavMessage::PARAM_REQUEST_LIST(_) => self.send_all_params(ep),
-            MavMessage::PARAM_REQUEST_READ(d) => {
-                let params = self.sim.autopilot().params();
-                let index = if d.param_index >= 0 {
-                    Some(d.param_index as usize).filter(|i| *i < params.len())
-                } else {
-                    d.param_id.to_str().ok().and_then(|n| params.index_of(n))
-                };
-                match index {
-                    Some(i) => {
-                        if let Some(m) = self.param_value(i) {
-                            self.reply(ep, &m);
-                        }
-                    }
-                    None => tracing::warn!(
-                        "PARAM_REQUEST_READ from {}/{}: no parameter param_id = {:?} / param_index = {}",
-                        src.0,
-                        src.1,
-                        d.param_id.to_str().unwrap_or("<not UTF-8>"),
-                        d.param_index
-                    ),
-                }
+            MavMessage::PARAM_REQUEST_LIST(_) | MavMessage::PARAM_REQUEST_READ(_) | MavMessage::PARAM_SET(_) => {
+                self.handle_param(ep, src, &msg)
             }
-            MavMessage::PARAM_SET(d) => self.handle_param_set(ep, src, &d),
             MavMessage::SET_ATTITUDE_TARGET(d) => self.handle_attitude_target(&d),
             MavMessage::MANUAL_CONTROL(d) => self.handle_manual_control(&d),
             MavMessage::TIMESYNC(d) if d.tc1 == 0 => {
@@ -1155,51 +1134,24 @@ impl Core {
 
     // ------------------------------------------------------------------ parameters
 
-    fn param_value(&self, i: usize) -> Option<MavMessage> {
-        let params = self.sim.autopilot().params();
-        let def = params.def(i)?;
-        let v = params.get(i)?;
-        Some(MavMessage::PARAM_VALUE(PARAM_VALUE_DATA {
-            param_value: v,
-            param_count: params.len() as u16,
-            param_index: i as u16,
-            param_id: CharArray::from(def.name),
-            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
-        }))
-    }
-
-    fn send_all_params(&mut self, ep: EndpointId) {
-        let n = self.sim.autopilot().params().len();
-        for i in 0..n {
-            if let Some(m) = self.param_value(i) {
-                self.reply(ep, &m);
-            }
+    /// The parameter protocol is `auv-mavlink`'s (shared with the companion): REQUEST_LIST,
+    /// REQUEST_READ by name or index, SET with the value in force echoed. An accepted set is broadcast
+    /// (every ground station sees the change), everything else goes back to the requester.
+    fn handle_param(&mut self, ep: EndpointId, src: (u8, u8), msg: &MavMessage) {
+        let own = (self.sysid, COMPID);
+        let Some(reply) = auv_mavlink::serve_param_message(self.sim.autopilot_mut().params_mut(), own, msg) else {
+            return;
+        };
+        if let Some(why) = &reply.refused {
+            self.reject(why);
         }
-    }
-
-    fn handle_param_set(&mut self, ep: EndpointId, src: (u8, u8), d: &PARAM_SET_DATA) {
-        let Ok(name) = d.param_id.to_str() else {
-            self.reject("PARAM_SET.param_id is not UTF-8");
-            return;
-        };
-        let name = name.to_string();
-        let Some(index) = self.sim.autopilot().params().index_of(&name) else {
-            self.reject(&format!("PARAM_SET.param_id = {name}: no such parameter"));
-            return;
-        };
-        match self.sim.autopilot_mut().params_mut().set(&name, d.param_value) {
-            Ok(v) => {
-                tracing::info!("parameter {name} = {v} (set by {}/{})", src.0, src.1);
-                if let Some(m) = self.param_value(index) {
-                    self.broadcast(&m);
-                }
-            }
-            Err(e) => {
-                self.reject(&format!("PARAM_SET {name}.param_value = {}: {e}", d.param_value));
-                if let Some(m) = self.param_value(index) {
-                    self.reply(ep, &m);
-                }
-            }
+        if let Some(i) = reply.changed {
+            let params = self.sim.autopilot().params();
+            tracing::info!("parameter {} = {} (set by {}/{})", params.def(i).map_or("?", |d| d.name), params.value(i), src.0, src.1);
+        }
+        for v in reply.values {
+            let m = MavMessage::PARAM_VALUE(v);
+            if reply.changed.is_some() { self.broadcast(&m) } else { self.reply(ep, &m) }
         }
     }
 
