@@ -254,6 +254,27 @@ pub fn observer_rms(truth: &[TruthSample], est: &[EstimateSample]) -> Option<[f6
     (n > 0).then(|| sum.map(|s| (s / n as f64).sqrt()))
 }
 
+/// The items reached, from the truth log alone: item s when the target seq moves on from s (items
+/// before the first MISSION sample's target, from `first_seq`, were reached at that sample: the
+/// demo enters MISSION before the first logged step), the last item when the mission state turns
+/// complete; (seq, sample time) in order. Independent of the MISSION_ITEM_REACHED messages a ground
+/// station may miss on UDP.
+pub fn items_reached(truth: &[TruthSample], first_seq: u16) -> Vec<(u16, f64)> {
+    let mut out = Vec::new();
+    let Some(start) = truth.iter().position(|s| s.mode == MODE_MISSION) else { return out };
+    out.extend((first_seq..truth[start].seq).map(|s| (s, truth[start].t_s)));
+    for w in truth[start..].windows(2) {
+        let (a, b) = (&w[0], &w[1]);
+        if b.seq > a.seq && (a.mode == MODE_MISSION || b.mode == MODE_MISSION) {
+            out.extend((a.seq..b.seq).map(|s| (s, b.t_s)));
+        }
+        if b.mission_state == MISSION_STATE_COMPLETE && a.mission_state != MISSION_STATE_COMPLETE {
+            out.push((a.seq, b.t_s));
+        }
+    }
+    out
+}
+
 /// All figures of one run.
 pub fn compute(truth: &[TruthSample], est: &[EstimateSample], geo: &MissionGeometry, strategy_switches: u64) -> RunMetrics {
     let mut m = RunMetrics { strategy_switches, ..RunMetrics::default() };
@@ -423,6 +444,19 @@ mod tests {
             .collect();
         let r = observer_rms(&v, &est).unwrap();
         assert!((r[0] - 0.1).abs() < 1e-9 && r[1] == 0.0 && r[2] == 0.0 && r[3] == 0.0 && (r[4] - 0.01).abs() < 1e-12, "{r:?}");
+    }
+
+    #[test]
+    fn items_reached_from_seq_transitions_and_completion() {
+        let mut v: Vec<_> = (0..8).map(|k| sample(f64::from(k), [1, 2, 2, 3, 5, 6, 6, 6][k as usize], 0.0, 0.0, 0.0)).collect();
+        v[0].mode = 1;
+        v[6].mission_state = MISSION_STATE_COMPLETE;
+        v[6].mode = 1; // HOLD after completion
+        v[7].mission_state = MISSION_STATE_COMPLETE;
+        v[7].mode = 1;
+        assert_eq!(items_reached(&v, 1), vec![(1, 1.0), (2, 3.0), (3, 4.0), (4, 4.0), (5, 5.0), (6, 6.0)]);
+        // MISSION entered before the first sample, item 1 already reached there
+        assert_eq!(items_reached(&v[1..], 1)[..2], [(1, 1.0), (2, 3.0)]);
     }
 
     #[test]

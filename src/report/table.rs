@@ -118,8 +118,9 @@ pub fn report_markdown(runs: &[LoadedRun], demo: Option<&DemoManifest>, figures:
         let m = &r.manifest;
         let _ = writeln!(
             s,
-            "- `{}`: {} items reached, mission {}, {:.0} s simulated in {:.1} s wall, SPD_CRUISE {:.2} m/s, THR_CRUISE {:.0} N, observer `{}`, {} lockstep timeouts, {} estimate ticks logged",
+            "- `{}`: {} items reached (truth log; {} MISSION_ITEM_REACHED received by the ground station), mission {}, {:.0} s simulated in {:.1} s wall, SPD_CRUISE {:.2} m/s, THR_CRUISE {:.1} N, observer `{}`, {} lockstep timeouts, {} estimate ticks logged",
             m.strategy,
+            super::metrics::items_reached(&r.truth, m.geometry.first_seq).len(),
             m.items_reached.len(),
             if m.mission_complete { "complete" } else { "NOT complete" },
             m.sim_time_s,
