@@ -3,7 +3,7 @@
 //! `NAME VALUE`; an unknown name or an out-of-range value is an error naming the line) and served
 //! over the MAVLink parameter protocol as component 191 (REAL32).
 //!
-//! The `params!` invocation below is the only place a parameter is written: it generates the
+//! The `param_table!` invocation below (auv-mavlink's) is the only place a parameter is written: it generates the
 //! [`TABLE`] (what PARAM_VALUE and the `.parm` loader use) and the typed index [`P`] the companion
 //! reads, so a parameter cannot be added to one and forgotten in the other. The order is
 //! PARAM_VALUE.param_index and must only grow at the end.
@@ -31,27 +31,12 @@
 //! `SPD_CRUISE`; a set that makes the speed parameters inconsistent, e.g. `SPD_U_MIN` ≥
 //! `SPD_U_MAX`, is refused and the old value echoed).
 
-use auv_mavlink::{ParamDef, ParamSet};
+use auv_mavlink::ParamSet;
 
 use crate::observer::{ObserverParams, PremiseRanges};
 use crate::speed::SpeedParams;
 
-macro_rules! params {
-    ($( $id:ident : $name:literal, $unit:literal, $min:expr, $max:expr, $default:expr, $desc:literal; )*) => {
-        /// Typed index into [`TABLE`]; `P::X as usize` is the param_index.
-        #[allow(non_camel_case_types)]
-        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-        #[repr(usize)]
-        pub enum P { $( $id, )* }
-
-        /// The parameter table, in PARAM_VALUE.param_index order.
-        pub static TABLE: &[ParamDef] = &[
-            $( ParamDef { name: $name, unit: $unit, min: $min, max: $max, default: $default, description: $desc }, )*
-        ];
-    };
-}
-
-params! {
+auv_mavlink::param_table! {
     // ---- speed strategies, eq. (13)-(21)
     SPD_K1:        "SPD_K1",        "m/s^2",   0.0, 1.0,     0.05,  "k1 of eq. (13): lever-plane gain, applied as a rate u_com += k1*f1*dt";
     SPD_K2:        "SPD_K2",        "m/s^2",   0.0, 1.0,     0.05,  "k2 of eq. (17): vertical-plane gain, applied as a rate";

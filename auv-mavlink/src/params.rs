@@ -10,6 +10,32 @@
 
 use std::fmt;
 
+/// Writes a program's parameter table once and generates from it both the static `TABLE` of
+/// [`ParamDef`]s (what PARAM_VALUE, `.parm` loading and the docs use) and a typed index enum `P`
+/// (`P::X as usize` is the param_index), so a parameter cannot be added to one and forgotten in the
+/// other. Each row: `IDENT: "NAME", "unit", min, max, default, "description";`.
+#[macro_export]
+macro_rules! param_table {
+    ($( $id:ident : $name:literal, $unit:literal, $min:expr, $max:expr, $default:expr, $desc:literal; )*) => {
+        /// Typed index into [`TABLE`]; `P::X as usize` is the param_index.
+        #[allow(non_camel_case_types)]
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        #[repr(usize)]
+        pub enum P { $( $id, )* }
+
+        impl From<P> for usize {
+            fn from(p: P) -> usize {
+                p as usize
+            }
+        }
+
+        /// The parameter table, in PARAM_VALUE.param_index order.
+        pub static TABLE: &[$crate::ParamDef] = &[
+            $( $crate::ParamDef { name: $name, unit: $unit, min: $min, max: $max, default: $default, description: $desc }, )*
+        ];
+    };
+}
+
 /// One tunable.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ParamDef {

@@ -1,7 +1,7 @@
 //! The autopilot's one declarative parameter table (ArduPilot style: one named, documented, bounded
 //! value per tunable), carried on the wire as MAV_PARAM_TYPE_REAL32.
 //!
-//! The table is written once, in the `params!` invocation below; the macro generates both the
+//! The table is written once, in the `param_table!` invocation below (auv-mavlink's); it generates both the
 //! [`TABLE`] of [`ParamDef`]s (name, unit, bounds, default, description — what PARAM_VALUE and a
 //! ground station need) and the typed index [`P`] the autopilot reads with [`ParamSet::value`], so a
 //! parameter cannot be added to one and forgotten in the other. The order is fixed: it is
@@ -38,22 +38,7 @@
 
 pub use auv_mavlink::{ParamDef, ParamError, ParamSet};
 
-macro_rules! params {
-    ($( $id:ident : $name:literal, $unit:literal, $min:expr, $max:expr, $default:expr, $desc:literal; )*) => {
-        /// Typed index into [`TABLE`] (and [`ParamSet`]); `P::X as usize` is the param_index.
-        #[allow(non_camel_case_types)]
-        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-        #[repr(usize)]
-        pub enum P { $( $id, )* }
-
-        /// The parameter table, in PARAM_VALUE.param_index order.
-        pub static TABLE: &[ParamDef] = &[
-            $( ParamDef { name: $name, unit: $unit, min: $min, max: $max, default: $default, description: $desc }, )*
-        ];
-    };
-}
-
-params! {
+auv_mavlink::param_table! {
     SP_TIMEOUT_S:  "SP_TIMEOUT_S",   "s",          0.1, 60.0,   1.0,  "Companion speed setpoint stream is stale after this long (simulated time); then the cruise-speed PID takes over";
     CRUISE_SPEED:  "CRUISE_SPEED",   "m/s",        0.3, 5.0,    2.0,  "Cruise surge speed over ground for the autopilot's own speed control";
     SPD_FF:        "SPD_FF",         "N/(m/s)^2",  0.0, 500.0,  55.4, "Speed feed-forward: thrust = SPD_FF*u^2 at the demanded speed u (NPS AUV trim)";
@@ -78,12 +63,6 @@ params! {
     WP_RADIUS_M:   "WP_RADIUS_M",    "m",          1.0, 1000.0, 15.0, "Horizontal acceptance radius (a waypoint's param2 overrides it when > 0)";
     WP_DEPTH_TOL_M:"WP_DEPTH_TOL_M", "m",          0.1, 100.0,  2.0,  "Depth tolerance for accepting the last waypoint (the final ascent)";
     SEA_FLOOR_M:   "SEA_FLOOR_M",    "m",          1.0, 11000.0, 200.0, "Sea floor depth: deeper waypoints are refused, depth commands clamped";
-}
-
-impl From<P> for usize {
-    fn from(p: P) -> usize {
-        p as usize
-    }
 }
 
 /// The autopilot's parameters at their defaults (the set, its checks and the parameter protocol
