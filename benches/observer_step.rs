@@ -16,6 +16,13 @@
 //!   (when they match the model), fast path and plain per-rule sum.
 //!
 //! After criterion, a plain timing loop prints ns/step for each case and the ratios.
+//!
+//! Measured 2026-12-13 on the shared 2-core box under load average 3.5–5 (so ±30 %), criterion
+//! medians: collapsed_sparse_gains 0.57–0.69 µs, collapsed_dense_gains 1.8–2.0 µs,
+//! collapsed_lmi_gains 2.0 µs, per_rule_* 4.4–5.2 µs, luenberger_nominal 0.09–0.12 µs; ratio
+//! per-rule / collapsed 7–8× with structured gains, 2.1–2.4× with dense (LMI) gains. With dense gains the
+//! 256 × 25 blend of L_i (6 400 multiply-adds) dominates; gains parameterised affinely in the memberships
+//! (K(μ) = K₀ + Σ μ_j K_j, lmi-solver.md §6) would be collapsed automatically (the observer detects it).
 
 use std::hint::black_box;
 use std::time::Instant;
