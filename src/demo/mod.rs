@@ -62,6 +62,9 @@ pub enum DemoError {
 /// How THR_CRUISE of the thrust baseline is chosen.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ThrustBaseline {
+    /// Trim thrust at SPD_CRUISE: the pid baseline's nominal speed (the default; lets the three
+    /// runs go concurrently).
+    Cruise,
     /// Trim thrust at the switching run's mean surge speed (needs the switching run first).
     MeanSpeed,
     /// Trim thrust at SPD_U_MAX.
@@ -74,11 +77,12 @@ impl std::str::FromStr for ThrustBaseline {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
+            "cruise" => Ok(ThrustBaseline::Cruise),
             "mean-speed" => Ok(ThrustBaseline::MeanSpeed),
             "u-max" => Ok(ThrustBaseline::UMax),
             n => match n.parse::<f64>() {
                 Ok(v) if v.is_finite() && v >= 0.0 => Ok(ThrustBaseline::Newton(v)),
-                _ => Err(format!("`{s}`: expected mean-speed, u-max or a thrust in N")),
+                _ => Err(format!("`{s}`: expected cruise, mean-speed, u-max or a thrust in N")),
             },
         }
     }
@@ -108,10 +112,15 @@ pub struct DemoArgs {
     /// Strategies to run (comma-separated), reported in the order pid, thrust, switching.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "switching,thrust,pid")]
     pub strategies: Vec<StrategyArg>,
-    /// THR_CRUISE of the thrust baseline: mean-speed (trim thrust at the switching run's mean
-    /// surge speed), u-max (trim thrust at SPD_U_MAX), or a thrust in N.
-    #[arg(long, default_value = "mean-speed", value_name = "mean-speed|u-max|N")]
+    /// THR_CRUISE of the thrust baseline: cruise (trim thrust at SPD_CRUISE, the pid baseline's
+    /// speed), mean-speed (trim thrust at the switching run's mean surge speed; runs switching
+    /// first), u-max (trim thrust at SPD_U_MAX), or a thrust in N.
+    #[arg(long, default_value = "cruise", value_name = "cruise|mean-speed|u-max|N")]
     pub thrust_baseline: ThrustBaseline,
+    /// Missions run at the same time (each has its own SITL thread, companion and ground station;
+    /// lockstep keeps every trajectory independent of the machine's load).
+    #[arg(long, default_value_t = 3, value_name = "N")]
+    pub jobs: usize,
     /// Companion parameters (.parm).
     #[arg(long, default_value = "params/speed.parm", value_name = "FILE")]
     pub params: PathBuf,
@@ -427,7 +436,6 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
     } else {
         indicatif::MultiProgress::new()
     };
-    // switching first (the thrust baseline may need its mean speed), then the others
     let mut order: Vec<StrategyArg> = args.strategies.clone();
     order.sort_by_key(|s| match s {
         StrategyArg::Switching => 0,
@@ -435,34 +443,64 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
         StrategyArg::Pid => 2,
     });
     order.dedup();
+    let thrust_for = |u_mean: Option<f64>| -> (f64, String) {
+        match (args.thrust_baseline, u_mean) {
+            (ThrustBaseline::Newton(n), _) => (n, format!("THR_CRUISE = {n:.1} N (--thrust-baseline)")),
+            (ThrustBaseline::UMax, _) => {
+                let t = trim_thrust_n(&plant, base.u_max_mps);
+                (t, format!("THR_CRUISE = {t:.1} N, the trim thrust at u_max = {:.2} m/s", base.u_max_mps))
+            }
+            (ThrustBaseline::MeanSpeed, Some(u)) => {
+                let t = trim_thrust_n(&plant, u);
+                (t, format!("THR_CRUISE = {t:.1} N, the trim thrust (straight and level, no current) at the switching run's mean surge speed {u:.3} m/s"))
+            }
+            (ThrustBaseline::Cruise, _) | (ThrustBaseline::MeanSpeed, None) => {
+                let t = trim_thrust_n(&plant, base.spd_cruise_mps);
+                (t, format!("THR_CRUISE = {t:.1} N, the trim thrust (straight and level, no current) at SPD_CRUISE = {:.2} m/s, the pid baseline's speed", base.spd_cruise_mps))
+            }
+        }
+    };
+    // mean-speed needs the switching run before the thrust run; everything else runs in one wave
+    let second_wave = args.thrust_baseline == ThrustBaseline::MeanSpeed && order.contains(&StrategyArg::Switching);
+    let (first, second): (Vec<StrategyArg>, Vec<StrategyArg>) = order.iter().partition(|s| !(second_wave && **s == StrategyArg::Thrust));
     let wall0 = Instant::now();
     let mut sim_s = 0.0;
-    let mut switching_mean: Option<f64> = None;
     let mut thrust_note = String::from("not run");
-    for s in order {
-        let thr = match s {
-            StrategyArg::Thrust => {
-                let (t, why) = match (args.thrust_baseline, switching_mean) {
-                    (ThrustBaseline::Newton(n), _) => (n, format!("THR_CRUISE = {n:.1} N (--thrust-baseline)")),
-                    (ThrustBaseline::UMax, _) | (ThrustBaseline::MeanSpeed, None) => {
-                        let t = trim_thrust_n(&plant, base.u_max_mps);
-                        (t, format!("THR_CRUISE = {t:.1} N, the trim thrust at u_max = {:.2} m/s", base.u_max_mps))
-                    }
-                    (ThrustBaseline::MeanSpeed, Some(u)) => {
-                        let t = trim_thrust_n(&plant, u);
-                        (t, format!("THR_CRUISE = {t:.1} N, the trim thrust at the switching run's mean surge speed {u:.3} m/s"))
-                    }
-                };
-                thrust_note = why;
-                Some(t)
+    let jobs = args.jobs.max(1);
+    let shared = std::sync::Arc::new((args.clone(), items.clone(), geo.clone()));
+    for (wave, list) in [first, second].into_iter().enumerate() {
+        let mut thr = None;
+        if list.contains(&StrategyArg::Thrust) {
+            let u_mean = if wave == 1 { Some(report::load_run(&RunPaths::new(&args.out, "switching"))?.metrics.mean_surge_mps) } else { None };
+            let (t, why) = thrust_for(u_mean);
+            thrust_note = why;
+            thr = Some(t);
+        }
+        let sem = std::sync::Arc::new(tokio::sync::Semaphore::new(jobs));
+        let mut set = tokio::task::JoinSet::new();
+        for s in list {
+            let (shared, sem, progress) = (shared.clone(), sem.clone(), progress.clone());
+            let t = if s == StrategyArg::Thrust { thr } else { None };
+            set.spawn(async move {
+                let _permit = sem.acquire_owned().await;
+                let (a, items, geo) = &*shared;
+                run_one(a, s, items, geo, t, &progress).await
+            });
+        }
+        let mut first_err = None;
+        while let Some(r) = set.join_next().await {
+            match r {
+                Ok(Ok(m)) => sim_s += m.sim_time_s,
+                Ok(Err(e)) => {
+                    first_err.get_or_insert(e);
+                }
+                Err(e) => {
+                    first_err.get_or_insert(DemoError::Config(format!("a run's task failed: {e}")));
+                }
             }
-            _ => None,
-        };
-        let m = run_one(args, s, &items, &geo, thr, &progress).await?;
-        sim_s += m.sim_time_s;
-        if s == StrategyArg::Switching {
-            let run = report::load_run(&RunPaths::new(&args.out, "switching"))?;
-            switching_mean = Some(run.metrics.mean_surge_mps);
+        }
+        if let Some(e) = first_err {
+            return Err(e);
         }
     }
     let wall_s = wall0.elapsed().as_secs_f64();

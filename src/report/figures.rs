@@ -47,10 +47,22 @@ pub fn colour(strategy: &str) -> RGBColor {
     }
 }
 
+/// Line width of a strategy's curves: decreasing in the draw order, so that identical curves
+/// (e.g. a switching run that settles on the speed-kept strategy at SPD_CRUISE, which is the pid
+/// baseline) show as a coloured core inside the other's outline instead of hiding it.
+pub fn width(strategy: &str) -> u32 {
+    match strategy {
+        "pid" => 5,
+        "thrust" => 3,
+        _ => 2,
+    }
+}
+
 /// A named curve.
 struct Series {
     label: String,
     colour: RGBColor,
+    width: u32,
     points: Vec<(f64, f64)>,
 }
 
@@ -125,7 +137,7 @@ fn draw_lines<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, fig: &LineFig) 
     for s in &fig.series {
         let c = s.colour;
         chart
-            .draw_series(LineSeries::new(s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()), c.stroke_width(2)))
+            .draw_series(LineSeries::new(s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()), c.stroke_width(s.width)))
             .map_err(err)?
             .label(s.label.clone())
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
@@ -179,6 +191,7 @@ fn truth_series(runs: &[LoadedRun], f: impl Fn(&super::metrics::TruthSample) -> 
             Series {
                 label: super::table::title(&r.manifest.strategy).to_string(),
                 colour: colour(&r.manifest.strategy),
+                width: width(&r.manifest.strategy),
                 points: thin(r.truth.iter().filter(|s| s.t_s >= t0).map(|s| (s.t_s - t0, f(s))).collect()),
             }
         })
@@ -192,6 +205,7 @@ fn estimate_series(runs: &[LoadedRun], f: impl Fn(&super::metrics::EstimateSampl
             Series {
                 label: super::table::title(&r.manifest.strategy).to_string(),
                 colour: colour(&r.manifest.strategy),
+                width: width(&r.manifest.strategy),
                 points: thin(r.estimates.iter().filter(|s| s.t_s >= t0).map(|s| (s.t_s - t0, f(s))).collect()),
             }
         })
@@ -216,6 +230,7 @@ fn zoom_series(runs: &[LoadedRun], before: f64, after: f64, f: impl Fn(&super::m
             Some(Series {
                 label: super::table::title(&r.manifest.strategy).to_string(),
                 colour: colour(&r.manifest.strategy),
+                width: width(&r.manifest.strategy),
                 points: r.truth.iter().filter(|s| s.t_s >= tc - before && s.t_s <= tc + after).map(|s| (s.t_s - tc, f(s))).collect(),
             })
         })
@@ -260,13 +275,14 @@ fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Lo
     let root = root.titled("Spatial trajectory (Table 1 comb, current 0.25 m/s along +x)", ("sans-serif", 26)).map_err(err)?;
     let (left, right) = root.split_horizontally(root.dim_in_pixel().0 / 2);
     let (top, bottom) = right.split_vertically(right.dim_in_pixel().1 / 2);
-    let tracks: Vec<(String, RGBColor, Vec<(f64, f64, f64)>)> = runs
+    let tracks: Vec<(String, RGBColor, u32, Vec<(f64, f64, f64)>)> = runs
         .iter()
         .map(|r| {
             let t0 = t0(r);
             let all: Vec<(f64, f64, f64)> = r.truth.iter().filter(|s| s.t_s >= t0).map(|s| (s.x_m, s.y_m, s.z_m)).collect();
             let stride = all.len().div_ceil(MAX_POINTS).max(1);
-            (super::table::title(&r.manifest.strategy).to_string(), colour(&r.manifest.strategy), all.into_iter().step_by(stride).collect())
+            let st = &r.manifest.strategy;
+            (super::table::title(st).to_string(), colour(st), width(st), all.into_iter().step_by(stride).collect())
         })
         .collect();
     let wps: Vec<[f64; 3]> = runs
@@ -276,7 +292,7 @@ fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Lo
     let mut xb = (f64::INFINITY, f64::NEG_INFINITY);
     let mut yb = xb;
     let mut zb = xb;
-    for p in tracks.iter().flat_map(|t| t.2.iter().copied()).chain(wps.iter().map(|w| (w[0], w[1], w[2]))) {
+    for p in tracks.iter().flat_map(|t| t.3.iter().copied()).chain(wps.iter().map(|w| (w[0], w[1], w[2]))) {
         xb = (xb.0.min(p.0), xb.1.max(p.0));
         yb = (yb.0.min(p.1), yb.1.max(p.1));
         zb = (zb.0.min(p.2), zb.1.max(p.2));
@@ -303,9 +319,9 @@ fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Lo
         });
         c.configure_axes().label_style(("sans-serif", 13)).light_grid_style(RGBColor(230, 230, 230)).max_light_lines(3).draw().map_err(err)?;
         c.draw_series(LineSeries::new(wps.iter().map(|w| (w[0], -w[2], w[1])), BLACK.mix(0.5).stroke_width(1))).map_err(err)?;
-        for (label, col, pts) in &tracks {
+        for (label, col, w, pts) in &tracks {
             let col = *col;
-            c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, -p.2, p.1)), col.stroke_width(2)))
+            c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, -p.2, p.1)), col.stroke_width(*w)))
                 .map_err(err)?
                 .label(label.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], col.stroke_width(3)));
@@ -323,8 +339,8 @@ fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Lo
             .map_err(err)?;
         c.configure_mesh().x_desc("y (east) [m]").y_desc("x (north) [m]").label_style(("sans-serif", 14)).light_line_style(RGBColor(240, 240, 240)).draw().map_err(err)?;
         c.draw_series(LineSeries::new(wps.iter().map(|w| (w[1], w[0])), BLACK.mix(0.5).stroke_width(1))).map_err(err)?;
-        for (_, col, pts) in &tracks {
-            c.draw_series(LineSeries::new(pts.iter().map(|p| (p.1, p.0)), col.stroke_width(2))).map_err(err)?;
+        for (_, col, w, pts) in &tracks {
+            c.draw_series(LineSeries::new(pts.iter().map(|p| (p.1, p.0)), col.stroke_width(*w))).map_err(err)?;
         }
         if let (Some(s), Some(e)) = (wps.first(), wps.last()) {
             c.draw_series([Text::new("S", (s[1] + 15.0, s[0]), ("sans-serif", 20)), Text::new("E", (e[1] + 15.0, e[0]), ("sans-serif", 20))]).map_err(err)?;
@@ -341,8 +357,8 @@ fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Lo
             .map_err(err)?;
         c.configure_mesh().x_desc("x (north) [m]").y_desc("−z [m] (depth down)").label_style(("sans-serif", 14)).light_line_style(RGBColor(240, 240, 240)).draw().map_err(err)?;
         c.draw_series(LineSeries::new(wps.iter().map(|w| (w[0], -w[2])), BLACK.mix(0.5).stroke_width(1))).map_err(err)?;
-        for (_, col, pts) in &tracks {
-            c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, -p.2)), col.stroke_width(2))).map_err(err)?;
+        for (_, col, w, pts) in &tracks {
+            c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, -p.2)), col.stroke_width(*w))).map_err(err)?;
         }
     }
     root.present().map_err(err)?;
