@@ -18,6 +18,6 @@ pub mod parm;
 pub mod tlog;
 
 pub use param_proto::{ParamIdError, ParamReply, decode_param_id, encode_param_id, param_value, serve_param_message};
-pub use params::{ParamDef, ParamError, ParamSet, validate_table};
+pub use params::{ParamDef, ParamError, ParamSet, markdown_table, validate_table};
 pub use parm::{ParmEntry, ParmError, ParmErrorKind, parse_parm};
 pub use tlog::{TlogRecord, TlogWriter, read_tlog};

@@ -188,3 +188,21 @@ mod tests {
         assert!(validate_table(DEF).is_err());
     }
 }
+
+/// The table as a Markdown table (name, unit, range, default, description): what the README shows,
+/// generated rather than typed twice.
+pub fn markdown_table(table: &[ParamDef]) -> String {
+    let mut s = String::from("| name | unit | range | default | description |\n|---|---|---|---|---|\n");
+    for d in table {
+        s.push_str(&format!(
+            "| `{}` | {} | {} … {} | {} | {} |\n",
+            d.name,
+            d.unit,
+            d.min,
+            d.max,
+            d.default,
+            d.description.replace('|', "\\|")
+        ));
+    }
+    s
+}
