@@ -52,7 +52,7 @@ pub fn colour(strategy: &str) -> RGBColor {
 /// baseline) show as a coloured core inside the other's outline instead of hiding it.
 pub fn width(strategy: &str) -> u32 {
     match strategy {
-        "pid" => 5,
+        "pid" => 4,
         "thrust" => 3,
         _ => 2,
     }
@@ -280,7 +280,7 @@ fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Lo
         .map(|r| {
             let t0 = t0(r);
             let all: Vec<(f64, f64, f64)> = r.truth.iter().filter(|s| s.t_s >= t0).map(|s| (s.x_m, s.y_m, s.z_m)).collect();
-            let stride = all.len().div_ceil(MAX_POINTS).max(1);
+            let stride = all.len().div_ceil(MAX_POINTS / 2).max(1);
             let st = &r.manifest.strategy;
             (super::table::title(st).to_string(), colour(st), width(st), all.into_iter().step_by(stride).collect())
         })
@@ -308,7 +308,7 @@ fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Lo
     {
         let mut c = ChartBuilder::on(&left)
             .caption("3-D view (x north, y east, −z up)", ("sans-serif", 20))
-            .margin(10)
+            .margin(40)
             .build_cartesian_3d(padr(xb), padr((-zb.1, -zb.0)), padr(yb))
             .map_err(err)?;
         c.with_projection(|mut p| {
