@@ -309,6 +309,16 @@ impl Core {
             out.extend(values.into_iter().map(MavMessage::PARAM_VALUE));
             return;
         }
+        // MAVLink FTP addressed to us (MAVProxy's `param fetch` with target_component 191 tries
+        // `@PARAM/param.pck` first): NAK at once, as auv-sitl does, so it falls back to
+        // PARAM_REQUEST_LIST without ~11 s of FTP timeouts.
+        if let MavMessage::FILE_TRANSFER_PROTOCOL(d) = msg
+            && d.target_system == self.sysid
+            && d.target_component == COMPANION_COMPID
+        {
+            out.push(ftp_nak(d, header));
+            return;
+        }
         let from_autopilot = header.component_id == AUTOPILOT_COMPID;
         if !self.sysid_known
             && from_autopilot
@@ -572,6 +582,28 @@ impl Core {
 }
 
 /// Our HEARTBEAT (mavlink-ecosystem.md §6): ONBOARD_CONTROLLER, autopilot INVALID, base_mode 0.
+/// The NAK of a MAVLink FTP request (we have no file system): seq + 1, same session, opcode NAK (129),
+/// size 1, req_opcode echoed, data[0] = FileNotFound (10) for OpenFileRO/OpenFileWO/CreateFile (4/6/11)
+/// or UnknownCommand (7) otherwise (the byte layout auv-sitl uses).
+fn ftp_nak(d: &FILE_TRANSFER_PROTOCOL_DATA, from: &MavHeader) -> MavMessage {
+    let req = &d.payload;
+    let opcode = req[3];
+    let mut p = [0u8; 251];
+    let seq = u16::from_le_bytes([req[0], req[1]]).wrapping_add(1);
+    p[0..2].copy_from_slice(&seq.to_le_bytes());
+    p[2] = req[2];
+    p[3] = 129;
+    p[4] = 1;
+    p[5] = opcode;
+    p[12] = if matches!(opcode, 4 | 6 | 11) { 10 } else { 7 };
+    MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
+        target_network: 0,
+        target_system: u8::try_from(from.system_id).unwrap_or(0),
+        target_component: from.component_id,
+        payload: p,
+    })
+}
+
 pub fn heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
         custom_mode: 0,
@@ -766,5 +798,28 @@ mod tests {
         assert!((p.param_value - 2.4).abs() < 1e-6);
         assert_eq!(c.stats().param_sets_refused, 1);
         assert_eq!(c.stats().ignored_foreign, 0, "served, not ignored");
+    }
+
+    #[test]
+    fn mavftp_to_191_is_naked_at_once_and_other_targets_ignored() {
+        let mut c = core(OutputMode::Thrust, false);
+        let mut out = Vec::new();
+        let ftp = |tc: u8| {
+            let mut payload = [0u8; 251];
+            payload[0..2].copy_from_slice(&41u16.to_le_bytes());
+            payload[2] = 3; // session
+            payload[3] = 4; // OpenFileRO "@PARAM/param.pck"
+            payload[12..28].copy_from_slice(b"@PARAM/param.pck");
+            MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA { target_network: 0, target_system: 1, target_component: tc, payload })
+        };
+        c.on_frame(&hdr(255, 230), &ftp(COMPANION_COMPID), Instant::now(), &mut out);
+        let [MavMessage::FILE_TRANSFER_PROTOCOL(r)] = out.as_slice() else { panic!("want one FTP NAK, got {out:?}") };
+        assert_eq!((r.target_system, r.target_component), (255, 230));
+        assert_eq!(u16::from_le_bytes([r.payload[0], r.payload[1]]), 42, "seq + 1");
+        assert_eq!(&r.payload[2..6], &[3, 129, 1, 4], "session, NAK, size 1, req_opcode");
+        assert_eq!(r.payload[12], 10, "FileNotFound");
+        out.clear();
+        c.on_frame(&hdr(255, 230), &ftp(AUTOPILOT_COMPID), Instant::now(), &mut out);
+        assert!(out.is_empty(), "FTP for the autopilot is not ours to answer: {out:?}");
     }
 }
