@@ -18,4 +18,18 @@ export OPENBLAS_NUM_THREADS=1
 echo "== cargo test (workspace, with the LMI design feature)"
 cargo test --workspace --locked --all-targets --features auvspeed/design
 
+# ---- interop (issue 5): pymavlink / MAVSDK / MAVProxy against auv-sitl + auvspeed run ------------------
+# Two pinned venvs (MAVSDK 3.x and 4.x are both the PyPI package `mavsdk`), reused while their
+# requirement files are unchanged; MAVProxy installed with --no-deps (see tests/interop/requirements-nodeps.txt).
+echo "== interop: release binaries and python environments"
+cargo build --release --locked -p auv-sitl -p auvspeed
+tests/interop/setup_venv.sh .venv/interop tests/interop/requirements.txt tests/interop/requirements-nodeps.txt
+tests/interop/setup_venv.sh .venv/interop-mavsdk4 tests/interop/requirements-mavsdk4.txt
+echo "== interop: pymavlink 2.4.50, MAVSDK 3.17.4, MAVProxy 1.8.75, serial, signing, tests/ground examples"
+PATH="$PWD/.venv/interop/bin:$PATH" .venv/interop/bin/python -m pytest -p no:cacheprovider -q -rxXs \
+  tests/interop --ignore=tests/interop/test_mavsdk4.py
+echo "== interop: MAVSDK 4.1.0 (native binding)"
+.venv/interop-mavsdk4/bin/python -m pytest -p no:cacheprovider -q -rxXs tests/interop/test_mavsdk4.py
+# ---- end interop ---------------------------------------------------------------------------------------
+
 echo "== all tests passed"
