@@ -261,3 +261,47 @@ def upload_wpl(m, clock, path=MISSION):
         item = wp.wp(msg.seq)
         item.target_system, item.target_component = m.target_system, m.target_component
         m.mav.send(item)
+
+
+def table1_points(path=MISSION):
+    """Table 1 of the paper from the WPL file: items 1..16 as (lat°, lon°, relative alt m)."""
+    rows = [line.split("\t") for line in Path(path).read_text().splitlines()[1:] if line.strip()]
+    return [(float(r[8]), float(r[9]), float(r[10])) for r in rows if int(r[0]) >= 1]
+
+
+class Tap:
+    """A pymavlink GCS on its own vehicle link, read by a background thread while an asyncio client
+    (MAVSDK) drives the vehicle: gives the simulated clock and the raw MISSION_* traffic."""
+
+    def __init__(self, port):
+        import threading
+
+        self.m = gcs(port)
+        self.clock = SimClock(self.m)
+        self._stop = threading.Event()
+        self._th = threading.Thread(target=self._pump, daemon=True)
+        self._th.start()
+
+    def _pump(self):
+        while not self._stop.is_set():
+            self.clock._read(0.1)
+
+    def mark(self):
+        return self.clock.mark()
+
+    def since(self, mark, mtype):
+        return [x for x in list(self.clock.history[mark:]) if x.get_type() == mtype]
+
+    def close(self):
+        self._stop.set()
+        self._th.join(2)
+        self.m.close()
+
+    def check_mission_done(self, mark, last_seq):
+        """MISSION_ITEM_REACHED in order up to `last_seq` and MISSION_CURRENT COMPLETE after `mark`."""
+        seqs = [x.seq for x in self.since(mark, "MISSION_ITEM_REACHED")]
+        assert seqs and seqs[-1] == last_seq and seqs == sorted(set(seqs)), \
+            f"want MISSION_ITEM_REACHED in order up to {last_seq}, got {seqs}"
+        done = [x for x in self.since(mark, "MISSION_CURRENT") if x.mission_state == 5]
+        assert done, "want MISSION_CURRENT mission_state COMPLETE (5) on the wire"
+        return seqs
