@@ -9,9 +9,9 @@
 //!    setpoint, has advanced at most a few control periods;
 //! 3. the companion ([`crate::companion::spawn`]) starts with that strategy over real loopback UDP,
 //!    the T-S observer with the LMI gains, and the run's parameter file (`DIR/<strategy>/speed.parm`:
-//!    `--params` plus THR_CRUISE for the thrust baseline and SPD_NVF_HZ = `--log-hz`, so its
-//!    NAMED_VALUE_FLOAT estimates reach the ground station through the vehicle's router at the
-//!    truth log's rate);
+//!    `--params` plus THR_CRUISE for the thrust baseline and SPD_NVF_HZ = `--estimates-hz`, so its
+//!    NAMED_VALUE_FLOAT estimates reach the ground station through the vehicle's router; they are
+//!    the run's `estimates.csv`);
 //! 4. the run ends `--tail-s` of simulated time after the last item is reached (the surfacing
 //!    overshoot happens after the last waypoint is accepted), or fails loudly when `--timeout-s` of
 //!    simulated time passes first.
@@ -133,10 +133,14 @@ pub struct DemoArgs {
     /// State estimator of the companion.
     #[arg(long, value_enum, default_value_t = ObserverKind::Ts)]
     pub observer: ObserverKind,
-    /// Rate of the truth log and of the logged estimates [Hz] (a divisor of the 100 Hz physics
-    /// rate, at most 50).
+    /// Rate of the truth log [Hz] (a divisor of the 100 Hz physics rate, at most 50).
     #[arg(long, default_value_t = 10, value_name = "HZ")]
     pub log_hz: u32,
+    /// Rate of the companion's NAMED_VALUE_FLOAT estimates (SPD_NVF_HZ), logged to estimates.csv
+    /// [Hz] (at most 50). Each tick's eight messages cross the vehicle's router to the ground
+    /// station: 5 Hz instead of 10 Hz takes about a fifth off the demo's wall time.
+    #[arg(long, default_value_t = 5.0, value_name = "HZ")]
+    pub estimates_hz: f64,
     /// Simulated time after which an incomplete mission fails the run [s].
     #[arg(long, default_value_t = 8000.0, value_name = "S")]
     pub timeout_s: f64,
@@ -262,7 +266,7 @@ async fn run_one(
     let name = strategy_name(strategy);
     let paths = RunPaths::new(&args.out, name);
     std::fs::create_dir_all(&paths.dir).map_err(|e| ReportError::io(&paths.dir, e))?;
-    let mut overrides = vec![("SPD_NVF_HZ", f64::from(args.log_hz))];
+    let mut overrides = vec![("SPD_NVF_HZ", args.estimates_hz)];
     if let Some(t) = thr_cruise_n {
         overrides.push(("THR_CRUISE", t));
     }
@@ -367,6 +371,7 @@ async fn run_one(
             break Err(DemoError::Timeout { strategy: name.into(), sim_s: t, timeout_s: args.timeout_s, seq });
         }
     };
+    pb.set_length(pb.position().max(1));
     pb.finish_with_message(match &result {
         Ok(()) => format!("complete, {} items reached, {:.1} s wall", items_reached.len(), wall0.elapsed().as_secs_f64()),
         Err(e) => format!("FAILED: {e}"),
@@ -401,6 +406,7 @@ async fn run_one(
         setpoints_sent: stats.setpoints_sent,
         estimate_ticks: samples.len() as u64,
         truth_log_hz: f64::from(args.log_hz),
+        estimates_hz: args.estimates_hz,
     };
     manifest.save(&paths.manifest())?;
     Ok(manifest)
@@ -411,6 +417,9 @@ async fn run_one(
 pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
     if !(args.log_hz >= 1 && args.log_hz <= 50 && 100 % args.log_hz == 0) {
         return Err(DemoError::Config(format!("--log-hz {}: must divide the 100 Hz physics rate and be at most 50", args.log_hz)));
+    }
+    if !(args.estimates_hz.is_finite() && args.estimates_hz > 0.0 && args.estimates_hz <= 50.0) {
+        return Err(DemoError::Config(format!("--estimates-hz {}: must be in (0, 50]", args.estimates_hz)));
     }
     if !(args.current_mps.is_finite() && args.current_mps >= 0.0) {
         return Err(DemoError::Config(format!("--current-mps {} must be finite and >= 0", args.current_mps)));

@@ -42,9 +42,12 @@ pub struct RunManifest {
     /// Strategy switches counted by the companion.
     pub strategy_switches: u64,
     pub setpoints_sent: u64,
-    /// Control ticks whose estimates reached the ground station / ticks expected at SPD_NVF_HZ.
+    /// Control ticks whose eight NAMED_VALUE_FLOAT estimates all reached the ground station.
     pub estimate_ticks: u64,
     pub truth_log_hz: f64,
+    /// SPD_NVF_HZ of the run.
+    #[serde(default)]
+    pub estimates_hz: f64,
 }
 
 impl RunManifest {

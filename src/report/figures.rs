@@ -270,12 +270,15 @@ fn yaw_runs(runs: &[LoadedRun]) -> Vec<LoadedRun> {
         .collect()
 }
 
+/// A run's trajectory for the 3-D figure: label, colour, line width, (x, y, z) points.
+type Track = (String, RGBColor, u32, Vec<(f64, f64, f64)>);
+
 fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[LoadedRun]) -> Result<(), String> {
     root.fill(&WHITE).map_err(err)?;
     let root = root.titled("Spatial trajectory (Table 1 comb, current 0.25 m/s along +x)", ("sans-serif", 26)).map_err(err)?;
     let (left, right) = root.split_horizontally(root.dim_in_pixel().0 / 2);
     let (top, bottom) = right.split_vertically(right.dim_in_pixel().1 / 2);
-    let tracks: Vec<(String, RGBColor, u32, Vec<(f64, f64, f64)>)> = runs
+    let tracks: Vec<Track> = runs
         .iter()
         .map(|r| {
             let t0 = t0(r);
