@@ -456,6 +456,31 @@ mod tests {
     }
 
     #[test]
+    fn decimated_truth_log_writes_every_nth_step() {
+        let path = std::env::temp_dir().join(format!("auv-sitl-truth-every-{}.csv", std::process::id()));
+        let mut cfg = SimConfig::default_nps_auv();
+        cfg.truth_log = Some(path.clone());
+        cfg.truth_log_every = 5;
+        let mut sim = Sim::new(cfg).expect("sim");
+        let mut ev = Vec::new();
+        for _ in 0..20 {
+            sim.step(&mut ev);
+        }
+        sim.finish().expect("flush");
+        drop(sim);
+        let text = std::fs::read_to_string(&path).expect("log");
+        let _ = std::fs::remove_file(&path);
+        let times: Vec<f64> = text.lines().skip(1).map(|l| l.split(',').next().and_then(|t| t.parse().ok()).unwrap_or(f64::NAN)).collect();
+        assert_eq!(times.len(), 4, "{times:?}");
+        for (t, want) in times.iter().zip([0.0, 0.05, 0.1, 0.15]) {
+            assert!((t - want).abs() < 1e-9, "steps 0, 5, 10, 15 at 100 Hz: {times:?}");
+        }
+        let mut cfg = SimConfig::default_nps_auv();
+        cfg.truth_log_every = 0;
+        assert!(matches!(Sim::new(cfg), Err(SimError::Setup(_))));
+    }
+
+    #[test]
     fn bad_rates_are_refused() {
         let mut cfg = SimConfig::default_nps_auv();
         cfg.control_hz = 30;
