@@ -359,3 +359,37 @@ def test_set_mode_message_id_11(vehicle):
     m.mav.set_mode_send(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1 << 16)
     clock.recv("HEARTBEAT", wall_timeout=5, cond=lambda h: h.get_srcComponent() == 1 and h.custom_mode == 1 << 16,
                what="heartbeat custom_mode 65536 (Manual) after SET_MODE")
+
+
+def test_frames_nan_params_and_mission_start(vehicle):
+    """Items in frames 0, 3, 5 and 6 with NaN params (MAVSDK's yaw) and a DO_CHANGE_SPEED item with x = y = 0,
+    z = NaN (MAVSDK's form) are accepted as sent; MAV_CMD_MISSION_START (300) starts the mission."""
+    m, clock = vehicle
+    nan = float("nan")
+    lat, lon = 368000000, -1219000000
+    items = [  # seq, frame, command, p1..p4, x, y, z
+        (0, 0, 16, 0, 0, 0, 0, lat, lon, 0.0),
+        (1, 3, 16, 0, 15, 0, nan, lat + 9011, lon, -10.0),
+        (2, 2, 178, 1, 2.0, -1, 0, 0, 0, nan),
+        (3, 6, 16, 0, 15, 0, nan, lat + 18022, lon, -20.0),
+        (4, 5, 16, 0, 15, 0, nan, lat + 27033, lon, -30.0),
+    ]
+    m.mav.mission_count_send(1, 0, len(items), 0)
+    while True:
+        msg = clock.recv(["MISSION_REQUEST_INT", "MISSION_ACK"], wall_timeout=5, cond=lambda x: x.get_srcComponent() == 1)
+        if msg.get_type() == "MISSION_ACK":
+            break
+        s, fr, cmd, p1, p2, p3, p4, x, y, z = items[msg.seq]
+        m.mav.mission_item_int_send(1, 0, s, fr, cmd, int(s == 0), 1, p1, p2, p3, p4, x, y, z)
+    assert msg.type == 0, f"want MISSION_ACK ACCEPTED for frames 0/3/5/6 + NaN params, got {msg.type}"
+    n, back = download(m, clock)
+    assert n == len(items)
+    for it, b in zip(items, back):
+        assert (b.frame, b.command, b.x, b.y) == (it[1], it[2], it[7], it[8]), f"item {it[0]}: want {it}, got {b}"
+    m.arducopter_arm()
+    mark = clock.mark()
+    m.mav.command_long_send(1, 0, mavutil.mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
+    ack = command_ack(clock, mavutil.mavlink.MAV_CMD_MISSION_START, after=mark)
+    assert ack.result == 0, f"want MISSION_START accepted, got {ack.result}"
+    clock.recv("HEARTBEAT", wall_timeout=5, after=mark, cond=lambda h: h.get_srcComponent() == 1 and h.custom_mode == 0x04040000,
+               what="heartbeat custom_mode 0x04040000 (Mission) after MISSION_START")
