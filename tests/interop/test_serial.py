@@ -18,7 +18,7 @@ import pytest
 
 from conftest import MISSION
 
-MISSION_SIM_S = 3774.0
+MISSION_SIM_S = 3774.0  # Table 1 under the vehicle's own speed control
 
 
 class PtyPair:
@@ -86,9 +86,10 @@ def test_serial_companion_full_mission_lockstep(procs):
         reached = [(int(n), float(t)) for n, t in re.findall(r"mission item (\d+) reached at t = ([0-9.]+) s", log)]
         seqs = [n for n, _ in reached]
         assert seqs == list(range(1, 17)), f"want items 1..16 reached in order, got {seqs}"
+        # 3774 s is the vehicle's own cruise control; the companion commands u_com within
+        # [SPD_U_MIN, SPD_U_MAX] = [1.8, 2.5] m/s, so the same ~7.5 km take between ~3000 s and ~4200 s.
         t_end = reached[-1][1]
-        assert abs(t_end - MISSION_SIM_S) <= 0.1 * MISSION_SIM_S, \
-            f"want Table 1 done at {MISSION_SIM_S} s (± 10 %) simulated, got {t_end:.0f} s"
+        assert 2700 <= t_end <= 4700, f"want Table 1 done in 2700..4700 s simulated with the companion, got {t_end:.0f} s"
         assert "mission complete" in log
         # The companion had the speed authority (its setpoints arrived over serial) and lockstep rarely waited.
         assert "companion speed setpoints live" in log, "want the vehicle to report the companion's setpoints live"
