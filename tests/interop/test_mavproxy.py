@@ -32,10 +32,7 @@ class Console:
         os.write(self.w, (line + "\n").encode())
 
     def close(self):
-        try:
-            self.send("quit")
-        except OSError:
-            pass
+        self.p.kill()  # MAVProxy ignores `exit` (unless requireexit is set) and SIGTERM; nothing to save here
         try:
             self.p.wait(3)
         except subprocess.TimeoutExpired:
