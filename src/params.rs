@@ -89,6 +89,10 @@ auv_mavlink::param_table! {
     OBS_Q_MAX:     "OBS_Q_MAX",     "rad/s",   0.01, 3.0,    0.2,   "Premise range of q: +-this";
     OBS_R_MAX:     "OBS_R_MAX",     "rad/s",   0.01, 3.0,    0.3,   "Premise range of r: +-this";
     OBS_FIN_MAX:   "OBS_FIN_MAX",   "deg",     1.0, 60.0,    30.0,  "Premise ranges of the rudder and stern plane: +-this";
+    // ---- switching law, eq. (22)-(27) (live, like the SPD_* above)
+    SPD_SW_RULE:   "SPD_SW_RULE",   "bool",    0.0, 1.0,     1.0,   "Switching instants: 0 = (27) as printed (leave sigma when x'Q_sigma x > 0), 1 = min-projection (argmin every tick, dwell time)";
+    SPD_SW_TIE:    "SPD_SW_TIE",    "1",       0.0, 100.0,   3.0,   "Tie band of the argmin (26): forms within this of the minimum go to the lowest sigma";
+    SPD_SW_ESCALE: "SPD_SW_ESCALE", "m/s",     0.01, 2.0,    0.1,   "Scale of the speed error u - u_com in the switching state chi";
 }
 
 /// All parameters at their defaults.
@@ -140,6 +144,9 @@ pub fn speed_params(set: &ParamSet) -> SpeedParams {
         w_vertical: w2,
         w_kept: w3,
         max_dt_s: g(P::SPD_MAX_DT),
+        sw_rule: g(P::SPD_SW_RULE),
+        sw_tie: g(P::SPD_SW_TIE),
+        sw_e_scale_mps: g(P::SPD_SW_ESCALE),
     }
 }
 

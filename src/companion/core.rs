@@ -135,6 +135,8 @@ pub struct Core {
     params: ParamSet,
     observer: BoxedObserver,
     speed: SpeedController,
+    /// A_0 of the switching law (SI χ coordinates); None: the default LinearPlant's.
+    speed_a0: Option<crate::speed::Mat5>,
     sysid: u8,
     sysid_known: bool,
     state: LinkState,
@@ -167,6 +169,7 @@ impl Core {
             params,
             observer,
             speed,
+            speed_a0: None,
             state: LinkState::Waiting,
             started: Instant::now(),
             last_vehicle_wall: None,
@@ -185,6 +188,23 @@ impl Core {
             reject_logs: 0,
             statustext_id: 0,
         })
+    }
+
+    /// Rebuilds the speed controller around the closed loop `a0` (the observer model's
+    /// linearisation, [`crate::speed::switching::closed_loop_from_model`]); kept for live parameter
+    /// changes.
+    pub fn with_speed_closed_loop(mut self, a0: crate::speed::Mat5) -> Result<Self, super::CompanionError> {
+        self.speed = SpeedController::with_closed_loop(params::speed_params(&self.params), self.cfg.strategy, &a0)
+            .map_err(|e| super::CompanionError::Speed(e.to_string()))?;
+        self.speed_a0 = Some(a0);
+        Ok(self)
+    }
+
+    fn build_speed(&self, sp: crate::speed::SpeedParams) -> Result<SpeedController, crate::speed::SpeedError> {
+        match &self.speed_a0 {
+            Some(a0) => SpeedController::with_closed_loop(sp, self.cfg.strategy, a0),
+            None => SpeedController::new(sp, self.cfg.strategy),
+        }
     }
 
     /// Our sysid (= the vehicle's).
@@ -565,9 +585,9 @@ impl Core {
     /// A PARAM_SET was accepted for `index`: apply it (live for the speed group, rates and
     /// timeouts; OBS_* at the next start). Err: the new set is inconsistent and must be reverted.
     fn apply_param_change(&mut self, index: usize) -> Result<(), String> {
-        if index < P::SPD_CTRL_HZ as usize {
+        if index < P::SPD_CTRL_HZ as usize || index >= P::SPD_SW_RULE as usize {
             let sp = params::speed_params(&self.params);
-            let c = SpeedController::new(sp, self.cfg.strategy).map_err(|e| e.to_string())?;
+            let c = self.build_speed(sp).map_err(|e| e.to_string())?;
             self.speed = c;
         } else if index >= P::OBS_GAMMA_A as usize {
             tracing::info!("observer parameters take effect at the next start");

@@ -205,7 +205,18 @@ pub async fn spawn(cfg: CompanionConfig) -> Result<CompanionHandle, CompanionErr
         tracing::info!("{}: {n} parameters loaded", p.display());
     }
     let observer = build_observer(cfg.observer, &set, &cfg.vehicle, &cfg.gains)?;
-    let core = Core::new(cfg.core.clone(), set, observer)?;
+    let mut core = Core::new(cfg.core.clone(), set, observer)?;
+    // the switching law's A_0 from the observer model's linearisation at SPD_CRUISE (eq. 1–2)
+    match vehicle_file::VehicleFile::load(&cfg.vehicle).map_err(|e| e.to_string()).and_then(|vf| {
+        crate::model::ObserverModel::from_vehicle(&vf).map_err(|e| e.to_string())
+    }) {
+        Ok(model) => {
+            let u0 = crate::params::get_decimal(core.params(), crate::params::P::SPD_CRUISE);
+            let a0 = crate::speed::switching::closed_loop_from_model(&model, &crate::speed::LinearPlant::default(), u0);
+            core = core.with_speed_closed_loop(a0)?;
+        }
+        Err(e) => tracing::warn!("switching law: observer model unavailable ({e}); A_0 of the default LinearPlant"),
+    }
     let tlog = match &cfg.tlog {
         Some(p) => Some(create_tlog(p)?),
         None => None,

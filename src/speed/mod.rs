@@ -25,7 +25,7 @@ pub mod vertical;
 
 pub use params::SpeedParams;
 pub use pid::{AntiWindup, Pid, PidOutput};
-pub use switching::{LinearPlant, Mat5, SwitchingError, SwitchingLaw, Vec5};
+pub use switching::{LinearPlant, Mat5, SwitchRule, SwitchingError, SwitchingLaw, Vec5};
 
 /// The state estimate the speed module needs (from the observer; θ from ATTITUDE). Body frame,
 /// NED conventions: θ > 0 nose up, w > 0 down the body z axis.
@@ -163,13 +163,38 @@ pub struct SpeedController {
 }
 
 impl SpeedController {
-    /// A controller with the default [`LinearPlant`] for the switching law.
+    /// A controller whose switching law follows the decomposition reading of (22)–(27)
+    /// ([`switching`] module docs) around the closed loop of the default [`LinearPlant`] at
+    /// SPD_CRUISE. The companion uses [`with_closed_loop`](Self::with_closed_loop) with the observer
+    /// model's linearisation instead ([`switching::closed_loop_from_model`]).
     pub fn new(params: SpeedParams, kind: StrategyKind) -> Result<Self, SpeedError> {
-        Self::with_plant(params, kind, &LinearPlant::default())
+        let a0 = LinearPlant::default().closed_loop(params.spd_cruise_mps);
+        Self::with_closed_loop(params, kind, &a0)
     }
 
-    /// A controller whose switching matrices A_i come from `plant`
-    /// ([`switching::strategy_matrices`]). Fails on invalid parameters or when A_0 is not Hurwitz.
+    /// The decomposition reading around a given closed loop A_0 (SI χ coordinates): A_i =
+    /// [`switching::decomposed_matrices`], forms on χ̃ = χ ./ [`switching::chi_scale`], the rule
+    /// `sw_rule` with the tie band `sw_tie`. Fails on invalid parameters or when A_0 is not Hurwitz.
+    pub fn with_closed_loop(params: SpeedParams, kind: StrategyKind, a0: &Mat5) -> Result<Self, SpeedError> {
+        params.validate()?;
+        let law = match kind {
+            StrategyKind::Switching => {
+                let w = [params.w_lever, params.w_vertical, params.w_kept];
+                let scale = switching::chi_scale(&params);
+                Some(
+                    SwitchingLaw::new(switching::decomposed_matrices(a0, &scale, w), w, params.dwell_s)?
+                        .with_scale(scale)?
+                        .with_rule(switching::SwitchRule::from_param(params.sw_rule), params.sw_tie)?,
+                )
+            }
+            _ => None,
+        };
+        Self::build(params, kind, law)
+    }
+
+    /// The earlier, rejected reading (kept for comparison and its tests): A_i from `plant` with each
+    /// strategy's f-slope closed through the speed dependence of its plane
+    /// ([`switching::strategy_matrices`]), χ unscaled, (27) as printed, no tie band.
     pub fn with_plant(params: SpeedParams, kind: StrategyKind, plant: &LinearPlant) -> Result<Self, SpeedError> {
         params.validate()?;
         let law = match kind {
@@ -183,10 +208,12 @@ impl SpeedController {
         Self::build(params, kind, law)
     }
 
-    /// A switching controller from explicit A_i (e.g. the observer model's linearisation).
+    /// A switching controller from explicit A_i (unscaled χ), with the rule `sw_rule` and the tie
+    /// band `sw_tie` of `params`.
     pub fn with_matrices(params: SpeedParams, a: [Mat5; switching::N_STRATEGIES]) -> Result<Self, SpeedError> {
         params.validate()?;
-        let law = SwitchingLaw::new(a, [params.w_lever, params.w_vertical, params.w_kept], params.dwell_s)?;
+        let law = SwitchingLaw::new(a, [params.w_lever, params.w_vertical, params.w_kept], params.dwell_s)?
+            .with_rule(switching::SwitchRule::from_param(params.sw_rule), params.sw_tie)?;
         Self::build(params, StrategyKind::Switching, Some(law))
     }
 

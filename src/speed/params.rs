@@ -80,6 +80,20 @@ pub struct SpeedParams {
     /// Largest dt accepted by one tick, in s; a larger gap is integrated as this value (after a
     /// dropout we do not integrate seconds of stale error at once). Range [0.001, 5], default 0.5.
     pub max_dt_s: f64,
+    /// Switching rule (`SPD_SW_RULE`): 0 = (27) as printed (leave σ only when χᵀQ_σχ > 0),
+    /// 1 = min-projection (argmin at every tick, subject to the dwell time). Range [0, 1], default 1:
+    /// under the decomposition reading ([`crate::speed::switching`]) each Q_i is ≤ 0, so the printed
+    /// (27) never fires and would keep σ(t0) all mission.
+    pub sw_rule: f64,
+    /// Tie band of the argmin (26) (`SPD_SW_TIE`), in units of the forms χ̃ᵀQ_iχ̃: forms within this
+    /// of the minimum count as equal and go to the lowest σ. Range [0, 100], default 3 = the form
+    /// −|χ̃_i|²/w_i of a plane at one design scale (|χ̃_i| = 1) with w_i = 1/3: a plane must be excited
+    /// beyond its design scale before it takes σ from a lower-numbered strategy.
+    pub sw_tie: f64,
+    /// Scale of the speed error û − u_com in χ̃ (`SPD_SW_ESCALE`), m/s. Range [0.01, 2], default 0.1:
+    /// the kept strategy takes over when the vehicle lags its command by more than ~0.1 m/s (the
+    /// thruster bound of §4.3) and that lag dominates the other planes.
+    pub sw_e_scale_mps: f64,
 }
 
 impl Default for SpeedParams {
@@ -109,13 +123,16 @@ impl Default for SpeedParams {
             w_vertical: 1.0 / 3.0,
             w_kept: 1.0 / 3.0,
             max_dt_s: 0.5,
+            sw_rule: 1.0,
+            sw_tie: 3.0,
+            sw_e_scale_mps: 0.1,
         }
     }
 }
 
 impl SpeedParams {
     /// (name, value, min, max) of every field, for range checks and the later parameter table.
-    pub fn ranges(&self) -> [(&'static str, f64, f64, f64); 24] {
+    pub fn ranges(&self) -> [(&'static str, f64, f64, f64); 27] {
         [
             ("k1_mps2", self.k1_mps2, 0.0, 1.0),
             ("k2_mps2", self.k2_mps2, 0.0, 1.0),
@@ -141,6 +158,9 @@ impl SpeedParams {
             ("w_vertical", self.w_vertical, 0.0, 1.0),
             ("w_kept", self.w_kept, 0.0, 1.0),
             ("max_dt_s", self.max_dt_s, 0.001, 5.0),
+            ("sw_rule", self.sw_rule, 0.0, 1.0),
+            ("sw_tie", self.sw_tie, 0.0, 100.0),
+            ("sw_e_scale_mps", self.sw_e_scale_mps, 0.01, 2.0),
         ]
     }
 

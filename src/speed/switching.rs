@@ -1,25 +1,79 @@
 //! Eq. (22)–(27): the switching law, read as Sun (2009) min-projection switching (DESIGN §3.9).
 //!
-//! - (22) u_com(t+1) = A_σ χ(t) does not type-check (A_i ∈ R^{n×n}). OUR reading: each strategy i
-//!   has a linearised closed-loop matrix A_i for χ = [û − u_com, ŵ, q̂, r̂, θ̂] (error coordinates:
-//!   speed error, and the deviations of heave, pitch rate, yaw rate and pitch from straight-and-level
-//!   flight; SI units: m/s, m/s, rad/s, rad/s, rad). The switching law only picks σ; u_com itself is
-//!   moved by the active strategy's increment (13) / (17) / (20).
-//! - (23) A_0 = Σ w_i A_i. The paper claims A_0 is Hurwitz whenever every A_i is; that is **false in
+//! ## OUR reading (in force): the decomposition reading
+//! The companion builds the law with [`closed_loop_from_model`] + [`decomposed_matrices`]
+//! ([`crate::speed::SpeedController::with_closed_loop`]); `SpeedController::new` does the same
+//! around the default [`LinearPlant`]'s closed loop.
+//!
+//! - (22) does not type-check (A_i ∈ R^{n×n}, u_com scalar). The switching system's state is
+//!   χ = [û − u_com, ŵ, q̂, r̂, θ̂]; the law only picks σ, u_com is moved by the active strategy's
+//!   increment (13) / (17) / (20).
+//! - (23) "w_i is the weight of subsystem A_i in the whole system": the **whole system A_0 is the
+//!   vehicle's linearised closed loop** (the observer model of eq. 1–2 at trim u = SPD_CRUISE with
+//!   the fin loops, restoring moment and speed loop closed: [`closed_loop_from_model`]), and the
+//!   subsystem of strategy i is the part of it that acts on "the states involved" in that strategy
+//!   (§4.1: speed, sway, yaw; §4.2: u, w, q and θ̂; §4.3: the speed against its bound):
+//!   A_i = Ã_0·Π_i / w_i ([`PLANES`], [`decomposed_matrices`]), so that (23) holds **exactly**.
+//! - χ is taken in the strategies' own error scales, χ̃ = χ ./ [`chi_scale`] (speed error /
+//!   `SPD_SW_ESCALE`, ŵ / ε2, q̂ / bell width, r̂ / k, θ̂ / θ bound): (24)'s −I presupposes
+//!   commensurate coordinates, and SI units would let θ in rad outweigh r in rad/s by ~10.
+//! - (24)–(25) unchanged: Ã_0ᵀP + PÃ_0 = −I, Q_i = A_iᵀP + PA_i. For χ̃ inside plane i the forms are
+//!   exactly χ̃ᵀQ_iχ̃ = −|χ̃|²/w_i and χ̃ᵀQ_jχ̃ = 0 for j ≠ i (up to the small inter-plane coupling
+//!   of A_0): **the argmin picks the strategy whose own states are most excited relative to their
+//!   design scales** — the paper's remark after (27) that the minimum form "represents the maximum
+//!   weight of speed control subsystem". Σ w_i Q_i = −I still gives min_i χ̃ᵀQ_iχ̃ ≤ −|χ̃|².
+//! - (26) with a **tie band** `SPD_SW_TIE` (default 3 = one design scale at w = 1/3): forms within
+//!   it of the minimum are "multiple minimum indicators" and go to the lowest σ. Straight and level
+//!   (nothing excited) therefore gives σ = 1, the lever strategy, whose f1(|r̂| < k) > 0 accelerates
+//!   — §4.1's "if AUV is sailing direct … accelerating" — until (20) keeps u_com at u_max.
+//! - (27): every Q_i of this reading is negative **semi**definite (test
+//!   `observer_model_closed_loop_and_q_definiteness`: eigenvalues Q_1 {−3, 0, 0, 0, 0},
+//!   Q_2 {−3.0006, −3, −3, 0, +0.0006}, Q_3 {−3.0006, 0, 0, 0, +0.0006}), so the printed instant
+//!   rule "leave σ when χᵀQ_σχ > 0" essentially never fires and σ(t0) would absorb. We therefore
+//!   use the **min-projection rule** of Sun (2009) — σ = argmin re-evaluated at every tick — with the
+//!   dwell time (`SPD_DWELL`) bounding the rate (`SPD_SW_RULE` = 1, default; 0 restores the printed
+//!   (27)). Net behaviour on hand-made χ (test `decomposition_reading_selects_by_plane`): turn →
+//!   lever, dive entry / steady dive / levelling → vertical, straight → lever (tie), speed lag
+//!   > ~0.1 m/s dominating → kept.
+//!
+//! ## Rejected readings
+//! 1. **Each A_i = the plant's closed loop with strategy i's f-slope closed through the speed
+//!    dependence of its plane** ([`LinearPlant`], [`strategy_matrices`], below; still reachable via
+//!    `SpeedController::with_plant`). Physically the most literal, but a speed change alters yaw or
+//!    pitch damping by ~1 % (b·κ ≈ 0.005 against a yaw damping of ~0.8 1/s), while it creates speed
+//!    error that P charges for; all three Q_i come out nearly equal and (Q_1, Q_3) negative definite
+//!    (eigenvalues Q_1 −1.98 … −0.59, Q_2 −1.77 … +0.95, Q_3 −1.99 … −0.62). Under the printed (27)
+//!    they absorb σ (the previous demo: σ = 3 all mission, bit-identical to the PID baseline); under
+//!    min-projection the own-plane strategy is *not* picked for its own plane (test
+//!    `own_plane_coupling_raises_own_form`). Replacing [`LinearPlant`] by the observer model's
+//!    Jacobian is not expected to change this (not run as a separate design): at straight-and-level
+//!    trim f1's |r| and f2's θ-bounds / sign(ŵ) have no linear term, and at f1's design point the
+//!    coupling b = −N_r·r0 uses the same NPS derivative N_r as [`LinearPlant`] (the observer-model
+//!    closed loop's yaw pole, −0.71 1/s, is within 15 % of [`LinearPlant`]'s −0.81 1/s).
+//! 2. **Min-projection alone with well-built A_i of reading 1**: selects by margins of a few per
+//!    cent of the forms, i.e. by sensor noise, and in the wrong planes (see 1).
+//! 3. **The printed (27) with the decomposition**: absorbing (Q_i ≤ 0, above).
+//!
+//! What the decomposition reading gives up: the A_i are not the closed loops "under strategy i"
+//! (each is singular, not Hurwitz as (23) assumes — the min-projection theory needs only A_0
+//! Hurwitz), and the vehicle physics enters the forms only through the inter-plane coupling of A_0;
+//! the law is in effect "σ = the strategy whose plane is most excited", written in the paper's
+//! Lyapunov form. The remaining details of the machinery:
+//!
+//! - (23) The paper claims A_0 is Hurwitz whenever every A_i is; that is **false in
 //!   general** (see the test `hurwitz_subsystems_with_unstable_average`). We check A_0 (eigenvalues
 //!   by a Schur decomposition, and independently P > 0) and refuse to build the law with a typed
 //!   [`SwitchingError::AverageNotHurwitz`] when it is not: without a Hurwitz A_0, (24) has no P > 0,
 //!   min_i χᵀQ_iχ < 0 is no longer guaranteed and the rule loses its meaning. The controller then
-//!   fails to construct; the caller may fall back to the `pid` baseline and must say so.
+//!   fails to construct; the caller may fall back to the `pid` baseline and must say so. (Under the
+//!   decomposition reading a weight w_i = 0 leaves plane i out of A_0 and is refused this way.)
 //! - (24) A_0ᵀP + PA_0 = −I, solved by the Kronecker form (I⊗A_0ᵀ + A_0ᵀ⊗I)·vec P = −vec I
 //!   (25×25 LU); P is symmetrised, the residual is checked (< 1e-8 relative) and P > 0 by Cholesky.
-//! - (25) Q_i = A_iᵀP + PA_i. Because Σ w_i Q_i = −I, min_i χᵀQ_iχ ≤ −|χ|² < 0 for χ ≠ 0.
-//! - (26) σ(t0) = argmin_i χᵀQ_iχ, ties → the lowest index.
-//! - (27) stay on σ until χᵀQ_σχ > 0, then switch to the argmin. "i = 1, …, 6" after (27) is read
-//!   as i = 1, 2, 3. Added: a **dwell time** — no switch until `dwell_s` has passed since the last
-//!   one (time accumulated from the caller's dt) — bounds the switching rate; switches are counted.
+//! - (26) ties → the lowest index. "i = 1, …, 6" after (27) is read as i = 1, 2, 3. The **dwell
+//!   time** — no switch until `dwell_s` has passed since the last one (time accumulated from the
+//!   caller's dt) — bounds the switching rate; switches are counted.
 //!
-//! ## Where the A_i come from ([`LinearPlant`], [`strategy_matrices`])
+//! ## Rejected reading 1 in detail: where its A_i come from ([`LinearPlant`], [`strategy_matrices`])
 //! A decoupled linear model of surge, heave/pitch and yaw near straight-and-level flight, with the
 //! vehicle's own pitch-hold and yaw-rate loops closed, evaluated at each strategy's nominal speed
 //! (hydrodynamic damping and the Munk moment scale with u, fin authority with u²):
@@ -45,7 +99,7 @@
 //! a plane's strategy for its own plane (straight and level: ties → σ = 1, lever; a scripted dive
 //! stays on σ = 1). The forms differ by only a few per cent, so the choice is weakly determined:
 //! the law, the Hurwitz check, P, the Q_i, the instants and the dwell time are implemented and
-//! tested as specified, but the A_i need the real linearisation before σ means much.
+//! tested as specified, but σ means little with these A_i — hence the decomposition reading above.
 
 use nalgebra::{DMatrix, DVector, SMatrix, SVector, Schur};
 
@@ -86,9 +140,12 @@ pub enum SwitchingError {
     /// Dwell time negative or not finite.
     #[error("dwell time must be finite and ≥ 0")]
     BadDwell,
-    /// A matrix entry is not finite.
-    #[error("a matrix A_i has a non-finite entry")]
+    /// A matrix entry (or a χ scale) is not finite.
+    #[error("a matrix A_i or a scale of χ has a non-finite (or non-positive scale) entry")]
     NonFinite,
+    /// Tie band negative or not finite.
+    #[error("tie band must be finite and ≥ 0")]
+    BadTie,
 }
 
 /// Linear surge/heave/pitch/yaw model used to build the A_i (see the module docs for the
@@ -221,6 +278,103 @@ fn couple(mut a: Mat5, j: usize, kappa: f64, b_j: f64) -> Mat5 {
     a
 }
 
+/// The planes of χ = [û − u_com, ŵ, q̂, r̂, θ̂] each strategy is driven by (§4.1–4.3, "the states
+/// involved"): lever plane → r̂ (f1 depends on r̂ only, DESIGN §3.7; v̂ is not in χ), vertical plane
+/// → ŵ, q̂, θ̂ (f2), speed kept → the speed error (21). They partition χ.
+pub const PLANES: [[bool; 5]; N_STRATEGIES] = [
+    [false, false, false, true, false],
+    [false, true, true, false, true],
+    [true, false, false, false, false],
+];
+
+/// The scale of each χ component, from the strategies' own design constants (the "error
+/// coordinates relative to each strategy's target" of the decomposition reading): speed error
+/// `SPD_SW_ESCALE`; ŵ: ε2 (|ŵ| > ε2 is (18)'s "manoeuvring vertically"); q̂: the bell width of (18);
+/// r̂: k = m/2 (where f1 changes sign, (14)); θ̂: the larger pitch bound |θ_min|, θ_max. SI units
+/// (m/s, m/s, rad/s, rad/s, rad).
+pub fn chi_scale(p: &SpeedParams) -> Vec5 {
+    Vec5::from([
+        p.sw_e_scale_mps,
+        p.eps2_mps.max(1e-3),
+        p.bell_width_dps.to_radians(),
+        (0.5 * p.m_yaw_dps).to_radians(),
+        p.theta_min_deg.abs().max(p.theta_max_deg).max(1.0).to_radians(),
+    ])
+}
+
+/// The decomposition reading of (22)–(23) (module docs): A_i = Ã_0·Π_i / w_i, with Ã_0 = S⁻¹A_0S
+/// the closed loop `a0_si` (SI χ coordinates) in the scaled coordinates χ̃ = S⁻¹χ, S = diag(`scale`),
+/// and Π_i the projector on strategy i's plane ([`PLANES`]). Then Σ w_i A_i = Ã_0 exactly, and for χ̃
+/// inside plane i, χ̃ᵀQ_iχ̃ = −|χ̃|²/w_i while the other strategies' forms are 0 (up to the
+/// inter-plane coupling of A_0). A strategy with w_i = 0 gets A_i = Ã_0·Π_i: it drops out of A_0,
+/// which is then singular, and [`SwitchingLaw::new`] refuses it (A_0 not Hurwitz).
+pub fn decomposed_matrices(a0_si: &Mat5, scale: &Vec5, weights: [f64; N_STRATEGIES]) -> [Mat5; N_STRATEGIES] {
+    let s = Mat5::from_diagonal(scale);
+    let s_inv = Mat5::from_diagonal(&scale.map(|x| 1.0 / x));
+    let a0 = s_inv * a0_si * s;
+    std::array::from_fn(|i| {
+        let pi = Mat5::from_diagonal(&Vec5::from_fn(|k, _| if PLANES[i][k] { 1.0 } else { 0.0 }));
+        let w = if weights[i] > 0.0 { weights[i] } else { 1.0 };
+        a0 * pi / w
+    })
+}
+
+/// The closed loop near straight and level flight at `u0_mps`, in the SI coordinates of χ, from
+/// the observer's model (eq. 1–2, [`crate::model::ObserverModel`]): the Jacobian of ẋ = A(x)x + D(x)τ
+/// at [`ObserverModel::trim`](crate::model::ObserverModel::trim) (central differences), closed with
+/// what that model does not contain and the SITL vehicle has: the fin loops δs = −s·(k_θθ + k_q q),
+/// δr = −s·k_r r (gains of `plant`, the sign s of each fin's moment taken from D so that the loops
+/// stabilise), the restoring pitch stiffness m_θ of `plant` (the model has no restoring forces),
+/// θ̇ = q, and the speed loop χ̇_1 = −ω_u χ_1 (the PID, `plant.speed_bandwidth_rps`, replaces the
+/// model's surge row on the diagonal). Sway v is not in χ; it is eliminated quasi-statically
+/// (v̇ = 0, a Schur complement).
+pub fn closed_loop_from_model(model: &crate::model::ObserverModel, plant: &LinearPlant, u0_mps: f64) -> Mat5 {
+    use nalgebra::Matrix6;
+    let (x0, tau0) = model.trim(u0_mps);
+    let h = 1e-6;
+    let mut jx = nalgebra::Matrix5::<f64>::zeros();
+    for k in 0..5 {
+        let mut xp = x0;
+        let mut xm = x0;
+        xp[k] += h;
+        xm[k] -= h;
+        jx.set_column(k, &((model.f(&xp, &tau0) - model.f(&xm, &tau0)) / (2.0 * h)));
+    }
+    let mut jt = SMatrix::<f64, 5, 3>::zeros();
+    for k in 0..3 {
+        let mut tp = tau0;
+        let mut tm = tau0;
+        tp[k] += h;
+        tm[k] -= h;
+        jt.set_column(k, &((model.f(&x0, &tp) - model.f(&x0, &tm)) / (2.0 * h)));
+    }
+    // fin loops: pitch moment of δs (row q = 3, column 2), yaw moment of δr (row r = 4, column 1)
+    let s_s = jt[(3, 2)].signum();
+    let s_r = jt[(4, 1)].signum();
+    // 6-state closed loop over z = [u, v, w, q, r, θ]
+    let mut m = Matrix6::<f64>::zeros();
+    for i in 0..5 {
+        for j in 0..5 {
+            m[(i, j)] = jx[(i, j)];
+        }
+    }
+    for i in 0..5 {
+        m[(i, 3)] += jt[(i, 2)] * (-s_s * plant.k_q_s);
+        m[(i, 5)] += jt[(i, 2)] * (-s_s * plant.k_theta);
+        m[(i, 4)] += jt[(i, 1)] * (-s_r * plant.k_r_s);
+    }
+    m[(3, 5)] -= plant.m_theta_ps2;
+    m[(5, 3)] = 1.0;
+    m[(0, 0)] = -plant.speed_bandwidth_rps;
+    // eliminate v (index 1): A = M_oo − M_ov·M_vo / M_vv
+    let keep = [0usize, 2, 3, 4, 5];
+    let mvv = m[(1, 1)];
+    Mat5::from_fn(|i, j| {
+        let (a, b) = (keep[i], keep[j]);
+        if mvv.abs() > 1e-12 { m[(a, b)] - m[(a, 1)] * m[(1, b)] / mvv } else { m[(a, b)] }
+    })
+}
+
 /// Largest real part of the eigenvalues of `a` (Schur decomposition with an iteration bound).
 pub fn max_real_eigenvalue(a: &Mat5) -> Result<f64, SwitchingError> {
     let schur = Schur::try_new(*a, 1e-12, 10_000).ok_or(SwitchingError::EigenvaluesFailed)?;
@@ -261,9 +415,31 @@ pub struct SwitchingLaw {
     a0_max_real: f64,
     subsystem_max_real: [f64; N_STRATEGIES],
     dwell_s: f64,
+    rule: SwitchRule,
+    tie: f64,
+    scale: Vec5,
     sigma: Option<usize>,
     since_switch_s: f64,
     switches: u64,
+}
+
+/// When σ may change ((27) or the min-projection rule; see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum SwitchRule {
+    /// (27) as printed: leave σ only when χᵀQ_σχ > 0, then take the argmin (26).
+    #[default]
+    FirstPositive,
+    /// Sun (2009) min-projection: σ = argmin_i χᵀQ_iχ re-evaluated at every tick (subject to the
+    /// dwell time).
+    MinProjection,
+}
+
+impl SwitchRule {
+    /// 0 → [`FirstPositive`](Self::FirstPositive), anything ≥ 0.5 → [`MinProjection`](Self::MinProjection)
+    /// (the `SPD_SW_RULE` parameter).
+    pub fn from_param(v: f64) -> Self {
+        if v >= 0.5 { SwitchRule::MinProjection } else { SwitchRule::FirstPositive }
+    }
 }
 
 impl SwitchingLaw {
@@ -305,6 +481,9 @@ impl SwitchingLaw {
             a0_max_real,
             subsystem_max_real,
             dwell_s,
+            rule: SwitchRule::FirstPositive,
+            tie: 0.0,
+            scale: Vec5::repeat(1.0),
             sigma: None,
             since_switch_s: 0.0,
             switches: 0,
@@ -322,16 +501,63 @@ impl SwitchingLaw {
             a0_max_real: f64::NAN,
             subsystem_max_real: [f64::NAN; N_STRATEGIES],
             dwell_s,
+            rule: SwitchRule::FirstPositive,
+            tie: 0.0,
+            scale: Vec5::repeat(1.0),
             sigma: None,
             since_switch_s: 0.0,
             switches: 0,
         }
     }
 
-    /// χᵀQ_iχ for every strategy (25).
+    /// The rule for the switching instants and the tie band: forms within `tie` of the minimum
+    /// count as equal, and equal forms go to the lowest index ((26): "if there are multiple minimum
+    /// indicators, then it is the minimum number of subsystem"). `tie` = 0 is the exact argmin.
+    pub fn with_rule(mut self, rule: SwitchRule, tie: f64) -> Result<Self, SwitchingError> {
+        if !tie.is_finite() || tie < 0.0 {
+            return Err(SwitchingError::BadTie);
+        }
+        self.rule = rule;
+        self.tie = tie;
+        Ok(self)
+    }
+
+    /// Forms are evaluated on χ̃ = χ ./ `scale` (the A_i are then in those coordinates; see
+    /// [`decomposed_matrices`]). Every entry must be finite and > 0.
+    pub fn with_scale(mut self, scale: Vec5) -> Result<Self, SwitchingError> {
+        if scale.iter().any(|s| !s.is_finite() || *s <= 0.0) {
+            return Err(SwitchingError::NonFinite);
+        }
+        self.scale = scale;
+        Ok(self)
+    }
+
+    /// The rule in force.
+    pub fn rule(&self) -> SwitchRule {
+        self.rule
+    }
+    /// The tie band of the argmin.
+    pub fn tie(&self) -> f64 {
+        self.tie
+    }
+    /// The scale of χ (χ̃ = χ ./ scale).
+    pub fn scale(&self) -> &Vec5 {
+        &self.scale
+    }
+
+    /// χ̃ᵀQ_iχ̃ for every strategy (25), χ̃ = χ ./ scale (scale = 1 unless [`with_scale`](Self::with_scale)).
     #[inline]
     pub fn forms(&self, chi: &Vec5) -> [f64; N_STRATEGIES] {
-        self.q.map(|qi| chi.dot(&(qi * chi)))
+        let c = chi.component_div(&self.scale);
+        self.q.map(|qi| c.dot(&(qi * c)))
+    }
+
+    /// argmin with a tie band: the lowest index whose form is within `tie` of the minimum.
+    #[inline]
+    pub fn argmin_tie(forms: &[f64; N_STRATEGIES], tie: f64) -> usize {
+        let best = Self::argmin(forms);
+        let m = forms[best];
+        (0..N_STRATEGIES).find(|&i| forms[i] <= m + tie).unwrap_or(best)
     }
 
     /// argmin of (26); ties go to the lowest index. NaN forms never win.
@@ -347,21 +573,26 @@ impl SwitchingLaw {
     }
 
     /// One step of (26)/(27) with the dwell time: returns (σ, switched). The first call picks
-    /// σ(t0) by (26) (not a switch). Later, σ changes only if χᵀQ_σχ > 0, the dwell time has
-    /// elapsed, and the argmin differs from σ.
+    /// σ(t0) by (26) (not a switch). Later, σ changes only if the dwell time has elapsed, the
+    /// argmin (with the tie band) differs from σ, and — under [`SwitchRule::FirstPositive`] —
+    /// χᵀQ_σχ > 0.
     pub fn step(&mut self, chi: &Vec5, dt_s: f64) -> (usize, bool) {
         let forms = self.forms(chi);
         match self.sigma {
             None => {
-                let s = Self::argmin(&forms);
+                let s = Self::argmin_tie(&forms, self.tie);
                 self.sigma = Some(s);
                 self.since_switch_s = 0.0;
                 (s, false)
             }
             Some(s) => {
                 self.since_switch_s += dt_s;
-                if forms[s] > 0.0 && self.since_switch_s >= self.dwell_s {
-                    let next = Self::argmin(&forms);
+                let instant = match self.rule {
+                    SwitchRule::FirstPositive => forms[s] > 0.0,
+                    SwitchRule::MinProjection => true,
+                };
+                if instant && self.since_switch_s >= self.dwell_s {
+                    let next = Self::argmin_tie(&forms, self.tie);
                     if next != s {
                         self.sigma = Some(next);
                         self.since_switch_s = 0.0;

@@ -38,7 +38,7 @@ fn straight_level_goes_to_u_max_and_stays() {
 fn forced(i: usize) -> SpeedController {
     let mut w = [0.0; 3];
     w[i] = 1.0;
-    let p = SpeedParams { w_lever: w[0], w_vertical: w[1], w_kept: w[2], dwell_s: 0.0, ..Default::default() };
+    let p = SpeedParams { w_lever: w[0], w_vertical: w[1], w_kept: w[2], dwell_s: 0.0, sw_tie: 0.0, ..Default::default() };
     let good = LinearPlant::default().closed_loop(2.0);
     let bad = good + Mat5::identity() * 5.0;
     let mut a = [bad; 3];
@@ -181,4 +181,105 @@ fn dive_profile_uses_the_switching_law() {
     // dwell bounds the rate: at most one switch per dwell time
     assert!(c.switches() as f64 <= 90.0 / c.params().dwell_s + 1.0);
     assert!(outs.iter().all(|o| (1.8..=2.5).contains(&o.u_com_mps)));
+}
+
+// ---- the decomposition reading of (22)–(27) with the observer model's A_0 ----
+
+fn observer_a0() -> Mat5 {
+    let vf = vehicle_file::VehicleFile::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/vehicles/nps_auv.toml"))
+        .expect("vehicle file");
+    let model = crate::model::ObserverModel::from_vehicle(&vf).expect("observer model");
+    switching::closed_loop_from_model(&model, &LinearPlant::default(), 2.0)
+}
+
+fn sym_eigs(q: &Mat5) -> Vec<f64> {
+    let mut e: Vec<f64> = q.symmetric_eigenvalues().iter().copied().collect();
+    e.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    e
+}
+
+/// The observer-model A_0 is Hurwitz; with the decomposition A_i = Ã_0Π_i/w_i every Q_i is
+/// negative semidefinite (negative on its own plane, ≈ 0 elsewhere): the printed (27) would never
+/// fire. Printed numbers are quoted in the README results.
+#[test]
+fn observer_model_closed_loop_and_q_definiteness() {
+    let a0 = observer_a0();
+    let re = switching::max_real_eigenvalue(&a0).unwrap();
+    println!("A_0 (observer model at 2 m/s, SI chi):\n{a0:.4}max Re lambda(A_0) = {re:.4}");
+    assert!(re < 0.0);
+    let p = SpeedParams::default();
+    let c = SpeedController::with_closed_loop(p, StrategyKind::Switching, &a0).unwrap();
+    let law = c.law().unwrap();
+    for (i, q) in law.q().iter().enumerate() {
+        let e = sym_eigs(q);
+        println!("Q_{} eigenvalues {:?}", i + 1, e.iter().map(|v| (v * 1e4).round() / 1e4).collect::<Vec<_>>());
+        assert!(e[4] < 0.05, "Q_{} has a clearly positive eigenvalue: {e:?}", i + 1);
+        assert!(e[0] < -1.0);
+    }
+    // the earlier coupled reading, for comparison (all negative definite or nearly)
+    let old = SwitchingLaw::new(switching::strategy_matrices(&LinearPlant::default(), &p), [1.0 / 3.0; 3], 2.0).unwrap();
+    for (i, q) in old.q().iter().enumerate() {
+        println!("coupled reading Q_{} eigenvalues {:?}", i + 1, sym_eigs(q).iter().map(|v| (v * 1e4).round() / 1e4).collect::<Vec<_>>());
+    }
+}
+
+/// Hand-made χ = [û − u_com, ŵ, q̂, r̂, θ̂] (values seen in the demo's truth log): turn → lever,
+/// dive entry / steady dive / levelling → vertical, straight and level → lever (every form within
+/// the tie band: lowest σ, f1 > 0 accelerates to u_max where (20) keeps it), a large speed lag →
+/// kept. Under the printed (27) the same law stays on σ(t0).
+#[test]
+fn decomposition_reading_selects_by_plane() {
+    let d = |x: f64| x.to_radians();
+    let cases: [(&str, [f64; 5], usize); 8] = [
+        ("straight and level", [0.004, 0.002, d(0.03), d(0.02), d(0.1)], 0),
+        ("turn 8 deg/s at depth", [-0.02, -0.03, d(-0.9), d(8.0), d(-0.3)], 0),
+        ("turn 5 deg/s", [0.01, -0.01, d(-0.3), d(5.0), d(0.3)], 0),
+        ("dive entry", [-0.08, -0.067, d(-5.9), 0.0, d(-8.0)], 1),
+        ("steady dive at the bound", [0.0, -0.038, 0.0, 0.0, d(-24.9)], 1),
+        ("levelling off at depth", [0.01, 0.05, d(2.0), 0.0, d(-12.0)], 1),
+        ("speed lag 0.3 m/s", [-0.3, 0.0, 0.0, d(0.1), 0.0], 2),
+        ("speed lag 0.3 m/s in a gentle turn", [-0.3, 0.0, 0.0, d(2.0), 0.0], 2),
+    ];
+    let c = SpeedController::with_closed_loop(SpeedParams::default(), StrategyKind::Switching, &observer_a0()).unwrap();
+    let law = c.law().unwrap();
+    for (name, chi, want) in cases {
+        let f = law.forms(&Vec5::from(chi));
+        let got = SwitchingLaw::argmin_tie(&f, law.tie());
+        println!("{name:36} forms {:?} -> sigma = {}", f.map(|v| (v * 100.0).round() / 100.0), got + 1);
+        assert_eq!(got, want, "{name}: forms {f:?}");
+    }
+    // pure states: the own form is exactly −|χ̃|²/w_i, the others ≈ 0 (inter-plane coupling only)
+    let s = switching::chi_scale(&SpeedParams::default());
+    let f = law.forms(&Vec5::from([0.0, 0.0, 0.0, s[3], 0.0]));
+    assert!((f[0] + 3.0).abs() < 1e-9 && f[1].abs() < 0.1 && f[2].abs() < 0.1, "{f:?}");
+    // the same law under the printed (27): σ(t0) = 1 on a straight start, never left
+    let p27 = SpeedParams { sw_rule: 0.0, ..Default::default() };
+    let mut c27 = SpeedController::with_closed_loop(p27, StrategyKind::Switching, &observer_a0()).unwrap();
+    let mut cm = SpeedController::with_closed_loop(SpeedParams::default(), StrategyKind::Switching, &observer_a0()).unwrap();
+    for (_, chi, _) in cases.iter().cycle().take(8 * 60) {
+        let inp = SpeedInput { u_mps: 2.0 + chi[0], w_mps: chi[1], q_rps: chi[2], r_rps: chi[3], theta_rad: chi[4], v_mps: 0.0 };
+        c27.tick(&inp, 0.5);
+        cm.tick(&inp, 0.5);
+    }
+    println!("printed (27): {} switches; min-projection: {} switches", c27.switches(), cm.switches());
+    assert!(c27.switches() <= 1, "{}", c27.switches());
+    assert!(cm.switches() > 20);
+}
+
+#[test]
+fn scripted_turn_slows_and_straight_recovers_under_the_law() {
+    // straight 30 s, turn at 7 °/s for 20 s, straight 40 s: the law (not forced) picks the lever
+    // plane throughout (turn: its own plane; straight: tie → σ = 1), u_com 2.0 → 2.5 → 1.8 → 2.5.
+    let mut c = SpeedController::with_closed_loop(SpeedParams::default(), StrategyKind::Switching, &observer_a0()).unwrap();
+    let (_, outs) = run(&mut c, 2.0, 90.0, 0.05, |t, u| SpeedInput {
+        u_mps: u,
+        r_rps: if (30.0..50.0).contains(&t) { 7f64.to_radians() } else { 0.0 },
+        ..Default::default()
+    });
+    let at = |t: f64| outs[(t / 0.05) as usize].u_com_mps;
+    assert_eq!(at(29.0), 2.5);
+    assert!(at(49.0) <= 1.8 + 1e-9, "{}", at(49.0));
+    assert_eq!(at(89.0), 2.5);
+    let kept = outs.iter().filter(|o| o.strategy == Strategy::SpeedKept).count();
+    println!("scripted turn: {} switches, {kept} ticks kept", c.switches());
 }
