@@ -7,6 +7,7 @@
 //! | [`params`] | the declarative parameter table ([`ParamDef`]) and its values ([`ParamSet`]), with the same API as `auv-sitl`'s `autopilot::params` (`len, is_empty, def, index_of, get, set`) over any `&'static [ParamDef]` |
 //! | [`parm`] | ArduPilot / MAVProxy `.parm` files (`NAME VALUE`, `#` comments, Mission Planner commas); every error names the line |
 //! | [`param_proto`] | `param_id` encoding (≤ 16 chars, no NUL at exactly 16), PARAM_VALUE building and a small server for PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET |
+//! | [`signing_key`] | MAVLink 2 signing key files (`--signing-key`): 64 hex digits or 32 raw bytes |
 //! | [`tlog`] | MAVProxy-compatible `.tlog` writer and reader (8-byte big-endian µs timestamp + raw frame; the low 2 bits carry a link number) |
 //!
 //! Everything is REAL32 on the wire (see `shared/reference/mavlink-ecosystem.md` §6–§7: integer
@@ -15,9 +16,11 @@
 pub mod param_proto;
 pub mod params;
 pub mod parm;
+pub mod signing_key;
 pub mod tlog;
 
 pub use param_proto::{ParamIdError, ParamReply, decode_param_id, encode_param_id, param_value, serve_param_message};
 pub use params::{ParamDef, ParamError, ParamSet, markdown_table, validate_table};
 pub use parm::{ParmEntry, ParmError, ParmErrorKind, parse_parm};
+pub use signing_key::{parse_signing_key, read_signing_key};
 pub use tlog::{TlogRecord, TlogWriter, read_tlog};

@@ -116,21 +116,7 @@ impl ConnectUrl {
 
 /// Reads a 32-byte signing key: 64 hex digits (whitespace ignored) or exactly 32 raw bytes.
 pub fn load_signing_key(path: &Path) -> Result<[u8; 32], LinkError> {
-    let err = |reason: String| LinkError::SigningKey { path: path.display().to_string(), reason };
-    let bytes = std::fs::read(path).map_err(|e| err(e.to_string()))?;
-    let text: String = String::from_utf8_lossy(&bytes).chars().filter(|c| !c.is_whitespace()).collect();
-    let mut key = [0u8; 32];
-    if text.len() == 64 && text.chars().all(|c| c.is_ascii_hexdigit()) {
-        for (i, k) in key.iter_mut().enumerate() {
-            *k = u8::from_str_radix(&text[2 * i..2 * i + 2], 16).map_err(|e| err(e.to_string()))?;
-        }
-        Ok(key)
-    } else if bytes.len() == 32 {
-        key.copy_from_slice(&bytes);
-        Ok(key)
-    } else {
-        Err(err(format!("expected 64 hex digits or 32 raw bytes, got {} bytes", bytes.len())))
-    }
+    auv_mavlink::read_signing_key(path).map_err(|reason| LinkError::SigningKey { path: path.display().to_string(), reason })
 }
 
 /// What the receive task hands over. `Frame` is the common case and carries the message by value

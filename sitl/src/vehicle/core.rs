@@ -15,6 +15,7 @@ use tokio::sync::mpsc::UnboundedSender;
 
 use super::frame::{Encoder, Frame, LinkStats, bump};
 use super::link::{EndpointId, Inbound};
+use super::signing::{Reject, Signer, Verifier};
 use super::tlog::Tlog;
 use super::{Pace, RunSummary, VehicleConfig, VehicleError};
 use crate::autopilot::{Event, MissionState as ApMissionState, Mode, SpeedSetpoint};
@@ -301,6 +302,9 @@ struct Core {
     last_mission_current: (u16, ApMissionState, usize),
     start_mission: bool,
     initial_mission: Option<Vec<MissionItem>>,
+    verifier: Option<Verifier>,
+    /// Rate limit of the rejection log: (reason, sysid, compid) → last report and frames since.
+    reject_log: BTreeMap<(u8, u8, u8), (Instant, u64)>,
 }
 
 impl Core {
@@ -323,10 +327,16 @@ impl Core {
         let wall_cap = cfg.max_stream_wall_hz.filter(|h| h.is_finite() && *h > 0.0).map(|h| Duration::from_secs_f64(1.0 / h));
         let now = Instant::now();
         let duration_us = cfg.duration_s.map(|s| (s * 1e6) as u64);
+        let mut enc = Encoder::new(cfg.sysid, COMPID);
+        enc.set_signer(cfg.signing.as_ref().map(|s| Signer::new(s.key, s.link_id)));
+        let verifier = cfg.signing.as_ref().map(|s| Verifier::new(s.key, s.allow_unsigned));
+        if let Some(s) = &cfg.signing {
+            tracing::info!("MAVLink 2 signing on: frames sent are signed; unsigned frames {}", if s.allow_unsigned { "accepted" } else { "rejected" });
+        }
         Ok(Core {
             sysid: cfg.sysid,
             sim,
-            enc: Encoder::new(cfg.sysid, COMPID),
+            enc,
             stats,
             rx,
             stop,
@@ -354,6 +364,8 @@ impl Core {
             last_mission_current: (u16::MAX, ApMissionState::Unknown, usize::MAX),
             start_mission: cfg.start_mission,
             initial_mission: cfg.mission,
+            verifier,
+            reject_log: BTreeMap::new(),
         })
     }
 
@@ -644,6 +656,12 @@ impl Core {
             tl.record(t, link, &frame.raw);
         }
         let src = (frame.sysid, frame.compid);
+        if let Some(v) = self.verifier.as_mut()
+            && let Err(why) = v.check(&frame)
+        {
+            self.signature_rejected(why, &frame, ep);
+            return;
+        }
         if src == (self.sysid, COMPID) {
             tracing::debug!("frame claiming our own id {}/{} on endpoint {ep}: ignored", src.0, src.1);
             return;
@@ -698,6 +716,36 @@ impl Core {
         if local {
             self.handle_local(ep, &frame, msg);
         }
+    }
+
+    /// A frame refused by the signing check: counted, logged and sent as STATUSTEXT at most once per 2 s
+    /// of wall time per (reason, source).
+    fn signature_rejected(&mut self, why: Reject, frame: &Frame, ep: EndpointId) {
+        bump(match why {
+            Reject::Unsigned => &self.stats.unsigned_rejected,
+            Reject::BadSignature => &self.stats.bad_signature,
+            Reject::Replay => &self.stats.replay_rejected,
+        });
+        let key = (why as u8, frame.sysid, frame.compid);
+        let now = Instant::now();
+        let e = self.reject_log.entry(key).or_insert((now - Duration::from_secs(3600), 0));
+        e.1 += 1;
+        if now.duration_since(e.0) < Duration::from_secs(2) {
+            return;
+        }
+        let n = e.1;
+        *e = (now, 0);
+        let desc = self.eps.get(&ep).map(|e| e.desc.clone()).unwrap_or_default();
+        tracing::warn!(
+            "signing: rejected {} frame (msg {}) from {}/{} on {desc} ({n} such frame(s) since the last report)",
+            why.as_str(),
+            frame.msgid,
+            frame.sysid,
+            frame.compid
+        );
+        let text = format!("Rejected: {} msg {} from {}/{}", why.as_str(), frame.msgid, frame.sysid, frame.compid);
+        let t: String = text.chars().take(50).collect();
+        self.statustext(4, &t);
     }
 
     fn handle_local(&mut self, ep: EndpointId, frame: &Frame, msg: Option<MavMessage>) {

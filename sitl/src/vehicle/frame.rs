@@ -48,6 +48,14 @@ pub struct LinkStats {
     pub frames_sent: AtomicU64,
     /// Frames forwarded by the router, per destination.
     pub frames_forwarded: AtomicU64,
+    /// With a signing key: unsigned frames (v1, or v2 without the signed flag) rejected before handling
+    /// or routing (not counted under `--allow-unsigned`).
+    pub unsigned_rejected: AtomicU64,
+    /// With a signing key: signed frames whose signature does not match the key.
+    pub bad_signature: AtomicU64,
+    /// With a signing key: correctly signed frames refused by the replay check (timestamp not increasing
+    /// per (link_id, sysid, compid), or a new stream more than 60 s old).
+    pub replay_rejected: AtomicU64,
 }
 
 /// A copy of [`LinkStats`] at one instant.
@@ -63,6 +71,9 @@ pub struct StatsSnapshot {
     pub rejected_inputs: u64,
     pub frames_sent: u64,
     pub frames_forwarded: u64,
+    pub unsigned_rejected: u64,
+    pub bad_signature: u64,
+    pub replay_rejected: u64,
 }
 
 impl LinkStats {
@@ -79,6 +90,9 @@ impl LinkStats {
             rejected_inputs: g(&self.rejected_inputs),
             frames_sent: g(&self.frames_sent),
             frames_forwarded: g(&self.frames_forwarded),
+            unsigned_rejected: g(&self.unsigned_rejected),
+            bad_signature: g(&self.bad_signature),
+            replay_rejected: g(&self.replay_rejected),
         }
     }
 }
@@ -116,6 +130,17 @@ impl Frame {
             p.resize(len, 0);
         }
         p
+    }
+
+    /// The 13-byte v2 signature (link id, 48-bit timestamp, 6-byte value), if the frame is signed.
+    pub fn signature(&self) -> Option<&[u8]> {
+        let end = self.payload_start + self.payload_len + 2;
+        (self.version == MavlinkVersion::V2 && self.raw.len() == end + 13).then(|| &self.raw[end..])
+    }
+
+    /// What the signature covers besides key, link id and timestamp: magic byte to CRC.
+    pub fn signed_part(&self) -> &[u8] {
+        &self.raw[..self.payload_start + self.payload_len + 2]
     }
 
     /// Decode with the common dialect.
@@ -261,17 +286,24 @@ fn scan(data: &[u8], datagram: bool, stats: &LinkStats, out: &mut Vec<Frame>) ->
     i
 }
 
-/// Builds MAVLink 2 frames from this vehicle (sysid/compid fixed, sequence counting).
+/// Builds MAVLink 2 frames from this vehicle (sysid/compid fixed, sequence counting), signed when a
+/// [`super::signing::Signer`] is set.
 #[derive(Debug)]
 pub struct Encoder {
     pub sysid: u8,
     pub compid: u8,
     seq: u8,
+    signer: Option<super::signing::Signer>,
 }
 
 impl Encoder {
     pub fn new(sysid: u8, compid: u8) -> Self {
-        Self { sysid, compid, seq: 0 }
+        Self { sysid, compid, seq: 0, signer: None }
+    }
+
+    /// Every frame from now on is signed (incompat flag 0x01 + 13-byte signature).
+    pub fn set_signer(&mut self, signer: Option<super::signing::Signer>) {
+        self.signer = signer;
     }
 
     /// A v2 frame of `msg`.
@@ -297,10 +329,11 @@ impl Encoder {
     pub fn encode_payload(&mut self, msgid: u32, payload: &[u8]) -> Vec<u8> {
         let len = payload.len().min(MAX_PAYLOAD);
         let mut f = Vec::with_capacity(12 + len);
+        let incompat = if self.signer.is_some() { V2_SIGNED } else { 0 };
         f.extend_from_slice(&[
             STX_V2,
             len as u8,
-            0,
+            incompat,
             0,
             self.seq,
             self.sysid,
@@ -313,6 +346,9 @@ impl Encoder {
         let mut crc = crc_accumulate(0xffff, &f[1..]);
         crc = crc_accumulate(crc, &[MavMessage::extra_crc(msgid)]);
         f.extend_from_slice(&crc.to_le_bytes());
+        if let Some(s) = self.signer.as_mut() {
+            s.sign(&mut f);
+        }
         self.seq = self.seq.wrapping_add(1);
         f
     }

@@ -54,6 +54,28 @@
 //! A GCS on 14550 thus reads and sets the companion's (1, 191) parameters through the vehicle, and the
 //! companion's HEARTBEAT, PARAM_VALUE, STATUSTEXT and NAMED_VALUE_FLOAT reach the GCS.
 //!
+//! # Signing (`--signing-key FILE`, `--allow-unsigned`)
+//! MAVLink 2 message signing with one shared 32-byte key (the file as `auvspeed run --signing-key`
+//! reads it: 64 hex digits, whitespace ignored, or 32 raw bytes; parsed by `auv_mavlink::signing_key`).
+//! Without a key nothing is signed or checked. With a key ([`signing`]):
+//! - every frame the vehicle sends is signed (incompat flag 0x01, 13-byte signature: link_id 0, a
+//!   48-bit timestamp in 10 µs since 2015-01-01 from the **wall** clock, strictly increasing, and the
+//!   first 6 bytes of SHA-256(key ‖ frame from magic byte to CRC ‖ link_id ‖ timestamp)). Forwarded
+//!   frames stay byte for byte as their source signed them;
+//! - every frame received is checked before anything else (before the router learns its source,
+//!   before forwarding, before handling): unsigned frames (MAVLink 1, or v2 without the flag) are
+//!   rejected unless `--allow-unsigned`; signed frames must verify under the key and pass the replay
+//!   check: timestamp strictly greater than the last one of its (link_id, sysid, compid) stream, and a
+//!   new stream at most 60 s older than the newest timestamp seen (own wall clock included, as
+//!   mavlink-core and pymavlink do). Wrongly signed frames are rejected even with `--allow-unsigned`.
+//! - rejections are counted ([`StatsSnapshot::unsigned_rejected`], [`StatsSnapshot::bad_signature`],
+//!   [`StatsSnapshot::replay_rejected`]) and reported at most every 2 s of wall time per (reason, source)
+//!   as a `tracing` warning (with the number of frames since the last report) and a STATUSTEXT such as
+//!   `Rejected: unsigned msg 82 from 1/191` / `Rejected: bad signature ...` / `Rejected: replayed signature ...`.
+//!
+//! A companion streaming unsigned or wrongly signed setpoints is therefore ignored: after SP_TIMEOUT_S
+//! the vehicle falls back to its own speed control ("companion speed setpoints stale" STATUSTEXT).
+//!
 //! # Setpoints (speed authority, see `autopilot`)
 //! - SET_ATTITUDE_TARGET: with type_mask bit 32 (THRUST_BODY_SET) `thrust_body[0]`, otherwise
 //!   (unless bit 64 THROTTLE_IGNORE) `thrust`; normalised −1…1, negative clamped to 0, × 2000 N →
@@ -95,6 +117,7 @@
 
 pub mod frame;
 pub mod link;
+pub mod signing;
 pub mod tlog;
 pub mod wpl;
 
@@ -209,6 +232,29 @@ pub struct RunArgs {
     /// Arm and enter MISSION mode at t = 0 (needs --mission): a run with no network input at all.
     #[arg(long, requires = "mission")]
     pub start_mission: bool,
+    /// MAVLink 2 signing key (64 hex digits or 32 raw bytes, as `auvspeed run --signing-key`): sign
+    /// every frame sent, accept only correctly signed frames.
+    #[arg(long, value_name = "FILE")]
+    pub signing_key: Option<PathBuf>,
+    /// With --signing-key: accept unsigned frames too (wrongly signed ones are still rejected).
+    #[arg(long, requires = "signing_key")]
+    pub allow_unsigned: bool,
+}
+
+/// MAVLink 2 signing of a vehicle (see "Signing" in the module docs).
+#[derive(Clone)]
+pub struct SigningCfg {
+    pub key: [u8; 32],
+    /// Accept unsigned frames (signed ones must still verify).
+    pub allow_unsigned: bool,
+    /// link_id of the vehicle's own signatures.
+    pub link_id: u8,
+}
+
+impl std::fmt::Debug for SigningCfg {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SigningCfg").field("allow_unsigned", &self.allow_unsigned).field("link_id", &self.link_id).finish_non_exhaustive()
+    }
 }
 
 /// Everything [`spawn`] needs.
@@ -230,6 +276,8 @@ pub struct VehicleConfig {
     /// Upper bound on each stream's rate in wall time (`None`: unbounded). Defaults to 50 Hz under
     /// `Pace::Max`, none otherwise.
     pub max_stream_wall_hz: Option<f64>,
+    /// MAVLink 2 signing (`None`: nothing signed, nothing checked).
+    pub signing: Option<SigningCfg>,
 }
 
 impl VehicleConfig {
@@ -247,6 +295,7 @@ impl VehicleConfig {
             mission: None,
             start_mission: false,
             max_stream_wall_hz: None,
+            signing: None,
         }
     }
 
@@ -309,6 +358,10 @@ impl RunArgs {
         cfg.mission = mission;
         cfg.start_mission = self.start_mission;
         cfg.max_stream_wall_hz = if pace == Pace::Max { Some(50.0) } else { None };
+        if let Some(p) = &self.signing_key {
+            let key = auv_mavlink::read_signing_key(p).map_err(|e| VehicleError::Config(format!("--signing-key {}: {e}", p.display())))?;
+            cfg.signing = Some(SigningCfg { key, allow_unsigned: self.allow_unsigned, link_id: 0 });
+        }
         Ok(cfg)
     }
 }

@@ -35,6 +35,41 @@ pub struct Client {
     stats: LinkStats,
     queue: std::collections::VecDeque<Frame>,
     buf: Vec<u8>,
+    /// When set, every frame sent is signed with the mavlink crate's own signing (not the vehicle's code).
+    pub signing: Option<mavlink::SigningData>,
+}
+
+/// Signing data as a MAVLink client would set it up (`MavConnection::setup_signing`).
+pub fn signing_data(key: [u8; 32], link_id: u8) -> mavlink::SigningData {
+    mavlink::SigningData::from_config(mavlink::SigningConfig::new(key, link_id, true, false))
+}
+
+/// Signs an unsigned v2 frame (as our `Encoder` builds it) with the mavlink crate: set the signed
+/// flag, redo the CRC, let `SigningData::sign_message` fill the 13-byte signature.
+pub fn mavlink_sign(sd: &mavlink::SigningData, frame: &[u8]) -> Vec<u8> {
+    assert_eq!(frame[0], 0xFD, "v2 frame");
+    let mut f = frame[..frame.len() - 2].to_vec();
+    f[2] |= 0x01;
+    let msgid = u32::from(f[7]) | u32::from(f[8]) << 8 | u32::from(f[9]) << 16;
+    let mut crc = crc_accumulate(0xffff, &f[1..]);
+    crc = crc_accumulate(crc, &[MavMessage::extra_crc(msgid)]);
+    f.extend_from_slice(&crc.to_le_bytes());
+    f.extend_from_slice(&[0u8; 13]);
+    let mut rd = mavlink::MavlinkReader::new(&f[..]);
+    let Ok(mavlink::MAVLinkMessageRaw::V2(mut raw)) = rd.read_raw_message::<MavMessage>(mavlink::MavlinkVersion::V2) else {
+        panic!("mavlink reads back our frame");
+    };
+    sd.sign_message(&mut raw);
+    raw.raw_bytes().to_vec()
+}
+
+/// Verifies a received frame with the mavlink crate's own signing (replay state in `sd`).
+pub fn mavlink_verify(sd: &mavlink::SigningData, raw_frame: &[u8]) -> bool {
+    let mut rd = mavlink::MavlinkReader::new(raw_frame);
+    match rd.read_raw_message::<MavMessage>(mavlink::MavlinkVersion::V2) {
+        Ok(mavlink::MAVLinkMessageRaw::V2(raw)) => sd.verify_signature(&raw),
+        _ => false,
+    }
 }
 
 impl Client {
@@ -48,6 +83,7 @@ impl Client {
             stats: LinkStats::default(),
             queue: Default::default(),
             buf: vec![0; 65536],
+            signing: None,
         }
     }
 
@@ -87,7 +123,15 @@ impl Client {
 
     pub async fn send_bytes(&self, bytes: &[u8]) {
         let to = self.vehicle.expect("vehicle address known (wait for a heartbeat first)");
-        self.sock.send_to(bytes, to).await.expect("send");
+        match &self.signing {
+            Some(sd) if bytes.first() == Some(&0xFD) => {
+                let signed = mavlink_sign(sd, bytes);
+                self.sock.send_to(&signed, to).await.expect("send");
+            }
+            _ => {
+                self.sock.send_to(bytes, to).await.expect("send");
+            }
+        }
     }
 
     pub async fn send(&mut self, msg: &MavMessage) {
