@@ -3,9 +3,9 @@
 - The companion (`auvspeed run --signing-key FILE`) accepts only frames signed with its key and signs
   what it sends: checked here with pymavlink's `setup_signing` through the vehicle's router (which
   forwards frames byte for byte, signature included).
-- The vehicle side (signed setpoints accepted; unsigned or wrongly signed ones rejected, counted, and the
-  speed authority falling back to the autopilot's own cruise control after SP_TIMEOUT_S) needs signing in
-  auv-sitl, which it does not have yet: that test is a strict xfail describing the missing behaviour.
+- The vehicle side (`auv-sitl run --signing-key FILE`): signed setpoints accepted; unsigned or wrongly
+  signed ones rejected, counted and reported, and the speed authority falling back to the autopilot's own
+  cruise control after SP_TIMEOUT_S.
 """
 
 import time
@@ -73,10 +73,6 @@ def test_companion_accepts_only_signed_frames(procs, tmp_path):
     assert "setpoints_sent: 0," in stats, f"want no setpoints from a keyed companion on an unsigned vehicle, got {stats}"
 
 
-@pytest.mark.xfail(strict=True, reason="auv-sitl has no MAVLink signing: `auv-sitl run --signing-key FILE` is "
-                   "'unexpected argument'; frames are parsed (signature skipped) but never verified, so unsigned or "
-                   "wrongly signed setpoints are accepted, and a companion started with --signing-key rejects the "
-                   "vehicle's unsigned telemetry and never commands")
 def test_vehicle_accepts_signed_setpoints_rejects_others_and_falls_back(procs, tmp_path):
     # The contract this test pins down (for the vehicle's owner): with --signing-key the vehicle signs
     # what it sends and verifies what it receives (per link, replay window as rust-mavlink's).
@@ -98,7 +94,8 @@ def test_vehicle_accepts_signed_setpoints_rejects_others_and_falls_back(procs, t
     # 2. an unsigned SET_ATTITUDE_TARGET (spoofing 1/191) is rejected and counted
     spoof = mavutil.mavlink.MAVLink(None, srcSystem=1, srcComponent=191)
     spoof.signing.sign_outgoing = False
-    frame = spoof.set_attitude_target_encode(0, 1, 1, 32 | 128 | 7, [1, 0, 0, 0], 0, 0, 0, 0, [1.0, 0, 0]).pack(spoof)
+    # (the installed pymavlink dialect has no thrust_body extension: full thrust through `thrust`)
+    frame = spoof.set_attitude_target_encode(0, 1, 1, 128 | 7, [1, 0, 0, 0], 0, 0, 0, 1.0).pack(spoof)
     m.write(frame)
     clock.recv("STATUSTEXT", sim_timeout=5, cond=lambda s: "Rejected" in s.text and "sign" in s.text.lower(),
                what="STATUSTEXT 'Rejected: ... unsigned/bad signature'")
@@ -106,5 +103,7 @@ def test_vehicle_accepts_signed_setpoints_rejects_others_and_falls_back(procs, t
     comp.stop()
     procs.companion(f"udpout:127.0.0.1:{cport}", extra=["--signing-key", key_file(tmp_path, WRONG, "wrong.hex")],
                     name="auvspeed-wrong-key")
-    clock.recv("STATUSTEXT", sim_timeout=10, cond=lambda s: "stale" in s.text and "own speed control" in s.text,
+    # (the vehicle splits STATUSTEXT longer than 50 chars into chunks; the first reads
+    # "companion speed setpoints stale (1.0 s): own speed")
+    clock.recv("STATUSTEXT", sim_timeout=10, cond=lambda s: "stale" in s.text and "own speed" in s.text,
                what="STATUSTEXT 'companion speed setpoints stale ... own speed control'")
