@@ -91,3 +91,52 @@ async fn lockstep_without_a_companion_still_advances() {
     assert_eq!(s.sim_time_us, 200_000);
     assert_eq!(s.lockstep_timeouts, 10, "one bounded wait per control period");
 }
+
+/// The per-tick lockstep streams go only to the companion's link once a companion (compid 191) has
+/// been seen; a ground station on another link gets ATTITUDE at its normal 10 Hz of simulated time.
+#[tokio::test]
+async fn lockstep_streams_go_to_the_companion_link_only() {
+    init_tracing();
+    let mut comp = Client::bind(1, 191).await;
+    let mut gcs = Client::bind(255, 190).await;
+    let mut cfg = mission_cfg(&[&comp, &gcs], Pace::RealTime(1.0), 3.0);
+    cfg.lockstep = Some(Duration::from_secs(5));
+    let v = start(cfg).await;
+    comp.connect().await;
+    let mut comp_times = Vec::new();
+    while let Some(t) = comp
+        .wait_msg(Duration::from_secs(3), |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None })
+        .await
+    {
+        comp_times.push(t);
+        let sp = MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+            time_boot_ms: t,
+            q: [1.0, 0.0, 0.0, 0.0],
+            target_system: 1,
+            target_component: 1,
+            type_mask: AttitudeTargetTypemask::from_bits_retain(32 | 128 | 7),
+            thrust_body: [0.5, 0.0, 0.0],
+            ..Default::default()
+        });
+        comp.send(&sp).await;
+        if t >= 3_000 {
+            break;
+        }
+    }
+    let s = v.wait().await.expect("runs to --duration-s");
+    assert_eq!(s.lockstep_timeouts, 0);
+    let dt: Vec<u32> = comp_times.windows(2).map(|w| w[1] - w[0]).collect();
+    assert!(dt.iter().all(|d| *d == 20), "companion: ATTITUDE every control tick: {dt:?}");
+    let mut gcs_times = Vec::new();
+    while let Some(t) = gcs
+        .wait_msg(Duration::from_millis(300), |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None })
+        .await
+    {
+        gcs_times.push(t);
+    }
+    let late: Vec<u32> = gcs_times.iter().copied().filter(|t| *t >= 1_000).collect();
+    let dt: Vec<u32> = late.windows(2).map(|w| w[1] - w[0]).collect();
+    assert!(late.len() >= 15, "GCS still gets ATTITUDE: {gcs_times:?}");
+    assert!(dt.iter().all(|d| *d == 100), "GCS link: ATTITUDE at 10 Hz, not per tick: {dt:?}");
+    eprintln!("companion ATTITUDE {} frames, GCS ATTITUDE {} frames over 3 s simulated", comp_times.len(), gcs_times.len());
+}

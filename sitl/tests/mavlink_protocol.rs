@@ -215,8 +215,10 @@ async fn parameters_read_set_and_refuse() {
 async fn message_interval_and_request_message() {
     init_tracing();
     let mut gcs = Client::bind(255, 190).await;
-    let v = start(config(&[&gcs])).await;
+    let mut other = Client::bind(254, 190).await;
+    let v = start(config(&[&gcs, &other])).await;
     gcs.connect().await;
+    other.connect().await;
     // ATTITUDE at 50 Hz: count over 1 s of (real-time) simulated time via time_boot_ms.
     assert_eq!(gcs.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [30.0, 20_000.0, 0., 0., 0., 0., 0.]).await, Some(0));
     let mut times = Vec::new();
@@ -227,6 +229,23 @@ async fn message_interval_and_request_message() {
     let dt: Vec<u32> = times.windows(2).map(|w| w[1] - w[0]).collect();
     let late = &dt[5..];
     assert!(late.iter().all(|d| *d == 20), "ATTITUDE every 20 ms of simulated time: {dt:?}");
+    // Per link: the other link keeps the default 10 Hz, and GET_MESSAGE_INTERVAL answers per link.
+    let mut times = Vec::new();
+    while times.len() < 8 {
+        let t = other.wait_msg(WAIT, |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None }).await.expect("ATTITUDE");
+        times.push(t);
+    }
+    let dt: Vec<u32> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    assert!(dt.iter().all(|d| *d == 100), "the other link's ATTITUDE stays at 10 Hz: {dt:?}");
+    let ask = |c: &mut Client| c.enc.encode(&Client::command_long_msg(MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL, [30.0, 0., 0., 0., 0., 0., 0.]));
+    let b = ask(&mut other);
+    other.send_bytes(&b).await;
+    let iv = other.wait_msg(WAIT, |m| if let MavMessage::MESSAGE_INTERVAL(i) = m { Some(i.interval_us) } else { None }).await;
+    assert_eq!(iv, Some(100_000));
+    let b = ask(&mut gcs);
+    gcs.send_bytes(&b).await;
+    let iv = gcs.wait_msg(WAIT, |m| if let MavMessage::MESSAGE_INTERVAL(i) = m { Some(i.interval_us) } else { None }).await;
+    assert_eq!(iv, Some(20_000));
     // disable it
     assert_eq!(gcs.command(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL, [30.0, -1.0, 0., 0., 0., 0., 0.]).await, Some(0));
     // drain what is in flight, then none for 1.5 s

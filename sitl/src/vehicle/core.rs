@@ -280,7 +280,12 @@ struct Core {
     stop: Arc<AtomicBool>,
     eps: BTreeMap<EndpointId, Ep>,
     routes: BTreeMap<(u8, u8), BTreeSet<EndpointId>>,
-    streams: Vec<Stream>,
+    /// Stream state per link (index = `VehicleConfig::links` order): SET_MESSAGE_INTERVAL is per link.
+    streams: Vec<Vec<Stream>>,
+    /// Links on which a companion (compid 191..=194) has been seen: they get the lockstep streams.
+    companion_links: BTreeSet<usize>,
+    /// The link of the command being handled (for per-link SET/GET_MESSAGE_INTERVAL).
+    cmd_link: Option<usize>,
     wall_cap: Option<Duration>,
     upload: Option<Upload>,
     tlog: Option<Tlog>,
@@ -317,13 +322,16 @@ impl Core {
             Some(p) => Some(Tlog::create(p, epoch_us).map_err(VehicleError::Tlog)?),
             None => None,
         };
-        let streams = DEFAULT_STREAMS
-            .iter()
-            .map(|&(msgid, hz)| {
-                let us = (1e6 / hz) as u64;
-                Stream { msgid, default_us: us, interval_us: Some(us), next_us: 0, last_wall: None }
-            })
-            .collect();
+        let link_streams = || -> Vec<Stream> {
+            DEFAULT_STREAMS
+                .iter()
+                .map(|&(msgid, hz)| {
+                    let us = (1e6 / hz) as u64;
+                    Stream { msgid, default_us: us, interval_us: Some(us), next_us: 0, last_wall: None }
+                })
+                .collect()
+        };
+        let streams = (0..cfg.links.len()).map(|_| link_streams()).collect();
         let wall_cap = cfg.max_stream_wall_hz.filter(|h| h.is_finite() && *h > 0.0).map(|h| Duration::from_secs_f64(1.0 / h));
         let now = Instant::now();
         let duration_us = cfg.duration_s.map(|s| (s * 1e6) as u64);
@@ -343,6 +351,8 @@ impl Core {
             eps: BTreeMap::new(),
             routes: BTreeMap::new(),
             streams,
+            companion_links: BTreeSet::new(),
+            cmd_link: None,
             wall_cap,
             upload: None,
             tlog,
@@ -667,6 +677,12 @@ impl Core {
             return;
         }
         self.routes.entry(src).or_default().insert(ep);
+        if COMPANION_COMPIDS.contains(&frame.compid)
+            && let Some(l) = link
+            && self.companion_links.insert(l)
+        {
+            tracing::info!("companion {}/{} seen on link {l}: lockstep streams go to companion links only", src.0, src.1);
+        }
 
         let msg = if frame.known {
             match frame.decode() {
@@ -894,7 +910,9 @@ impl Core {
 
     fn handle_command(&mut self, ep: EndpointId, src: (u8, u8), cmd: Cmd) {
         let kind = if cmd.is_int { "COMMAND_INT" } else { "COMMAND_LONG" };
+        self.cmd_link = self.eps.get(&ep).map(|e| e.link);
         let outcome = self.command(src, &cmd, kind);
+        self.cmd_link = None;
         match outcome {
             CmdOutcome::Result(r) => self.send_command_ack(ep, src, cmd.command, r),
             CmdOutcome::ThenSend(r, msgs) => {
@@ -1063,11 +1081,15 @@ impl Core {
                     self.reject(&format!("{kind} 511 param1 = {p1} (message id)"));
                     return Result(DENIED);
                 };
-                let Some(s) = self.streams.iter_mut().find(|s| i64::from(s.msgid) == mid) else {
+                let now = self.sim.time_us();
+                let link = self.cmd_link;
+                let Some(s) = link
+                    .and_then(|l| self.streams.get_mut(l))
+                    .and_then(|ss| ss.iter_mut().find(|s| i64::from(s.msgid) == mid))
+                else {
                     tracing::info!("SET_MESSAGE_INTERVAL {mid}: not a stream of this vehicle");
                     return Result(UNSUPPORTED);
                 };
-                let now = self.sim.time_us();
                 if p2 == -1.0 {
                     s.interval_us = None;
                 } else if p2 == 0.0 {
@@ -1079,14 +1101,15 @@ impl Core {
                     return Result(DENIED);
                 }
                 s.next_us = now;
-                tracing::info!("message {mid} interval: {:?} µs (requested by {}/{})", s.interval_us, src.0, src.1);
+                tracing::info!("message {mid} interval on link {}: {:?} µs (requested by {}/{})", link.unwrap_or(0), s.interval_us, src.0, src.1);
                 Result(ACCEPTED)
             }
             // MAV_CMD_GET_MESSAGE_INTERVAL
             510 => {
                 let p1 = need!(0);
                 let mid = finite_int(p1).unwrap_or(-1);
-                let interval = match self.streams.iter().find(|s| i64::from(s.msgid) == mid) {
+                let streams = self.cmd_link.and_then(|l| self.streams.get(l));
+                let interval = match streams.and_then(|ss| ss.iter().find(|s| i64::from(s.msgid) == mid)) {
                     Some(s) => s.interval_us.map(|u| u.min(i32::MAX as u64) as i32).unwrap_or(-1),
                     None => 0,
                 };
@@ -1456,30 +1479,41 @@ impl Core {
             let mc = self.mission_current();
             self.broadcast(&mc);
         }
-        let forced: &[u32] = if self.lockstep.is_some() { &LOCKSTEP_STREAMS } else { &[] };
-        let mut due = Vec::new();
-        for s in &mut self.streams {
-            if forced.contains(&s.msgid) {
-                due.push(s.msgid);
-                s.next_us = now + s.interval_us.unwrap_or(s.default_us);
-                continue;
+        // Lockstep streams: every tick, to the links a companion was seen on (all links until one is).
+        let lockstep = self.lockstep.is_some();
+        let companion_links = self.companion_links.clone();
+        let wall_cap = self.wall_cap;
+        let mut due: BTreeMap<u32, BTreeSet<usize>> = BTreeMap::new();
+        for (link, streams) in self.streams.iter_mut().enumerate() {
+            let forced_here = lockstep && (companion_links.is_empty() || companion_links.contains(&link));
+            for s in streams.iter_mut() {
+                if forced_here && LOCKSTEP_STREAMS.contains(&s.msgid) {
+                    due.entry(s.msgid).or_default().insert(link);
+                    s.next_us = now + s.interval_us.unwrap_or(s.default_us);
+                    continue;
+                }
+                let Some(iv) = s.interval_us else { continue };
+                if now < s.next_us {
+                    continue;
+                }
+                s.next_us = if s.next_us + iv <= now { now + iv } else { s.next_us + iv };
+                if let (Some(cap), Some(last)) = (wall_cap, s.last_wall)
+                    && wall.duration_since(last) < cap
+                {
+                    continue;
+                }
+                s.last_wall = Some(wall);
+                due.entry(s.msgid).or_default().insert(link);
             }
-            let Some(iv) = s.interval_us else { continue };
-            if now < s.next_us {
-                continue;
-            }
-            s.next_us = if s.next_us + iv <= now { now + iv } else { s.next_us + iv };
-            if let (Some(cap), Some(last)) = (self.wall_cap, s.last_wall)
-                && wall.duration_since(last) < cap
-            {
-                continue;
-            }
-            s.last_wall = Some(wall);
-            due.push(s.msgid);
         }
-        for mid in due {
+        for (mid, links) in due {
             if let Some(m) = self.build(mid) {
-                self.broadcast(&m);
+                let bytes = self.enc.encode(&m);
+                self.log_out(&bytes);
+                let b = Arc::new(bytes);
+                for e in self.eps.values().filter(|e| links.contains(&e.link)) {
+                    let _ = e.tx.send(b.clone());
+                }
             }
         }
     }

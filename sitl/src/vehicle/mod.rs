@@ -40,8 +40,11 @@
 //! position presented as a 3-D fix, so GCS maps and MAVSDK health work), SCALED_PRESSURE 2 Hz,
 //! SYS_STATUS 1 Hz (gyro, accel, mag, pressure, GPS, motor, PREARM present/enabled/healthy),
 //! EXTENDED_SYS_STATE 1 Hz, SYSTEM_TIME 1 Hz, MISSION_CURRENT 1 Hz (and on every change) with `total`
-//! and `mission_state`, HOME_POSITION 0.2 Hz. `SET_MESSAGE_INTERVAL` (511) changes them (−1 off,
-//! 0 default, µs otherwise) for all endpoints; `REQUEST_MESSAGE` (512) sends one to the requester. Every
+//! and `mission_state`, HOME_POSITION 0.2 Hz. Intervals are **per link** (ArduPilot: per channel; every
+//! peer of a `udpin`/`tcpin` link shares its link's streams): `SET_MESSAGE_INTERVAL` (511) changes a
+//! stream (−1 off, 0 default, µs otherwise) on the link the command arrived on only, and
+//! `GET_MESSAGE_INTERVAL` (510) answers that link's interval, so a companion's 50 Hz requests do not
+//! flood the ground-station links. `REQUEST_MESSAGE` (512) sends one to the requester. Every
 //! `time_boot_ms`/`time_usec` is `Sim::time_us()`. Under `--speedup max` a stream is in addition sent at
 //! most 50 times per wall second ([`VehicleConfig::max_stream_wall_hz`]), so a ground station is not
 //! flooded with 20 000× real-time telemetry.
@@ -97,8 +100,10 @@
 //!
 //! `--lockstep` (the companion's side is a later issue; this is the contract):
 //! 1. After control tick *k* (simulated time t_k, and at t_0 = 0 before the first), the vehicle sends
-//!    the streams due and, on every endpoint, ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW with
-//!    `time_boot_ms` = ⌊t_k / 1 ms⌋ (whatever their interval).
+//!    the streams due and ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW with
+//!    `time_boot_ms` = ⌊t_k / 1 ms⌋ (whatever their interval) on every link on which a companion
+//!    (compid 191..=194) has been seen — on all links until one is. Other links (ground stations) get
+//!    these three at their own interval.
 //! 2. It then waits for a setpoint: a valid SET_ATTITUDE_TARGET whose `time_boot_ms` ≥ ⌊t_k / 1 ms⌋, or
 //!    any valid MANUAL_CONTROL, or any accepted DO_CHANGE_SPEED command from a companion compid (these
 //!    carry no timestamp). Messages are handled in arrival order up to and including that setpoint;
