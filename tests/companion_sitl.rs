@@ -302,6 +302,9 @@ async fn the_lmi_observer_from_the_shipped_gains_runs_the_lockstep_mission_start
     let vehicle = start_vehicle(Pace::Max, Some(Duration::from_millis(200)), Some(sim_s)).await;
     let mut cfg = companion_cfg(&vehicle);
     cfg.core.lockstep = true;
+    // The speed held at SPD_CRUISE = 2 m/s (the switching law accelerates to u_max on a straight leg),
+    // so the estimate can be checked against a known speed.
+    cfg.core.strategy = auvspeed::speed::StrategyKind::Pid;
     cfg.observer = companion::ObserverKind::Ts;
     cfg.gains = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("params/observer_gains.toml");
     let comp = companion::spawn(cfg).await.expect("companion with params/observer_gains.toml (stale or missing gains are refused)");
