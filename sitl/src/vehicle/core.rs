@@ -1483,12 +1483,18 @@ impl Core {
         let lockstep = self.lockstep.is_some();
         let companion_links = self.companion_links.clone();
         let wall_cap = self.wall_cap;
-        let mut due: BTreeMap<u32, BTreeSet<usize>> = BTreeMap::new();
+        // (msgid, links) in DEFAULT_STREAMS order (the order messages go out in within a tick).
+        let mut due: Vec<(u32, BTreeSet<usize>)> = DEFAULT_STREAMS.iter().map(|&(m, _)| (m, BTreeSet::new())).collect();
+        let mut mark = |mid: u32, link: usize| {
+            if let Some((_, l)) = due.iter_mut().find(|(m, _)| *m == mid) {
+                l.insert(link);
+            }
+        };
         for (link, streams) in self.streams.iter_mut().enumerate() {
             let forced_here = lockstep && (companion_links.is_empty() || companion_links.contains(&link));
             for s in streams.iter_mut() {
                 if forced_here && LOCKSTEP_STREAMS.contains(&s.msgid) {
-                    due.entry(s.msgid).or_default().insert(link);
+                    mark(s.msgid, link);
                     s.next_us = now + s.interval_us.unwrap_or(s.default_us);
                     continue;
                 }
@@ -1503,10 +1509,13 @@ impl Core {
                     continue;
                 }
                 s.last_wall = Some(wall);
-                due.entry(s.msgid).or_default().insert(link);
+                mark(s.msgid, link);
             }
         }
         for (mid, links) in due {
+            if links.is_empty() {
+                continue;
+            }
             if let Some(m) = self.build(mid) {
                 let bytes = self.enc.encode(&m);
                 self.log_out(&bytes);
