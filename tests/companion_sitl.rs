@@ -247,7 +247,12 @@ async fn lockstep_vehicle_advances_on_the_companion_setpoints() {
     assert!(summary.lockstep_timeouts <= 10, "{} periods ended by the wall-clock bound", summary.lockstep_timeouts);
     assert!(s.setpoints_sent as f64 >= 0.95 * sim_s * 50.0, "{s:?}");
     assert_eq!(s.rejected_samples, 0, "{s:?}");
-    // the vehicle has stopped: after SPD_NAV_TMO_S (1 s wall) the companion stops commanding, once
+    // the vehicle has stopped: after SPD_NAV_TMO_S (1 s wall) the companion stops commanding, once.
+    // The answer to the vehicle's last ATTITUDE may still be in flight when `wait()` returns, so the
+    // count is taken again after a settle well inside the 1 s timeout.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let settled = comp.stats();
+    assert!(settled.setpoints_sent <= s.setpoints_sent + 1, "more than the last answer after the vehicle stopped: {settled:?}");
     let deadline = Instant::now() + Duration::from_secs(4);
     while comp.snapshot().state != Some(LinkState::Stale) && Instant::now() < deadline {
         tokio::time::sleep(Duration::from_millis(50)).await;
@@ -255,7 +260,7 @@ async fn lockstep_vehicle_advances_on_the_companion_setpoints() {
     let st = comp.stats();
     assert_eq!(comp.snapshot().state, Some(LinkState::Stale), "{st:?}");
     assert_eq!(st.stale_events, 1, "{st:?}");
-    assert_eq!(st.setpoints_sent, s.setpoints_sent, "no setpoints after the vehicle went silent");
+    assert_eq!(st.setpoints_sent, settled.setpoints_sent, "no setpoints after the vehicle went silent");
     comp.shutdown().await.expect("shutdown");
     // --tlog: both directions, MAVProxy layout (link 3 = ours, 0 = received)
     let bytes = std::fs::read(&tlog).expect("tlog written");
