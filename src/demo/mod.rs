@@ -89,6 +89,9 @@ impl std::str::FromStr for ThrustBaseline {
 }
 
 /// `auvspeed demo` options.
+/// Simulated seconds the demo runs beyond the logged tail (see the stop condition in `run_one`).
+const STOP_MARGIN_S: f64 = 5.0;
+
 #[derive(Debug, Clone, clap::Args)]
 pub struct DemoArgs {
     /// Mission (QGC WPL 110) uploaded over MAVLink.
@@ -144,7 +147,8 @@ pub struct DemoArgs {
     /// Simulated time after which an incomplete mission fails the run [s].
     #[arg(long, default_value_t = 8000.0, value_name = "S")]
     pub timeout_s: f64,
-    /// Simulated time logged after the last item is reached [s].
+    /// Simulated time logged after the last item is reached [s] (at least the 30 s the surfacing
+    /// overlength counts, plus a 5 s margin).
     #[arg(long, default_value_t = 30.0, value_name = "S")]
     pub tail_s: f64,
     /// Do not write the .tlog files.
@@ -364,7 +368,10 @@ async fn run_one(
             pb.set_message(format!("target wp {seq}/{last_seq}, {} reached", items_reached.len()));
         }
         if let Some(tc) = complete_at {
-            if t >= tc + args.tail_s {
+            // The ground station's clock (the last time_boot_ms it read) lags the simulation, and
+            // MISSION_ITEM_REACHED carries no time: run a margin past the tail so the truth log always
+            // covers the report's fixed surfacing window (report::metrics::SURFACING_TAIL_S).
+            if t >= tc + args.tail_s.max(crate::report::metrics::SURFACING_TAIL_S) + STOP_MARGIN_S {
                 break Ok(());
             }
         } else if t > args.timeout_s {

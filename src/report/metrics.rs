@@ -10,9 +10,11 @@
 //!   before it; the **final ascent** starts at the first sample targeting the last item when that item
 //!   is shallower than the one before it. z_dive is the deepest waypoint of the mission (170 m).
 //! - **diving overlength** = max(0, max z − z_dive) from the dive start until the final ascent starts.
-//! - **surfacing overlength** = max(0, −min z) from the final ascent start to the end of the log (the
-//!   plant has no free surface; the demo logs a fixed tail after the last item is reached, because
-//!   the overshoot through z = 0 happens after the last waypoint is accepted).
+//! - **surfacing overlength** = max(0, −min z) from the final ascent start until [`SURFACING_TAIL_S`]
+//!   of simulated time after the mission completes (or the end of the log if it is shorter): the
+//!   plant has no free surface, and the overshoot through z = 0 happens after the last waypoint is
+//!   accepted. A fixed tail, not "to the end of the log", so the figure does not depend on when the
+//!   run was stopped (the demo stops on wall-clock receipt of its ground-station messages).
 //! - **max overlength along x** = max |x − x_leg| over the legs that run parallel to y, each leg counted
 //!   from the first sample targeting its end waypoint to the last one (until the autopilot targets
 //!   the next); x_leg is the end waypoint's x. A leg is parallel to an axis when its horizontal
@@ -178,12 +180,19 @@ pub fn diving_overlength_m(truth: &[TruthSample], geo: &MissionGeometry) -> Opti
     Some(if max_z.is_finite() { (max_z - z_dive).max(0.0) } else { 0.0 })
 }
 
-/// Surfacing overlength (DESIGN §4): over the final ascent and the logged tail after it.
+/// How long after the mission completes the surfacing overshoot is still counted [s of simulated time].
+pub const SURFACING_TAIL_S: f64 = 30.0;
+
+/// Surfacing overlength (DESIGN §4): over the final ascent and [`SURFACING_TAIL_S`] after completion.
 pub fn surfacing_overlength_m(truth: &[TruthSample], geo: &MissionGeometry) -> Option<f64> {
     let (from, to) = mission_window(truth)?;
     let (_, ascent) = dive_and_ascent(truth, geo, from, to);
     let ascent = ascent?;
-    let min_z = truth[ascent..].iter().map(|s| s.z_m).fold(f64::INFINITY, f64::min);
+    let end = match truth.get(to) {
+        Some(done) => truth[to..].iter().position(|s| s.t_s > done.t_s + SURFACING_TAIL_S).map_or(truth.len(), |k| to + k),
+        None => truth.len(),
+    };
+    let min_z = truth[ascent..end.max(ascent)].iter().map(|s| s.z_m).fold(f64::INFINITY, f64::min);
     Some((-min_z).max(0.0))
 }
 
@@ -382,6 +391,28 @@ mod tests {
         let flat: Vec<_> = v.iter().map(|s| TruthSample { z_m: s.z_m.clamp(0.0, 170.0), ..*s }).collect();
         close(diving_overlength_m(&flat, &g).unwrap(), 0.0);
         close(surfacing_overlength_m(&flat, &g).unwrap(), 0.0);
+    }
+
+    /// The surfacing window ends SURFACING_TAIL_S after completion: a later excursion (a longer log,
+    /// because the run was stopped later) does not change the figure.
+    #[test]
+    fn surfacing_window_ends_a_fixed_tail_after_completion() {
+        let g = table1();
+        let mut v: Vec<TruthSample> = Vec::new();
+        for k in 0..=170 {
+            v.push(sample(f64::from(k), 16, 0.0, 0.0, 170.0 - f64::from(k)));
+        }
+        v.push(sample(171.0, 16, 0.0, 0.0, -0.4));
+        let done = v.len();
+        for k in 0..40 {
+            v.push(TruthSample { mission_state: MISSION_STATE_COMPLETE, ..sample(172.0 + f64::from(k), 16, 0.0, 0.0, -0.5) });
+        }
+        v[done].mission_state = MISSION_STATE_COMPLETE;
+        close(surfacing_overlength_m(&v, &g).unwrap(), 0.5);
+        // 60 s after completion, outside the tail: ignored
+        let n = v.len();
+        v[n - 1].z_m = -3.0;
+        close(surfacing_overlength_m(&v, &g).unwrap(), 0.5);
     }
 
     /// On the y-parallel leg to (300, 1000) the vehicle swings 10 m beyond x = 300 (overshoot after the
