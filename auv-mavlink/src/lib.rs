@@ -8,11 +8,13 @@
 //! | [`parm`] | ArduPilot / MAVProxy `.parm` files (`NAME VALUE`, `#` comments, Mission Planner commas); every error names the line |
 //! | [`param_proto`] | `param_id` encoding (≤ 16 chars, no NUL at exactly 16), PARAM_VALUE building and a small server for PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET |
 //! | [`signing_key`] | MAVLink 2 signing key files (`--signing-key`): 64 hex digits or 32 raw bytes |
+//! | [`ftp`] | the immediate MAVLink FTP NAK of a component without files (no 11 s MAVProxy stall) |
 //! | [`tlog`] | MAVProxy-compatible `.tlog` writer and reader (8-byte big-endian µs timestamp + raw frame; the low 2 bits carry a link number) |
 //!
 //! Everything is REAL32 on the wire (see `shared/reference/mavlink-ecosystem.md` §6–§7: integer
 //! encodings differ between MAVSDK and pymavlink; floats do not).
 
+pub mod ftp;
 pub mod param_proto;
 pub mod params;
 pub mod parm;

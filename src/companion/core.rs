@@ -336,7 +336,7 @@ impl Core {
             && d.target_system == self.sysid
             && d.target_component == COMPANION_COMPID
         {
-            out.push(ftp_nak(d, header));
+            out.push(auv_mavlink::ftp::nak(d, (u8::try_from(header.system_id).unwrap_or(0), header.component_id)));
             return;
         }
         let from_autopilot = header.component_id == AUTOPILOT_COMPID;
@@ -602,28 +602,6 @@ impl Core {
 }
 
 /// Our HEARTBEAT (mavlink-ecosystem.md §6): ONBOARD_CONTROLLER, autopilot INVALID, base_mode 0.
-/// The NAK of a MAVLink FTP request (we have no file system): seq + 1, same session, opcode NAK (129),
-/// size 1, req_opcode echoed, data[0] = FileNotFound (10) for OpenFileRO/OpenFileWO/CreateFile (4/6/11)
-/// or UnknownCommand (7) otherwise (the byte layout auv-sitl uses).
-fn ftp_nak(d: &FILE_TRANSFER_PROTOCOL_DATA, from: &MavHeader) -> MavMessage {
-    let req = &d.payload;
-    let opcode = req[3];
-    let mut p = [0u8; 251];
-    let seq = u16::from_le_bytes([req[0], req[1]]).wrapping_add(1);
-    p[0..2].copy_from_slice(&seq.to_le_bytes());
-    p[2] = req[2];
-    p[3] = 129;
-    p[4] = 1;
-    p[5] = opcode;
-    p[12] = if matches!(opcode, 4 | 6 | 11) { 10 } else { 7 };
-    MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
-        target_network: 0,
-        target_system: u8::try_from(from.system_id).unwrap_or(0),
-        target_component: from.component_id,
-        payload: p,
-    })
-}
-
 pub fn heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
         custom_mode: 0,

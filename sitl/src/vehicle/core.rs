@@ -874,25 +874,8 @@ impl Core {
                 self.reply(ep, &m);
             }
             MavMessage::FILE_TRANSFER_PROTOCOL(d) => {
-                // No MAVLink FTP: NAK at once so MAVProxy's `param fetch` falls back to PARAM_REQUEST_LIST
-                // without its ~11 s of timeouts. NAK = opcode 129; error FileNotFound (10) for opens,
-                // UnknownCommand (7) otherwise.
-                let req = d.payload;
-                let opcode = req[3];
-                let mut p = [0u8; 251];
-                let seq = u16::from_le_bytes([req[0], req[1]]).wrapping_add(1);
-                p[0..2].copy_from_slice(&seq.to_le_bytes());
-                p[2] = req[2];
-                p[3] = 129;
-                p[4] = 1;
-                p[5] = opcode;
-                p[12] = if matches!(opcode, 4 | 6 | 11) { 10 } else { 7 };
-                let m = MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
-                    target_network: 0,
-                    target_system: src.0,
-                    target_component: src.1,
-                    payload: p,
-                });
+                // No MAVLink FTP: NAK at once so MAVProxy's `param fetch` falls back to PARAM_REQUEST_LIST.
+                let m = auv_mavlink::ftp::nak(&d, src);
                 self.reply(ep, &m);
             }
             _ => {}
