@@ -150,26 +150,7 @@ async fn over_udp(items: &[MissionItem]) -> Result<(f64, f64, u64), String> {
         let (f, m) = g.next().await?;
         if let Some(MavMessage::MISSION_REQUEST_INT(r)) = m {
             let it = items.get(usize::from(r.seq)).ok_or("bad seq requested")?;
-            let msg = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-                param1: it.param1,
-                param2: it.param2,
-                param3: it.param3,
-                param4: it.param4,
-                x: it.x,
-                y: it.y,
-                z: it.z,
-                seq: it.seq,
-                target_system: 1,
-                target_component: 0,
-                current: u8::from(it.current),
-                autocontinue: 1,
-                ..Default::default()
-            });
-            let (c, fr) = (it.command, it.frame);
-            let b = g.enc.encode_patched(&msg, 38, |p| {
-                p[30..32].copy_from_slice(&c.to_le_bytes());
-                p[34] = fr;
-            });
+            let b = g.enc.mission_item_int(it, (1, 0));
             g.send_bytes(&b).await?;
         } else if f.msgid == 47 {
             let code = f.payload_padded(3)[2];

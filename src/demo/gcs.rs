@@ -149,27 +149,7 @@ impl Gcs {
             };
             if let Some(seq) = seq {
                 let it = items.get(usize::from(seq)).ok_or_else(|| DemoError::Gcs(format!("vehicle requested item {seq} of {count}")))?;
-                let msg = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-                    param1: it.param1,
-                    param2: it.param2,
-                    param3: it.param3,
-                    param4: it.param4,
-                    x: it.x,
-                    y: it.y,
-                    z: it.z,
-                    seq: it.seq,
-                    target_system: 1,
-                    target_component: 1,
-                    current: u8::from(it.current),
-                    autocontinue: u8::from(it.autocontinue),
-                    ..Default::default()
-                });
-                let (c, fr) = (it.command, it.frame);
-                // MISSION_ITEM_INT payload: command at bytes 30..32, frame at 34 (38 bytes)
-                let b = self.enc.encode_patched(&msg, 38, |p| {
-                    p[30..32].copy_from_slice(&c.to_le_bytes());
-                    p[34] = fr;
-                });
+                let b = self.enc.mission_item_int(it, (1, 1));
                 self.send_bytes(&b).await?;
             } else if rx.frame.msgid == ID_MISSION_ACK {
                 let code = rx.frame.payload_padded(3)[2];

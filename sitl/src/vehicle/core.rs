@@ -1346,25 +1346,7 @@ impl Core {
         };
         // Enum fields (frame, command) are patched into the payload so any stored value goes out as is.
         let bytes = if int {
-            let m = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-                param1: it.param1,
-                param2: it.param2,
-                param3: it.param3,
-                param4: it.param4,
-                x: it.x,
-                y: it.y,
-                z: it.z,
-                seq: it.seq,
-                target_system: src.0,
-                target_component: src.1,
-                current: u8::from(it.current),
-                autocontinue: u8::from(it.autocontinue),
-                ..Default::default()
-            });
-            self.enc.encode_patched(&m, 38, |p| {
-                p[30..32].copy_from_slice(&it.command.to_le_bytes());
-                p[34] = it.frame;
-            })
+            self.enc.mission_item_int(&it, src)
         } else {
             let (x, y) = if is_global_frame(it.frame) { (it.lat_deg() as f32, it.lon_deg() as f32) } else { (it.x as f32, it.y as f32) };
             let m = MavMessage::MISSION_ITEM(MISSION_ITEM_DATA {

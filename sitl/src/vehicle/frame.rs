@@ -326,6 +326,32 @@ impl Encoder {
         self.encode_payload(msg.message_id(), &payload[..n])
     }
 
+    /// A MISSION_ITEM_INT frame of `it`, addressed to `target` = (sysid, compid). The crate's
+    /// MISSION_ITEM_INT has enum-typed `frame` and `command` fields, so the item's raw values are patched
+    /// into the payload (command at bytes 30..32, frame at 34 of 38): whatever was stored goes out as is.
+    pub fn mission_item_int(&mut self, it: &crate::mission::MissionItem, target: (u8, u8)) -> Vec<u8> {
+        use mavlink::dialects::common::MISSION_ITEM_INT_DATA;
+        let m = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+            param1: it.param1,
+            param2: it.param2,
+            param3: it.param3,
+            param4: it.param4,
+            x: it.x,
+            y: it.y,
+            z: it.z,
+            seq: it.seq,
+            target_system: target.0,
+            target_component: target.1,
+            current: u8::from(it.current),
+            autocontinue: u8::from(it.autocontinue),
+            ..Default::default()
+        });
+        self.encode_patched(&m, 38, |p| {
+            p[30..32].copy_from_slice(&it.command.to_le_bytes());
+            p[34] = it.frame;
+        })
+    }
+
     pub fn encode_payload(&mut self, msgid: u32, payload: &[u8]) -> Vec<u8> {
         let len = payload.len().min(MAX_PAYLOAD);
         let mut f = Vec::with_capacity(12 + len);

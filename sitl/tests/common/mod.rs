@@ -255,26 +255,7 @@ impl Client {
     }
 
     pub fn item_int_bytes(&mut self, it: &auv_sitl::mission::MissionItem) -> Vec<u8> {
-        let m = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-            param1: it.param1,
-            param2: it.param2,
-            param3: it.param3,
-            param4: it.param4,
-            x: it.x,
-            y: it.y,
-            z: it.z,
-            seq: it.seq,
-            target_system: 1,
-            target_component: 0,
-            current: u8::from(it.current),
-            autocontinue: u8::from(it.autocontinue),
-            ..Default::default()
-        });
-        let (cmd, frame) = (it.command, it.frame);
-        self.enc.encode_patched(&m, 38, |p| {
-            p[30..32].copy_from_slice(&cmd.to_le_bytes());
-            p[34] = frame;
-        })
+        self.enc.mission_item_int(it, (1, 0))
     }
 
     /// Downloads the mission (MISSION_REQUEST_LIST / REQUEST_INT) as raw MISSION_ITEM_INT payloads.
