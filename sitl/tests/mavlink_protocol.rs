@@ -477,20 +477,27 @@ async fn companion_setpoints_take_authority_and_go_stale() {
         })
         .await;
     assert!(stale.is_some(), "stale fallback announced");
-    // MANUAL_CONTROL.x also counts as a setpoint (resumes), out-of-range is refused.
+    // MANUAL_CONTROL.x also counts as a setpoint (a stream of it resumes; "live" is told once it has
+    // held 2 s of simulated time), out-of-range is refused.
     let mc = |x: i16| {
         MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA { x, y: 0, z: 500, r: 0, buttons: 0, target: 1, ..Default::default() })
     };
     let r1 = v.stats().rejected_inputs;
     comp.send(&mc(5000)).await;
-    comp.send(&mc(800)).await;
-    let resumed = gcs
-        .wait_msg(WAIT, |m| match m {
-            MavMessage::STATUSTEXT(t) => t.text.to_str().ok().filter(|s| s.contains("live")).map(str::to_string),
-            _ => None,
-        })
-        .await;
-    assert!(resumed.is_some());
+    let mut resumed = None;
+    for _ in 0..60 {
+        comp.send(&mc(800)).await;
+        resumed = gcs
+            .wait_msg(Duration::from_millis(100), |m| match m {
+                MavMessage::STATUSTEXT(t) => t.text.to_str().ok().filter(|s| s.contains("live")).map(str::to_string),
+                _ => None,
+            })
+            .await;
+        if resumed.is_some() {
+            break;
+        }
+    }
+    assert!(resumed.is_some(), "a MANUAL_CONTROL stream is told live");
     assert!(v.stats().rejected_inputs > r1);
     v.shutdown().await.expect("stops");
 }
@@ -555,5 +562,50 @@ async fn tcpin_serves_several_clients() {
             got = out.iter().any(|f| f.msgid == 148);
         }
     }
+    v.shutdown().await.expect("stops");
+}
+
+#[tokio::test]
+async fn statustext_flood_is_rate_limited_per_link_and_counted() {
+    use auv_sitl::vehicle::statustext::{BURST, PER_S};
+    init_tracing();
+    let mut gcs = Client::bind(255, 190).await;
+    let mut comp = Client::bind(1, 191).await;
+    let v = start(config(&[&gcs, &comp])).await;
+    gcs.connect().await;
+    comp.connect().await;
+    // 300 refused setpoints as fast as the socket takes them: each one is a "Rejected: ..." text.
+    let t0 = std::time::Instant::now();
+    for _ in 0..300 {
+        comp.send(&thrust_sp(0, f32::NAN)).await;
+    }
+    let mut texts = Vec::new();
+    while let Some(t) = gcs
+        .wait_msg(Duration::from_millis(300), |m| match m {
+            MavMessage::STATUSTEXT(t) => Some(t.text.to_str().unwrap_or("").to_string()),
+            _ => None,
+        })
+        .await
+    {
+        texts.push(t);
+    }
+    let elapsed_s = t0.elapsed().as_secs_f64();
+    let rejected = texts.iter().filter(|t| t.starts_with("Rejected")).count();
+    let cap = BURST + PER_S * elapsed_s + 1.0;
+    assert!(rejected >= 1 && (rejected as f64) <= cap, "{rejected} 'Rejected' texts in {elapsed_s:.2} s (cap {cap:.1}): {texts:?}");
+    let s = v.stats();
+    assert_eq!(s.rejected_inputs, 300, "every refused setpoint is counted: {s:?}");
+    // Two links (gcs, companion) each hold back what they did not pass.
+    assert!(s.statustext_held as usize >= 2 * (300 - rejected - 1), "{s:?}");
+    // After a quiet second the next text passes, preceded by the held-back count.
+    tokio::time::sleep(Duration::from_millis(1100)).await;
+    comp.send(&thrust_sp(0, f32::NAN)).await;
+    let note = gcs
+        .wait_msg(WAIT, |m| match m {
+            MavMessage::STATUSTEXT(t) => t.text.to_str().ok().filter(|s| s.contains("held back")).map(str::to_string),
+            _ => None,
+        })
+        .await;
+    assert!(note.is_some_and(|n| n.split(' ').next().and_then(|k| k.parse::<usize>().ok()).is_some_and(|k| k + rejected >= 300)));
     v.shutdown().await.expect("stops");
 }

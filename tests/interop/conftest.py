@@ -105,12 +105,17 @@ class Procs:
         self.children.append(c)
         return c
 
-    def companion(self, connect, lockstep=False, extra=(), name="auvspeed"):
+    def companion(self, connect, lockstep=False, extra=(), name="auvspeed", params=None):
+        """`params`: {NAME: value} written to a .parm file for `--params` (the rest keep their defaults)."""
         if not COMP_BIN.exists():
             pytest.fail(f"{COMP_BIN} missing: run `cargo build --release -p auv-sitl -p auvspeed` (tests/run.sh does)")
         argv = [COMP_BIN, "run", "--connect", connect, "--observer", COMPANION_OBSERVER]
         if lockstep:
             argv.append("--lockstep")
+        if params:
+            parm = self.log_dir / f"{name}.parm"
+            parm.write_text("".join(f"{k} {v}\n" for k, v in params.items()))
+            argv += ["--params", parm]
         argv += list(extra)
         c = Child(name, argv, self.log_dir)
         self.children.append(c)
@@ -171,6 +176,7 @@ class SimClock:
         self.sysid = sysid
         self.ms = None
         self.history = []
+        self.dropped = 0  # messages trimmed from the front of `history`: marks stay absolute
 
     def _read(self, timeout=0.2):
         msg = self.m.recv_match(blocking=True, timeout=timeout)
@@ -183,10 +189,15 @@ class SimClock:
         self.history.append(msg)
         if len(self.history) > 100000:
             del self.history[:50000]
+            self.dropped += 50000
         return msg
 
     def mark(self):
-        return len(self.history)
+        return self.dropped + len(self.history)
+
+    def since(self, mark):
+        """Messages received after `mark` (those trimmed meanwhile are gone: a 100 000-message window)."""
+        return list(self.history[max(0, mark - self.dropped):])
 
     @property
     def s(self):
@@ -203,9 +214,9 @@ class SimClock:
             return (types is None or msg.get_type() in types) and (cond is None or cond(msg))
 
         if after is not None:
-            for i in range(after, len(self.history)):
-                if ok(self.history[i]):
-                    return self.history[i]
+            for msg in self.since(after):
+                if ok(msg):
+                    return msg
         t_wall = time.monotonic() + wall_timeout
         start = self.s
         while True:
@@ -273,24 +284,31 @@ class Tap:
     """A pymavlink GCS on its own vehicle link, read by a background thread while an asyncio client
     (MAVSDK) drives the vehicle: gives the simulated clock and the raw MISSION_* traffic."""
 
+    # kept whole, whatever the traffic (the clock's history is a window: in lockstep the companion's
+    # NAMED_VALUE_FLOATs alone are ~10^5 messages per mission)
+    KEEP = ("MISSION_ITEM_REACHED", "MISSION_CURRENT", "STATUSTEXT", "HEARTBEAT")
+
     def __init__(self, port):
         import threading
 
         self.m = gcs(port)
         self.clock = SimClock(self.m)
+        self.kept = []  # (absolute index, message)
         self._stop = threading.Event()
         self._th = threading.Thread(target=self._pump, daemon=True)
         self._th.start()
 
     def _pump(self):
         while not self._stop.is_set():
-            self.clock._read(0.1)
+            msg = self.clock._read(0.1)
+            if msg is not None and msg.get_type() in self.KEEP:
+                self.kept.append((self.clock.mark(), msg))
 
     def mark(self):
         return self.clock.mark()
 
     def since(self, mark, mtype):
-        return [x for x in list(self.clock.history[mark:]) if x.get_type() == mtype]
+        return [x for i, x in list(self.kept) if i > mark and x.get_type() == mtype]
 
     def close(self):
         self._stop.set()
@@ -305,3 +323,15 @@ class Tap:
         done = [x for x in self.since(mark, "MISSION_CURRENT") if x.mission_state == 5]
         assert done, "want MISSION_CURRENT mission_state COMPLETE (5) on the wire"
         return seqs
+
+
+def check_companion_flew(sitl_log):
+    """From the vehicle's log: the companion's setpoints were reported live, and never stale or
+    flapping until the mission completed, i.e. the companion, not the vehicle's fallback, set the speed."""
+    lines = sitl_log.splitlines()
+    end = next((k for k, t in enumerate(lines) if "mission complete at" in t), None)
+    assert end is not None, "want 'mission complete at' in the vehicle's log"
+    flown = lines[:end]
+    assert any("companion speed setpoints live" in t for t in flown), "want 'companion speed setpoints live' in the log"
+    bad = [t for t in flown if "setpoints stale" in t or "setpoints flapping" in t]
+    assert not bad, f"want the companion's setpoints live for the whole mission, got {bad[:3]}"

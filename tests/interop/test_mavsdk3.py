@@ -1,8 +1,15 @@
 """MAVSDK-Python 3.17.4 (gRPC API, bundled mavsdk_server) against auv-sitl + auvspeed run: what the
 usual MAVSDK examples do (mavlink-ecosystem.md §2b). Everything a MAVSDK script waits on is wall time
-(3 s heartbeat timeout, 0.5 s command timeouts): the vehicle's heartbeats are on wall time, so
---speedup max is fine; the mission's simulated duration is checked through a pymavlink tap on a second
-vehicle link."""
+(3 s heartbeat timeout, 0.5 s command timeouts): the vehicle's heartbeats are on wall time.
+
+Vehicle and companion run in lockstep. Free-running at --speedup max the companion cannot keep up
+(its setpoints arrive every few hundred simulated seconds, so the vehicle flies on its own speed
+control) and the whole Table 1 mission takes about half a wall second: the heartbeat announcing MISSION
+came before a flight-mode subscription made after start_mission() existed, and the next one (1 Hz of
+wall time) already said HOLD, so the wait for MISSION failed whenever the machine was fast. In
+lockstep the companion has the speed authority and the mission takes seconds of wall time; the
+subscription is also made before the command. The mission's simulated duration and the companion's
+authority are checked through a pymavlink tap on a second vehicle link."""
 
 import asyncio
 import math
@@ -17,7 +24,7 @@ from mavsdk import System  # noqa: E402
 from mavsdk.mission import MissionItem, MissionPlan  # noqa: E402
 from mavsdk.param import ProtocolVersion  # noqa: E402
 
-from conftest import Tap, free_port, table1_points  # noqa: E402
+from conftest import Tap, check_companion_flew, free_port, table1_points  # noqa: E402
 
 WALL = 60.0  # safety net per wait; the vehicle answers in milliseconds
 
@@ -81,9 +88,12 @@ async def flow(vport, tap):
         await drone.action.arm()
         await first(drone.telemetry.armed(), lambda a: a, timeout=5, what="armed")
         mark = tap.mark()
+        # Subscribe before the command (MAVSDK reports the mode of each heartbeat after subscribing).
+        in_mission = asyncio.ensure_future(first(drone.telemetry.flight_mode(), lambda m: str(m).endswith("MISSION"),
+                                                 timeout=5, what="flight mode MISSION"))
+        await asyncio.sleep(0)
         await drone.mission.start_mission()
-        await first(drone.telemetry.flight_mode(), lambda m: str(m).endswith("MISSION"), timeout=5,
-                    what="flight mode MISSION")
+        await in_mission
         seen = []
         prog = await first(drone.mission.mission_progress(),
                            lambda p: seen.append((p.current, p.total)) or (p.total == 16 and p.current == 16),
@@ -109,12 +119,17 @@ async def flow(vport, tap):
 
 def test_mavsdk3_table1_and_params(procs):
     vport, tport, cport = free_port(), free_port(), free_port()
-    procs.sitl([f"udpout:127.0.0.1:{vport}", f"udpout:127.0.0.1:{tport}", f"udpin:127.0.0.1:{cport}"], speedup="max")
-    procs.companion(f"udpout:127.0.0.1:{cport}")
+    sitl = procs.sitl([f"udpout:127.0.0.1:{vport}", f"udpout:127.0.0.1:{tport}", f"udpin:127.0.0.1:{cport}"], speedup="max",
+               lockstep=True)
+    # SPD_NVF_HZ: the companion's estimates are on vehicle time; at the ~400x of lockstep its default 5 Hz is
+    # ~16 000 NAMED_VALUE_FLOAT per wall second on each ground link, more than the Python tap reads without
+    # the kernel dropping datagrams (it lost MISSION_ITEM_REACHED). The suite does not read them.
+    procs.companion(f"udpout:127.0.0.1:{cport}", lockstep=True, params={"SPD_NVF_HZ": 0.1})
     tap = Tap(tport)  # a pymavlink tap on another link: MISSION_ITEM_REACHED / MISSION_CURRENT on the wire
     try:
         _, mark = asyncio.run(asyncio.wait_for(flow(vport, tap), 180))
         # MAVSDK's 16 MissionItems + 1 DO_CHANGE_SPEED = 17 MAVLink items, seq 0..16
         tap.check_mission_done(mark, 16)
+        check_companion_flew(sitl.log())
     finally:
         tap.close()

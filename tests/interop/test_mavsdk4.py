@@ -18,7 +18,7 @@ try:
 except ImportError:
     pytest.skip("this venv has MAVSDK 3.x (gRPC API); see test_mavsdk3.py", allow_module_level=True)
 
-from conftest import Tap, free_port, table1_points  # noqa: E402
+from conftest import Tap, check_companion_flew, free_port, table1_points  # noqa: E402
 
 WALL = 60.0
 
@@ -76,8 +76,13 @@ async def flow(vport, tap):
         await action.arm()
         await first(telemetry.subscribe_armed(), lambda a: a, timeout=5, what="armed")
         mark = tap.mark()
+        # Subscribe before the command: MAVSDK reports the mode of each heartbeat that arrives after
+        # the subscription, and the vehicle announces the change with a heartbeat at once.
+        in_mission = asyncio.ensure_future(
+            first(telemetry.subscribe_flight_mode(), lambda m: m.name == "MISSION", timeout=5, what="flight mode MISSION"))
+        await asyncio.sleep(0)
         await mission.start_mission()
-        await first(telemetry.subscribe_flight_mode(), lambda m: m.name == "MISSION", timeout=5, what="flight mode MISSION")
+        await in_mission
         await first(mission.subscribe_mission_progress(), lambda p: p.total == 16 and p.current == 16,
                     what="mission_progress 16/16")
         assert await mission.is_mission_finished()
@@ -96,11 +101,17 @@ async def flow(vport, tap):
 
 def test_mavsdk4_table1_and_params(procs):
     vport, tport, cport = free_port(), free_port(), free_port()
-    procs.sitl([f"udpout:127.0.0.1:{vport}", f"udpout:127.0.0.1:{tport}", f"udpin:127.0.0.1:{cport}"], speedup="max")
-    procs.companion(f"udpout:127.0.0.1:{cport}")
+    # Lockstep: the companion flies the mission (see test_mavsdk3.py for why not --speedup max alone).
+    sitl = procs.sitl([f"udpout:127.0.0.1:{vport}", f"udpout:127.0.0.1:{tport}", f"udpin:127.0.0.1:{cport}"], speedup="max",
+               lockstep=True)
+    # SPD_NVF_HZ: the companion's estimates are on vehicle time; at the ~400x of lockstep its default 5 Hz is
+    # ~16 000 NAMED_VALUE_FLOAT per wall second on each ground link, more than the Python tap reads without
+    # the kernel dropping datagrams (it lost MISSION_ITEM_REACHED). The suite does not read them.
+    procs.companion(f"udpout:127.0.0.1:{cport}", lockstep=True, params={"SPD_NVF_HZ": 0.1})
     tap = Tap(tport)
     try:
         mark = asyncio.run(asyncio.wait_for(flow(vport, tap), 180))
         tap.check_mission_done(mark, 16)
+        check_companion_flew(sitl.log())
     finally:
         tap.close()

@@ -33,7 +33,7 @@ def ask_191(m, clock, wall=2.0):
         t_end = time.monotonic() + wall / 3
         while time.monotonic() < t_end:
             clock._read(0.05)
-            for x in clock.history[mark:]:
+            for x in clock.since(mark):
                 if x.get_type() == "PARAM_VALUE" and x.get_srcComponent() == 191:
                     return x
     return None

@@ -31,7 +31,8 @@
 //! - **Speed authority**: in MISSION mode (armed, mission not complete) the companion's setpoint stream
 //!   when it is live; otherwise the cruise-speed PID (feed-forward `SPD_FF`·u² + PID on the DVL surge
 //!   speed). The stream is stale when no setpoint arrived for `SP_TIMEOUT_S` of *simulated* time; the
-//!   stale and resumed transitions are each reported once (STATUSTEXT + log line). On the switch to
+//!   authority follows it at once, and what is told (STATUSTEXT + log line) has hysteresis
+//!   ([`announce`]): stale at once, live after 2 s, a flapping stream once as flapping. On the switch to
 //!   the own PID the integrator is preloaded with the last companion thrust (bumpless transfer).
 //! - **Arming**: arming is always allowed; disarmed (and MANUAL) means fins centred and zero thrust.
 //!   MISSION mode needs a mission with at least one item to fly; entering MISSION after the
@@ -42,12 +43,20 @@ use crate::mission::{CMD_DO_CHANGE_SPEED, Home, MissionItem, MissionLimits, Ned}
 use crate::plant::{ActuatorCmd, Plant};
 use crate::sensors::Measurements;
 
+pub mod announce;
 pub mod guidance;
 pub mod params;
 pub mod pid;
 
+use announce::{Announcer, Report};
 use params::{P, ParamSet};
 use pid::{Pid, PidGains};
+
+/// The setpoint stream's reports: "live" once it held 2 s; flapping after 3 live spells shorter than
+/// that, or 3 dropouts within 30 s; settled once live held 30 s (all simulated time, see [`announce`]).
+fn new_stream_announcer() -> Announcer {
+    Announcer::new(false, 2_000_000, 30_000_000, 3)
+}
 
 /// Flight modes, encoded PX4-style in HEARTBEAT.custom_mode by the vehicle module.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -178,6 +187,8 @@ pub struct Autopilot {
     cruise_override_mps: Option<f64>,
     companion: Option<(SpeedSetpoint, u64)>,
     stream_live: bool,
+    /// What is told of the stream's changes (STATUSTEXT + log), with hysteresis.
+    stream_announcer: Announcer,
     source: SpeedSource,
     pid_speed: Pid,
     pid_heading: Pid,
@@ -210,6 +221,7 @@ impl Autopilot {
             cruise_override_mps: None,
             companion: None,
             stream_live: false,
+            stream_announcer: new_stream_announcer(),
             source: SpeedSource::Cruise,
             pid_speed: Pid::default(),
             pid_heading: Pid::default(),
@@ -541,24 +553,31 @@ impl Autopilot {
         let timeout_s = self.params.value(P::SP_TIMEOUT_S);
         let timeout_us = (timeout_s * 1e6).round() as u64;
         let live = self.companion.is_some_and(|(_, t)| now_us.saturating_sub(t) <= timeout_us);
-        if live == self.stream_live {
-            return;
+        if live != self.stream_live {
+            tracing::debug!(time_us = now_us, "companion setpoint stream {}", if live { "live" } else { "stale" });
         }
+        // The authority follows the stream at once; only what is told is filtered.
         self.stream_live = live;
-        let text = if live {
-            "companion speed setpoints live: companion has speed authority in MISSION".to_string()
-        } else {
-            format!(
-                "companion speed setpoints stale ({timeout_s:.1} s): own speed control at {:.2} m/s",
-                self.cruise_speed_mps()
-            )
+        let Some(report) = self.stream_announcer.update(now_us, live) else {
+            return;
         };
-        if live {
-            tracing::info!(time_us = now_us, "{text}");
-        } else {
+        let own = format!("own speed control at {:.2} m/s", self.cruise_speed_mps());
+        let (severity, text) = match report {
+            Report::Good => (SEVERITY_NOTICE, "companion speed setpoints live: companion has speed authority in MISSION".to_string()),
+            Report::Bad => (SEVERITY_WARNING, format!("companion speed setpoints stale ({timeout_s:.1} s): {own}")),
+            Report::Flapping { changes } => {
+                (SEVERITY_WARNING, format!("companion speed setpoints flapping ({changes} changes): {own} whenever stale"))
+            }
+            Report::Settled { changes } => {
+                (SEVERITY_NOTICE, format!("companion speed setpoints live again after {changes} changes: companion has speed authority"))
+            }
+        };
+        if severity == SEVERITY_WARNING {
             tracing::warn!(time_us = now_us, "{text}");
+        } else {
+            tracing::info!(time_us = now_us, "{text}");
         }
-        events.push(Event::Status { severity: if live { SEVERITY_NOTICE } else { SEVERITY_WARNING }, text });
+        events.push(Event::Status { severity, text });
     }
 
     /// Makes `seq` the target: the leg starts at the previous NAV item after home, else at the vehicle.

@@ -210,14 +210,17 @@ fn stale_companion_setpoints_fall_back_and_resume_on_simulated_time() {
     let mut a = armed_in_mission(vec![wp(0, 0.0, 0.0, 0.0), wp(1, 1000.0, 0.0, 0.0)]);
     let mut ev = Vec::new();
     let m = at(0.0, 0.0, 0.0, 0.0);
-    // 2 s of companion thrust at 50 Hz: companion authority, thrust as commanded (and clamped)
+    // 3 s of companion thrust at 50 Hz: companion authority at once, thrust as commanded (and clamped);
+    // "live" told once, when the stream has held for 2 s
     let mut t = 0;
-    for k in 0..100 {
+    for k in 0..150 {
         t = k * DT_US;
-        a.companion_setpoint(SpeedSetpoint::ThrustN(if k < 99 { 300.0 } else { 5000.0 }), t);
+        a.companion_setpoint(SpeedSetpoint::ThrustN(if k < 149 { 300.0 } else { 5000.0 }), t);
         a.update(&m, t, DT, &mut ev);
+        assert_eq!(a.speed_source(), SpeedSource::Companion);
+        let told = ev.iter().filter(|e| matches!(e, Event::Status { text, .. } if text.contains("live"))).count();
+        assert_eq!(told, usize::from(t >= 2_000_000), "at {t} µs: {ev:?}");
     }
-    assert_eq!(a.speed_source(), SpeedSource::Companion);
     let max = plant().max_thrust_n();
     assert!((max - 2000.0).abs() < 1e-6 && a.last_thrust_n() == max, "clamped to the 2000 N bound: {}", a.last_thrust_n());
     let live: Vec<_> = ev.iter().filter(|e| matches!(e, Event::Status { .. })).collect();
@@ -242,12 +245,19 @@ fn stale_companion_setpoints_fall_back_and_resume_on_simulated_time() {
     assert!((a.last_thrust_n() - 300.0).abs() < 50.0, "{}", a.last_thrust_n());
     assert_eq!(a.guidance().speed_cmd_mps, 2.0);
     ev.clear();
-    // a speed setpoint resumes the stream: tracked by the own PID at that speed
+    // a speed setpoint resumes the stream: tracked by the own PID at that speed (told after 2 s of it)
     t += DT_US;
     a.companion_setpoint(SpeedSetpoint::SpeedMps(1.8), t);
     a.update(&m, t, DT, &mut ev);
     assert_eq!(a.speed_source(), SpeedSource::Companion);
     assert_eq!(a.guidance().speed_cmd_mps, 1.8);
+    assert!(ev.is_empty(), "{ev:?}");
+    let resumed = t;
+    while t < resumed + 2_000_000 {
+        t += DT_US;
+        a.companion_setpoint(SpeedSetpoint::SpeedMps(1.8), t);
+        a.update(&m, t, DT, &mut ev);
+    }
     assert!(matches!(&ev[..], [Event::Status { text, .. }] if text.contains("live")), "{ev:?}");
     // non-finite setpoints are ignored
     a.companion_setpoint(SpeedSetpoint::ThrustN(f64::NAN), t);

@@ -16,6 +16,7 @@ use tokio::sync::mpsc::UnboundedSender;
 use super::frame::{Encoder, Frame, LinkStats, bump};
 use super::link::{EndpointId, Inbound};
 use super::signing::{Reject, Signer, Verifier};
+use super::statustext::{Admit, TextLimiter};
 use super::tlog::Tlog;
 use super::{Pace, RunSummary, VehicleConfig, VehicleError};
 use crate::autopilot::{Event, MissionState as ApMissionState, Mode, SpeedSetpoint};
@@ -310,6 +311,8 @@ struct Core {
     verifier: Option<Verifier>,
     /// Rate limit of the rejection log: (reason, sysid, compid) → last report and frames since.
     reject_log: BTreeMap<(u8, u8, u8), (Instant, u64)>,
+    /// STATUSTEXT rate limit per link (index of `VehicleConfig::links`).
+    text_limits: BTreeMap<usize, TextLimiter>,
 }
 
 impl Core {
@@ -376,6 +379,7 @@ impl Core {
             initial_mission: cfg.mission,
             verifier,
             reject_log: BTreeMap::new(),
+            text_limits: BTreeMap::new(),
         })
     }
 
@@ -603,24 +607,58 @@ impl Core {
         self.send_raw_to(ep, &Arc::new(bytes));
     }
 
+    /// A STATUSTEXT to every link, through each link's wall-time rate limit ([`TextLimiter`]).
     fn statustext(&mut self, sev: u8, text: &str) {
+        let frames = self.statustext_frames(sev, text);
+        let now = Instant::now();
+        let links: BTreeSet<usize> = self.eps.values().map(|e| e.link).collect();
+        let mut logged = false;
+        for link in links {
+            match self.text_limits.entry(link).or_default().admit(now) {
+                Admit::Hold => bump(&self.stats.statustext_held),
+                Admit::Send { held } => {
+                    if held > 0 {
+                        let note = self.statustext_frames(6, &format!("{held} STATUSTEXT held back (rate limit)"));
+                        self.send_to_link(link, &note, true);
+                    }
+                    self.send_to_link(link, &frames, !logged);
+                    logged = true;
+                }
+            }
+        }
+    }
+
+    /// The frames of one STATUSTEXT: one, or chunks of 50 bytes with a common id (MAVLink 2).
+    fn statustext_frames(&mut self, sev: u8, text: &str) -> Vec<Arc<Vec<u8>>> {
         let bytes = text.as_bytes();
         if bytes.len() <= 50 {
             let msg = MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity: severity(sev), text: CharArray::from(text), id: 0, chunk_seq: 0 });
-            self.broadcast(&msg);
-            return;
+            return vec![Arc::new(self.enc.encode(&msg))];
         }
         self.statustext_id = self.statustext_id.wrapping_add(1).max(1);
-        for (i, chunk) in bytes.chunks(50).enumerate() {
-            let mut data = [0u8; 50];
-            data[..chunk.len()].copy_from_slice(chunk);
-            let msg = MavMessage::STATUSTEXT(STATUSTEXT_DATA {
-                severity: severity(sev),
-                text: CharArray::new(data),
-                id: self.statustext_id,
-                chunk_seq: i as u8,
-            });
-            self.broadcast(&msg);
+        let id = self.statustext_id;
+        bytes
+            .chunks(50)
+            .enumerate()
+            .map(|(i, chunk)| {
+                let mut data = [0u8; 50];
+                data[..chunk.len()].copy_from_slice(chunk);
+                let msg = MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity: severity(sev), text: CharArray::new(data), id, chunk_seq: i as u8 });
+                Arc::new(self.enc.encode(&msg))
+            })
+            .collect()
+    }
+
+    fn send_to_link(&mut self, link: usize, frames: &[Arc<Vec<u8>>], log: bool) {
+        if log {
+            for f in frames {
+                self.log_out(f);
+            }
+        }
+        for e in self.eps.values().filter(|e| e.link == link) {
+            for f in frames {
+                let _ = e.tx.send(f.clone());
+            }
         }
     }
 

@@ -118,11 +118,14 @@
 //! # Logs
 //! `--truth-log` is written by the Sim ([`SimConfig::truth_log`]); `--tlog` by [`tlog`]. Mode and arm
 //! changes, `Event::Status`, rejected inputs (naming the field) and mission transfers are logged with
-//! `tracing` and, where a GCS should see them, sent as STATUSTEXT.
+//! `tracing` and, where a GCS should see them, sent as STATUSTEXT: at most a burst of 5 and 2 per wall
+//! second per link ([`statustext`]), the rest held back and counted
+//! ([`StatsSnapshot::statustext_held`]); the next text on that link says how many.
 
 pub mod frame;
 pub mod link;
 pub mod signing;
+pub mod statustext;
 pub mod tlog;
 pub mod wpl;
 
