@@ -22,7 +22,7 @@
 //! collapsed_lmi_gains 2.0 µs, per_rule_* 4.4–5.2 µs, luenberger_nominal 0.09–0.12 µs; ratio
 //! per-rule / collapsed 7–8× with structured gains, 2.1–2.4× with dense (LMI) gains. With dense gains the
 //! 256 × 25 blend of L_i (6 400 multiply-adds) dominates; gains parameterised affinely in the memberships
-//! (K(μ) = K₀ + Σ μ_j K_j, lmi-solver.md §6) would be collapsed automatically (the observer detects it).
+//! (K(μ) = K₀ + Σ μ_j K_j, docs/lmi.md §5) would be collapsed automatically (the observer detects it).
 
 use std::hint::black_box;
 use std::time::Instant;

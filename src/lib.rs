@@ -1,6 +1,7 @@
 //! auvspeed: the T-S fuzzy observer and state-driven speed switching of
 //! Z. Wang et al., "Study on Application of T-S Fuzzy Observer in Speed Switching Control of AUVs
-//! Driven by States" (the paper in `../shared/paper.md`), as a MAVLink companion process.
+//! Driven by States" (Mathematical Problems in Engineering; `docs/paper-map.md` maps it onto the
+//! modules), as a MAVLink companion process.
 //!
 //! | module | paper | concern |
 //! |---|---|---|

@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Runs every test of the workspace: unit tests, the Rust integration tests over real loopback
-# sockets (UDP, TCP, a pseudo-terminal pair for serial), the LMI design tests, and (once they exist)
-# the pymavlink/MAVSDK interoperability suite in tests/interop/.
+# sockets (UDP, TCP, a pseudo-terminal pair for serial), the LMI design tests, and the
+# pymavlink/MAVSDK/MAVProxy interoperability suite in tests/interop/.
 # It sets up what it needs itself; the same command runs in CI (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# The `design` feature (LMI solve with clarabel) links the system OpenBLAS (lmi-solver.md, variant B).
+# The `design` feature (LMI solve with clarabel) links the system OpenBLAS (docs/lmi.md §1).
 if ! ldconfig -p 2>/dev/null | grep -q 'libopenblas\.so '; then
   echo "== installing libopenblas-dev (for auvspeed's design feature)"
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"

@@ -1,7 +1,7 @@
 //! The one MAVLink FTP answer a component without a file system gives: a NAK, at once. MAVProxy's
 //! `param fetch` tries FTP (`@PARAM/param.pck`) first and waits ~11 s for timeouts before it falls back
 //! to PARAM_REQUEST_LIST; an immediate NAK makes it fall back straight away
-//! (`shared/reference/mavlink-ecosystem.md` §2c).
+//! (`docs/mavlink.md` §4, §8).
 
 use mavlink::dialects::common::{FILE_TRANSFER_PROTOCOL_DATA, MavMessage};
 

@@ -11,7 +11,7 @@
 //! | [`ftp`] | the immediate MAVLink FTP NAK of a component without files (no 11 s MAVProxy stall) |
 //! | [`tlog`] | MAVProxy-compatible `.tlog` writer and reader (8-byte big-endian µs timestamp + raw frame; the low 2 bits carry a link number) |
 //!
-//! Everything is REAL32 on the wire (see `shared/reference/mavlink-ecosystem.md` §6–§7: integer
+//! Everything is REAL32 on the wire (see `docs/mavlink.md` §8: integer
 //! encodings differ between MAVSDK and pymavlink; floats do not).
 
 pub mod ftp;

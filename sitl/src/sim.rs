@@ -385,7 +385,7 @@ impl Fnv1a {
     }
 }
 
-/// The Table 1 comb (DESIGN.md §5; m, local NED; the first column is the start = home).
+/// The Table 1 comb (docs/paper-map.md §4; m, local NED; the first column is the start = home).
 pub const TABLE1_NED_M: [[f64; 3]; 16] = [
     [0.0, 0.0, 0.0],
     [100.0, 0.0, 0.0],

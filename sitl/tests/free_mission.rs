@@ -3,7 +3,8 @@
 //! simulated time, determinism of the state hash, and the truth log.
 //!
 //! Run with `cargo test -p auv-sitl --test free_mission -- --nocapture` to see the mission figures
-//! (DESIGN.md §4 definitions, from the plant's true trajectory).
+//! (computed inline from the plant's true trajectory, close to but not the same code as the
+//! definitions of docs/metrics.md).
 
 use auv_sitl::autopilot::{Event, MissionState, Mode, SpeedSetpoint, SpeedSource};
 use auv_sitl::mission::Home;

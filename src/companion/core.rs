@@ -601,7 +601,7 @@ impl Core {
     }
 }
 
-/// Our HEARTBEAT (mavlink-ecosystem.md §6): ONBOARD_CONTROLLER, autopilot INVALID, base_mode 0.
+/// Our HEARTBEAT (docs/mavlink.md §6): ONBOARD_CONTROLLER, autopilot INVALID, base_mode 0.
 pub fn heartbeat() -> MavMessage {
     MavMessage::HEARTBEAT(HEARTBEAT_DATA {
         custom_mode: 0,

@@ -8,7 +8,7 @@
 //! | [`estimator`] | `--observer ts \| ts-pole-shift \| luenberger \| passthrough` |
 //! | this file | [`RunArgs`], [`spawn`] / [`CompanionHandle`] (in-process, for tests and the demo), [`run`] (the CLI), the connection loop with reconnection |
 //!
-//! Identity (mavlink-ecosystem.md §6): the vehicle's sysid (`--sysid`, or learned from the first
+//! Identity (docs/mavlink.md §6): the vehicle's sysid (`--sysid`, or learned from the first
 //! autopilot heartbeat; 1 until then), compid 191 (MAV_COMP_ID_ONBOARD_COMPUTER), HEARTBEAT at 1 Hz
 //! with type ONBOARD_CONTROLLER, autopilot INVALID, base_mode 0, custom_mode 0, state ACTIVE, so
 //! pymavlink and MAVSDK keep the vehicle (compid 1) as their target and mode source.
@@ -67,7 +67,7 @@ impl From<StrategyArg> for StrategyKind {
     }
 }
 
-/// `auvspeed run` options (the lead wires them into `main.rs`).
+/// `auvspeed run` options (the `run` subcommand of `src/main.rs`).
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
     /// MAVLink connection: udpin:HOST:PORT, udpout:HOST:PORT, tcpout:HOST:PORT, serial:PATH:BAUD.

@@ -1,5 +1,5 @@
 //! Decoding the vehicle's telemetry into the observer's measurement y = [u, v, w, q, r] and input
-//! τ = [X_prop, δr, δs] (DESIGN §3.2: C = I, velocities ground-referenced, body frame).
+//! τ = [X_prop, δr, δs] (docs/paper-map.md §3.2: C = I, velocities ground-referenced, body frame).
 //!
 //! - Velocity: LOCAL_POSITION_NED (vx, vy, vz) in NED, rotated into the body frame with the ATTITUDE
 //!   Euler angles (ZYX: ψ, θ, φ): v_b = R(φ, θ, ψ)ᵀ v_n.

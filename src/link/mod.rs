@@ -1,7 +1,7 @@
 //! The companion's MAVLink link: connection strings, MAVLink 2 framing with optional signing, a
 //! receive task, the `.tlog` of both directions, and reconnection with backoff.
 //!
-//! What is implemented and why (see `shared/reference/mavlink-ecosystem.md` §4, §7):
+//! What is implemented and why (see `docs/mavlink.md` §2, §14):
 //! - `udpin:HOST:PORT`, `udpout:HOST:PORT`, `tcpout:HOST:PORT`, `serial:PATH:BAUD` ([`ConnectUrl`]),
 //!   opened with rust-mavlink's async connections (`mavlink::connect_async`, common dialect).
 //!   `udpout` sends first (our heartbeat), so a vehicle on `udpin` learns us at once; `udpin`

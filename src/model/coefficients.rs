@@ -35,7 +35,7 @@ pub struct ModelCoefficients {
     pub cdy: f64,
     pub cdz: f64,
     pub strips: Vec<Strip>,
-    /// Propulsion: X'_prop = Cd0(|η|η − 1); the "−1" part is the hull drag X_uu (DESIGN / nps-auv.md).
+    /// Propulsion: X'_prop = Cd0(|η|η − 1); the "−1" part is the hull drag X_uu (docs/vehicle.md §2).
     pub cd0: f64,
     // added mass (prime)
     pub x_udot: f64,
@@ -89,7 +89,8 @@ pub struct ModelCoefficients {
 }
 
 impl ModelCoefficients {
-    /// The NPS AUV of Healey & Lienard (1993), values as in `../shared/reference/nps-auv.md`.
+    /// The NPS AUV of Healey & Lienard (1993), values as published (docs/vehicle.md §2; the vehicle file
+    /// carries them with their sources).
     /// Used by the unit tests (which do not depend on the vehicle file being present) and as a
     /// cross-check of the file.
     pub fn nps_auv_reference() -> Self {

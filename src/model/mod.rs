@@ -7,7 +7,7 @@
 //! integrals, propeller-wash corrections, actuator lags); everything this model leaves out is the
 //! "unmodelled dynamics" the observer's adaptive unknown input (eq. 9) has to absorb.
 //!
-//! ## Interpretations (DESIGN §3)
+//! ## Interpretations (docs/paper-map.md §3)
 //! * §3.1 — eq. (1) has T ẋ on the left. `A(x)`, `D(x)` returned here have **T⁻¹ folded in**, where T is
 //!   the rigid-body + added-mass inertia (Fossen M = M_RB + M_A) with the roll row and column removed.
 //! * §3.3 — D(x): row 1 column 3 is `X_δsδs·δs` (the paper prints δr); row 2 is the **sum**
@@ -21,9 +21,9 @@
 //!   `M_q|q| q` in row 4 column 4 is read as `M_q u + M_q|q||q|` (the linear `M_q` is obviously missing).
 //!   `N_v|v|(v²+w²)^½`, printed in row 5 column **3**, multiplies v and is put in column **2**.
 //! * Not in eq. (2), hence not here: roll p and φ, restoring forces (W, B, z_G·W·sin θ: attitude is not a
-//!   state), the current (the model speaks ground-referenced velocity, DESIGN §3.2; the difference is
-//!   part of the unknown input), propeller-wash ε-terms (ε = 0 at trim), X_qδs, X_wδs, X_vδr, X_rδr,
-//!   fin-rate couplings.
+//!   state), the current (the model speaks ground-referenced velocity, docs/paper-map.md §3.2; the
+//!   difference is part of the unknown input), propeller-wash ε-terms (ε = 0 at trim), X_qδs, X_wδs,
+//!   X_vδr, X_rδr, fin-rate couplings.
 //! * Disturbance input matrix: eq. (1)'s M is taken as T (τ_d a generalised force per unit inertia), so
 //!   with T⁻¹ folded in `M_i = I₅` and τ_d is an acceleration (m/s², rad/s²). See [`ObserverModel::m`].
 //!
@@ -34,7 +34,7 @@
 //! ∫c, ∫c x, ∫c|x|, ∫c x², ∫c x|x|, ∫c|x|³. For the symmetric NPS strips the odd integrals vanish, so
 //! what remains is exactly the paper's `N_|v|r s`, `N_r|r||r|` (row 5), `M_wq s`, `M_q|q||q|` (row 4),
 //! and the sway/heave `Y_v|v| s`, `Z_w|w| s` that the paper does not print. The pitch integral uses
-//! (w + x q) like the published NPS equations (the plant keeps that form, nps-auv.md); for symmetric
+//! (w + x q) like the published NPS equations (the plant keeps that form, docs/vehicle.md §4); for symmetric
 //! strips this only flips the sign of terms that are zero.
 //!
 //! ## Table: entries of eq. (2) against the NPS coefficients

@@ -24,7 +24,7 @@ fn from_vehicle_file_matches_the_reference_table() {
     }
     let mut g = got.clone();
     g.strips = reference.strips.clone();
-    assert_eq!(g, reference, "vehicle file and nps-auv.md reference disagree");
+    assert_eq!(g, reference, "vehicle file and the published values (docs/vehicle.md) disagree");
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! Eq. (12): offline LMI design of the observer gains L_i of eq. (11), with the SDP solver clarabel
-//! (cargo feature `design`; ../shared/reference/lmi-solver.md, variant B: PSD cones, system OpenBLAS).
+//! (cargo feature `design`; docs/lmi.md §1: PSD cones, system OpenBLAS).
 //!
-//! # Formulation (lmi-solver.md §5, "primary")
+//! # Formulation (docs/lmi.md §2)
 //! Variables P = Pᵀ ∈ R^{5×5}, K_i = P·L_i ∈ R^{5×5} (one per rule), μ ∈ R:
 //!
 //! ```text
@@ -15,18 +15,19 @@
 //! rule block is He(P(A_i − L_iC)) + 2αP ≺ 0, i.e. V = eᵀPe decays at least like e^(−2αt) for the
 //! frozen vertex, and, being linear in (A_i, L_i) for one common P, for every convex blend of them.
 //! The small tr P term keeps P well conditioned and makes the interior-point method terminate
-//! cleanly (`Solved` instead of `AlmostSolved`, lmi-solver.md §2).
+//! cleanly (`Solved` instead of `AlmostSolved`, docs/lmi.md §2.1).
 //!
 //! # How eq. (12) is read
 //! * **Pairwise → vertex conditions.** (12) is stated for rule pairs j ≥ i with overlapping
 //!   supports, with blocks A_i − L_iC_j + A_j − L_jC_i. Here every rule has the same output matrix
-//!   (C_i = C = I, DESIGN.md §3.2) and the premises are measured (the premises of the T-S weights are
-//!   computed from y and the actuator positions, so w(ẑ) = w(z)). Then the error dynamics are
+//!   (C_i = C = I, docs/paper-map.md §3.2) and the premises are measured (the premises of the T-S
+//!   weights are computed from y and the actuator positions, so w(ẑ) = w(z)). Then the error dynamics are
 //!   ė = Σ_i w_i(z)(A_i − L_iC)e, a single sum, and Υ_ij = He(P(A_i − L_iC_j)) = Υ_ii does not depend
 //!   on j: the pair condition Υ_ij + Υ_ji ≺ 0 is the sum of the two vertex conditions Υ_ii ≺ 0 and
 //!   Υ_jj ≺ 0. So the 256 vertex LMIs (one common P) imply all 32 896 pair conditions of (12) and are
-//!   also necessary for them (take i = j). DESIGN.md §3.6. If a premise were unmeasured the reduction
-//!   would not hold (w(ẑ) ≠ w(z)); this design relies on measured premises.
+//!   also necessary for them (take i = j); docs/paper-map.md §3.6, docs/lmi.md §2.2. If a premise
+//!   were unmeasured the reduction would not hold (w(ẑ) ≠ w(z)); this design relies on measured
+//!   premises.
 //! * **The Λ^k / polynomial-input blocks are dropped.** The augmented matrix of (12) — columns
 //!   [A − LC; −Λ¹C; …; −Λ^pC], M_i + M_j, and the chain of 2I blocks — is the proportional-
 //!   multiple-integral (polynomial unknown-input) observer of the paper's reference [19], which

@@ -4,7 +4,7 @@
 //!
 //! The vertex set is the one the runtime observer uses: the vehicle file → [`ObserverModel`]
 //! (eq. 1–2) → [`TsModel`] with the default premise ranges (eq. 3–8) → the 256 matrices A_i; C = I
-//! (DESIGN.md §3.2: y = [u, v, w, q, r]).
+//! (docs/paper-map.md §3.2: y = [u, v, w, q, r]).
 
 use std::path::PathBuf;
 
@@ -193,7 +193,7 @@ mod tests {
         assert_eq!(g.l.len(), 256);
     }
 
-    /// DESIGN.md §3.6 numerically: with C_i = C for every rule, the pair conditions of eq. (12),
+    /// docs/paper-map.md §3.6 numerically: with C_i = C for every rule, the pair conditions of eq. (12),
     /// He(P(A_i − L_iC + A_j − L_jC)) + 4αP ≺ 0 for all j ≥ i, hold for the shipped gains — they are
     /// sums of two vertex blocks, so the 256 vertex conditions imply all 32 896 of them.
     #[test]

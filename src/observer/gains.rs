@@ -759,7 +759,7 @@ pub fn verify(
 pub(crate) mod tests {
     use super::*;
 
-    /// A seeded synthetic AUV-like vertex set (lmi-solver.md §2 flavour): 2^bits rules, a few of
+    /// A seeded synthetic AUV-like vertex set (docs/lmi.md §4): 2^bits rules, a few of
     /// them open-loop unstable (destabilising Munk moment), ±0.03 noise.
     pub(crate) fn synthetic_vertices(bits: usize, seed: u64) -> Vec<Matrix5<f64>> {
         let mut rng = XorShift::new(seed);

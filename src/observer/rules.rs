@@ -2,19 +2,20 @@
 //! their vertex matrices A_i, D_i, M_i, and the normalised weights w_i(z).
 //!
 //! * z = [u, v, w, q, r, √(v²+w²), δr, δs] (eq. 3), bounds in [`PremiseRanges`].
-//! * Eq. (8) with the DESIGN §3.4 fix: h₁(z_j) = (z_max − z_j)/(z_max − z_min), h₂ = (z_j − z_min)/(z_max −
-//!   z_min); both clamped to [0, 1] (μ_j := h₂ clamped, h₁ = 1 − μ_j), so outside the box the weights
-//!   are those of the nearest face and stay a convex combination.
-//! * Eq. (7) with m₁…m₈ ∈ {1, 2} (eight premises, DESIGN §3.4). Rule index i has bit j set when premise j
-//!   takes its h₂ ("max") membership; the vertex of rule i is z_j = max_j if bit j is set, min_j otherwise,
-//!   and A_i = A(vertex_i), D_i = D(vertex_i) from the nonlinear model (C = I, DESIGN §3.2).
+//! * Eq. (8) with the fix of docs/paper-map.md §3.4: h₁(z_j) = (z_max − z_j)/(z_max − z_min),
+//!   h₂ = (z_j − z_min)/(z_max − z_min); both clamped to [0, 1] (μ_j := h₂ clamped, h₁ = 1 − μ_j), so
+//!   outside the box the weights are those of the nearest face and stay a convex combination.
+//! * Eq. (7) with m₁…m₈ ∈ {1, 2} (eight premises, docs/paper-map.md §3.4). Rule index i has bit j
+//!   set when premise j takes its h₂ ("max") membership; the vertex of rule i is z_j = max_j if bit j
+//!   is set, min_j otherwise, and A_i = A(vertex_i), D_i = D(vertex_i) from the nonlinear model
+//!   (C = I, docs/paper-map.md §3.2).
 //! * Eq. (6): w_i = h_i / Σh. Since h₁ + h₂ = 1 for every premise, Σ_i h_i = Π_j (h₁ + h₂) = 1: the
 //!   division is by one up to rounding. [`TsModel::weights`] still divides (contract of eq. 6);
 //!   [`TsModel::weights_tree`] skips it for the hot path.
 //! * Weights by a tree of memberships: level j doubles the list, 2 + 4 + … + 256 = **510 multiplies**
 //!   (a naive per-rule product takes 256 × 7).
 //!
-//! ## The affine collapse (lmi-solver.md §6(d))
+//! ## The affine collapse (docs/lmi.md §5)
 //! The blend Σ_i w_i G_i of any vertex data G_i is the multilinear interpolant of G over the box,
 //! which can be rewritten exactly as Σ_S (Π_{j∈S} μ_j)·C_S over subsets S of premises, with C_S the
 //! Möbius transform of the vertex data. When every entry of G(z) is a sum of one-premise functions
@@ -340,7 +341,7 @@ pub struct TsModel {
     pub d: Vec<SMatrix<f64, 5, 3>>,
     /// M_i: the unknown-input matrix, I₅ for every rule (see [`ObserverModel::m`]).
     pub m: Vec<Matrix5<f64>>,
-    /// C = I (DESIGN §3.2: y = [u, v, w, q, r] ground-referenced).
+    /// C = I (docs/paper-map.md §3.2: y = [u, v, w, q, r] ground-referenced).
     pub c: Matrix5<f64>,
     memberships: Memberships,
     blend_ad: MultilinearBlend<5, 8>,

@@ -6,7 +6,7 @@
 //!   N = (Σ_i w_i M_i)ᵀ P C⁺,  e_y = y − ŷ,  τ̃ = τ ⊘ τ_ref
 //! ```
 //!
-//! Interpretations (DESIGN §3.5 and the notes below):
+//! Interpretations (docs/paper-map.md §3.5 and the notes below):
 //! * The left side of (11) is dx̂/dt, and the three adaptive "estimates" of (11) are **update laws**
 //!   (their time derivatives), each with a **leakage** term −σθ̂ (σ-modification) that bounds the
 //!   estimates when the error never vanishes (constant disturbances the model cannot explain, noise).
@@ -15,12 +15,12 @@
 //!   With M_i = I for every rule this is the usual Lyapunov-based law for V = eᵀPe + Σ tr(θ̃ᵀθ̃)/γ.
 //! * B̂_δ multiplies τ̃ = τ ⊘ τ_ref (thrust over 2000 N, fins over 30°), so one adaptation gain fits the
 //!   newton and radian columns alike.
-//! * C = I and C⁺ = I (DESIGN §3.2); y = [u, v, w, q, r] ground-referenced, so â also absorbs the
-//!   current's effect and everything the reduced model of [`crate::model`] leaves out.
+//! * C = I and C⁺ = I (docs/paper-map.md §3.2); y = [u, v, w, q, r] ground-referenced, so â also
+//!   absorbs the current's effect and everything the reduced model of [`crate::model`] leaves out.
 //! * **Premises from measured quantities**: z = [y₁…y₅, √(y₂² + y₃²), δr, δs] with δ the measured
 //!   actuator positions in τ. Then w(z) is the same in the plant and the observer, the error dynamics
 //!   are ė = Σ_i w_i(z)(A_i − L_i C)e + (unknown-input terms), a single sum, and the 256 vertex LMIs of
-//!   `auvspeed design` suffice (lmi-solver.md §4 caveat). Only [`StateObserver::predict`] (no
+//!   `auvspeed design` suffice (docs/lmi.md §2.2). Only [`StateObserver::predict`] (no
 //!   measurement) uses premises from x̂.
 //! * dt comes from the vehicle's timestamps (the caller passes it), never the wall clock.
 //! * Integration: zero-order hold on y, τ and the weights over the step; a step longer than

@@ -1,9 +1,9 @@
-//! The figures of Table 2 as defined in `shared/DESIGN.md` §4, and the extra figures we report beside
+//! The figures of Table 2 as defined in `docs/metrics.md`, and the extra figures we report beside
 //! them, computed from the vehicle's **true** trajectory (the SITL's truth log) and the companion's
 //! estimates. Pure functions of their inputs: no I/O, so they are tested on synthetic trajectories
 //! whose answers are known by construction.
 //!
-//! Definitions (DESIGN §4; z is depth, positive down; local NED; seq = MISSION_CURRENT):
+//! Definitions (docs/metrics.md §1–§5; z is depth, positive down; local NED; seq = MISSION_CURRENT):
 //! - **mission window**: from the first sample in MISSION mode and armed to the first sample whose
 //!   mission state is *complete* (5); when it never completes, to the last sample.
 //! - **dive**: starts at the first sample of the window whose target waypoint is deeper than the one
@@ -169,7 +169,7 @@ fn dive_and_ascent(truth: &[TruthSample], geo: &MissionGeometry, from: usize, to
     (dive, ascent)
 }
 
-/// Diving overlength (DESIGN §4).
+/// Diving overlength (docs/metrics.md §2).
 pub fn diving_overlength_m(truth: &[TruthSample], geo: &MissionGeometry) -> Option<f64> {
     let (from, to) = mission_window(truth)?;
     let (dive, ascent) = dive_and_ascent(truth, geo, from, to);
@@ -183,7 +183,8 @@ pub fn diving_overlength_m(truth: &[TruthSample], geo: &MissionGeometry) -> Opti
 /// How long after the mission completes the surfacing overshoot is still counted [s of simulated time].
 pub const SURFACING_TAIL_S: f64 = 30.0;
 
-/// Surfacing overlength (DESIGN §4): over the final ascent and [`SURFACING_TAIL_S`] after completion.
+/// Surfacing overlength (docs/metrics.md §3): over the final ascent and [`SURFACING_TAIL_S`] after
+/// completion.
 pub fn surfacing_overlength_m(truth: &[TruthSample], geo: &MissionGeometry) -> Option<f64> {
     let (from, to) = mission_window(truth)?;
     let (_, ascent) = dive_and_ascent(truth, geo, from, to);
@@ -196,7 +197,7 @@ pub fn surfacing_overlength_m(truth: &[TruthSample], geo: &MissionGeometry) -> O
     Some((-min_z).max(0.0))
 }
 
-/// Max overlength along x (legs parallel to y) and along y (legs parallel to x), DESIGN §4.
+/// Max overlength along x (legs parallel to y) and along y (legs parallel to x), docs/metrics.md §4.
 pub fn max_overlengths_m(truth: &[TruthSample], geo: &MissionGeometry) -> (Option<f64>, Option<f64>) {
     let Some((from, to)) = mission_window(truth) else { return (None, None) };
     let (mut along_x, mut along_y): (Option<f64>, Option<f64>) = (None, None);

@@ -1,5 +1,5 @@
 //! `auvspeed report DIR`: Table 2 of the paper (the overlength figures as defined in
-//! `shared/DESIGN.md` §4, see [`metrics`]) and the extra figures (mission time, mean surge speed,
+//! `docs/metrics.md`, see [`metrics`]) and the extra figures (mission time, mean surge speed,
 //! propulsive energy ∫X_prop·u dt, RMS cross-track error, observer RMS error, strategy switches) for
 //! the three strategies of a `auvspeed demo` run folder, printed beside the paper's values, and the
 //! figures like the paper's Figures 3–10 plus σ(t) and u_com(t) ([`figures`]). Recomputed from the
@@ -7,7 +7,7 @@
 //!
 //! | file | what |
 //! |---|---|
-//! | [`metrics`] | DESIGN §4 definitions on sampled trajectories (unit-tested by construction) |
+//! | [`metrics`] | `docs/metrics.md` on sampled trajectories (unit-tested by construction) |
 //! | [`data`] | run folder layout, CSV readers/writers, `run.toml` manifest |
 //! | [`table`] | the Markdown table with the paper's Table 2 beside ours; `report.md` |
 //! | [`figures`] | PNG + SVG figures with plotters (text from the committed DejaVu Sans) |

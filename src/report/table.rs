@@ -1,4 +1,4 @@
-//! Table 2 (DESIGN §4) for our three runs beside the paper's values, and `report.md`.
+//! Table 2 (definitions in `docs/metrics.md`) for our three runs beside the paper's values, and `report.md`.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -132,7 +132,7 @@ pub fn report_markdown(runs: &[LoadedRun], demo: Option<&DemoManifest>, figures:
             m.estimate_ticks
         );
     }
-    s.push_str("\n## Table 2 (DESIGN §4 definitions) and beyond\n\n");
+    s.push_str("\n## Table 2 (definitions: docs/metrics.md) and beyond\n\n");
     s.push_str(&markdown_table(runs));
     s.push_str(
         "\nPaper: MATLAB, its own nonlinear model and autopilot. Ours: the NPS AUV plant and autopilot of \

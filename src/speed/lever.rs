@@ -3,7 +3,7 @@
 //! f1 = tan[(−|r̂| + k)·n] / 14.26, k = m/2, n = 3/m                                       (14)
 //! u_com(t+1) = u_com(t) + k1·f1                                                          (13)
 //!
-//! Readings (DESIGN §3.7):
+//! Readings (docs/paper-map.md §3.7):
 //! - Only r̂ enters, although the paper writes f1(v̂, r̂).
 //! - r̂ is taken in **deg/s** (the caller's rad/s are converted here): m is then a plain yaw-rate
 //!   bound of a few °/s (default 6 °/s; the vehicle turns at 3–6 °/s), k = m/2 the neutral rate.

@@ -33,7 +33,7 @@ pub use switching::{LinearPlant, Mat5, SwitchRule, SwitchingError, SwitchingLaw,
 pub struct SpeedInput {
     /// û, surge, m/s.
     pub u_mps: f64,
-    /// v̂, sway, m/s (not used by f1: DESIGN §3.7).
+    /// v̂, sway, m/s (not used by f1: docs/paper-map.md §3.7).
     pub v_mps: f64,
     /// ŵ, heave, m/s.
     pub w_mps: f64,

@@ -126,7 +126,7 @@ pub(crate) mod tests {
     use super::*;
     use crate::speed::SpeedParams;
 
-    /// Surge-only plant of the brief: m_eff·u̇ = T − 55.4·u|u|.
+    /// Surge-only test plant: m_eff·u̇ = T − 55.4·u|u| (the NPS AUV's trim drag, docs/vehicle.md §2).
     pub(crate) const M_EFF_KG: f64 = 5650.0;
     pub(crate) const DRAG: f64 = 55.4;
 

@@ -1,4 +1,4 @@
-//! Eq. (22)–(27): the switching law, read as Sun (2009) min-projection switching (DESIGN §3.9).
+//! Eq. (22)–(27): the switching law, read as Sun (2009) min-projection switching (docs/paper-map.md §3.9).
 //!
 //! ## OUR reading (in force): the decomposition reading
 //! The companion builds the law with [`closed_loop_from_model`] + [`decomposed_matrices`]
@@ -89,9 +89,10 @@
 //! and each strategy's u_com increment linearised at its working point (lever: ∂f1/∂r at |r̂| = k,
 //! where tan is smooth; vertical: the bell's steepest slope, on a dive; kept: none) and closed
 //! through the speed dependence of its plane's rate (see [`strategy_matrices`]). The defaults
-//! are from the NPS AUV (`../shared/reference/nps-auv.md`: ½ρL^k scaling, mass 5443 kg, I_y = I_z =
-//! 13 587 kg·m² plus added inertia); the lead will replace [`LinearPlant`] by the linearisation of
-//! the observer model, which is why the construction is a function of that struct only.
+//! are from the NPS AUV (docs/vehicle.md: ½ρL^k scaling, mass 5443 kg, I_y = I_z = 13 587 kg·m² plus
+//! added inertia). The reading in force no longer takes its dynamics from [`LinearPlant`]: it
+//! linearises the observer model ([`closed_loop_from_model`]) and uses [`LinearPlant`] only for the
+//! fin-loop gains, the restoring pitch stiffness and the speed-loop bandwidth it closes around it.
 //!
 //! **Finding with these defaults** (test `own_plane_coupling_raises_own_form`): because χ_1 is the
 //! speed error û − u_com, a strategy that moves u_com with its plane's rate creates speed error, and
@@ -279,8 +280,8 @@ fn couple(mut a: Mat5, j: usize, kappa: f64, b_j: f64) -> Mat5 {
 }
 
 /// The planes of χ = [û − u_com, ŵ, q̂, r̂, θ̂] each strategy is driven by (§4.1–4.3, "the states
-/// involved"): lever plane → r̂ (f1 depends on r̂ only, DESIGN §3.7; v̂ is not in χ), vertical plane
-/// → ŵ, q̂, θ̂ (f2), speed kept → the speed error (21). They partition χ.
+/// involved"): lever plane → r̂ (f1 depends on r̂ only, docs/paper-map.md §3.7; v̂ is not in χ),
+/// vertical plane → ŵ, q̂, θ̂ (f2), speed kept → the speed error (21). They partition χ.
 pub const PLANES: [[bool; 5]; N_STRATEGIES] = [
     [false, false, false, true, false],
     [false, true, true, false, true],

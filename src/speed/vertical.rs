@@ -10,7 +10,7 @@
 //! so a dive drives θ toward θ_min = −25°, an ascent toward θ_max = +25°; w is the body heave
 //! velocity (positive down the body z axis).
 //!
-//! ## Which sign, and why (DESIGN §3.8)
+//! ## Which sign, and why (docs/paper-map.md §3.8)
 //! The text (§4.2) wants: **full speed at the start of a dive** (reach the pitch bound fast) and
 //! **low speed once the target pitch/depth is reached** (cut the overshoot) — and, by symmetry, the
 //! same on an ascent.

@@ -1,5 +1,5 @@
 """MAVSDK-Python 3.17.4 (gRPC API, bundled mavsdk_server) against auv-sitl + auvspeed run: what the
-usual MAVSDK examples do (mavlink-ecosystem.md §2b). Everything a MAVSDK script waits on is wall time
+usual MAVSDK examples do (docs/mavlink.md §3). Everything a MAVSDK script waits on is wall time
 (3 s heartbeat timeout, 0.5 s command timeouts): the vehicle's heartbeats are on wall time, so
 --speedup max is fine; the mission's simulated duration is checked through a pymavlink tap on a second
 vehicle link."""
@@ -94,7 +94,7 @@ async def flow(vport, tap):
 
         # ... and the companion's parameters (1, 191) through the vehicle.
         # select_component() raises ParamError UNKNOWN although the selection takes effect (the bug
-        # mavlink-ecosystem.md §2b measured in 4.1.0; 3.17.4's mavsdk_server has it too).
+        # of docs/mavlink.md §3, measured in 4.1.0; 3.17.4's mavsdk_server has it too).
         with pytest.raises(mavsdk.param.ParamError):
             await drone.param.select_component(191, ProtocolVersion.V1)
         sp = await drone.param.get_param_float("SPD_CRUISE")

@@ -82,7 +82,8 @@ async def flow(vport, tap):
                     what="mission_progress 16/16")
         assert await mission.is_mission_finished()
 
-        # The companion's parameters: select_component raises ParamError UNKNOWN but takes effect (§2b).
+        # The companion's parameters: select_component raises ParamError UNKNOWN but takes effect
+        # (docs/mavlink.md §3).
         try:
             await param.select_component(191, ProtocolVersion.V1)
         except Exception as e:  # noqa: BLE001 - the documented 4.1.0 bug

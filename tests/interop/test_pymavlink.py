@@ -1,5 +1,5 @@
 """pymavlink 2.4.50 against auv-sitl (and auvspeed run for the component-191 parameters): what a
-user's existing script does, unchanged (mavlink-ecosystem.md §2a, checklist §2d items 1-8)."""
+user's existing script does, unchanged (docs/mavlink.md §2, checklist §16 items 1-8)."""
 
 import time
 

@@ -1,4 +1,4 @@
-"""MAVLink 2 signing with a shared key (mavlink-ecosystem.md §4 "Signing").
+"""MAVLink 2 signing with a shared key (docs/mavlink.md §12).
 
 - The companion (`auvspeed run --signing-key FILE`) accepts only frames signed with its key and signs
   what it sends: checked here with pymavlink's `setup_signing` through the vehicle's router (which

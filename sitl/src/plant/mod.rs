@@ -48,7 +48,7 @@
 //!    * g(η): restoring forces of a submerged body (Fossen ch. 4), W and B at r_G and r_B.
 //!    * ν̇_c = [r v_c, −r u_c, 0, 0, 0, 0] with ν_c = [V_c cos(β_c − ψ), V_c sin(β_c − ψ), w_c]: the
 //!      current is taken in the horizontal body axes (roll and pitch neglected in its projection), as in
-//!      `../shared/reference/nps-auv.md` and MSS.
+//!      MSS (kept as published, `docs/vehicle.md` §4).
 //! 2. Kinematics: `η̇ = J(η) ν` with ZYX Euler angles (Fossen ch. 2), earth-relative ν;
 //!    singular at θ = ±90° (the autopilot keeps |θ| ≤ 25°). ψ is integrated unwrapped.
 //! 3. Actuators: `δ̇ = (sat(δ_cmd) − δ)/T`, T = 0.1 s, no rate limit; the forces use sat(δ). MSS

@@ -1,6 +1,6 @@
 //! The MAVLink side of auv-sitl: links, an ArduPilot-style router, the command, mission and parameter
 //! protocols, telemetry streams, and the pacing of the simulation (real time, `--speedup N|max`,
-//! `--lockstep`). It follows the conformance checklist of `shared/reference/mavlink-ecosystem.md` §2d.
+//! `--lockstep`). It follows the conformance checklist of `docs/mavlink.md` §16.
 //!
 //! # Identity
 //! sysid `--sysid` (1), compid 1 (MAV_COMP_ID_AUTOPILOT1). HEARTBEAT at 1 Hz of **wall** time (so
@@ -10,7 +10,7 @@
 //! | SAFETY_ARMED when armed, `system_status` STANDBY disarmed / ACTIVE armed. Everything is sent as
 //! MAVLink 2 from the first byte; MAVLink 1 is accepted.
 //!
-//! # Mode scheme (PX4 custom_mode, chosen because MAVSDK has no ArduSub table, §2b/§7.4)
+//! # Mode scheme (PX4 custom_mode, chosen because MAVSDK has no ArduSub table, `docs/mavlink.md` §3, §7)
 //! | mode | HEARTBEAT.custom_mode | accepted DO_SET_MODE p1 / p2 / p3 and SET_MODE.custom_mode |
 //! |---|---|---|
 //! | Manual | `1<<16` = 65536 (PX4 MANUAL) | p2 = 1 (PX4 MANUAL / ArduSub ACRO), 7 (PX4 STABILIZED), 0 (ArduSub STABILIZE), 19 (ArduSub MANUAL) |
@@ -98,7 +98,7 @@
 //! Given the same seed and the same inputs at the same simulated times, the trajectory is bit for bit the
 //! same at any pace (no wall-clock value reaches the simulation).
 //!
-//! `--lockstep` (the companion's side is a later issue; this is the contract):
+//! `--lockstep` (the companion's side is `auvspeed run --lockstep`; this is the contract):
 //! 1. After control tick *k* (simulated time t_k, and at t_0 = 0 before the first), the vehicle sends
 //!    the streams due and ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW with
 //!    `time_boot_ms` = ⌊t_k / 1 ms⌋ (whatever their interval) on every link on which a companion
@@ -181,7 +181,7 @@ impl std::str::FromStr for Pace {
     }
 }
 
-/// `auv-sitl run` options (the lead wires them into `main.rs`).
+/// `auv-sitl run` options (the default command and the `run` subcommand of `sitl/src/main.rs`).
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
     /// MAVLink link, repeatable: udpout:HOST:PORT, udpin:HOST:PORT, tcpin:HOST:PORT, serial:PATH:BAUD.
