@@ -138,12 +138,15 @@ async fn companion_is_live_serves_params_through_the_vehicle_and_its_death_trigg
     let live = gcs.until(Duration::from_secs(10), |_, m| statustext(m).filter(|t| t.contains("companion speed setpoints live"))).await;
     assert!(live.is_some(), "no 'companion speed setpoints live' STATUSTEXT; companion stats {:?}", comp.stats());
     let s0 = comp.stats();
-    assert_eq!(comp.snapshot().state, Some(LinkState::Commanding));
-    // 2. the stream is held: at 2x real time and 50 Hz, ≥ 40 setpoints per wall second expected
+    let snap0 = comp.snapshot();
+    assert_eq!(snap0.state, Some(LinkState::Commanding));
+    let t0_ms = snap0.last.expect("control output").time_boot_ms;
+    // 2. the stream is held: SPD_SP_HZ (50 Hz) setpoints per *simulated* second, whatever the load
     tokio::time::sleep(Duration::from_secs(1)).await;
     let s1 = comp.stats();
-    let per_s = s1.setpoints_sent - s0.setpoints_sent;
-    assert!(per_s >= 40, "only {per_s} setpoints in 1 s wall: {s1:?}");
+    let sim_s = f64::from(comp.snapshot().last.expect("control output").time_boot_ms - t0_ms) * 1e-3;
+    let per_s = (s1.setpoints_sent - s0.setpoints_sent) as f64 / sim_s;
+    assert!(sim_s > 0.2 && per_s >= 45.0, "{per_s:.1} setpoints per simulated second over {sim_s:.2} s: {s1:?}");
     assert!(s1.observer_updates > 0 && s1.control_steps > 0, "{s1:?}");
     let snap = comp.snapshot().last.expect("control output");
     assert!(snap.out.thrust_n.is_finite() && snap.out.thrust_n >= 0.0 && snap.out.thrust_n <= 2000.0, "{snap:?}");
