@@ -567,7 +567,7 @@ async fn tcpin_serves_several_clients() {
 
 #[tokio::test]
 async fn statustext_flood_is_rate_limited_per_link_and_counted() {
-    use auv_sitl::vehicle::statustext::{BURST, PER_S};
+    use auv_sitl::vehicle::statustext::{BURST, PER_S, QUEUE};
     init_tracing();
     let mut gcs = Client::bind(255, 190).await;
     let mut comp = Client::bind(1, 191).await;
@@ -579,9 +579,10 @@ async fn statustext_flood_is_rate_limited_per_link_and_counted() {
     for _ in 0..300 {
         comp.send(&thrust_sp(0, f32::NAN)).await;
     }
+    // Collect until the queue has drained (it lets one out every 1/PER_S s).
     let mut texts = Vec::new();
     while let Some(t) = gcs
-        .wait_msg(Duration::from_millis(300), |m| match m {
+        .wait_msg(Duration::from_millis(1500), |m| match m {
             MavMessage::STATUSTEXT(t) => Some(t.text.to_str().unwrap_or("").to_string()),
             _ => None,
         })
@@ -592,20 +593,15 @@ async fn statustext_flood_is_rate_limited_per_link_and_counted() {
     let elapsed_s = t0.elapsed().as_secs_f64();
     let rejected = texts.iter().filter(|t| t.starts_with("Rejected")).count();
     let cap = BURST + PER_S * elapsed_s + 1.0;
-    assert!(rejected >= 1 && (rejected as f64) <= cap, "{rejected} 'Rejected' texts in {elapsed_s:.2} s (cap {cap:.1}): {texts:?}");
+    assert!(rejected as f64 <= cap, "{rejected} 'Rejected' texts in {elapsed_s:.2} s (cap {cap:.1}): {texts:?}");
+    assert!(rejected >= BURST as usize, "the burst and the queue get through: {texts:?}");
+    // Nothing unaccounted for: every refusal was shown, or counted in the one "dropped" notice.
+    let dropped: usize = texts.iter().filter_map(|t| t.strip_suffix(" STATUSTEXT dropped (rate limit)")).map(|n| n.parse::<usize>().unwrap_or(0)).sum();
+    assert_eq!(rejected + dropped, 300, "{rejected} shown + {dropped} dropped: {texts:?}");
+    assert!(rejected <= BURST as usize + QUEUE + 1, "{texts:?}");
     let s = v.stats();
     assert_eq!(s.rejected_inputs, 300, "every refused setpoint is counted: {s:?}");
-    // Two links (gcs, companion) each hold back what they did not pass.
-    assert!(s.statustext_held as usize >= 2 * (300 - rejected - 1), "{s:?}");
-    // After a quiet second the next text passes, preceded by the held-back count.
-    tokio::time::sleep(Duration::from_millis(1100)).await;
-    comp.send(&thrust_sp(0, f32::NAN)).await;
-    let note = gcs
-        .wait_msg(WAIT, |m| match m {
-            MavMessage::STATUSTEXT(t) => t.text.to_str().ok().filter(|s| s.contains("held back")).map(str::to_string),
-            _ => None,
-        })
-        .await;
-    assert!(note.is_some_and(|n| n.split(' ').next().and_then(|k| k.parse::<usize>().ok()).is_some_and(|k| k + rejected >= 300)));
+    // both links (gcs, companion) drop alike
+    assert_eq!(s.statustext_dropped as usize, 2 * dropped, "{s:?}");
     v.shutdown().await.expect("stops");
 }

@@ -16,7 +16,7 @@ use tokio::sync::mpsc::UnboundedSender;
 use super::frame::{Encoder, Frame, LinkStats, bump};
 use super::link::{EndpointId, Inbound};
 use super::signing::{Reject, Signer, Verifier};
-use super::statustext::{Admit, TextLimiter};
+use super::statustext::{Out, TextLimiter};
 use super::tlog::Tlog;
 use super::{Pace, RunSummary, VehicleConfig, VehicleError};
 use crate::autopilot::{Event, MissionState as ApMissionState, Mode, SpeedSetpoint};
@@ -499,6 +499,7 @@ impl Core {
 
     fn housekeeping(&mut self) {
         self.heartbeat_if_due();
+        self.flush_texts();
         if let Some(up) = &mut self.upload
             && up.last_request.elapsed() >= UPLOAD_TIMEOUT
         {
@@ -607,23 +608,29 @@ impl Core {
         self.send_raw_to(ep, &Arc::new(bytes));
     }
 
-    /// A STATUSTEXT to every link, through each link's wall-time rate limit ([`TextLimiter`]).
+    /// A STATUSTEXT to every link, through each link's wall-time rate limit ([`TextLimiter`]): sent
+    /// now, or queued for [`Self::flush_texts`].
     fn statustext(&mut self, sev: u8, text: &str) {
         let frames = self.statustext_frames(sev, text);
-        let now = Instant::now();
         let links: BTreeSet<usize> = self.eps.values().map(|e| e.link).collect();
-        let mut logged = false;
         for link in links {
-            match self.text_limits.entry(link).or_default().admit(now) {
-                Admit::Hold => bump(&self.stats.statustext_held),
-                Admit::Send { held } => {
-                    if held > 0 {
-                        let note = self.statustext_frames(6, &format!("{held} STATUSTEXT held back (rate limit)"));
-                        self.send_to_link(link, &note, true);
-                    }
-                    self.send_to_link(link, &frames, !logged);
-                    logged = true;
+            let dropped = self.text_limits.entry(link).or_default().push(sev, frames.clone());
+            self.stats.statustext_dropped.fetch_add(dropped, std::sync::atomic::Ordering::Relaxed);
+        }
+        self.flush_texts();
+    }
+
+    /// Sends what each link's STATUSTEXT bucket lets out now (called on every housekeeping pass).
+    fn flush_texts(&mut self) {
+        let now = Instant::now();
+        let links: Vec<usize> = self.text_limits.iter().filter(|(_, l)| !l.is_idle()).map(|(k, _)| *k).collect();
+        for link in links {
+            while let Some(Out::Send { dropped, text }) = self.text_limits.get_mut(&link).and_then(|l| l.pop(now)) {
+                if dropped > 0 {
+                    let note = self.statustext_frames(6, &format!("{dropped} STATUSTEXT dropped (rate limit)"));
+                    self.send_to_link(link, &note);
                 }
+                self.send_to_link(link, &text);
             }
         }
     }
@@ -649,11 +656,9 @@ impl Core {
             .collect()
     }
 
-    fn send_to_link(&mut self, link: usize, frames: &[Arc<Vec<u8>>], log: bool) {
-        if log {
-            for f in frames {
-                self.log_out(f);
-            }
+    fn send_to_link(&mut self, link: usize, frames: &[Arc<Vec<u8>>]) {
+        for f in frames {
+            self.log_out(f);
         }
         for e in self.eps.values().filter(|e| e.link == link) {
             for f in frames {

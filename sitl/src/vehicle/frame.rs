@@ -56,8 +56,8 @@ pub struct LinkStats {
     /// With a signing key: correctly signed frames refused by the replay check (timestamp not increasing
     /// per (link_id, sysid, compid), or a new stream more than 60 s old).
     pub replay_rejected: AtomicU64,
-    /// STATUSTEXT held back by the per-link wall-time rate limit (counted once per link).
-    pub statustext_held: AtomicU64,
+    /// STATUSTEXT dropped by the per-link wall-time rate limit (counted once per link).
+    pub statustext_dropped: AtomicU64,
 }
 
 /// A copy of [`LinkStats`] at one instant.
@@ -76,7 +76,7 @@ pub struct StatsSnapshot {
     pub unsigned_rejected: u64,
     pub bad_signature: u64,
     pub replay_rejected: u64,
-    pub statustext_held: u64,
+    pub statustext_dropped: u64,
 }
 
 impl LinkStats {
@@ -96,7 +96,7 @@ impl LinkStats {
             unsigned_rejected: g(&self.unsigned_rejected),
             bad_signature: g(&self.bad_signature),
             replay_rejected: g(&self.replay_rejected),
-            statustext_held: g(&self.statustext_held),
+            statustext_dropped: g(&self.statustext_dropped),
         }
     }
 }

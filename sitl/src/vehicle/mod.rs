@@ -119,8 +119,8 @@
 //! `--truth-log` is written by the Sim ([`SimConfig::truth_log`]); `--tlog` by [`tlog`]. Mode and arm
 //! changes, `Event::Status`, rejected inputs (naming the field) and mission transfers are logged with
 //! `tracing` and, where a GCS should see them, sent as STATUSTEXT: at most a burst of 5 and 2 per wall
-//! second per link ([`statustext`]), the rest held back and counted
-//! ([`StatsSnapshot::statustext_held`]); the next text on that link says how many.
+//! second per link, behind a queue of 8 ([`statustext`]); what overflows is dropped, least important
+//! first, and counted ([`StatsSnapshot::statustext_dropped`]); the next text on that link says how many.
 
 pub mod frame;
 pub mod link;
