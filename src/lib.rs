@@ -15,5 +15,7 @@ pub mod speed;
 pub mod link;
 pub mod params;
 pub mod companion;
+#[cfg(feature = "sim")]
 pub mod report;
+#[cfg(feature = "sim")]
 pub mod demo;

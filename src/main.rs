@@ -1,4 +1,5 @@
-//! `auvspeed`: the companion process (`run`) and the offline observer design (`design`).
+//! `auvspeed`: the companion process (`run`), the offline observer design (`design`), and with the
+//! default feature `sim` the demo on the bundled SITL (`demo`) and its report (`report`).
 
 use std::process::ExitCode;
 
@@ -21,8 +22,10 @@ enum Command {
     Design(auvspeed::observer::gains::DesignArgs),
     /// The paper's §5 experiment over MAVLink: the bundled SITL in lockstep, the three strategies
     /// on the ADCP/SSS mission, Table 2 and the figures in out/.
+    #[cfg(feature = "sim")]
     Demo(auvspeed::demo::DemoArgs),
     /// Recompute the table and figures of a demo run folder without re-running.
+    #[cfg(feature = "sim")]
     Report(auvspeed::report::ReportArgs),
 }
 
@@ -35,7 +38,7 @@ fn init_logging(default: &str) {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // demo/report: warnings only by default (the SITL and companion log every switch at info level)
-    init_logging(if matches!(cli.command, Command::Demo(_) | Command::Report(_)) { "warn" } else { "info" });
+    init_logging(if matches!(cli.command, Command::Run(_) | Command::Design(_)) { "info" } else { "warn" });
     match cli.command {
         Command::Design(args) => match auvspeed::observer::gains::run_design(&args) {
             Ok(report) => {
@@ -47,6 +50,7 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        #[cfg(feature = "sim")]
         Command::Demo(args) => match auvspeed::demo::main(&args) {
             Ok(report) => {
                 print!("{report}");
@@ -57,6 +61,7 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        #[cfg(feature = "sim")]
         Command::Report(args) => match auvspeed::report::run_report(&args) {
             Ok(report) => {
                 print!("{report}");

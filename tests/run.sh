@@ -17,6 +17,8 @@ export OPENBLAS_NUM_THREADS=1
 
 echo "== cargo test (workspace, with the LMI design feature)"
 cargo test --workspace --locked --all-targets --features auvspeed/design
+echo "== the flight binary without the simulator (auvspeed --no-default-features)"
+cargo check --locked -p auvspeed --no-default-features --all-targets
 
 # ---- interop (issue 5): pymavlink / MAVSDK / MAVProxy against auv-sitl + auvspeed run ------------------
 # Two pinned venvs (MAVSDK 3.x and 4.x are both the PyPI package `mavsdk`), reused while their
