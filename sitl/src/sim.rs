@@ -354,12 +354,12 @@ mission_seq,mission_state,mode,armed,speed_source,sp_kind,sp_value,sp_time_s,thr
 delta_r_cmd,delta_s_cmd,n_cmd_rpm,psi_cmd,depth_cmd_m,theta_cmd,speed_cmd_mps,cross_track_m";
 
 /// The initial state: at the origin, at the surface, heading north, straight and level at `speed_mps`
-/// with the shaft at the speed the autopilot's feed-forward would demand (SPD_FF·u²). Starting
+/// with the shaft at the speed the autopilot's feed-forward would demand (CRUISE_FF·u²). Starting
 /// underway, as the paper's runs do, rather than at rest: the published propeller law
 /// (η = 0.012·n/u, force ∝ u_r²) gives no thrust at u = u_current, so a vehicle at rest in a current
 /// never gets going in this model. [`Sim::set_truth`] sets any other initial condition.
 pub fn initial_state(plant: &Plant, speed_mps: f64) -> PlantState {
-    let ff = f64::from(crate::autopilot::params::TABLE[crate::autopilot::params::P::SPD_FF as usize].default);
+    let ff = f64::from(crate::autopilot::params::TABLE[crate::autopilot::params::P::CRUISE_FF as usize].default);
     PlantState { u: speed_mps, n_rpm: plant.thrust_to_rpm(ff * speed_mps * speed_mps), ..PlantState::default() }
 }
 

@@ -29,7 +29,7 @@
 //!   does) holding the last leg's course and the last item's depth at cruise speed;
 //!   [`MissionState::Complete`] until the mission is replaced or restarted.
 //! - **Speed authority**: in MISSION mode (armed, mission not complete) the companion's setpoint stream
-//!   when it is live; otherwise the cruise-speed PID (feed-forward `SPD_FF`·u² + PID on the DVL surge
+//!   when it is live; otherwise the cruise-speed PID (feed-forward `CRUISE_FF`·u² + PID on the DVL surge
 //!   speed). The stream is stale when no setpoint arrived for `SP_TIMEOUT_S` of *simulated* time; the
 //!   authority follows it at once, and what is told (STATUSTEXT + log line) has hysteresis
 //!   ([`announce`]): stale at once, live after 2 s, a flapping stream once as flapping. On the switch to
@@ -454,7 +454,7 @@ impl Autopilot {
                 if self.source == SpeedSource::Companion {
                     // bumpless: continue from the thrust the companion last produced
                     let g = self.speed_gains(max_thrust);
-                    self.pid_speed.preload(&g, self.out.thrust_n - self.params.value(P::SPD_FF) * v * v);
+                    self.pid_speed.preload(&g, self.out.thrust_n - self.params.value(P::CRUISE_FF) * v * v);
                 }
                 (self.speed_pid(v, u, accel, dt, max_thrust), v)
             }
@@ -522,10 +522,10 @@ impl Autopilot {
 
     fn speed_gains(&self, max_thrust: f64) -> PidGains {
         PidGains {
-            kp: self.params.value(P::SPD_KP),
-            ki: self.params.value(P::SPD_KI),
-            kd: self.params.value(P::SPD_KD),
-            i_max: self.params.value(P::SPD_I_MAX),
+            kp: self.params.value(P::CRUISE_KP),
+            ki: self.params.value(P::CRUISE_KI),
+            kd: self.params.value(P::CRUISE_KD),
+            i_max: self.params.value(P::CRUISE_I_MAX),
             out_min: -max_thrust,
             out_max: max_thrust,
         }
@@ -534,7 +534,7 @@ impl Autopilot {
     /// Feed-forward + PID on surge speed → thrust [N] in 0 … max (the PID's own bounds are shifted by
     /// the feed-forward so its anti-windup sees the real saturation).
     fn speed_pid(&mut self, v_cmd: f64, u: f64, accel: f64, dt: f64, max_thrust: f64) -> f64 {
-        let ff = (self.params.value(P::SPD_FF) * v_cmd * v_cmd).min(max_thrust);
+        let ff = (self.params.value(P::CRUISE_FF) * v_cmd * v_cmd).min(max_thrust);
         let g = PidGains { out_min: -ff, out_max: max_thrust - ff, ..self.speed_gains(max_thrust) };
         (ff + self.pid_speed.update(&g, v_cmd - u, -accel, dt)).clamp(0.0, max_thrust)
     }

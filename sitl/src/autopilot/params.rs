@@ -10,11 +10,15 @@
 //! Defaults and why (vehicle: the 5.3 m, 5.4 t NPS AUV at ~2 m/s; see `autopilot` for the loops):
 //! - `SP_TIMEOUT_S` 1 s: PX4's COM_OF_LOSS_T default for an offboard setpoint stream.
 //! - `CRUISE_SPEED` 2 m/s: the middle of the paper's 1.8–2.5 m/s band.
-//! - `SPD_FF` 55.4 N/(m/s)²: trim thrust T = 55.43·u² of the NPS AUV without current (reference
-//!   figures), so the speed PID only corrects the residual (current, turns, dives).
-//! - `SPD_KP`/`SPD_KI`: the surge mass incl. added mass is ≈ 6 000 kg; KP 600 N/(m/s) gives a ≈ 10 s
-//!   speed time constant (no thrust saturation on a 0.2 m/s step), KI 30 N/m removes the bias from the
-//!   current and drag-model error in ≈ 20 s.
+//! - The cruise-speed loop's parameters are `CRUISE_*`, next to `CRUISE_SPEED` (ArduPilot Rover's
+//!   name for the speed it holds itself), not `SPD_*`: the companion's `SPD_*` (component 191) belong
+//!   to its own speed controller and differ in meaning and units.
+//! - `CRUISE_FF` 55.4 N/(m/s)²: trim thrust T = 55.43·u² of the NPS AUV without current (reference
+//!   figures), so the cruise-speed PID only corrects the residual (current, turns, dives).
+//! - `CRUISE_KP`/`CRUISE_KI`: the surge mass incl. added mass is ≈ 6 000 kg; KP 600 N/(m/s) gives a
+//!   ≈ 10 s speed time constant (no thrust saturation on a 0.2 m/s step), KI 30 N/m removes the bias
+//!   from the current and drag-model error in ≈ 20 s. `CRUISE_KD` acts on the measured acceleration,
+//!   so its unit is N/(m/s²) = N·s²/m.
 //! - Heading: the yaw time constant (I_z + added)/|N_r| is ≈ 1.6 s at 2 m/s; KP 1 rad/rad saturates the
 //!   30° rudder on a 30° error, KD 1.5 s adds damping on the measured yaw rate, a small KI trims the
 //!   asymmetry from the current and the Munk moment.
@@ -41,11 +45,11 @@ pub use auv_mavlink::{ParamDef, ParamError, ParamSet};
 auv_mavlink::param_table! {
     SP_TIMEOUT_S:  "SP_TIMEOUT_S",   "s",          0.1, 60.0,   1.0,  "Companion speed setpoint stream is stale after this long (simulated time); then the cruise-speed PID takes over";
     CRUISE_SPEED:  "CRUISE_SPEED",   "m/s",        0.3, 5.0,    2.0,  "Cruise surge speed over ground for the autopilot's own speed control";
-    SPD_FF:        "SPD_FF",         "N/(m/s)^2",  0.0, 500.0,  55.4, "Speed feed-forward: thrust = SPD_FF*u^2 at the demanded speed u (NPS AUV trim)";
-    SPD_KP:        "SPD_KP",         "N/(m/s)",    0.0, 10000.0, 600.0, "Speed PID proportional gain";
-    SPD_KI:        "SPD_KI",         "N/m",        0.0, 5000.0, 30.0, "Speed PID integral gain";
-    SPD_KD:        "SPD_KD",         "N.s/m",      0.0, 10000.0, 0.0, "Speed PID derivative gain (on measured acceleration)";
-    SPD_I_MAX:     "SPD_I_MAX",      "N",          0.0, 2000.0, 600.0, "Speed PID integrator authority";
+    CRUISE_FF:     "CRUISE_FF",      "N/(m/s)^2",  0.0, 500.0,  55.4, "Cruise-speed feed-forward: thrust = CRUISE_FF*u^2 at the demanded speed u (NPS AUV trim)";
+    CRUISE_KP:     "CRUISE_KP",      "N/(m/s)",    0.0, 10000.0, 600.0, "Cruise-speed PID proportional gain";
+    CRUISE_KI:     "CRUISE_KI",      "N/m",        0.0, 5000.0, 30.0, "Cruise-speed PID integral gain";
+    CRUISE_KD:     "CRUISE_KD",      "N.s^2/m",    0.0, 10000.0, 0.0, "Cruise-speed PID derivative gain (on measured acceleration)";
+    CRUISE_I_MAX:  "CRUISE_I_MAX",   "N",          0.0, 2000.0, 600.0, "Cruise-speed PID integrator authority";
     HDG_KP:        "HDG_KP",         "rad/rad",    0.0, 20.0,   1.0,  "Heading PID proportional gain (rudder per heading error)";
     HDG_KI:        "HDG_KI",         "1/s",        0.0, 5.0,    0.02, "Heading PID integral gain";
     HDG_KD:        "HDG_KD",         "s",          0.0, 50.0,   1.5,  "Heading PID derivative gain (on measured yaw rate)";
