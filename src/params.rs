@@ -1,18 +1,19 @@
 //! Every tunable of `auvspeed run` in one declarative table (name ≤ 16 chars, unit, range, default,
-//! description), built on [`auv_mavlink::ParamSet`]: loaded from `params/speed.parm` (ArduPilot
-//! `NAME VALUE`; an unknown name or an out-of-range value is an error naming the line) and served
-//! over the MAVLink parameter protocol as component 191 (REAL32).
+//! when a PARAM_SET applies, description), built on [`auv_mavlink::ParamSet`]: loaded from
+//! `params/speed.parm` (ArduPilot `NAME VALUE`; an unknown name or an out-of-range value is an error
+//! naming the line; a parameter the file does not name keeps its table default) and served over the
+//! MAVLink parameter protocol as component 191 (REAL32).
 //!
-//! The `param_table!` invocation below (auv-mavlink's) is the only place a parameter is written: it generates the
-//! [`TABLE`] (what PARAM_VALUE and the `.parm` loader use) and the typed index [`P`] the companion
-//! reads, so a parameter cannot be added to one and forgotten in the other. The order is
+//! The `param_table!` invocation below (auv-mavlink's) is the only place a parameter is declared: it
+//! generates the [`TABLE`] (what PARAM_VALUE, the `.parm` loader, the defaults, the range checks and
+//! the README use) and the typed index [`P`] the companion reads. The order is
 //! PARAM_VALUE.param_index and must only grow at the end.
 //!
-//! Groups and where the defaults come from:
-//! - `SPD_*`, `THR_CRUISE`: the speed strategies, PID and switching law of eq. (13)–(27); defaults,
-//!   units and ranges are those of [`crate::speed::SpeedParams`] (its docs say why), checked by a
-//!   unit test. The three switching weights are normalised to sum to 1 ([`speed_params`]) because
-//!   1/3 is not exact in REAL32.
+//! Groups:
+//! - `SPD_*` (but the rates below), `THR_CRUISE`: the speed strategies, PID and switching law of
+//!   eq. (13)–(27), read into [`crate::speed::SpeedParams`] (whose field docs say why the defaults
+//!   are what they are) by [`SpeedParams::from_set`](crate::speed::SpeedParams::from_set). The three
+//!   switching weights are normalised to sum to 1 there because 1/3 is not exact in REAL32.
 //! - Rates and timeouts of the companion: `SPD_CTRL_HZ` (telemetry interval requested with
 //!   SET_MESSAGE_INTERVAL for ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW; 50 Hz = the SITL's control
 //!   rate), `SPD_SP_HZ` (setpoint rate on vehicle time; in lockstep one per ATTITUDE), `SPD_NVF_HZ`
@@ -22,77 +23,78 @@
 //!   the observer predicts only).
 //! - `OBS_*`: the observer's adaptation gains and leakage (eq. 11) and its premise ranges (eq. 3,
 //!   8); defaults are [`crate::observer::ObserverParams::default`] and
-//!   [`crate::observer::PremiseRanges::default`]. They are read at start-up only (the T-S vertex
-//!   matrices and the LMI gains depend on the premise ranges; a changed range makes the shipped gains
-//!   file stale, which start-up refuses).
+//!   [`crate::observer::PremiseRanges::default`] (checked by a unit test). They are read at start-up
+//!   only (the T-S vertex matrices and the LMI gains depend on the premise ranges; a changed range
+//!   makes the shipped gains file stale, which start-up refuses).
 //!
-//! Live changes over PARAM_SET: rates, timeouts and `SPD_*` take effect at once (the speed
-//! controller is rebuilt, so its PID restarts bumplessly from `THR_CRUISE` and u_com from
-//! `SPD_CRUISE`; a set that makes the speed parameters inconsistent, e.g. `SPD_U_MIN` ≥
-//! `SPD_U_MAX`, is refused and the old value echoed).
+//! Live changes over PARAM_SET (the `live` / `start` column): rows marked `live` take effect at once
+//! — rates and timeouts are read where they are used; a row that [`crate::speed::SpeedParams`] reads
+//! rebuilds the speed controller, so its PID restarts bumplessly from `THR_CRUISE` and u_com from
+//! `SPD_CRUISE`, and a set that makes the speed parameters inconsistent (e.g. `SPD_U_MIN` ≥
+//! `SPD_U_MAX`) is refused and the old value echoed. Rows marked `start` are stored and echoed but
+//! read at the next start.
 
 use auv_mavlink::ParamSet;
 
 use crate::observer::{ObserverParams, PremiseRanges};
-use crate::speed::SpeedParams;
 
 auv_mavlink::param_table! {
     // ---- speed strategies, eq. (13)-(21)
-    SPD_K1:        "SPD_K1",        "m/s^2",   0.0, 1.0,     0.05,  "k1 of eq. (13): lever-plane gain, applied as a rate u_com += k1*f1*dt";
-    SPD_K2:        "SPD_K2",        "m/s^2",   0.0, 1.0,     0.05,  "k2 of eq. (17): vertical-plane gain, applied as a rate";
-    SPD_M_YAW:     "SPD_M_YAW",     "deg/s",   0.5, 60.0,    6.0,   "m of eq. (14): yaw-rate bound |r| <= m";
-    SPD_C_PITCH:   "SPD_C_PITCH",   "deg/s",   -20.0, 20.0,  0.0,   "c of eq. (18): centre of the bell in pitch rate q";
-    SPD_BELL_W:    "SPD_BELL_W",    "deg/s",   0.1, 50.0,    4.0,   "Width of the bell of eq. (18) in q (the paper's constant 4)";
-    SPD_EPS1:      "SPD_EPS1",      "deg",     0.0, 10.0,    2.0,   "eps1 of eq. (18): pitch dead band around the pitch bound";
-    SPD_EPS2:      "SPD_EPS2",      "m/s",     0.0, 0.5,     0.03,  "eps2 of eq. (18): heave dead band (not manoeuvring vertically)";
-    SPD_THETA_MIN: "SPD_THETA_MIN", "deg",     -45.0, 0.0,   -25.0, "theta_min of eq. (18): lower (nose-down) pitch bound";
-    SPD_THETA_MAX: "SPD_THETA_MAX", "deg",     0.0, 45.0,    25.0,  "theta_max of eq. (18): upper (nose-up) pitch bound";
-    SPD_U_MIN:     "SPD_U_MIN",     "m/s",     0.5, 3.0,     1.8,   "u_min of eq. (20): lower bound of u_com";
-    SPD_U_MAX:     "SPD_U_MAX",     "m/s",     0.5, 4.0,     2.5,   "u_max of eq. (20): upper bound of u_com";
+    SPD_K1:         "SPD_K1",         "m/s^2",   0.0,     1.0,     0.05,     live,  "k1 of eq. (13): lever-plane gain, applied as a rate u_com += k1*f1*dt";
+    SPD_K2:         "SPD_K2",         "m/s^2",   0.0,     1.0,     0.05,     live,  "k2 of eq. (17): vertical-plane gain, applied as a rate";
+    SPD_M_YAW:      "SPD_M_YAW",      "deg/s",   0.5,     60.0,    6.0,      live,  "m of eq. (14): yaw-rate bound |r| <= m";
+    SPD_C_PITCH:    "SPD_C_PITCH",    "deg/s",   -20.0,   20.0,    0.0,      live,  "c of eq. (18): centre of the bell in pitch rate q";
+    SPD_BELL_W:     "SPD_BELL_W",     "deg/s",   0.1,     50.0,    4.0,      live,  "Width of the bell of eq. (18) in q (the paper's constant 4)";
+    SPD_EPS1:       "SPD_EPS1",       "deg",     0.0,     10.0,    2.0,      live,  "eps1 of eq. (18): pitch dead band around the pitch bound";
+    SPD_EPS2:       "SPD_EPS2",       "m/s",     0.0,     0.5,     0.03,     live,  "eps2 of eq. (18): heave dead band (not manoeuvring vertically)";
+    SPD_THETA_MIN:  "SPD_THETA_MIN",  "deg",     -45.0,   0.0,     -25.0,    live,  "theta_min of eq. (18): lower (nose-down) pitch bound";
+    SPD_THETA_MAX:  "SPD_THETA_MAX",  "deg",     0.0,     45.0,    25.0,     live,  "theta_max of eq. (18): upper (nose-up) pitch bound";
+    SPD_U_MIN:      "SPD_U_MIN",      "m/s",     0.5,     3.0,     1.8,      live,  "u_min of eq. (20): lower bound of u_com";
+    SPD_U_MAX:      "SPD_U_MAX",      "m/s",     0.5,     4.0,     2.5,      live,  "u_max of eq. (20): upper bound of u_com";
     // ---- PID, eq. (16)
-    SPD_KP:        "SPD_KP",        "N/(m/s)", 0.0, 50000.0, 6500.0, "Speed PID proportional gain";
-    SPD_KI:        "SPD_KI",        "N/m",     0.0, 10000.0, 900.0, "Speed PID integral gain";
-    SPD_KD:        "SPD_KD",        "N.s^2/m", 0.0, 20000.0, 0.0,   "Speed PID derivative gain (on the filtered measured acceleration)";
-    SPD_D_FILT:    "SPD_D_FILT",    "s",       0.01, 10.0,   0.5,   "Time constant of the derivative filter";
-    SPD_THR_MIN:   "SPD_THR_MIN",   "N",       -2000.0, 2000.0, 0.0, "Lower thrust bound (0: no reverse thrust)";
-    SPD_THR_MAX:   "SPD_THR_MAX",   "N",       0.0, 5000.0,  2000.0, "Upper thrust bound (paper: 2000 N)";
+    SPD_KP:         "SPD_KP",         "N/(m/s)", 0.0,     50000.0, 6500.0,   live,  "Speed PID proportional gain";
+    SPD_KI:         "SPD_KI",         "N/m",     0.0,     10000.0, 900.0,    live,  "Speed PID integral gain";
+    SPD_KD:         "SPD_KD",         "N.s^2/m", 0.0,     20000.0, 0.0,      live,  "Speed PID derivative gain (on the filtered measured acceleration)";
+    SPD_D_FILT:     "SPD_D_FILT",     "s",       0.01,    10.0,    0.5,      live,  "Time constant of the derivative filter";
+    SPD_THR_MIN:    "SPD_THR_MIN",    "N",       -2000.0, 2000.0,  0.0,      live,  "Lower thrust bound (0: no reverse thrust)";
+    SPD_THR_MAX:    "SPD_THR_MAX",    "N",       0.0,     5000.0,  2000.0,   live,  "Upper thrust bound (paper: 2000 N)";
     // ---- switching law, eq. (22)-(27), and the baselines
-    SPD_DWELL:     "SPD_DWELL",     "s",       0.0, 60.0,    2.0,   "Dwell time: minimum time between two strategy switches";
-    SPD_CRUISE:    "SPD_CRUISE",    "m/s",     0.5, 4.0,     2.0,   "Speed held by --strategy pid, and the initial u_com";
-    THR_CRUISE:    "THR_CRUISE",    "N",       0.0, 5000.0,  222.0, "Thrust held by --strategy thrust (and the PID's bumpless start)";
-    SPD_W_LEVER:   "SPD_W_LEVER",   "1",       0.0, 1.0,     0.333333, "Weight w1 (lever plane) of eq. (23); the three weights are normalised";
-    SPD_W_VERT:    "SPD_W_VERT",    "1",       0.0, 1.0,     0.333333, "Weight w2 (vertical plane) of eq. (23)";
-    SPD_W_KEPT:    "SPD_W_KEPT",    "1",       0.0, 1.0,     0.333333, "Weight w3 (speed kept) of eq. (23)";
-    SPD_MAX_DT:    "SPD_MAX_DT",    "s",       0.001, 5.0,   0.5,   "Largest dt one speed tick integrates (longer gaps are clipped)";
+    SPD_DWELL:      "SPD_DWELL",      "s",       0.0,     60.0,    2.0,      live,  "Dwell time: minimum time between two strategy switches";
+    SPD_CRUISE:     "SPD_CRUISE",     "m/s",     0.5,     4.0,     2.0,      live,  "Speed held by --strategy pid, and the initial u_com";
+    THR_CRUISE:     "THR_CRUISE",     "N",       0.0,     5000.0,  222.0,    live,  "Thrust held by --strategy thrust (and the PID's bumpless start)";
+    SPD_W_LEVER:    "SPD_W_LEVER",    "1",       0.0,     1.0,     0.333333, live,  "Weight w1 (lever plane) of eq. (23); the three weights are normalised";
+    SPD_W_VERT:     "SPD_W_VERT",     "1",       0.0,     1.0,     0.333333, live,  "Weight w2 (vertical plane) of eq. (23)";
+    SPD_W_KEPT:     "SPD_W_KEPT",     "1",       0.0,     1.0,     0.333333, live,  "Weight w3 (speed kept) of eq. (23)";
+    SPD_MAX_DT:     "SPD_MAX_DT",     "s",       0.001,   5.0,     0.5,      live,  "Largest dt one speed tick integrates (longer gaps are clipped)";
     // ---- companion rates and timeouts
-    SPD_CTRL_HZ:   "SPD_CTRL_HZ",   "Hz",      1.0, 200.0,   50.0,  "Rate requested for ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW";
-    SPD_SP_HZ:     "SPD_SP_HZ",     "Hz",      1.0, 200.0,   50.0,  "Setpoint rate on vehicle time (lockstep: one per ATTITUDE)";
-    SPD_NVF_HZ:    "SPD_NVF_HZ",    "Hz",      0.0, 50.0,    5.0,   "NAMED_VALUE_FLOAT rate of x-hat, sigma and u_com for a GCS (0: off)";
-    SPD_NAV_TMO_S: "SPD_NAV_TMO_S", "s",       0.1, 60.0,    1.0,   "Wall time without vehicle telemetry before the companion stops commanding";
-    SPD_MEAS_TMO_S:"SPD_MEAS_TMO_S","s",       0.01, 5.0,    0.3,   "Velocity/actuator samples older than this (vehicle time) are not used: predict only";
-    SPD_REQ_S:     "SPD_REQ_S",     "s",       0.5, 60.0,    2.0,   "Period of the check that re-requests missing or slow telemetry";
-    SPD_THR_FULL:  "SPD_THR_FULL",  "N",       1.0, 10000.0, 2000.0, "Thrust that maps to thrust_body[0] = 1 and MANUAL_CONTROL.x = 1000";
+    SPD_CTRL_HZ:    "SPD_CTRL_HZ",    "Hz",      1.0,     200.0,   50.0,     live,  "Rate requested for ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW";
+    SPD_SP_HZ:      "SPD_SP_HZ",      "Hz",      1.0,     200.0,   50.0,     live,  "Setpoint rate on vehicle time (lockstep: one per ATTITUDE)";
+    SPD_NVF_HZ:     "SPD_NVF_HZ",     "Hz",      0.0,     50.0,    5.0,      live,  "NAMED_VALUE_FLOAT rate of x-hat, sigma and u_com for a GCS (0: off)";
+    SPD_NAV_TMO_S:  "SPD_NAV_TMO_S",  "s",       0.1,     60.0,    1.0,      live,  "Wall time without vehicle telemetry before the companion stops commanding";
+    SPD_MEAS_TMO_S: "SPD_MEAS_TMO_S", "s",       0.01,    5.0,     0.3,      live,  "Velocity/actuator samples older than this (vehicle time) are not used: predict only";
+    SPD_REQ_S:      "SPD_REQ_S",      "s",       0.5,     60.0,    2.0,      live,  "Period of the check that re-requests missing or slow telemetry";
+    SPD_THR_FULL:   "SPD_THR_FULL",   "N",       1.0,     10000.0, 2000.0,   live,  "Thrust that maps to thrust_body[0] = 1 and MANUAL_CONTROL.x = 1000";
     // ---- observer, eq. (9)-(11) (read at start-up)
-    OBS_GAMMA_A:   "OBS_GAMMA_A",   "1/s",     0.0, 100.0,   0.2,   "Adaptation gain of A-delta (eq. 11)";
-    OBS_GAMMA_B:   "OBS_GAMMA_B",   "1/s",     0.0, 100.0,   0.5,   "Adaptation gain of B-delta (eq. 11)";
-    OBS_GAMMA_C:   "OBS_GAMMA_C",   "1/s",     0.0, 100.0,   2.0,   "Adaptation gain of the unknown input a (eq. 11)";
-    OBS_SIGMA_A:   "OBS_SIGMA_A",   "1/s",     0.0, 10.0,    0.05,  "Leakage (sigma-modification) of A-delta";
-    OBS_SIGMA_B:   "OBS_SIGMA_B",   "1/s",     0.0, 10.0,    0.05,  "Leakage of B-delta";
-    OBS_SIGMA_C:   "OBS_SIGMA_C",   "1/s",     0.0, 10.0,    0.05,  "Leakage of a";
-    OBS_ADAPT:     "OBS_ADAPT",     "bool",    0.0, 1.0,     1.0,   "Adaptive unknown-input estimation on (1) or off (0)";
-    OBS_MAX_DT:    "OBS_MAX_DT",    "s",       0.01, 10.0,   1.0,   "A measurement gap longer than this re-initialises x-hat from y";
-    OBS_ALPHA:     "OBS_ALPHA",     "1/s",     0.01, 50.0,   1.0,   "Error decay rate of the pole-shift T-S gains and of the Luenberger baseline";
-    OBS_U0:        "OBS_U0",        "m/s",     0.5, 4.0,     2.0,   "Nominal surge speed of the Luenberger baseline";
-    OBS_U_MIN:     "OBS_U_MIN",     "m/s",     0.0, 4.0,     1.0,   "Premise range of u: lower end (eq. 8)";
-    OBS_U_MAX:     "OBS_U_MAX",     "m/s",     0.1, 6.0,     2.8,   "Premise range of u: upper end";
-    OBS_VW_MAX:    "OBS_VW_MAX",    "m/s",     0.01, 3.0,    0.4,   "Premise ranges of v and w: +-this; sqrt(v2+w2) in [0, this*sqrt 2]";
-    OBS_Q_MAX:     "OBS_Q_MAX",     "rad/s",   0.01, 3.0,    0.2,   "Premise range of q: +-this";
-    OBS_R_MAX:     "OBS_R_MAX",     "rad/s",   0.01, 3.0,    0.3,   "Premise range of r: +-this";
-    OBS_FIN_MAX:   "OBS_FIN_MAX",   "deg",     1.0, 60.0,    30.0,  "Premise ranges of the rudder and stern plane: +-this";
-    // ---- switching law, eq. (22)-(27) (live, like the SPD_* above)
-    SPD_SW_RULE:   "SPD_SW_RULE",   "bool",    0.0, 1.0,     1.0,   "Switching instants: 0 = (27) as printed (leave sigma when x'Q_sigma x > 0), 1 = min-projection (argmin every tick, dwell time)";
-    SPD_SW_TIE:    "SPD_SW_TIE",    "1",       0.0, 100.0,   3.0,   "Tie band of the argmin (26): forms within this of the minimum go to the lowest sigma";
-    SPD_SW_ESCALE: "SPD_SW_ESCALE", "m/s",     0.01, 2.0,    0.1,   "Scale of the speed error u - u_com in the switching state chi";
+    OBS_GAMMA_A:    "OBS_GAMMA_A",    "1/s",     0.0,     100.0,   0.2,      start, "Adaptation gain of A-delta (eq. 11)";
+    OBS_GAMMA_B:    "OBS_GAMMA_B",    "1/s",     0.0,     100.0,   0.5,      start, "Adaptation gain of B-delta (eq. 11)";
+    OBS_GAMMA_C:    "OBS_GAMMA_C",    "1/s",     0.0,     100.0,   2.0,      start, "Adaptation gain of the unknown input a (eq. 11)";
+    OBS_SIGMA_A:    "OBS_SIGMA_A",    "1/s",     0.0,     10.0,    0.05,     start, "Leakage (sigma-modification) of A-delta";
+    OBS_SIGMA_B:    "OBS_SIGMA_B",    "1/s",     0.0,     10.0,    0.05,     start, "Leakage of B-delta";
+    OBS_SIGMA_C:    "OBS_SIGMA_C",    "1/s",     0.0,     10.0,    0.05,     start, "Leakage of a";
+    OBS_ADAPT:      "OBS_ADAPT",      "bool",    0.0,     1.0,     1.0,      start, "Adaptive unknown-input estimation on (1) or off (0)";
+    OBS_MAX_DT:     "OBS_MAX_DT",     "s",       0.01,    10.0,    1.0,      start, "A measurement gap longer than this re-initialises x-hat from y";
+    OBS_ALPHA:      "OBS_ALPHA",      "1/s",     0.01,    50.0,    1.0,      start, "Error decay rate of the pole-shift T-S gains and of the Luenberger baseline";
+    OBS_U0:         "OBS_U0",         "m/s",     0.5,     4.0,     2.0,      start, "Nominal surge speed of the Luenberger baseline";
+    OBS_U_MIN:      "OBS_U_MIN",      "m/s",     0.0,     4.0,     1.0,      start, "Premise range of u: lower end (eq. 8)";
+    OBS_U_MAX:      "OBS_U_MAX",      "m/s",     0.1,     6.0,     2.8,      start, "Premise range of u: upper end";
+    OBS_VW_MAX:     "OBS_VW_MAX",     "m/s",     0.01,    3.0,     0.4,      start, "Premise ranges of v and w: +-this; sqrt(v2+w2) in [0, this*sqrt 2]";
+    OBS_Q_MAX:      "OBS_Q_MAX",      "rad/s",   0.01,    3.0,     0.2,      start, "Premise range of q: +-this";
+    OBS_R_MAX:      "OBS_R_MAX",      "rad/s",   0.01,    3.0,     0.3,      start, "Premise range of r: +-this";
+    OBS_FIN_MAX:    "OBS_FIN_MAX",    "deg",     1.0,     60.0,    30.0,     start, "Premise ranges of the rudder and stern plane: +-this";
+    // ---- switching law, eq. (22)-(27), appended later (param_index order only grows)
+    SPD_SW_RULE:    "SPD_SW_RULE",    "bool",    0.0,     1.0,     1.0,      live,  "Switching instants: 0 = (27) as printed (leave sigma when x'Q_sigma x > 0), 1 = min-projection (argmin every tick, dwell time)";
+    SPD_SW_TIE:     "SPD_SW_TIE",     "1",       0.0,     100.0,   3.0,      live,  "Tie band of the argmin (26): forms within this of the minimum go to the lowest sigma";
+    SPD_SW_ESCALE:  "SPD_SW_ESCALE",  "m/s",     0.01,    2.0,     0.1,      live,  "Scale of the speed error u - u_com in the switching state chi";
 }
 
 /// All parameters at their defaults.
@@ -109,45 +111,13 @@ pub fn get(set: &ParamSet, p: P) -> f64 {
 /// f64 (0.4 reads as 0.4). Used where the value feeds a hash or a design — the premise ranges
 /// enter the input hash of `params/observer_gains.toml`, which must match the design's f64 ranges.
 pub fn get_decimal(set: &ParamSet, p: P) -> f64 {
-    let v = set.get(p as usize).unwrap_or(f32::NAN);
-    format!("{v}").parse::<f64>().unwrap_or(f64::from(v))
+    decimal(set.get(p as usize).unwrap_or(f32::NAN))
 }
 
-/// The speed controller's parameters (weights normalised to sum to 1).
-pub fn speed_params(set: &ParamSet) -> SpeedParams {
-    let g = |p| get_decimal(set, p);
-    let (w1, w2, w3) = (g(P::SPD_W_LEVER), g(P::SPD_W_VERT), g(P::SPD_W_KEPT));
-    let sum = w1 + w2 + w3;
-    let (w1, w2, w3) = if sum > 0.0 { (w1 / sum, w2 / sum, 1.0 - w1 / sum - w2 / sum) } else { (1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0) };
-    SpeedParams {
-        k1_mps2: g(P::SPD_K1),
-        k2_mps2: g(P::SPD_K2),
-        m_yaw_dps: g(P::SPD_M_YAW),
-        c_pitch_dps: g(P::SPD_C_PITCH),
-        bell_width_dps: g(P::SPD_BELL_W),
-        eps1_deg: g(P::SPD_EPS1),
-        eps2_mps: g(P::SPD_EPS2),
-        theta_min_deg: g(P::SPD_THETA_MIN),
-        theta_max_deg: g(P::SPD_THETA_MAX),
-        u_min_mps: g(P::SPD_U_MIN),
-        u_max_mps: g(P::SPD_U_MAX),
-        kp_n_per_mps: g(P::SPD_KP),
-        ki_n_per_m: g(P::SPD_KI),
-        kd_n_per_mps2: g(P::SPD_KD),
-        d_filter_s: g(P::SPD_D_FILT),
-        thrust_min_n: g(P::SPD_THR_MIN),
-        thrust_max_n: g(P::SPD_THR_MAX),
-        dwell_s: g(P::SPD_DWELL),
-        spd_cruise_mps: g(P::SPD_CRUISE),
-        thr_cruise_n: g(P::THR_CRUISE),
-        w_lever: w1,
-        w_vertical: w2,
-        w_kept: w3,
-        max_dt_s: g(P::SPD_MAX_DT),
-        sw_rule: g(P::SPD_SW_RULE),
-        sw_tie: g(P::SPD_SW_TIE),
-        sw_e_scale_mps: g(P::SPD_SW_ESCALE),
-    }
+/// A REAL32 widened as written (see [`get_decimal`]): also for a table's bounds, so that a value
+/// read with [`get_decimal`] at a bound (0.001) is not outside it (0.0010000000474974513).
+pub fn decimal(v: f32) -> f64 {
+    format!("{v}").parse::<f64>().unwrap_or(f64::from(v))
 }
 
 /// The observer's adaptation parameters.
@@ -187,6 +157,7 @@ pub fn premise_ranges(set: &ParamSet) -> PremiseRanges {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::speed::SpeedParams;
 
     fn close(a: f64, b: f64) -> bool {
         (a - b).abs() <= 1e-6 * (1.0 + b.abs())
@@ -196,13 +167,22 @@ mod tests {
     fn table_is_well_formed_and_matches_the_module_defaults() {
         auv_mavlink::validate_table(TABLE).unwrap();
         let set = defaults();
-        let sp = speed_params(&set);
+        let sp = SpeedParams::from_set(&set);
         sp.validate().unwrap();
-        let d = SpeedParams::default();
-        for ((n, v, lo, hi), (_, dv, dlo, dhi)) in sp.ranges().iter().zip(d.ranges().iter()) {
-            assert!(close(*v, *dv), "{n}: table default {v} vs SpeedParams {dv}");
-            assert!(close(*lo, *dlo) && close(*hi, *dhi), "{n}: range");
+        assert_eq!(sp, SpeedParams::default());
+        // each speed field reads its own row, and the values are the rows' defaults
+        for (k, (field, p)) in SpeedParams::FIELDS.iter().enumerate() {
+            assert!(SpeedParams::FIELDS[..k].iter().all(|(_, q)| q != p), "{field}: row {} read twice", p.def().name);
+            assert!(SpeedParams::reads(*p as usize));
         }
+        for (field, v, _, _) in sp.ranges().filter(|(f, ..)| !f.starts_with("w_")) {
+            let (_, p) = SpeedParams::FIELDS.iter().find(|(f, _)| *f == field).unwrap();
+            assert_eq!(v, decimal(p.def().default), "{field}");
+        }
+        assert!(close(sp.w_lever, 1.0 / 3.0) && close(sp.w_vertical, 1.0 / 3.0) && close(sp.w_kept, 1.0 / 3.0));
+        assert!(!SpeedParams::reads(P::SPD_SP_HZ as usize) && !SpeedParams::reads(P::OBS_U0 as usize));
+        // what start-up reads is marked so
+        assert!(TABLE.iter().filter(|d| d.name.starts_with("OBS_")).all(|d| !d.live));
         let op = observer_params(&set);
         let od = ObserverParams::default();
         assert!(close(op.gamma_a, od.gamma_a) && close(op.gamma_c, od.gamma_c) && close(op.sigma_b, od.sigma_b));
@@ -217,11 +197,42 @@ mod tests {
     }
 
     #[test]
-    fn shipped_parm_file_loads() {
+    fn a_value_at_a_bound_is_in_range() {
         let mut set = defaults();
+        set.set("SPD_MAX_DT", 0.001).unwrap();
+        set.set("SPD_EPS2", 0.5).unwrap();
+        SpeedParams::from_set(&set).validate().unwrap();
+    }
+
+    /// `params/speed.parm` is the user's file of tuned values: it need not name every parameter
+    /// (the rest keep the table defaults), so adding a parameter does not touch it. What it does say
+    /// must hold: every name known and set once, every value in range, the speed parameters
+    /// consistent, and where a comment restates a unit (`[m/s]`) or range (`(range a .. b)`), it is
+    /// the table's.
+    #[test]
+    fn shipped_parm_file_loads_and_its_comments_match_the_table() {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/speed.parm");
-        let n = set.load_parm_file(&path).unwrap();
-        assert_eq!(n, TABLE.len(), "every parameter appears once in params/speed.parm");
-        speed_params(&set).validate().unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        let entries = auv_mavlink::parse_parm(&text, "params/speed.parm").unwrap();
+        for (k, e) in entries.iter().enumerate() {
+            assert!(entries[..k].iter().all(|o| o.name != e.name), "line {}: {} set again", e.line, e.name);
+        }
+        let mut set = defaults();
+        assert_eq!(set.load_parm_file(&path).unwrap(), entries.len());
+        SpeedParams::from_set(&set).validate().unwrap();
+        for e in &entries {
+            let d = &TABLE[set.index_of(&e.name).unwrap()];
+            let raw = text.lines().nth(e.line - 1).unwrap();
+            let Some((_, comment)) = raw.split_once('#') else { continue };
+            let comment = comment.trim();
+            if let Some((unit, _)) = comment.strip_prefix('[').and_then(|c| c.split_once(']')) {
+                assert_eq!(unit, d.unit, "line {}: {}'s unit", e.line, d.name);
+            }
+            if let Some((_, r)) = comment.split_once("(range ") {
+                let (lo, hi) = r.split_once(')').and_then(|(r, _)| r.split_once(" .. ")).unwrap();
+                let (lo, hi): (f32, f32) = (lo.trim().parse().unwrap(), hi.trim().parse().unwrap());
+                assert_eq!((lo, hi), (d.min, d.max), "line {}: {}'s range", e.line, d.name);
+            }
+        }
     }
 }

@@ -4,7 +4,7 @@
 //!
 //! | module | what |
 //! |---|---|
-//! | [`params`] | the declarative parameter table ([`ParamDef`]) and its values ([`ParamSet`]), with the same API as `auv-sitl`'s `autopilot::params` (`len, is_empty, def, index_of, get, set`) over any `&'static [ParamDef]` |
+//! | [`params`] | the declarative parameter table ([`param_table!`], [`ParamDef`]: name, unit, range, default, live or at the next start) and its values ([`ParamSet`]), with the same API as `auv-sitl`'s `autopilot::params` (`len, is_empty, def, index_of, get, set`) over any `&'static [ParamDef]` |
 //! | [`parm`] | ArduPilot / MAVProxy `.parm` files (`NAME VALUE`, `#` comments, Mission Planner commas); every error names the line |
 //! | [`param_proto`] | `param_id` encoding (≤ 16 chars, no NUL at exactly 16), PARAM_VALUE building and a small server for PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET |
 //! | [`signing_key`] | MAVLink 2 signing key files (`--signing-key`): 64 hex digits or 32 raw bytes |

@@ -132,8 +132,8 @@ mod tests {
     use mavlink::dialects::common::{PARAM_REQUEST_LIST_DATA, PARAM_REQUEST_READ_DATA, PARAM_SET_DATA};
 
     static T: &[ParamDef] = &[
-        ParamDef { name: "SPD_CRUISE", unit: "m/s", min: 0.5, max: 4.0, default: 2.0, description: "cruise" },
-        ParamDef { name: "EXACTLY_16_CHARS", unit: "1", min: 0.0, max: 1.0, default: 0.5, description: "16" },
+        ParamDef { name: "SPD_CRUISE", unit: "m/s", min: 0.5, max: 4.0, default: 2.0, live: true, description: "cruise" },
+        ParamDef { name: "EXACTLY_16_CHARS", unit: "1", min: 0.0, max: 1.0, default: 0.5, live: true, description: "16" },
     ];
 
     #[test]

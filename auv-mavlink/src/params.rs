@@ -11,12 +11,19 @@
 use std::fmt;
 
 /// Writes a program's parameter table once and generates from it both the static `TABLE` of
-/// [`ParamDef`]s (what PARAM_VALUE, `.parm` loading and the docs use) and a typed index enum `P`
-/// (`P::X as usize` is the param_index), so a parameter cannot be added to one and forgotten in the
-/// other. Each row: `IDENT: "NAME", "unit", min, max, default, "description";`.
+/// [`ParamDef`]s (what PARAM_VALUE, `.parm` loading, the defaults, the range checks and the docs use)
+/// and a typed index enum `P` (`P::X as usize` is the param_index), so a parameter cannot be added to
+/// one and forgotten in the other. Each row:
+///
+/// ```text
+/// IDENT: "NAME", "unit", min, max, default, live|start, "description";
+/// ```
+///
+/// `live`: a PARAM_SET takes effect at once; `start`: it is stored (and echoed) but read only when
+/// the program next starts ([`ParamDef::live`]).
 #[macro_export]
 macro_rules! param_table {
-    ($( $id:ident : $name:literal, $unit:literal, $min:expr, $max:expr, $default:expr, $desc:literal; )*) => {
+    ($( $id:ident : $name:literal, $unit:literal, $min:expr, $max:expr, $default:expr, $when:ident, $desc:literal; )*) => {
         /// Typed index into [`TABLE`]; `P::X as usize` is the param_index.
         #[allow(non_camel_case_types)]
         #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -29,10 +36,37 @@ macro_rules! param_table {
             }
         }
 
+        impl P {
+            /// This parameter's row of [`TABLE`].
+            pub fn def(self) -> &'static $crate::ParamDef {
+                &TABLE[self as usize]
+            }
+        }
+
         /// The parameter table, in PARAM_VALUE.param_index order.
         pub static TABLE: &[$crate::ParamDef] = &[
-            $( $crate::ParamDef { name: $name, unit: $unit, min: $min, max: $max, default: $default, description: $desc }, )*
+            $( $crate::ParamDef {
+                name: $name,
+                unit: $unit,
+                min: $min,
+                max: $max,
+                default: $default,
+                live: $crate::__param_live!($when),
+                description: $desc,
+            }, )*
         ];
+    };
+}
+
+/// The `live` / `start` column of [`param_table!`] (anything else does not compile).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __param_live {
+    (live) => {
+        true
+    };
+    (start) => {
+        false
     };
 }
 
@@ -45,7 +79,17 @@ pub struct ParamDef {
     pub min: f32,
     pub max: f32,
     pub default: f32,
+    /// A PARAM_SET takes effect at once (`true`), or only at the next start (`false`: the value is
+    /// stored and echoed, the running program keeps what it read at start-up).
+    pub live: bool,
     pub description: &'static str,
+}
+
+impl ParamDef {
+    /// What [`ParamDef::live`] means, for docs and logs: "at once" or "next start".
+    pub fn applies(&self) -> &'static str {
+        if self.live { "at once" } else { "next start" }
+    }
 }
 
 impl fmt::Display for ParamDef {
@@ -155,8 +199,8 @@ mod tests {
     use super::*;
 
     static T: &[ParamDef] = &[
-        ParamDef { name: "SPD_CRUISE", unit: "m/s", min: 0.5, max: 4.0, default: 2.0, description: "cruise" },
-        ParamDef { name: "A_SIXTEEN_CHARS_", unit: "1", min: -1.0, max: 1.0, default: 0.0, description: "16 chars" },
+        ParamDef { name: "SPD_CRUISE", unit: "m/s", min: 0.5, max: 4.0, default: 2.0, live: true, description: "cruise" },
+        ParamDef { name: "A_SIXTEEN_CHARS_", unit: "1", min: -1.0, max: 1.0, default: 0.0, live: false, description: "16 chars" },
     ];
 
     #[test]
@@ -177,30 +221,53 @@ mod tests {
         assert!(s.value(9usize).is_nan());
     }
 
+    mod generated {
+        crate::param_table! {
+            FIRST:  "FIRST",  "m/s", 0.5, 4.0, 2.0, live,  "applies at once";
+            SECOND: "SECOND", "1",   0.0, 1.0, 1.0, start, "applies at the next start";
+        }
+    }
+
+    #[test]
+    fn param_table_generates_the_index_the_rows_and_the_live_column() {
+        use generated::{P, TABLE};
+        validate_table(TABLE).unwrap();
+        assert_eq!(TABLE.len(), 2);
+        assert_eq!((P::SECOND as usize, usize::from(P::FIRST)), (1, 0));
+        assert_eq!(P::SECOND.def().name, "SECOND");
+        assert_eq!((P::FIRST.def().live, P::SECOND.def().live), (true, false));
+        assert_eq!((P::FIRST.def().applies(), P::SECOND.def().applies()), ("at once", "next start"));
+        assert_eq!(ParamSet::new(TABLE).value(P::FIRST), 2.0);
+        let md = markdown_table(TABLE);
+        assert!(md.starts_with("| name | unit | range | default | applies | description |\n"), "{md}");
+        assert!(md.contains("| `SECOND` | 1 | 0 … 1 | 1 | next start | applies at the next start |\n"), "{md}");
+    }
+
     #[test]
     fn validate_rejects_bad_tables() {
         static LONG: &[ParamDef] =
-            &[ParamDef { name: "SEVENTEEN_CHARS_X", unit: "1", min: 0.0, max: 1.0, default: 0.0, description: "x" }];
-        static LOWER: &[ParamDef] = &[ParamDef { name: "lower", unit: "1", min: 0.0, max: 1.0, default: 0.0, description: "x" }];
-        static DEF: &[ParamDef] = &[ParamDef { name: "X", unit: "1", min: 0.0, max: 1.0, default: 2.0, description: "x" }];
+            &[ParamDef { name: "SEVENTEEN_CHARS_X", unit: "1", min: 0.0, max: 1.0, default: 0.0, live: true, description: "x" }];
+        static LOWER: &[ParamDef] = &[ParamDef { name: "lower", unit: "1", min: 0.0, max: 1.0, default: 0.0, live: true, description: "x" }];
+        static DEF: &[ParamDef] = &[ParamDef { name: "X", unit: "1", min: 0.0, max: 1.0, default: 2.0, live: true, description: "x" }];
         assert!(validate_table(LONG).is_err());
         assert!(validate_table(LOWER).is_err());
         assert!(validate_table(DEF).is_err());
     }
 }
 
-/// The table as a Markdown table (name, unit, range, default, description): what the README shows,
-/// generated rather than typed twice.
+/// The table as a Markdown table (name, unit, range, default, when a PARAM_SET applies,
+/// description): what the README shows, generated rather than typed twice.
 pub fn markdown_table(table: &[ParamDef]) -> String {
-    let mut s = String::from("| name | unit | range | default | description |\n|---|---|---|---|---|\n");
+    let mut s = String::from("| name | unit | range | default | applies | description |\n|---|---|---|---|---|---|\n");
     for d in table {
         s.push_str(&format!(
-            "| `{}` | {} | {} … {} | {} | {} |\n",
+            "| `{}` | {} | {} … {} | {} | {} | {} |\n",
             d.name,
             d.unit,
             d.min,
             d.max,
             d.default,
+            d.applies(),
             d.description.replace('|', "\\|")
         ));
     }

@@ -129,8 +129,8 @@ mod tests {
     use crate::params::ParamDef;
 
     static T: &[ParamDef] = &[
-        ParamDef { name: "SPD_CRUISE", unit: "m/s", min: 0.5, max: 4.0, default: 2.0, description: "cruise" },
-        ParamDef { name: "SPD_KP", unit: "N/(m/s)", min: 0.0, max: 50000.0, default: 6500.0, description: "kp" },
+        ParamDef { name: "SPD_CRUISE", unit: "m/s", min: 0.5, max: 4.0, default: 2.0, live: true, description: "cruise" },
+        ParamDef { name: "SPD_KP", unit: "N/(m/s)", min: 0.0, max: 50000.0, default: 6500.0, live: true, description: "kp" },
     ];
 
     #[test]

@@ -36,7 +36,7 @@ use nalgebra::Vector3;
 
 use crate::observer::ObserverError;
 use crate::params::{self, P};
-use crate::speed::{SpeedController, SpeedInput, SpeedOutput, StrategyKind};
+use crate::speed::{SpeedController, SpeedInput, SpeedOutput, SpeedParams, StrategyKind};
 
 use super::estimator::BoxedObserver;
 use super::telemetry;
@@ -160,7 +160,7 @@ pub struct Core {
 
 impl Core {
     pub fn new(cfg: CoreConfig, params: ParamSet, observer: BoxedObserver) -> Result<Self, super::CompanionError> {
-        let speed = SpeedController::new(params::speed_params(&params), cfg.strategy).map_err(|e| super::CompanionError::Speed(e.to_string()))?;
+        let speed = SpeedController::new(SpeedParams::from_set(&params), cfg.strategy).map_err(|e| super::CompanionError::Speed(e.to_string()))?;
         let rate = || Rate { count: 0, first_ms: None, last_ms: 0 };
         Ok(Self {
             sysid: cfg.sysid.unwrap_or(1),
@@ -194,13 +194,13 @@ impl Core {
     /// linearisation, [`crate::speed::switching::closed_loop_from_model`]); kept for live parameter
     /// changes.
     pub fn with_speed_closed_loop(mut self, a0: crate::speed::Mat5) -> Result<Self, super::CompanionError> {
-        self.speed = SpeedController::with_closed_loop(params::speed_params(&self.params), self.cfg.strategy, &a0)
+        self.speed = SpeedController::with_closed_loop(SpeedParams::from_set(&self.params), self.cfg.strategy, &a0)
             .map_err(|e| super::CompanionError::Speed(e.to_string()))?;
         self.speed_a0 = Some(a0);
         Ok(self)
     }
 
-    fn build_speed(&self, sp: crate::speed::SpeedParams) -> Result<SpeedController, crate::speed::SpeedError> {
+    fn build_speed(&self, sp: SpeedParams) -> Result<SpeedController, crate::speed::SpeedError> {
         match &self.speed_a0 {
             Some(a0) => SpeedController::with_closed_loop(sp, self.cfg.strategy, a0),
             None => SpeedController::new(sp, self.cfg.strategy),
@@ -582,15 +582,18 @@ impl Core {
         MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity, text: CharArray::from(text.as_str()), id: 0, chunk_seq: 0 })
     }
 
-    /// A PARAM_SET was accepted for `index`: apply it (live for the speed group, rates and
-    /// timeouts; OBS_* at the next start). Err: the new set is inconsistent and must be reverted.
+    /// A PARAM_SET was accepted for `index`: apply it as its table row says. `live` rows take effect
+    /// at once (rates and timeouts are read where they are used; a row the speed controller reads
+    /// rebuilds it), `start` rows at the next start. Err: the new set is inconsistent and must be
+    /// reverted.
     fn apply_param_change(&mut self, index: usize) -> Result<(), String> {
-        if index < P::SPD_CTRL_HZ as usize || index >= P::SPD_SW_RULE as usize {
-            let sp = params::speed_params(&self.params);
+        let Some(def) = self.params.def(index) else { return Ok(()) };
+        if !def.live {
+            tracing::info!("{} takes effect at the next start", def.name);
+        } else if SpeedParams::reads(index) {
+            let sp = SpeedParams::from_set(&self.params);
             let c = self.build_speed(sp).map_err(|e| e.to_string())?;
             self.speed = c;
-        } else if index >= P::OBS_GAMMA_A as usize {
-            tracing::info!("observer parameters take effect at the next start");
         }
         Ok(())
     }
@@ -796,6 +799,33 @@ mod tests {
         assert!((p.param_value - 2.4).abs() < 1e-6);
         assert_eq!(c.stats().param_sets_refused, 1);
         assert_eq!(c.stats().ignored_foreign, 0, "served, not ignored");
+    }
+
+    #[test]
+    fn param_sets_apply_as_the_table_row_says() {
+        let mut c = core(OutputMode::Thrust, false);
+        let mut out = Vec::new();
+        let set = |name: &str, v: f32| {
+            MavMessage::PARAM_SET(PARAM_SET_DATA {
+                param_value: v,
+                target_system: 1,
+                target_component: COMPANION_COMPID,
+                param_id: CharArray::from(name),
+                param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+            })
+        };
+        // a `start` row: stored and echoed, the running observer keeps what it read
+        c.on_frame(&hdr(255, 190), &set("OBS_GAMMA_A", 0.4), Instant::now(), &mut out);
+        assert!(matches!(&out[..], [MavMessage::PARAM_VALUE(p)] if (p.param_value - 0.4).abs() < 1e-6), "{out:?}");
+        assert!(!P::OBS_GAMMA_A.def().live);
+        // a live speed row rebuilds the controller with the new value
+        out.clear();
+        c.on_frame(&hdr(255, 190), &set("SPD_CRUISE", 2.2), Instant::now(), &mut out);
+        assert!((c.speed.params().spd_cruise_mps - 2.2).abs() < 1e-6);
+        // a live rate row is read where it is used
+        c.on_frame(&hdr(255, 190), &set("SPD_SP_HZ", 10.0), Instant::now(), &mut out);
+        assert_eq!(c.p(P::SPD_SP_HZ), 10.0);
+        assert_eq!(c.stats().param_sets_refused, 0);
     }
 
     #[test]

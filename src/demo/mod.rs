@@ -275,7 +275,7 @@ async fn run_one(
         overrides.push(("THR_CRUISE", t));
     }
     let set = run_params(&args.params, &overrides, &paths.params())?;
-    let sp = crate::params::speed_params(&set);
+    let sp = crate::speed::SpeedParams::from_set(&set);
 
     // 1. the vehicle, in lockstep
     let mut sim = VehicleConfig::default_sim(args.vehicle.clone());
@@ -445,7 +445,7 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
     let base = {
         let mut set = crate::params::defaults();
         set.load_parm_file(&args.params).map_err(|e| DemoError::Config(e.to_string()))?;
-        crate::params::speed_params(&set)
+        crate::speed::SpeedParams::from_set(&set)
     };
     let progress = if args.quiet {
         indicatif::MultiProgress::with_draw_target(indicatif::ProgressDrawTarget::hidden())

@@ -7,7 +7,7 @@
 //! | [`kept`] | (20)–(21) | speed kept at u_max / u_min; u_com ∈ [u_min, u_max] always |
 //! | [`pid`] | (16) | PID on e = u_com − û, conditional-integration anti-windup, thrust ∈ [0, 2000] N |
 //! | [`switching`] | (22)–(27) | Sun (2009) min-projection switching with a Hurwitz check and dwell time |
-//! | [`params`] | — | every tunable, with unit, range, default and reason |
+//! | [`params`] | — | every tunable as a typed field, read from the companion's parameter table, with its reason |
 //!
 //! [`SpeedController::tick`] is one control tick: the switching law picks σ from
 //! χ = [û − u_com, ŵ, q̂, r̂, θ̂]; the active strategy's increment moves u_com (rate form, scaled by

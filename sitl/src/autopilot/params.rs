@@ -1,11 +1,12 @@
 //! The autopilot's one declarative parameter table (ArduPilot style: one named, documented, bounded
 //! value per tunable), carried on the wire as MAV_PARAM_TYPE_REAL32.
 //!
-//! The table is written once, in the `param_table!` invocation below (auv-mavlink's); it generates both the
-//! [`TABLE`] of [`ParamDef`]s (name, unit, bounds, default, description — what PARAM_VALUE and a
-//! ground station need) and the typed index [`P`] the autopilot reads with [`ParamSet::value`], so a
-//! parameter cannot be added to one and forgotten in the other. The order is fixed: it is
-//! PARAM_VALUE.param_index.
+//! The table is written once, in the `param_table!` invocation below (auv-mavlink's); it generates
+//! both the [`TABLE`] of [`ParamDef`]s (name, unit, bounds, default, live, description — what
+//! PARAM_VALUE and a ground station need) and the typed index [`P`] the autopilot reads with
+//! [`ParamSet::value`], so a parameter cannot be added to one and forgotten in the other. Every row is
+//! `live`: the autopilot reads its parameters where it uses them, so a PARAM_SET applies at the next
+//! control step. The order is fixed: it is PARAM_VALUE.param_index.
 //!
 //! Defaults and why (vehicle: the 5.3 m, 5.4 t NPS AUV at ~2 m/s; see `autopilot` for the loops):
 //! - `SP_TIMEOUT_S` 1 s: PX4's COM_OF_LOSS_T default for an offboard setpoint stream.
@@ -43,30 +44,30 @@
 pub use auv_mavlink::{ParamDef, ParamError, ParamSet};
 
 auv_mavlink::param_table! {
-    SP_TIMEOUT_S:  "SP_TIMEOUT_S",   "s",          0.1, 60.0,   1.0,  "Companion speed setpoint stream is stale after this long (simulated time); then the cruise-speed PID takes over";
-    CRUISE_SPEED:  "CRUISE_SPEED",   "m/s",        0.3, 5.0,    2.0,  "Cruise surge speed over ground for the autopilot's own speed control";
-    CRUISE_FF:     "CRUISE_FF",      "N/(m/s)^2",  0.0, 500.0,  55.4, "Cruise-speed feed-forward: thrust = CRUISE_FF*u^2 at the demanded speed u (NPS AUV trim)";
-    CRUISE_KP:     "CRUISE_KP",      "N/(m/s)",    0.0, 10000.0, 600.0, "Cruise-speed PID proportional gain";
-    CRUISE_KI:     "CRUISE_KI",      "N/m",        0.0, 5000.0, 30.0, "Cruise-speed PID integral gain";
-    CRUISE_KD:     "CRUISE_KD",      "N.s^2/m",    0.0, 10000.0, 0.0, "Cruise-speed PID derivative gain (on measured acceleration)";
-    CRUISE_I_MAX:  "CRUISE_I_MAX",   "N",          0.0, 2000.0, 600.0, "Cruise-speed PID integrator authority";
-    HDG_KP:        "HDG_KP",         "rad/rad",    0.0, 20.0,   1.0,  "Heading PID proportional gain (rudder per heading error)";
-    HDG_KI:        "HDG_KI",         "1/s",        0.0, 5.0,    0.02, "Heading PID integral gain";
-    HDG_KD:        "HDG_KD",         "s",          0.0, 50.0,   1.5,  "Heading PID derivative gain (on measured yaw rate)";
-    HDG_I_MAX:     "HDG_I_MAX",      "rad",        0.0, 0.6,    0.1,  "Heading PID integrator authority (rudder)";
-    DEPTH_KP:      "DEPTH_KP",       "rad/m",      0.0, 2.0,    0.04, "Depth PID proportional gain (pitch command per depth error)";
-    DEPTH_KI:      "DEPTH_KI",       "rad/(m.s)",  0.0, 0.5,    0.0005, "Depth PID integral gain";
-    DEPTH_KD:      "DEPTH_KD",       "rad.s/m",    0.0, 20.0,   0.4,  "Depth PID derivative gain (on measured vertical speed)";
-    DEPTH_I_MAX:   "DEPTH_I_MAX",    "rad",        0.0, 0.8,    0.1,  "Depth PID integrator authority (pitch)";
-    PITCH_KP:      "PITCH_KP",       "rad/rad",    0.0, 20.0,   3.0,  "Pitch PID proportional gain (stern plane per pitch error)";
-    PITCH_KI:      "PITCH_KI",       "1/s",        0.0, 5.0,    0.3,  "Pitch PID integral gain";
-    PITCH_KD:      "PITCH_KD",       "s",          0.0, 50.0,   3.0,  "Pitch PID derivative gain (on measured pitch rate)";
-    PITCH_I_MAX:   "PITCH_I_MAX",    "rad",        0.0, 0.6,    0.3,  "Pitch PID integrator authority (stern plane)";
-    PITCH_MAX_DEG: "PITCH_MAX_DEG",  "deg",        1.0, 45.0,   25.0, "Pitch command bound of the depth loop (paper: 25 deg)";
-    LOS_LOOKAHEAD: "LOS_LOOKAHEAD_M", "m",         1.0, 1000.0, 25.0, "Line-of-sight guidance lookahead distance";
-    WP_RADIUS_M:   "WP_RADIUS_M",    "m",          1.0, 1000.0, 15.0, "Horizontal acceptance radius (a waypoint's param2 overrides it when > 0)";
-    WP_DEPTH_TOL_M:"WP_DEPTH_TOL_M", "m",          0.1, 100.0,  2.0,  "Depth tolerance for accepting the last waypoint (the final ascent)";
-    SEA_FLOOR_M:   "SEA_FLOOR_M",    "m",          1.0, 11000.0, 200.0, "Sea floor depth: deeper waypoints are refused, depth commands clamped";
+    SP_TIMEOUT_S:   "SP_TIMEOUT_S",    "s",         0.1, 60.0,    1.0,    live, "Companion speed setpoint stream is stale after this long (simulated time); then the cruise-speed PID takes over";
+    CRUISE_SPEED:   "CRUISE_SPEED",    "m/s",       0.3, 5.0,     2.0,    live, "Cruise surge speed over ground for the autopilot's own speed control";
+    CRUISE_FF:      "CRUISE_FF",       "N/(m/s)^2", 0.0, 500.0,   55.4,   live, "Cruise-speed feed-forward: thrust = CRUISE_FF*u^2 at the demanded speed u (NPS AUV trim)";
+    CRUISE_KP:      "CRUISE_KP",       "N/(m/s)",   0.0, 10000.0, 600.0,  live, "Cruise-speed PID proportional gain";
+    CRUISE_KI:      "CRUISE_KI",       "N/m",       0.0, 5000.0,  30.0,   live, "Cruise-speed PID integral gain";
+    CRUISE_KD:      "CRUISE_KD",       "N.s^2/m",   0.0, 10000.0, 0.0,    live, "Cruise-speed PID derivative gain (on measured acceleration)";
+    CRUISE_I_MAX:   "CRUISE_I_MAX",    "N",         0.0, 2000.0,  600.0,  live, "Cruise-speed PID integrator authority";
+    HDG_KP:         "HDG_KP",          "rad/rad",   0.0, 20.0,    1.0,    live, "Heading PID proportional gain (rudder per heading error)";
+    HDG_KI:         "HDG_KI",          "1/s",       0.0, 5.0,     0.02,   live, "Heading PID integral gain";
+    HDG_KD:         "HDG_KD",          "s",         0.0, 50.0,    1.5,    live, "Heading PID derivative gain (on measured yaw rate)";
+    HDG_I_MAX:      "HDG_I_MAX",       "rad",       0.0, 0.6,     0.1,    live, "Heading PID integrator authority (rudder)";
+    DEPTH_KP:       "DEPTH_KP",        "rad/m",     0.0, 2.0,     0.04,   live, "Depth PID proportional gain (pitch command per depth error)";
+    DEPTH_KI:       "DEPTH_KI",        "rad/(m.s)", 0.0, 0.5,     0.0005, live, "Depth PID integral gain";
+    DEPTH_KD:       "DEPTH_KD",        "rad.s/m",   0.0, 20.0,    0.4,    live, "Depth PID derivative gain (on measured vertical speed)";
+    DEPTH_I_MAX:    "DEPTH_I_MAX",     "rad",       0.0, 0.8,     0.1,    live, "Depth PID integrator authority (pitch)";
+    PITCH_KP:       "PITCH_KP",        "rad/rad",   0.0, 20.0,    3.0,    live, "Pitch PID proportional gain (stern plane per pitch error)";
+    PITCH_KI:       "PITCH_KI",        "1/s",       0.0, 5.0,     0.3,    live, "Pitch PID integral gain";
+    PITCH_KD:       "PITCH_KD",        "s",         0.0, 50.0,    3.0,    live, "Pitch PID derivative gain (on measured pitch rate)";
+    PITCH_I_MAX:    "PITCH_I_MAX",     "rad",       0.0, 0.6,     0.3,    live, "Pitch PID integrator authority (stern plane)";
+    PITCH_MAX_DEG:  "PITCH_MAX_DEG",   "deg",       1.0, 45.0,    25.0,   live, "Pitch command bound of the depth loop (paper: 25 deg)";
+    LOS_LOOKAHEAD:  "LOS_LOOKAHEAD_M", "m",         1.0, 1000.0,  25.0,   live, "Line-of-sight guidance lookahead distance";
+    WP_RADIUS_M:    "WP_RADIUS_M",     "m",         1.0, 1000.0,  15.0,   live, "Horizontal acceptance radius (a waypoint's param2 overrides it when > 0)";
+    WP_DEPTH_TOL_M: "WP_DEPTH_TOL_M",  "m",         0.1, 100.0,   2.0,    live, "Depth tolerance for accepting the last waypoint (the final ascent)";
+    SEA_FLOOR_M:    "SEA_FLOOR_M",     "m",         1.0, 11000.0, 200.0,  live, "Sea floor depth: deeper waypoints are refused, depth commands clamped";
 }
 
 /// The autopilot's parameters at their defaults (the set, its checks and the parameter protocol
