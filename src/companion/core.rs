@@ -29,10 +29,10 @@
 use std::time::{Duration, Instant};
 
 use auv_mavlink::{ParamSet, param_value, serve_param_message};
-use mavlink::MavHeader;
 use mavlink::dialects::common::*;
 use mavlink::types::CharArray;
-use nalgebra::Vector3;
+use mavlink::{MavHeader, MessageData};
+use nalgebra::{Vector3, Vector5};
 
 use crate::observer::ObserverError;
 use crate::params::{self, P};
@@ -46,16 +46,21 @@ pub const COMPANION_COMPID: u8 = 191;
 /// The autopilot's component id.
 pub const AUTOPILOT_COMPID: u8 = 1;
 
-const ID_ATTITUDE: u32 = 30;
-const ID_LOCAL_POSITION_NED: u32 = 32;
-const ID_SERVO_OUTPUT_RAW: u32 = 36;
-const STREAMS: [u32; 3] = [ID_ATTITUDE, ID_LOCAL_POSITION_NED, ID_SERVO_OUTPUT_RAW];
+/// The telemetry the control path needs, requested with SET_MESSAGE_INTERVAL at `SPD_CTRL_HZ`.
+const STREAMS: [u32; 3] = [ATTITUDE_DATA::ID, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID];
+
+/// SET_ATTITUDE_TARGET.type_mask of [`OutputMode::Thrust`]: only thrust_body is meant.
+const THRUST_ONLY: AttitudeTargetTypemask = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+    .union(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE)
+    .union(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+    .union(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET)
+    .union(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE);
 
 /// `--output`: how the thrust reaches the vehicle.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum OutputMode {
-    /// SET_ATTITUDE_TARGET, type_mask THRUST_BODY_SET (32) | ATTITUDE_IGNORE (128) | body rates
-    /// ignored (1|2|4), thrust_body[0] = T / SPD_THR_FULL (auv-sitl, close to PX4 UUV offboard).
+    /// SET_ATTITUDE_TARGET, type_mask THRUST_BODY_SET | ATTITUDE_IGNORE | the three BODY_*_RATE_IGNORE,
+    /// thrust_body[0] = T / SPD_THR_FULL (auv-sitl, close to PX4 UUV offboard).
     #[default]
     Thrust,
     /// MANUAL_CONTROL.x = T / SPD_THR_FULL · 1000 (ArduSub convention; z = 500 neutral).
@@ -152,10 +157,8 @@ pub struct Core {
     last_sp_ms: Option<u32>,
     last_nvf_ms: Option<u32>,
     last: Option<ControlSnapshot>,
-    last_strategy_sigma: Option<u8>,
     stats: CompanionStats,
     reject_logs: u64,
-    statustext_id: u16,
 }
 
 impl Core {
@@ -183,10 +186,8 @@ impl Core {
             last_sp_ms: None,
             last_nvf_ms: None,
             last: None,
-            last_strategy_sigma: None,
             stats: CompanionStats::default(),
             reject_logs: 0,
-            statustext_id: 0,
         })
     }
 
@@ -369,13 +370,13 @@ impl Core {
                     self.reject(&format!("LOCAL_POSITION_NED.time_boot_ms = {} went back from {t}", l.time_boot_ms));
                     return;
                 }
-                self.note_rate(ID_LOCAL_POSITION_NED, l.time_boot_ms);
+                self.note_rate(LOCAL_POSITION_NED_DATA::ID, l.time_boot_ms);
                 self.lpn = Some((l.time_boot_ms, [f64::from(l.vx), f64::from(l.vy), f64::from(l.vz)]));
             }
             MavMessage::SERVO_OUTPUT_RAW(s) => match telemetry::servo_to_tau(s.servo1_raw, s.servo2_raw, s.servo3_raw) {
                 Ok(tau) => {
                     let t_ms = s.time_usec / 1000;
-                    self.note_rate(ID_SERVO_OUTPUT_RAW, t_ms);
+                    self.note_rate(SERVO_OUTPUT_RAW_DATA::ID, t_ms);
                     self.tau = Some((s.time_usec, tau));
                 }
                 Err(why) => self.reject(&why),
@@ -396,11 +397,25 @@ impl Core {
         self.reject_logs += 1;
     }
 
+    /// One control step per vehicle ATTITUDE (module docs, steps 1–5).
     fn on_attitude(&mut self, a: &ATTITUDE_DATA, now: Instant, out: &mut Vec<MavMessage>) {
+        let Some(t) = self.accept_attitude(a, out) else { return };
+        self.vehicle_heard(now, out);
+        let (dt, first) = self.advance_time(t);
+        let (y, tau) = self.measurement(a, t);
+        let x = self.estimate(y, tau, dt, first);
+        let snap = self.control(&x, a, dt);
+        self.emit(&snap, out);
+    }
+
+    /// Step 1: a finite ATTITUDE whose `time_boot_ms` moved forward, or None. Time going back is
+    /// rejected (five jumps of more than 1 s in a row: a vehicle restart, the time base is reset);
+    /// a repeated time is counted, and in lockstep answered with the last setpoint again.
+    fn accept_attitude(&mut self, a: &ATTITUDE_DATA, out: &mut Vec<MavMessage>) -> Option<u32> {
         let fields = [("roll", a.roll), ("pitch", a.pitch), ("yaw", a.yaw), ("rollspeed", a.rollspeed), ("pitchspeed", a.pitchspeed), ("yawspeed", a.yawspeed)];
         if let Some((name, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
             self.reject(&format!("ATTITUDE.{name} = {v}"));
-            return;
+            return None;
         }
         let t = a.time_boot_ms;
         if let Some(prev) = self.last_ctrl_ms {
@@ -413,7 +428,7 @@ impl Core {
                         self.restart_time_base();
                     }
                 }
-                return;
+                return None;
             }
             if t == prev {
                 self.stats.duplicate_samples += 1;
@@ -424,11 +439,16 @@ impl Core {
                     out.push(self.setpoint(t, &s.out));
                     self.stats.setpoints_sent += 1;
                 }
-                return;
+                return None;
             }
         }
         self.backwards_run = 0;
-        self.note_rate(ID_ATTITUDE, t);
+        self.note_rate(ATTITUDE_DATA::ID, t);
+        Some(t)
+    }
+
+    /// The vehicle is talking (wall time, for staleness): start or resume commanding.
+    fn vehicle_heard(&mut self, now: Instant, out: &mut Vec<MavMessage>) {
         self.last_vehicle_wall = Some(now);
         match self.state {
             LinkState::Waiting => {
@@ -444,6 +464,11 @@ impl Core {
             }
             LinkState::Commanding => {}
         }
+    }
+
+    /// Step 3's dt = Δ`time_boot_ms` (vehicle time; 1/`SPD_CTRL_HZ` on the first step after a
+    /// (re)start, which is also returned).
+    fn advance_time(&mut self, t: u32) -> (f64, bool) {
         let first = self.last_ctrl_ms.is_none();
         let dt = match self.last_ctrl_ms {
             Some(prev) => f64::from(t - prev) * 1e-3,
@@ -451,7 +476,12 @@ impl Core {
         };
         self.last_ctrl_ms = Some(t);
         self.stats.control_steps += 1;
+        (dt, first)
+    }
 
+    /// Step 2: y = [u, v, w, q, r] from the latest velocity rotated with this attitude, and τ from
+    /// the latest SERVO_OUTPUT_RAW, each only if at most `SPD_MEAS_TMO_S` old on vehicle time.
+    fn measurement(&self, a: &ATTITUDE_DATA, t: u32) -> (Option<Vector5<f64>>, Option<Vector3<f64>>) {
         let meas_tmo_ms = self.p(P::SPD_MEAS_TMO_S) * 1e3;
         let y = self.lpn.filter(|(tl, _)| f64::from(t.abs_diff(*tl)) <= meas_tmo_ms).map(|(_, v)| {
             telemetry::measurement(v, f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw), f64::from(a.pitchspeed), f64::from(a.yawspeed))
@@ -460,6 +490,12 @@ impl Core {
             .tau
             .filter(|(us, _)| f64::from((t.wrapping_mul(1000)).wrapping_sub(*us) as i32).abs() <= meas_tmo_ms * 1e3)
             .map(|(_, tau)| tau);
+        (y, tau)
+    }
+
+    /// Step 3: the observer updates with a fresh y (τ, or the last commanded thrust with the fins
+    /// neutral if no actuator feedback arrived yet), predicts without one; returns x̂.
+    fn estimate(&mut self, y: Option<Vector5<f64>>, tau: Option<Vector3<f64>>, dt: f64, first: bool) -> Vector5<f64> {
         if first && let Some(y) = y {
             self.observer.reset(&y);
         }
@@ -486,24 +522,35 @@ impl Core {
                 _ => tracing::debug!("observer: {e}"),
             }
         }
-        let x = self.observer.estimate().x_hat;
+        self.observer.estimate().x_hat
+    }
+
+    /// Step 4: the speed controller's tick on x̂ and θ from this ATTITUDE; kept as the latest
+    /// [`ControlSnapshot`].
+    fn control(&mut self, x: &Vector5<f64>, a: &ATTITUDE_DATA, dt: f64) -> ControlSnapshot {
+        let t = a.time_boot_ms;
         let input = SpeedInput { u_mps: x[0], v_mps: x[1], w_mps: x[2], q_rps: x[3], r_rps: x[4], theta_rad: f64::from(a.pitch) };
         let o = self.speed.tick(&input, dt);
         if o.switched {
             self.stats.strategy_switches += 1;
             tracing::info!("strategy switch → σ = {} ({:?}) at t = {:.2} s", o.strategy.sigma(), o.strategy, f64::from(t) * 1e-3);
         }
-        self.last_strategy_sigma = Some(o.strategy.sigma());
         let snap = ControlSnapshot { time_boot_ms: t, x_hat: [x[0], x[1], x[2], x[3], x[4]], out: o };
         self.last = Some(snap);
+        snap
+    }
 
+    /// Step 5: the setpoint (while commanding: every ATTITUDE in lockstep, else at `SPD_SP_HZ` on
+    /// vehicle time) and the NAMED_VALUE_FLOAT telemetry at `SPD_NVF_HZ`.
+    fn emit(&mut self, snap: &ControlSnapshot, out: &mut Vec<MavMessage>) {
+        let (t, x, o) = (snap.time_boot_ms, snap.x_hat, &snap.out);
         if self.state == LinkState::Commanding {
             let sp_ms = 1000.0 / self.p(P::SPD_SP_HZ);
             let due = self.cfg.lockstep || self.last_sp_ms.is_none_or(|l| f64::from(t - l) >= sp_ms - 0.5);
             if due {
                 self.last_sp_ms = Some(t);
                 self.stats.setpoints_sent += 1;
-                out.push(self.setpoint(t, &o));
+                out.push(self.setpoint(t, o));
             }
         }
         let nvf_hz = self.p(P::SPD_NVF_HZ);
@@ -549,7 +596,7 @@ impl Core {
                 thrust: norm,
                 target_system: self.sysid,
                 target_component: AUTOPILOT_COMPID,
-                type_mask: AttitudeTargetTypemask::from_bits_retain(1 | 2 | 4 | 32 | 128),
+                type_mask: THRUST_ONLY,
                 thrust_body: [norm, 0.0, 0.0],
             }),
             OutputMode::ManualControl => MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
@@ -576,8 +623,8 @@ impl Core {
         }
     }
 
-    fn statustext(&mut self, severity: MavSeverity, text: &str) -> MavMessage {
-        self.statustext_id = self.statustext_id.wrapping_add(1);
+    /// A single-chunk STATUSTEXT (id 0): our texts are at most 50 characters.
+    fn statustext(&self, severity: MavSeverity, text: &str) -> MavMessage {
         let text: String = text.chars().take(50).collect();
         MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity, text: CharArray::from(text.as_str()), id: 0, chunk_seq: 0 })
     }
@@ -656,7 +703,8 @@ mod tests {
                 _ => None,
             })
             .collect();
-        assert_eq!(req, vec![(30, 20000.0, 1, 1), (32, 20000.0, 1, 1), (36, 20000.0, 1, 1)]);
+        assert_eq!(req, vec![(ATTITUDE_DATA::ID, 20000.0, 1, 1), (LOCAL_POSITION_NED_DATA::ID, 20000.0, 1, 1), (SERVO_OUTPUT_RAW_DATA::ID, 20000.0, 1, 1)]);
+        assert_eq!(STREAMS, [30, 32, 36]);
     }
 
     #[test]
@@ -700,7 +748,10 @@ mod tests {
             match sp[1] {
                 MavMessage::SET_ATTITUDE_TARGET(d) => {
                     assert_eq!(d.time_boot_ms, 1020);
-                    assert_eq!(d.type_mask.bits() & (32 | 128), 32 | 128);
+                    assert!(d.type_mask.contains(
+                        AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+                    ));
+                    assert_eq!(d.type_mask.bits(), 1 | 2 | 4 | 32 | 128, "body rates, attitude ignored; thrust_body set");
                     assert!((f64::from(d.thrust_body[0]) - thrust / 2000.0).abs() < 1e-6);
                     assert_eq!((d.target_system, d.target_component), (1, 1));
                 }
@@ -741,7 +792,7 @@ mod tests {
             })
             .collect();
         ids.sort();
-        assert_eq!(ids, vec![32, 36], "LOCAL_POSITION_NED too slow, SERVO_OUTPUT_RAW missing, ATTITUDE fine");
+        assert_eq!(ids, vec![LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID], "LOCAL_POSITION_NED too slow, SERVO_OUTPUT_RAW missing, ATTITUDE fine");
     }
 
     #[test]

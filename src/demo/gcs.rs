@@ -11,14 +11,11 @@ use std::time::{Duration, Instant};
 
 use auv_sitl::mission::MissionItem;
 use auv_sitl::vehicle::frame::{Encoder, Frame, FrameScanner, LinkStats};
+use mavlink::MessageData;
 use mavlink::dialects::common::*;
 use tokio::net::UdpSocket;
 
 use super::DemoError;
-
-/// MAVLink message ids the listener handles by number.
-const ID_COMMAND_ACK: u32 = 77;
-const ID_MISSION_ACK: u32 = 47;
 
 /// A received frame with its decoded message (None: not in the dialect, or not decodable).
 pub struct Rx {
@@ -151,7 +148,7 @@ impl Gcs {
                 let it = items.get(usize::from(seq)).ok_or_else(|| DemoError::Gcs(format!("vehicle requested item {seq} of {count}")))?;
                 let b = self.enc.mission_item_int(it, (1, 1));
                 self.send_bytes(&b).await?;
-            } else if rx.frame.msgid == ID_MISSION_ACK {
+            } else if rx.frame.msgid == MISSION_ACK_DATA::ID {
                 let code = rx.frame.payload_padded(3)[2];
                 if code != 0 {
                     return Err(DemoError::Gcs(format!("mission upload refused: MAV_MISSION_RESULT {code}")));
@@ -174,7 +171,7 @@ impl Gcs {
         .await?;
         let result = self
             .until(Duration::from_secs(5), &format!("COMMAND_ACK for {what}"), |rx| {
-                if rx.frame.msgid != ID_COMMAND_ACK || rx.frame.sysid != 1 {
+                if rx.frame.msgid != COMMAND_ACK_DATA::ID || rx.frame.sysid != 1 {
                     return None;
                 }
                 let p = rx.frame.payload_padded(3);
