@@ -796,21 +796,4 @@ mod tests {
         let pitch = law.forms(&Vec5::from([0.0, 0.0, -3f64.to_radians(), 0.0, 0.0]));
         assert!(pitch[1] > pitch[2], "{pitch:?}");
     }
-
-    #[test]
-    fn default_design_choices_on_typical_states() {
-        let law = SwitchingLaw::new(strategy_matrices(&LinearPlant::default(), &SpeedParams::default()), [1.0 / 3.0; 3], 2.0).unwrap();
-        let cases = [
-            ("speed error only", [0.2, 0.0, 0.0, 0.0, 0.0]),
-            ("turning 5 deg/s", [0.0, 0.0, 0.0, 5f64.to_radians(), 0.0]),
-            ("turn + slow", [-0.2, 0.0, 0.0, 5f64.to_radians(), 0.0]),
-            ("dive entry", [0.0, -0.1, -3f64.to_radians(), 0.0, -10f64.to_radians()]),
-            ("steady dive", [0.0, 0.0, 0.0, 0.0, -25f64.to_radians()]),
-            ("levelling", [0.0, 0.1, 3f64.to_radians(), 0.0, -15f64.to_radians()]),
-        ];
-        for (name, c) in cases {
-            let f = law.forms(&Vec5::from(c));
-            println!("{name:18} forms {:?} → σ = {}", f.map(|v| (v * 1e4).round() / 1e4), SwitchingLaw::argmin(&f) + 1);
-        }
-    }
 }
