@@ -7,7 +7,8 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use auvspeed::companion::{self, CompanionConfig, CompanionError, ObserverKind};
+use auvspeed::companion::{self, CompanionConfig, CompanionError, EstimatorError, ObserverKind};
+use auvspeed::observer::gains::GainsError;
 use auvspeed::link::{ConnectUrl, Inbound, Link};
 use mavlink::dialects::common::MavMessage;
 use tokio::sync::mpsc;
@@ -97,6 +98,9 @@ async fn ts_observer_without_designed_gains_is_refused_with_the_regeneration_hin
     c.gains = PathBuf::from("/nonexistent/observer_gains.toml");
     let e = companion::spawn(c).await.err().expect("refused");
     let msg = e.to_string();
-    assert!(matches!(e, CompanionError::Observer(_)), "{msg}");
+    assert!(matches!(e, CompanionError::Observer(EstimatorError::Gains(GainsError::Io { .. }))), "{msg}");
     assert!(msg.contains("regenerate"), "{msg}");
+    // the typed chain down to the I/O error
+    let io = std::error::Error::source(&e).and_then(std::error::Error::source).and_then(std::error::Error::source);
+    assert!(io.is_some_and(|s| s.is::<std::io::Error>()), "{msg}");
 }

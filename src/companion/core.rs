@@ -36,7 +36,7 @@ use nalgebra::{Vector3, Vector5};
 
 use crate::observer::ObserverError;
 use crate::params::{self, P};
-use crate::speed::{SpeedController, SpeedInput, SpeedOutput, SpeedParams, StrategyKind};
+use crate::speed::{SpeedController, SpeedError, SpeedInput, SpeedOutput, SpeedParams, StrategyKind};
 
 use super::estimator::BoxedObserver;
 use super::telemetry;
@@ -163,7 +163,7 @@ pub struct Core {
 
 impl Core {
     pub fn new(cfg: CoreConfig, params: ParamSet, observer: BoxedObserver) -> Result<Self, super::CompanionError> {
-        let speed = SpeedController::new(SpeedParams::from_set(&params), cfg.strategy).map_err(|e| super::CompanionError::Speed(e.to_string()))?;
+        let speed = SpeedController::new(SpeedParams::from_set(&params), cfg.strategy)?;
         let rate = || Rate { count: 0, first_ms: None, last_ms: 0 };
         Ok(Self {
             sysid: cfg.sysid.unwrap_or(1),
@@ -195,13 +195,12 @@ impl Core {
     /// linearisation, [`crate::speed::switching::closed_loop_from_model`]); kept for live parameter
     /// changes.
     pub fn with_speed_closed_loop(mut self, a0: crate::speed::Mat5) -> Result<Self, super::CompanionError> {
-        self.speed = SpeedController::with_closed_loop(SpeedParams::from_set(&self.params), self.cfg.strategy, &a0)
-            .map_err(|e| super::CompanionError::Speed(e.to_string()))?;
+        self.speed = SpeedController::with_closed_loop(SpeedParams::from_set(&self.params), self.cfg.strategy, &a0)?;
         self.speed_a0 = Some(a0);
         Ok(self)
     }
 
-    fn build_speed(&self, sp: SpeedParams) -> Result<SpeedController, crate::speed::SpeedError> {
+    fn build_speed(&self, sp: SpeedParams) -> Result<SpeedController, SpeedError> {
         match &self.speed_a0 {
             Some(a0) => SpeedController::with_closed_loop(sp, self.cfg.strategy, a0),
             None => SpeedController::new(sp, self.cfg.strategy),
@@ -633,14 +632,13 @@ impl Core {
     /// at once (rates and timeouts are read where they are used; a row the speed controller reads
     /// rebuilds it), `start` rows at the next start. Err: the new set is inconsistent and must be
     /// reverted.
-    fn apply_param_change(&mut self, index: usize) -> Result<(), String> {
+    fn apply_param_change(&mut self, index: usize) -> Result<(), SpeedError> {
         let Some(def) = self.params.def(index) else { return Ok(()) };
         if !def.live {
             tracing::info!("{} takes effect at the next start", def.name);
         } else if SpeedParams::reads(index) {
             let sp = SpeedParams::from_set(&self.params);
-            let c = self.build_speed(sp).map_err(|e| e.to_string())?;
-            self.speed = c;
+            self.speed = self.build_speed(sp)?;
         }
         Ok(())
     }

@@ -14,12 +14,30 @@ use std::path::Path;
 
 use nalgebra::{Vector3, Vector5};
 
-use crate::model::ObserverModel;
-use crate::observer::gains::ObserverGains;
+use crate::model::{ModelError, ObserverModel};
+use crate::observer::gains::{GainsError, ObserverGains};
+use crate::observer::rules::RangesError;
 use crate::observer::{Estimate, LuenbergerObserver, ObserverError, ObserverStats, RuleGains, StateObserver, TsModel, TsObserver};
 use crate::params::{self, P};
 
-use super::CompanionError;
+/// Why the estimator could not be built (the companion does not start).
+#[derive(Debug, thiserror::Error)]
+pub enum EstimatorError {
+    #[error("{path}: {source}")]
+    VehicleFile {
+        path: String,
+        #[source]
+        source: vehicle_file::VehicleFileError,
+    },
+    #[error("observer model: {0}")]
+    Model(#[from] ModelError),
+    #[error("premise ranges: {0}")]
+    Ranges(#[from] RangesError),
+    #[error("{0}")]
+    Gains(#[from] GainsError),
+    #[error("{0}")]
+    Observer(#[from] ObserverError),
+}
 
 /// `--observer` choice.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -34,31 +52,36 @@ pub enum ObserverKind {
 /// A boxed estimator the companion can own and move to its task.
 pub type BoxedObserver = Box<dyn StateObserver + Send>;
 
+/// The observer model of eq. (1)–(2) from the vehicle file.
+pub fn load_model(vehicle: &Path) -> Result<ObserverModel, EstimatorError> {
+    let vf = vehicle_file::VehicleFile::load(vehicle).map_err(|source| EstimatorError::VehicleFile { path: vehicle.display().to_string(), source })?;
+    Ok(ObserverModel::from_vehicle(&vf)?)
+}
+
 /// Builds the estimator from the parameter set, the vehicle file and (for `ts`) the gains file.
-pub fn build_observer(kind: ObserverKind, set: &auv_mavlink::ParamSet, vehicle: &Path, gains: &Path) -> Result<BoxedObserver, CompanionError> {
+pub fn build_observer(kind: ObserverKind, set: &auv_mavlink::ParamSet, vehicle: &Path, gains: &Path) -> Result<BoxedObserver, EstimatorError> {
     if kind == ObserverKind::Passthrough {
         return Ok(Box::new(PassThrough::default()));
     }
-    let vf = vehicle_file::VehicleFile::load(vehicle).map_err(|e| CompanionError::Observer(format!("{}: {e}", vehicle.display())))?;
-    let model = ObserverModel::from_vehicle(&vf).map_err(|e| CompanionError::Observer(format!("observer model: {e}")))?;
+    let model = load_model(vehicle)?;
     let u0 = params::get(set, P::OBS_U0);
     let x0 = model.trim(u0).0;
     let alpha = params::get(set, P::OBS_ALPHA);
     match kind {
         ObserverKind::Luenberger => {
-            let o = LuenbergerObserver::at_nominal(&model, u0, alpha, x0).map_err(|e| CompanionError::Observer(e.to_string()))?;
+            let o = LuenbergerObserver::at_nominal(&model, u0, alpha, x0)?;
             Ok(Box::new(o))
         }
         _ => {
             let ranges = params::premise_ranges(set);
-            let ts = TsModel::try_build(&model, &ranges).map_err(|e| CompanionError::Observer(format!("premise ranges: {e}")))?;
+            let ts = TsModel::try_build(&model, &ranges)?;
             let gains = if kind == ObserverKind::TsPoleShift {
                 RuleGains::pole_shift(&ts, alpha)
             } else {
-                let g = ObserverGains::load_checked(gains, &ts.a, &ts.c).map_err(|e| CompanionError::Observer(e.to_string()))?;
+                let g = ObserverGains::load_checked(gains, &ts.a, &ts.c)?;
                 RuleGains::from(&g)
             };
-            let o = TsObserver::new(ts, gains, params::observer_params(set), x0).map_err(|e| CompanionError::Observer(e.to_string()))?;
+            let o = TsObserver::new(ts, gains, params::observer_params(set), x0)?;
             Ok(Box::new(o))
         }
     }

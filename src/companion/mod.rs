@@ -31,7 +31,7 @@ use crate::link::{Backoff, ConnectUrl, Inbound, Link, LinkError, SharedTlog, cre
 use crate::speed::StrategyKind;
 
 pub use self::core::{COMPANION_COMPID, CompanionStats, ControlSnapshot, Core, CoreConfig, LinkState, OutputMode};
-pub use estimator::{ObserverKind, build_observer};
+pub use estimator::{EstimatorError, ObserverKind, build_observer};
 
 /// Errors that stop the companion (at start-up; a running companion survives link loss).
 #[derive(Debug, thiserror::Error)]
@@ -41,11 +41,11 @@ pub enum CompanionError {
     #[error("parameters: {0}")]
     Params(#[from] auv_mavlink::ParmError),
     #[error("observer: {0}")]
-    Observer(String),
+    Observer(#[from] estimator::EstimatorError),
     #[error("speed controller: {0}")]
-    Speed(String),
+    Speed(#[from] crate::speed::SpeedError),
     #[error("companion task ended unexpectedly: {0}")]
-    Task(String),
+    Task(#[from] tokio::task::JoinError),
 }
 
 /// `--strategy` values (clap), mapped onto [`StrategyKind`].
@@ -187,7 +187,7 @@ impl CompanionHandle {
         }
         match (&mut self.task).await {
             Ok(r) => r,
-            Err(e) => Err(CompanionError::Task(e.to_string())),
+            Err(e) => Err(CompanionError::Task(e)),
         }
     }
     /// Kill at once (a companion crash, for the fallback test): nothing more is sent.
@@ -207,9 +207,7 @@ pub async fn spawn(cfg: CompanionConfig) -> Result<CompanionHandle, CompanionErr
     let observer = build_observer(cfg.observer, &set, &cfg.vehicle, &cfg.gains)?;
     let mut core = Core::new(cfg.core.clone(), set, observer)?;
     // the switching law's A_0 from the observer model's linearisation at SPD_CRUISE (eq. 1–2)
-    match vehicle_file::VehicleFile::load(&cfg.vehicle).map_err(|e| e.to_string()).and_then(|vf| {
-        crate::model::ObserverModel::from_vehicle(&vf).map_err(|e| e.to_string())
-    }) {
+    match estimator::load_model(&cfg.vehicle) {
         Ok(model) => {
             let u0 = crate::params::get_decimal(core.params(), crate::params::P::SPD_CRUISE);
             let a0 = crate::speed::switching::closed_loop_from_model(&model, &crate::speed::LinearPlant::default(), u0);

@@ -45,6 +45,12 @@ use crate::report::{self, DemoManifest, ReportError};
 pub enum DemoError {
     #[error("configuration: {0}")]
     Config(String),
+    #[error("configuration: {0}")]
+    Params(#[from] auv_mavlink::ParmError),
+    #[error("configuration: {0}")]
+    Url(#[source] crate::link::LinkError),
+    #[error("configuration: {0}")]
+    Plant(#[from] auv_sitl::plant::PlantError),
     #[error("vehicle: {0}")]
     Vehicle(#[from] auv_sitl::vehicle::VehicleError),
     #[error("companion: {0}")]
@@ -192,7 +198,7 @@ pub fn trim_thrust_n(plant: &auv_sitl::plant::Plant, u_mps: f64) -> f64 {
 /// The parameter set of one run: `--params` then the run's overrides; written out in full.
 fn run_params(base: &Path, overrides: &[(&str, f64)], out: &Path) -> Result<auv_mavlink::ParamSet, DemoError> {
     let mut set = crate::params::defaults();
-    set.load_parm_file(base).map_err(|e| DemoError::Config(e.to_string()))?;
+    set.load_parm_file(base)?;
     for (name, v) in overrides {
         set.set(name, *v as f32).map_err(|e| DemoError::Config(format!("{name} = {v}: {e}")))?;
     }
@@ -303,7 +309,7 @@ async fn run_one(
     g.mission_mode().await?;
 
     // 3. the companion
-    let url: ConnectUrl = format!("udpout:127.0.0.1:{}", comp_addr.port()).parse().map_err(|e: crate::link::LinkError| DemoError::Config(e.to_string()))?;
+    let url: ConnectUrl = format!("udpout:127.0.0.1:{}", comp_addr.port()).parse().map_err(DemoError::Url)?;
     let mut ccfg = CompanionConfig::new(url);
     ccfg.core = CoreConfig { sysid: Some(1), strategy: strategy.into(), output: OutputMode::Thrust, lockstep: true };
     ccfg.params = Some(paths.params());
@@ -440,11 +446,11 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
     let items = auv_sitl::vehicle::wpl::load_wpl(&args.mission).map_err(|e| DemoError::Config(format!("{}: {e}", args.mission.display())))?;
     let geo = geometry(&items, &auv_sitl::sim::DEFAULT_HOME);
     let vf = vehicle_file::VehicleFile::load(&args.vehicle).map_err(|e| DemoError::Config(format!("{}: {e}", args.vehicle.display())))?;
-    let plant = auv_sitl::plant::Plant::new(&vf).map_err(|e| DemoError::Config(e.to_string()))?;
+    let plant = auv_sitl::plant::Plant::new(&vf)?;
     std::fs::create_dir_all(&args.out).map_err(|e| ReportError::io(&args.out, e))?;
     let base = {
         let mut set = crate::params::defaults();
-        set.load_parm_file(&args.params).map_err(|e| DemoError::Config(e.to_string()))?;
+        set.load_parm_file(&args.params)?;
         crate::speed::SpeedParams::from_set(&set)
     };
     let progress = if args.quiet {

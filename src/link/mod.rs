@@ -47,7 +47,7 @@ pub enum LinkError {
         source: std::io::Error,
     },
     #[error("send: {0}")]
-    Send(String),
+    Send(#[source] mavlink::error::MessageWriteError),
     #[error("tlog {path}: {source}")]
     Tlog {
         path: String,
@@ -242,7 +242,7 @@ impl Link {
             None => raw.serialize_message(header, msg),
         }
         tlog_write(&self.tlog, auv_mavlink::tlog::LINK_OUTGOING, raw.raw_bytes());
-        self.conn.send_raw(&MAVLinkMessageRaw::V2(raw)).await.map_err(|e| LinkError::Send(e.to_string()))
+        self.conn.send_raw(&MAVLinkMessageRaw::V2(raw)).await.map_err(LinkError::Send)
     }
 
     /// The sysid put into frames from now on (the vehicle's, once learned).

@@ -91,7 +91,7 @@ pub enum DesignError {
     #[error("LMI builder: {0}")]
     Lmi(#[from] LmiError),
     #[error("clarabel refused the problem: {0}")]
-    Solver(String),
+    Solver(#[source] clarabel::solver::SolverError),
     #[error(
         "the LMIs of eq. (12) were not solved: clarabel status {status} after {iterations} iterations \
          ({rules} rules, alpha = {alpha}); lower --alpha or check the model"
@@ -246,7 +246,7 @@ pub fn design_with(
     };
     let t1 = Instant::now();
     let mut solver = DefaultSolver::new(&p0, &q, &am, &b, &cones, settings)
-        .map_err(|e| DesignError::Solver(e.to_string()))?;
+        .map_err(DesignError::Solver)?;
     let setup_time = t1.elapsed().as_secs_f64();
     let t2 = Instant::now();
     solver.solve();

@@ -84,6 +84,12 @@ pub enum GainsError {
     },
     #[error("{path}: not a valid observer gains file: {reason}; regenerate it with `{REGENERATE}`")]
     Format { path: String, reason: String },
+    #[error("{path}: not a valid observer gains file: {source}; regenerate it with `{REGENERATE}`")]
+    Toml {
+        path: String,
+        #[source]
+        source: toml::de::Error,
+    },
     #[error(
         "{path}: the observer gains are stale: the file was designed for inputs with hash {file_hash}, \
          the current observer model and options hash to {expected_hash}; regenerate it with `{REGENERATE}`"
@@ -316,7 +322,7 @@ impl ObserverGains {
             path: ps.clone(),
             reason,
         };
-        let f: GainsFile = toml::from_str(text).map_err(|e| fmt_err(e.to_string()))?;
+        let f: GainsFile = toml::from_str(text).map_err(|source| GainsError::Toml { path: ps.clone(), source })?;
         if f.format != FORMAT_VERSION {
             return Err(fmt_err(format!(
                 "format {} (this program reads format {FORMAT_VERSION})",
