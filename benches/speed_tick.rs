@@ -17,8 +17,8 @@ fn inputs() -> Vec<SpeedInput> {
                 u_mps: 2.0 + 0.2 * (0.3 * t).sin(),
                 v_mps: 0.05 * t.cos(),
                 w_mps: 0.12 * (0.5 * t).sin(),
-                q_rps: 0.05 * (0.4 * t).cos(),
-                r_rps: 0.1 * (0.2 * t).sin(),
+                q_radps: 0.05 * (0.4 * t).cos(),
+                r_radps: 0.1 * (0.2 * t).sin(),
                 theta_rad: -0.4 * (0.1 * t).sin(),
             }
         })

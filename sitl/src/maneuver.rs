@@ -157,7 +157,7 @@ pub struct TurningCircleResult {
     pub steady_diameter_from_rate_m: f64,
     pub steady_speed_mps: f64,
     /// Mean ψ̇ over the second turn [rad/s] (negative: to port).
-    pub steady_yaw_rate_rad_s: f64,
+    pub steady_yaw_rate_radps: f64,
     pub steady_drift_angle_rad: f64,
     pub steady_heel_rad: f64,
     pub time_to_90_s: f64,
@@ -362,7 +362,7 @@ pub fn turning_circle(plant: &Plant, setup: ManeuverSetup) -> Result<TurningCirc
         steady_diameter_m: 0.5 * ((xmax - xmin) + (ymax - ymin)),
         steady_diameter_from_rate_m: 2.0 * uh / yaw_rate.abs(),
         steady_speed_mps: sum_u / n,
-        steady_yaw_rate_rad_s: yaw_rate,
+        steady_yaw_rate_radps: yaw_rate,
         steady_drift_angle_rad: sum_beta / n,
         steady_heel_rad: sum_phi / n,
         time_to_90_s: t90,
@@ -580,7 +580,7 @@ pub fn run_maneuver(args: &ManeuverArgs) -> Result<String, ManeuverError> {
             let _ = writeln!(o, "steady diameter: {:.1} m", r.steady_diameter_m);
             let _ = writeln!(o, "steady diameter (2U/|r|): {:.1} m", r.steady_diameter_from_rate_m);
             let _ = writeln!(o, "steady speed: {:.3} m/s", r.steady_speed_mps);
-            let _ = writeln!(o, "steady yaw rate: {:.3} deg/s", r.steady_yaw_rate_rad_s.to_degrees());
+            let _ = writeln!(o, "steady yaw rate: {:.3} deg/s", r.steady_yaw_rate_radps.to_degrees());
             let _ = writeln!(
                 o,
                 "steady drift angle: {:.1} deg",

@@ -528,7 +528,7 @@ impl Core {
     /// [`ControlSnapshot`].
     fn control(&mut self, x: &Vector5<f64>, a: &ATTITUDE_DATA, dt: f64) -> ControlSnapshot {
         let t = a.time_boot_ms;
-        let input = SpeedInput { u_mps: x[0], v_mps: x[1], w_mps: x[2], q_rps: x[3], r_rps: x[4], theta_rad: f64::from(a.pitch) };
+        let input = SpeedInput { u_mps: x[0], v_mps: x[1], w_mps: x[2], q_radps: x[3], r_radps: x[4], theta_rad: f64::from(a.pitch) };
         let o = self.speed.tick(&input, dt);
         if o.switched {
             self.stats.strategy_switches += 1;

@@ -47,9 +47,9 @@ pub struct TruthSample {
     pub u_mps: f64,
     pub v_mps: f64,
     pub w_mps: f64,
-    pub p_rps: f64,
-    pub q_rps: f64,
-    pub r_rps: f64,
+    pub p_radps: f64,
+    pub q_radps: f64,
+    pub r_radps: f64,
     pub x_m: f64,
     pub y_m: f64,
     pub z_m: f64,
@@ -231,7 +231,7 @@ pub fn cross_track_m(x: f64, y: f64, a: [f64; 3], b: [f64; 3]) -> f64 {
 /// Linear interpolation of the truth at `t` (clamped to the log); None on an empty log.
 fn truth_at(truth: &[TruthSample], t: f64) -> Option<[f64; 5]> {
     let k = truth.partition_point(|s| s.t_s < t);
-    let pick = |s: &TruthSample| [s.u_mps, s.v_mps, s.w_mps, s.q_rps, s.r_rps];
+    let pick = |s: &TruthSample| [s.u_mps, s.v_mps, s.w_mps, s.q_radps, s.r_radps];
     if k == 0 {
         return truth.first().map(pick);
     }

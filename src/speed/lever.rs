@@ -16,23 +16,23 @@
 /// The paper's divisor in (14).
 pub const F1_DIVISOR: f64 = 14.26;
 
-/// f1 of eq. (14) for a yaw rate `r_rps` (rad/s) and the bound `m_dps` (deg/s). Returns a value in
+/// f1 of eq. (14) for a yaw rate `r_radps` (rad/s) and the bound `m_dps` (deg/s). Returns a value in
 /// about [−0.989, +0.989]: positive (accelerate) for |r̂| < m/2, negative (decelerate) above.
-pub fn f1(r_rps: f64, m_dps: f64) -> f64 {
-    let r_abs_dps = (r_rps.abs().to_degrees()).clamp(0.0, m_dps);
+pub fn f1(r_radps: f64, m_dps: f64) -> f64 {
+    let r_abs_dps = (r_radps.abs().to_degrees()).clamp(0.0, m_dps);
     let k = 0.5 * m_dps;
     let n = 3.0 / m_dps;
     ((k - r_abs_dps) * n).tan() / F1_DIVISOR
 }
 
 /// Increment of u_com over one tick by (13), in m/s: k1·f1·dt.
-pub fn increment_mps(r_rps: f64, m_dps: f64, k1_mps2: f64, dt_s: f64) -> f64 {
-    k1_mps2 * f1(r_rps, m_dps) * dt_s
+pub fn increment_mps(r_radps: f64, m_dps: f64, k1_mps2: f64, dt_s: f64) -> f64 {
+    k1_mps2 * f1(r_radps, m_dps) * dt_s
 }
 
 /// ∂f1/∂r at the neutral point r = +k, per rad/s (used to linearise the lever strategy for the
 /// switching law): −n/14.26 per deg/s, times 180/π.
-pub fn slope_at_neutral_per_rps(m_dps: f64) -> f64 {
+pub fn slope_at_neutral_per_radps(m_dps: f64) -> f64 {
     -(3.0 / m_dps) / F1_DIVISOR * 180.0 / std::f64::consts::PI
 }
 
@@ -79,6 +79,6 @@ mod tests {
         let r = 3f64.to_radians();
         let h = 1e-7;
         let fd = (f1(r + h, M) - f1(r - h, M)) / (2.0 * h);
-        assert!((fd - slope_at_neutral_per_rps(M)).abs() < 1e-5 * fd.abs());
+        assert!((fd - slope_at_neutral_per_radps(M)).abs() < 1e-5 * fd.abs());
     }
 }

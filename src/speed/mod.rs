@@ -38,16 +38,16 @@ pub struct SpeedInput {
     /// ŵ, heave, m/s.
     pub w_mps: f64,
     /// q̂, pitch rate, rad/s.
-    pub q_rps: f64,
+    pub q_radps: f64,
     /// r̂, yaw rate, rad/s.
-    pub r_rps: f64,
+    pub r_radps: f64,
     /// θ̂, pitch, rad.
     pub theta_rad: f64,
 }
 
 impl SpeedInput {
     fn is_finite(&self) -> bool {
-        [self.u_mps, self.v_mps, self.w_mps, self.q_rps, self.r_rps, self.theta_rad].iter().all(|x| x.is_finite())
+        [self.u_mps, self.v_mps, self.w_mps, self.q_radps, self.r_radps, self.theta_rad].iter().all(|x| x.is_finite())
     }
 }
 
@@ -270,8 +270,8 @@ impl SpeedController {
                 let chi = Vec5::from([
                     input.u_mps - self.u_com_mps,
                     input.w_mps,
-                    input.q_rps,
-                    input.r_rps,
+                    input.q_radps,
+                    input.r_radps,
                     input.theta_rad,
                 ]);
                 let (sigma, switched) = match self.law.as_mut() {
@@ -281,9 +281,9 @@ impl SpeedController {
                 let strategy = Strategy::from_sigma_index(sigma);
                 // the active strategy's increment, (13) / (17) / (20)
                 let u_next = match strategy {
-                    Strategy::LeverPlane => self.u_com_mps + lever::increment_mps(input.r_rps, p.m_yaw_dps, p.k1_mps2, dt),
+                    Strategy::LeverPlane => self.u_com_mps + lever::increment_mps(input.r_radps, p.m_yaw_dps, p.k1_mps2, dt),
                     Strategy::VerticalPlane => {
-                        self.u_com_mps + vertical::increment_mps(input.w_mps, input.q_rps, input.theta_rad, p, dt)
+                        self.u_com_mps + vertical::increment_mps(input.w_mps, input.q_radps, input.theta_rad, p, dt)
                     }
                     _ => kept::kept_command(self.u_com_mps, p.u_min_mps, p.u_max_mps),
                 };

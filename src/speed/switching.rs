@@ -157,7 +157,7 @@ pub struct LinearPlant {
     /// ω_u: bandwidth of the closed speed loop, rad/s. Default 1.0: the dominant pole of the PID of
     /// [`SpeedParams`] on m_eff = 5650 kg, drag 55.4·u² at 2 m/s (s² + 1.19 s + 0.159: poles −1.04 and
     /// −0.15, the slow one nearly cancelled by the PI zero at −0.138).
-    pub speed_bandwidth_rps: f64,
+    pub speed_bandwidth_radps: f64,
     /// z_w: ẇ per (u·w), 1/m. Default −0.182 = Z_w′·½ρL² / (m − Z_ẇ) = −0.3·14 396 / 23 755.
     pub z_w_per_m: f64,
     /// z_q: ẇ per (u·q), dimensionless. Default −0.2205 = (Z_q′·½ρL³ + m) / (m − Z_ẇ).
@@ -196,7 +196,7 @@ pub struct LinearPlant {
 impl Default for LinearPlant {
     fn default() -> Self {
         Self {
-            speed_bandwidth_rps: 1.0,
+            speed_bandwidth_radps: 1.0,
             z_w_per_m: -0.182,
             z_q: -0.2205,
             m_w_per_m2: 0.1525,
@@ -222,7 +222,7 @@ impl LinearPlant {
         let u = u_mps;
         let u2 = u * u;
         let mut a = Mat5::zeros();
-        a[(0, 0)] = -self.speed_bandwidth_rps;
+        a[(0, 0)] = -self.speed_bandwidth_radps;
         a[(1, 1)] = self.z_w_per_m * u;
         a[(1, 2)] = self.z_q * u;
         a[(2, 1)] = self.m_w_per_m2 * u;
@@ -233,16 +233,16 @@ impl LinearPlant {
         a
     }
 
-    /// ∂ṙ/∂u at a steady turn at yaw rate `r0_rps` with the rudder holding it: −n_r·r0 (the steady
+    /// ∂ṙ/∂u at a steady turn at yaw rate `r0_radps` with the rudder holding it: −n_r·r0 (the steady
     /// yaw rate for a fixed rudder grows ∝ u; the u² authority terms cancel at the trim).
-    pub fn yaw_rate_speed_gain(&self, r0_rps: f64) -> f64 {
-        -self.n_r_per_m * r0_rps
+    pub fn yaw_rate_speed_gain(&self, r0_radps: f64) -> f64 {
+        -self.n_r_per_m * r0_radps
     }
 
-    /// ∂q̇/∂u while pitching at `q0_rps` with the stern planes holding it: −m_q·q0, the pitch-plane
+    /// ∂q̇/∂u while pitching at `q0_radps` with the stern planes holding it: −m_q·q0, the pitch-plane
     /// analogue of [`yaw_rate_speed_gain`](Self::yaw_rate_speed_gain) (restoring moment neglected).
-    pub fn pitch_rate_speed_gain(&self, q0_rps: f64) -> f64 {
-        -self.m_q_per_m * q0_rps
+    pub fn pitch_rate_speed_gain(&self, q0_radps: f64) -> f64 {
+        -self.m_q_per_m * q0_radps
     }
 }
 
@@ -257,12 +257,12 @@ impl LinearPlant {
 /// ([`LinearPlant::yaw_rate_speed_gain`], [`LinearPlant::pitch_rate_speed_gain`]); the speed-error
 /// row becomes χ̇_1 = −ω_u·χ_1 + κ·ẋ_j.
 pub fn strategy_matrices(plant: &LinearPlant, p: &SpeedParams) -> [Mat5; N_STRATEGIES] {
-    let r0_rps = (0.5 * p.m_yaw_dps).to_radians();
-    let q0_rps = (p.bell_width_dps / 3f64.sqrt()).to_radians();
-    let kappa_r = p.k1_mps2 * lever::slope_at_neutral_per_rps(p.m_yaw_dps).abs() * plant.command_horizon_s;
-    let kappa_q = p.k2_mps2 * vertical::bell_max_slope_per_rps(p.bell_width_dps) * plant.command_horizon_s;
-    let a1 = couple(plant.closed_loop(plant.u_lever_mps), 3, kappa_r, plant.yaw_rate_speed_gain(r0_rps));
-    let a2 = couple(plant.closed_loop(plant.u_vertical_mps), 2, kappa_q, plant.pitch_rate_speed_gain(q0_rps));
+    let r0_radps = (0.5 * p.m_yaw_dps).to_radians();
+    let q0_radps = (p.bell_width_dps / 3f64.sqrt()).to_radians();
+    let kappa_r = p.k1_mps2 * lever::slope_at_neutral_per_radps(p.m_yaw_dps).abs() * plant.command_horizon_s;
+    let kappa_q = p.k2_mps2 * vertical::bell_max_slope_per_radps(p.bell_width_dps) * plant.command_horizon_s;
+    let a1 = couple(plant.closed_loop(plant.u_lever_mps), 3, kappa_r, plant.yaw_rate_speed_gain(r0_radps));
+    let a2 = couple(plant.closed_loop(plant.u_vertical_mps), 2, kappa_q, plant.pitch_rate_speed_gain(q0_radps));
     let a3 = plant.closed_loop(plant.u_kept_mps);
     [a1, a2, a3]
 }
@@ -326,7 +326,7 @@ pub fn decomposed_matrices(a0_si: &Mat5, scale: &Vec5, weights: [f64; N_STRATEGI
 /// what that model does not contain and the SITL vehicle has: the fin loops δs = −s·(k_θθ + k_q q),
 /// δr = −s·k_r r (gains of `plant`, the sign s of each fin's moment taken from D so that the loops
 /// stabilise), the restoring pitch stiffness m_θ of `plant` (the model has no restoring forces),
-/// θ̇ = q, and the speed loop χ̇_1 = −ω_u χ_1 (the PID, `plant.speed_bandwidth_rps`, replaces the
+/// θ̇ = q, and the speed loop χ̇_1 = −ω_u χ_1 (the PID, `plant.speed_bandwidth_radps`, replaces the
 /// model's surge row on the diagonal). Sway v is not in χ; it is eliminated quasi-statically
 /// (v̇ = 0, a Schur complement).
 pub fn closed_loop_from_model(model: &crate::model::ObserverModel, plant: &LinearPlant, u0_mps: f64) -> Mat5 {
@@ -366,7 +366,7 @@ pub fn closed_loop_from_model(model: &crate::model::ObserverModel, plant: &Linea
     }
     m[(3, 5)] -= plant.m_theta_ps2;
     m[(5, 3)] = 1.0;
-    m[(0, 0)] = -plant.speed_bandwidth_rps;
+    m[(0, 0)] = -plant.speed_bandwidth_radps;
     // eliminate v (index 1): A = M_oo − M_ov·M_vo / M_vv
     let keep = [0usize, 2, 3, 4, 5];
     let mvv = m[(1, 1)];

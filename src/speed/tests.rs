@@ -50,7 +50,7 @@ fn forced(i: usize) -> SpeedController {
 fn hard_turn_slows_to_u_min_under_the_lever_strategy() {
     let mut c = forced(0);
     let r = 6f64.to_radians();
-    let (u, outs) = run(&mut c, 2.0, 60.0, 0.05, |_, u| SpeedInput { u_mps: u, r_rps: r, ..Default::default() });
+    let (u, outs) = run(&mut c, 2.0, 60.0, 0.05, |_, u| SpeedInput { u_mps: u, r_radps: r, ..Default::default() });
     assert!(outs.iter().skip(1).all(|o| o.strategy == Strategy::LeverPlane));
     // f1(6 °/s) ≈ −0.99: 0.05·0.99 m/s² takes u_com from 2.0 to 1.8 in ≈ 4 s, then (20) keeps it
     assert_eq!(c.u_com_mps(), 1.8);
@@ -74,7 +74,7 @@ fn vertical_strategy_on_a_dive_speeds_up_then_slows_down() {
         } else {
             (0.0, 0.0, 0.0)
         };
-        SpeedInput { u_mps: u, w_mps: w, q_rps: q_dps.to_radians(), theta_rad: th_deg.to_radians(), ..Default::default() }
+        SpeedInput { u_mps: u, w_mps: w, q_radps: q_dps.to_radians(), theta_rad: th_deg.to_radians(), ..Default::default() }
     });
     for (k, o) in outs.iter().enumerate() {
         u_com.push((k as f64 * 0.05, o.u_com_mps));
@@ -99,7 +99,7 @@ fn pid_baseline_holds_spd_cruise() {
     let mut c = SpeedController::new(SpeedParams::default(), StrategyKind::Pid).unwrap();
     let (u, outs) = run(&mut c, 1.8, 120.0, 0.05, |t, u| SpeedInput {
         u_mps: u,
-        r_rps: if t > 10.0 { 0.1 } else { 0.0 },
+        r_radps: if t > 10.0 { 0.1 } else { 0.0 },
         ..Default::default()
     });
     assert!((u - 2.0).abs() < 0.005);
@@ -121,7 +121,7 @@ fn bad_inputs_are_rejected_and_counted() {
     let good = c.tick(&level(2.0), 0.05);
     for (inp, dt) in [
         (level(f64::NAN), 0.05),
-        (SpeedInput { q_rps: f64::INFINITY, ..level(2.0) }, 0.05),
+        (SpeedInput { q_radps: f64::INFINITY, ..level(2.0) }, 0.05),
         (level(2.0), 0.0),
         (level(2.0), -0.1),
         (level(2.0), f64::NAN),
@@ -168,7 +168,7 @@ fn dive_profile_uses_the_switching_law() {
         } else {
             (0.0, 0.0, 0.0)
         };
-        SpeedInput { u_mps: u, w_mps: w, q_rps: q_dps.to_radians(), theta_rad: th_deg.to_radians(), ..Default::default() }
+        SpeedInput { u_mps: u, w_mps: w, q_radps: q_dps.to_radians(), theta_rad: th_deg.to_radians(), ..Default::default() }
     });
     let count = |s| outs.iter().filter(|o| o.strategy == s).count();
     println!(
@@ -257,7 +257,7 @@ fn decomposition_reading_selects_by_plane() {
     let mut c27 = SpeedController::with_closed_loop(p27, StrategyKind::Switching, &observer_a0()).unwrap();
     let mut cm = SpeedController::with_closed_loop(SpeedParams::default(), StrategyKind::Switching, &observer_a0()).unwrap();
     for (_, chi, _) in cases.iter().cycle().take(8 * 60) {
-        let inp = SpeedInput { u_mps: 2.0 + chi[0], w_mps: chi[1], q_rps: chi[2], r_rps: chi[3], theta_rad: chi[4], v_mps: 0.0 };
+        let inp = SpeedInput { u_mps: 2.0 + chi[0], w_mps: chi[1], q_radps: chi[2], r_radps: chi[3], theta_rad: chi[4], v_mps: 0.0 };
         c27.tick(&inp, 0.5);
         cm.tick(&inp, 0.5);
     }
@@ -273,7 +273,7 @@ fn scripted_turn_slows_and_straight_recovers_under_the_law() {
     let mut c = SpeedController::with_closed_loop(SpeedParams::default(), StrategyKind::Switching, &observer_a0()).unwrap();
     let (_, outs) = run(&mut c, 2.0, 90.0, 0.05, |t, u| SpeedInput {
         u_mps: u,
-        r_rps: if (30.0..50.0).contains(&t) { 7f64.to_radians() } else { 0.0 },
+        r_radps: if (30.0..50.0).contains(&t) { 7f64.to_radians() } else { 0.0 },
         ..Default::default()
     });
     let at = |t: f64| outs[(t / 0.05) as usize].u_com_mps;

@@ -55,7 +55,7 @@ pub fn bell(q_dps: f64, c_dps: f64, width_dps: f64) -> f64 {
 }
 
 /// f2 of eq. (18), OUR sign reading (see the module docs). In [−1, 1].
-pub fn f2(w_mps: f64, q_rps: f64, theta_rad: f64, p: &SpeedParams) -> f64 {
+pub fn f2(w_mps: f64, q_radps: f64, theta_rad: f64, p: &SpeedParams) -> f64 {
     let Some((bound_deg, dtheta_deg)) = delta_theta_deg(w_mps, theta_rad, p) else {
         return 0.0;
     };
@@ -64,12 +64,12 @@ pub fn f2(w_mps: f64, q_rps: f64, theta_rad: f64, p: &SpeedParams) -> f64 {
     }
     let same_side = theta_rad.to_degrees() * bound_deg >= 0.0;
     let s = if same_side { dtheta_deg.signum() } else { -1.0 };
-    s * bell(q_rps.to_degrees(), p.c_pitch_dps, p.bell_width_dps)
+    s * bell(q_radps.to_degrees(), p.c_pitch_dps, p.bell_width_dps)
 }
 
 /// f2 exactly as printed, sign(ŵ − ε2)·bell(q̂) (multiplicative reading of the sign), for
 /// comparison only: it contradicts the text on a dive.
-pub fn f2_as_printed(w_mps: f64, q_rps: f64, theta_rad: f64, p: &SpeedParams) -> f64 {
+pub fn f2_as_printed(w_mps: f64, q_radps: f64, theta_rad: f64, p: &SpeedParams) -> f64 {
     let Some((_, dtheta_deg)) = delta_theta_deg(w_mps, theta_rad, p) else {
         return 0.0;
     };
@@ -77,17 +77,17 @@ pub fn f2_as_printed(w_mps: f64, q_rps: f64, theta_rad: f64, p: &SpeedParams) ->
         return 0.0;
     }
     let s = (w_mps - p.eps2_mps).signum();
-    s * bell(q_rps.to_degrees(), p.c_pitch_dps, p.bell_width_dps)
+    s * bell(q_radps.to_degrees(), p.c_pitch_dps, p.bell_width_dps)
 }
 
 /// Increment of u_com over one tick by (17), in m/s: k2·f2·dt.
-pub fn increment_mps(w_mps: f64, q_rps: f64, theta_rad: f64, p: &SpeedParams, dt_s: f64) -> f64 {
-    p.k2_mps2 * f2(w_mps, q_rps, theta_rad, p) * dt_s
+pub fn increment_mps(w_mps: f64, q_radps: f64, theta_rad: f64, p: &SpeedParams, dt_s: f64) -> f64 {
+    p.k2_mps2 * f2(w_mps, q_radps, theta_rad, p) * dt_s
 }
 
 /// Largest |∂bell/∂q| per rad/s (at |q − c| = width/√3): 3√3/8 / width per deg/s, times 180/π.
 /// Used to linearise the vertical strategy for the switching law.
-pub fn bell_max_slope_per_rps(width_dps: f64) -> f64 {
+pub fn bell_max_slope_per_radps(width_dps: f64) -> f64 {
     3.0 * 3f64.sqrt() / 8.0 / width_dps * 180.0 / std::f64::consts::PI
 }
 
@@ -165,6 +165,6 @@ mod tests {
         let x = 4.0 / 3f64.sqrt();
         let h = 1e-6;
         let fd = (bell(x + h, 0.0, 4.0) - bell(x - h, 0.0, 4.0)) / (2.0 * h) * 180.0 / std::f64::consts::PI;
-        assert!((fd.abs() - bell_max_slope_per_rps(4.0)).abs() < 1e-6);
+        assert!((fd.abs() - bell_max_slope_per_radps(4.0)).abs() < 1e-6);
     }
 }

@@ -648,17 +648,17 @@ impl Plant {
     }
 
     /// Thrust and wash correction ε for earth-relative surge `u`, relative surge `ur`, shaft speed
-    /// `n_rad_s` (already saturated). Returns (thrust [N], ε).
+    /// `n_radps` (already saturated). Returns (thrust [N], ε).
     #[inline]
-    fn propeller(&self, u: f64, ur: f64, n_rad_s: f64) -> (f64, f64) {
+    fn propeller(&self, u: f64, ur: f64, n_radps: f64) -> (f64, f64) {
         // The u → 0 guard (module doc): exact published law for |u| >= U_GUARD_MPS.
         let ug = if u.abs() >= U_GUARD_MPS { u } else { U_GUARD_MPS };
         let urg = ur + (ug - u);
-        let eta = self.eta_gain * n_rad_s / ug;
+        let eta = self.eta_gain * n_radps / ug;
         let eta2 = eta.abs() * eta;
         let thrust = self.cd0_r2 * urg * urg * eta2;
         let ct = self.ct_k * eta2;
-        let sgn = sgn0(n_rad_s) * ug.signum();
+        let sgn = sgn0(n_radps) * ug.signum();
         let eps = -1.0 + sgn * ((ct + 1.0).max(0.0).sqrt() - 1.0) * self.inv_ct1_den;
         (thrust, eps)
     }

@@ -89,8 +89,8 @@ pub struct SensorNoise {
     pub attitude_bias_rad: f64,
     pub heading_noise_rad: f64,
     pub heading_bias_rad: f64,
-    pub rate_noise_rps: f64,
-    pub rate_bias_rps: f64,
+    pub rate_noise_radps: f64,
+    pub rate_bias_radps: f64,
     pub dvl_noise_mps: f64,
     pub dvl_bias_mps: f64,
     /// Scale-factor bias (fraction).
@@ -110,8 +110,8 @@ impl Default for SensorNoise {
             attitude_bias_rad: 0.1 * deg,
             heading_noise_rad: 0.05 * deg,
             heading_bias_rad: 0.3 * deg,
-            rate_noise_rps: 0.02 * deg,
-            rate_bias_rps: 0.005 * deg,
+            rate_noise_radps: 0.02 * deg,
+            rate_bias_radps: 0.005 * deg,
             dvl_noise_mps: 0.01,
             dvl_bias_mps: 0.001,
             dvl_scale_bias: 0.002,
@@ -130,7 +130,7 @@ pub struct SensorBiases {
     /// roll, pitch, yaw [rad].
     pub attitude_rad: [f64; 3],
     /// p, q, r [rad/s].
-    pub rate_rps: [f64; 3],
+    pub rate_radps: [f64; 3],
     /// Body-frame DVL offset [m/s].
     pub dvl_mps: [f64; 3],
     pub dvl_scale: f64,
@@ -162,7 +162,7 @@ impl Sensors {
             let mut n = |s: f64| s * gauss(&mut rng);
             SensorBiases {
                 attitude_rad: [n(noise.attitude_bias_rad), n(noise.attitude_bias_rad), n(noise.heading_bias_rad)],
-                rate_rps: [n(noise.rate_bias_rps), n(noise.rate_bias_rps), n(noise.rate_bias_rps)],
+                rate_radps: [n(noise.rate_bias_radps), n(noise.rate_bias_radps), n(noise.rate_bias_radps)],
                 dvl_mps: [n(noise.dvl_bias_mps), n(noise.dvl_bias_mps), n(noise.dvl_bias_mps)],
                 dvl_scale: n(noise.dvl_scale_bias),
                 depth_m: n(noise.depth_bias_m),
@@ -217,9 +217,9 @@ impl Sensors {
         let roll = s.phi + b.attitude_rad[0] + n(nz.attitude_noise_rad);
         let pitch = s.theta + b.attitude_rad[1] + n(nz.attitude_noise_rad);
         let yaw = crate::autopilot::guidance::wrap_pi(s.psi + b.attitude_rad[2] + n(nz.heading_noise_rad));
-        let p = s.p + b.rate_rps[0] + n(nz.rate_noise_rps);
-        let q = s.q + b.rate_rps[1] + n(nz.rate_noise_rps);
-        let r = s.r + b.rate_rps[2] + n(nz.rate_noise_rps);
+        let p = s.p + b.rate_radps[0] + n(nz.rate_noise_radps);
+        let q = s.q + b.rate_radps[1] + n(nz.rate_noise_radps);
+        let r = s.r + b.rate_radps[2] + n(nz.rate_noise_radps);
         let k = 1.0 + b.dvl_scale;
         let du = s.u * k + b.dvl_mps[0] + n(nz.dvl_noise_mps);
         let dv = s.v * k + b.dvl_mps[1] + n(nz.dvl_noise_mps);
@@ -337,7 +337,7 @@ mod tests {
         let noise = SensorNoise {
             attitude_bias_rad: 0.0,
             heading_bias_rad: 0.0,
-            rate_bias_rps: 0.0,
+            rate_bias_radps: 0.0,
             dvl_bias_mps: 0.0,
             dvl_scale_bias: 0.0,
             depth_bias_m: 0.0,
@@ -356,7 +356,7 @@ mod tests {
                 a[1] += x * x;
             }
         }
-        let want = [noise.attitude_noise_rad, noise.heading_noise_rad, noise.rate_noise_rps, noise.depth_noise_m, noise.shaft_noise_rpm];
+        let want = [noise.attitude_noise_rad, noise.heading_noise_rad, noise.rate_noise_radps, noise.depth_noise_m, noise.shaft_noise_rpm];
         for (i, (a, w)) in acc.iter().zip(want).enumerate() {
             let mean = a[0] / n as f64;
             let sd = (a[1] / n as f64 - mean * mean).sqrt();
