@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! Companion figures (reported, not asserted), each against a baseline measured in the same run:
 //!
 //! 1. Resident memory at 50 Hz: VmRSS of this process with the tokio runtime and a fake vehicle

@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! One step of the T-S fuzzy observer (eq. 6–11, 256 rules, RK4 at dt = 0.02 s), against the plain
 //! per-rule sum kept as the baseline in the same bench. Goal: ≤ 1 µs with the affine collapse and the
 //! membership tree.

@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! One speed-control tick (eq. 13–27: switching law, strategy increment, PID), against the
 //! PID-only baseline strategy in the same bench. Goal: the whole control tick ≤ 2 µs.
 //!

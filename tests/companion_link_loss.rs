@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! Link loss without busy loops, in one test binary of its own so the process CPU time measured
 //! (utime + stime from /proc/self/stat) is the companion's and nothing else's:
 //! 1. serial over a pseudo-terminal pair (`openpty`, nix): the companion opens the slave as

@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! Link-level and start-up checks that need no vehicle:
 //! - MAVLink 2 signing between two [`auvspeed::link::Link`]s on loopback UDP: the same key passes
 //!   both ways (frames carry the signed flag), a wrong key is refused;

@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! The companion against the in-process auv-sitl over real UDP on loopback (ephemeral ports):
 //! - it holds its setpoint stream and the vehicle reports it live (STATUSTEXT "companion speed
 //!   setpoints live", the vehicle's speed authority switching to the companion);

@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! `auvspeed demo` end to end on a shortened mission, fast enough for CI: the in-process SITL in
 //! lockstep on loopback UDP, the ground-station upload of a WPL file (home, a surface leg, a 20 m
 //! dive, two legs at depth with a 90° corner, the ascent), the companion per strategy, the run

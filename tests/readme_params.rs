@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! The README's parameter tables are generated from the two declarative tables (the companion's
 //! `auvspeed::params::TABLE`, the vehicle's `auv_sitl::autopilot::params::TABLE`), never typed by
 //! hand: this test fails when they drift and says how to regenerate them

@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! Bench: the whole Table 1 mission free-running in-process (plant + sensors + autopilot, noisy
 //! sensors, seed 1, no truth log), reported as a real-time factor, against a baseline measured in the
 //! same run: the bare plant stepped the same number of times with a constant actuator demand (so the

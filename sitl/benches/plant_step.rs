@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! Bench: one RK4 plant step (goal ≤ 1 µs), against two baselines measured in the same run:
 //! * one `derivatives` evaluation (an RK4 step costs four of them plus the state updates, so the ratio
 //!   should be close to 4);

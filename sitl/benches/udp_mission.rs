@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! Bench: the Table 1 mission over UDP with a ground station attached, as a real-time factor, and as a
 //! ratio against the same mission free-running in-process (Sim stepped directly), measured in the
 //! same run.

@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! In-process, free-running runs of the whole vehicle (plant + sensors + autopilot, no MAVLink):
 //! the Table 1 mission under the autopilot's own speed control, the stale-setpoint fallback on
 //! simulated time, determinism of the state hash, and the truth log.

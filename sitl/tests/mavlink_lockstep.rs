@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! Pacing and determinism: the same inputs give the same state hash at any `--speedup`, and in
 //! `--lockstep` with a scripted companion (the lockstep protocol of `auv_sitl::vehicle`).
 

@@ -1,4 +1,5 @@
 #![allow(deprecated)] // GET_HOME_POSITION, SET_MODE: legacy forms clients still send
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! auv-sitl on the wire, over real UDP on loopback: identity, v1/v2, bad input, commands, parameters,
 //! streams, missions, routing and companion setpoints.
 

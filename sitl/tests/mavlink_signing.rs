@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! MAVLink 2 signing (`--signing-key`): the vehicle signs what it sends (checked with the mavlink
 //! crate's own verification) and accepts only correctly signed frames; unsigned and wrongly signed
 //! setpoints are rejected before handling, counted, reported, and the vehicle falls back to its own
