@@ -162,16 +162,32 @@ fn stale_companion_stream_falls_back_and_resumes_on_simulated_time() {
     let dt = fallback_us.expect("fallback") - last_sp_us;
     assert!((1_000_000..=1_000_000 + 2 * control_us).contains(&dt), "fell back after {dt} µs");
     assert_eq!(sim.autopilot().speed_source(), SpeedSource::Cruise);
-    // resume
+    // resume: the speed authority follows at once; "live" is told once the stream has held 2 s
+    // (`autopilot::announce`, docs/mavlink.md §11)
     status.clear();
-    let t = sim.time_us();
-    sim.autopilot_mut().companion_setpoint(SpeedSetpoint::SpeedMps(1.9), t);
-    for _ in 0..spc {
+    let resumed_us = sim.time_us();
+    let mut live_us = None;
+    let mut followed = false;
+    while sim.time_us() < resumed_us + 2_000_000 + 2 * control_us {
+        if sim.steps().is_multiple_of(spc) {
+            let t = sim.time_us();
+            sim.autopilot_mut().companion_setpoint(SpeedSetpoint::SpeedMps(1.9), t);
+        }
         sim.step(&mut events);
+        if !followed && sim.time_us() >= resumed_us + control_us {
+            assert_eq!(sim.autopilot().speed_source(), SpeedSource::Companion, "within one control period");
+            followed = true;
+        }
+        for e in events.drain(..) {
+            if let Event::Status { text, .. } = e {
+                status.push(text);
+                live_us.get_or_insert(sim.time_us());
+            }
+        }
     }
-    status.extend(events.drain(..).filter_map(|e| if let Event::Status { text, .. } = e { Some(text) } else { None }));
-    assert_eq!(sim.autopilot().speed_source(), SpeedSource::Companion);
     assert!(status.len() == 1 && status[0].contains("live"), "{status:?}");
+    let dt = live_us.expect("live") - resumed_us;
+    assert!((2_000_000..=2_000_000 + 2 * control_us).contains(&dt), "told live after {dt} µs");
 }
 
 #[test]

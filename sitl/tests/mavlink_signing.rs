@@ -5,9 +5,10 @@
 
 mod common;
 
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use auv_sitl::vehicle::SigningCfg;
+use auv_sitl::vehicle::statustext::{BURST, PER_S};
 use common::*;
 use mavlink::dialects::common::*;
 
@@ -103,13 +104,21 @@ async fn signed_setpoints_accepted_unsigned_and_wrong_key_rejected_with_fallback
     // Signed again: live again.
     comp.signing = keep;
     assert!(stream_until(&mut comp, &mut gcs, 0.6, "live", 100).await.is_some(), "resumes with signed setpoints");
+    // The texts so far (mission, arm, mode, live, rejected, stale, live) have spent the GCS link's
+    // STATUSTEXT bucket (statustext.rs): stay live until it is full again, or the wrong-key phase's
+    // "stale" would be held back.
+    let refilled = Instant::now() + Duration::from_secs_f64(BURST / PER_S);
+    while Instant::now() < refilled {
+        comp.send(&thrust_sp(0.6)).await;
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
 
     // 3. Wrong key: rejected as bad signature, counted, fallback.
     comp.signing = Some(signing_data(WRONG, 2));
     let rej = stream_until(&mut comp, &mut gcs, 0.6, "Rejected: bad signature", 100).await;
     assert!(rej.is_some());
     let stale = stream_until(&mut comp, &mut gcs, 0.6, "stale", 200).await;
-    assert!(stale.is_some(), "falls back under a wrong-key companion");
+    assert!(stale.is_some(), "falls back under a wrong-key companion; {:?}", v.stats());
     let s = v.stats();
     assert!(s.bad_signature >= 2, "{s:?}");
     let summary = v.shutdown().await.expect("stops");
