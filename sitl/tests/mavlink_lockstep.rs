@@ -53,7 +53,7 @@ async fn lockstep_run(gain: f32) -> (RunSummary, u32) {
             q: [1.0, 0.0, 0.0, 0.0],
             target_system: 1,
             target_component: 1,
-            type_mask: AttitudeTargetTypemask::from_bits_retain(32 | 128 | 7),
+            type_mask: THRUST_BODY_ONLY,
             thrust_body: [x, 0.0, 0.0],
             ..Default::default()
         });
@@ -114,7 +114,7 @@ async fn lockstep_streams_go_to_the_companion_link_only() {
             q: [1.0, 0.0, 0.0, 0.0],
             target_system: 1,
             target_component: 1,
-            type_mask: AttitudeTargetTypemask::from_bits_retain(32 | 128 | 7),
+            type_mask: THRUST_BODY_ONLY,
             thrust_body: [0.5, 0.0, 0.0],
             ..Default::default()
         });

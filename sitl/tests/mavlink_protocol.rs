@@ -137,7 +137,7 @@ async fn modes_pymavlink_mavsdk_and_ardusub_numbers() {
     // MAVProxy "mode AUTO" with the ArduSub table: p2 = 3.
     assert_eq!(gcs.command(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 3.0, 0., 0., 0., 0., 0.]).await, Some(0));
     // SET_MODE message with a PX4 custom mode: MANUAL; answered with COMMAND_ACK for command 11.
-    let sm = MavMessage::SET_MODE(SET_MODE_DATA { custom_mode: 1 << 16, target_system: 1, base_mode: MavModeFlag::from_bits_retain(1) });
+    let sm = MavMessage::SET_MODE(SET_MODE_DATA { custom_mode: 1 << 16, target_system: 1, base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED });
     gcs.send(&sm).await;
     assert_eq!(gcs.wait_ack(11).await, Some(0));
     let hb = gcs.wait_msg(WAIT, |m| if let MavMessage::HEARTBEAT(h) = m { (h.custom_mode == 1 << 16).then_some(()) } else { None }).await;
@@ -413,7 +413,7 @@ fn thrust_sp(time_boot_ms: u32, x: f32) -> MavMessage {
         q: [1.0, 0.0, 0.0, 0.0],
         target_system: 1,
         target_component: 1,
-        type_mask: AttitudeTargetTypemask::from_bits_retain(32 | 128 | 7),
+        type_mask: THRUST_BODY_ONLY,
         thrust_body: [x, 0.0, 0.0],
         ..Default::default()
     })

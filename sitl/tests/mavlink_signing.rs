@@ -29,7 +29,7 @@ fn thrust_sp(x: f32) -> MavMessage {
         q: [1.0, 0.0, 0.0, 0.0],
         target_system: 1,
         target_component: 1,
-        type_mask: AttitudeTargetTypemask::from_bits_retain(32 | 128 | 7),
+        type_mask: THRUST_BODY_ONLY,
         thrust_body: [x, 0.0, 0.0],
         ..Default::default()
     })

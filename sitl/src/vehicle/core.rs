@@ -10,7 +10,9 @@ use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use mavlink::dialects::common::*;
+use mavlink::MessageData;
 use mavlink::types::CharArray;
+use num_traits::FromPrimitive;
 use tokio::sync::mpsc::UnboundedSender;
 
 use super::frame::{Encoder, Frame, LinkStats, bump};
@@ -33,80 +35,24 @@ const SERVO_THRUST_FULL_N: f64 = 2000.0;
 const UPLOAD_TIMEOUT: Duration = Duration::from_millis(1000);
 const UPLOAD_RETRIES: u32 = 5;
 
-// MAV_RESULT
-const ACCEPTED: u8 = 0;
-const DENIED: u8 = 2;
-const UNSUPPORTED: u8 = 3;
-const FAILED: u8 = 4;
-
-// MAV_MISSION_RESULT
-const MISSION_ACCEPTED: u8 = 0;
-const MISSION_ERROR: u8 = 1;
-const MISSION_UNSUPPORTED: u8 = 3;
-const MISSION_INVALID_PARAM5_X: u8 = 10;
-const MISSION_INVALID_SEQUENCE: u8 = 13;
-const MISSION_OPERATION_CANCELLED: u8 = 15;
-
-// message ids (a table; not all are matched by number)
-#[allow(dead_code)]
-mod id {
-    pub const HEARTBEAT: u32 = 0;
-    pub const SYS_STATUS: u32 = 1;
-    pub const SYSTEM_TIME: u32 = 2;
-    pub const PING: u32 = 4;
-    pub const SET_MODE: u32 = 11;
-    pub const PARAM_REQUEST_READ: u32 = 20;
-    pub const PARAM_REQUEST_LIST: u32 = 21;
-    pub const PARAM_SET: u32 = 23;
-    pub const GPS_RAW_INT: u32 = 24;
-    pub const SCALED_PRESSURE: u32 = 29;
-    pub const ATTITUDE: u32 = 30;
-    pub const LOCAL_POSITION_NED: u32 = 32;
-    pub const GLOBAL_POSITION_INT: u32 = 33;
-    pub const SERVO_OUTPUT_RAW: u32 = 36;
-    pub const MISSION_ITEM: u32 = 39;
-    pub const MISSION_REQUEST: u32 = 40;
-    pub const MISSION_SET_CURRENT: u32 = 41;
-    pub const MISSION_CURRENT: u32 = 42;
-    pub const MISSION_REQUEST_LIST: u32 = 43;
-    pub const MISSION_COUNT: u32 = 44;
-    pub const MISSION_CLEAR_ALL: u32 = 45;
-    pub const MISSION_ACK: u32 = 47;
-    pub const MISSION_REQUEST_INT: u32 = 51;
-    pub const MANUAL_CONTROL: u32 = 69;
-    pub const MISSION_ITEM_INT: u32 = 73;
-    pub const VFR_HUD: u32 = 74;
-    pub const COMMAND_INT: u32 = 75;
-    pub const COMMAND_LONG: u32 = 76;
-    pub const COMMAND_ACK: u32 = 77;
-    pub const SET_ATTITUDE_TARGET: u32 = 82;
-    pub const FILE_TRANSFER_PROTOCOL: u32 = 110;
-    pub const TIMESYNC: u32 = 111;
-    pub const AUTOPILOT_VERSION: u32 = 148;
-    pub const HOME_POSITION: u32 = 242;
-    pub const MESSAGE_INTERVAL: u32 = 244;
-    pub const EXTENDED_SYS_STATE: u32 = 245;
-    pub const PROTOCOL_VERSION: u32 = 300;
-}
-
 /// Default streams: (message id, rate [Hz] of simulated time).
 const DEFAULT_STREAMS: [(u32, f64); 12] = [
-    (id::ATTITUDE, 10.0),
-    (id::LOCAL_POSITION_NED, 10.0),
-    (id::GLOBAL_POSITION_INT, 5.0),
-    (id::SERVO_OUTPUT_RAW, 10.0),
-    (id::VFR_HUD, 4.0),
-    (id::GPS_RAW_INT, 2.0),
-    (id::SCALED_PRESSURE, 2.0),
-    (id::SYS_STATUS, 1.0),
-    (id::EXTENDED_SYS_STATE, 1.0),
-    (id::SYSTEM_TIME, 1.0),
-    (id::MISSION_CURRENT, 1.0),
-    (id::HOME_POSITION, 0.2),
+    (ATTITUDE_DATA::ID, 10.0),
+    (LOCAL_POSITION_NED_DATA::ID, 10.0),
+    (GLOBAL_POSITION_INT_DATA::ID, 5.0),
+    (SERVO_OUTPUT_RAW_DATA::ID, 10.0),
+    (VFR_HUD_DATA::ID, 4.0),
+    (GPS_RAW_INT_DATA::ID, 2.0),
+    (SCALED_PRESSURE_DATA::ID, 2.0),
+    (SYS_STATUS_DATA::ID, 1.0),
+    (EXTENDED_SYS_STATE_DATA::ID, 1.0),
+    (SYSTEM_TIME_DATA::ID, 1.0),
+    (MISSION_CURRENT_DATA::ID, 1.0),
+    (HOME_POSITION_DATA::ID, 0.2),
 ];
 
 /// Sent on every control tick in lockstep (the companion's clock).
-const LOCKSTEP_STREAMS: [u32; 3] = [id::ATTITUDE, id::LOCAL_POSITION_NED, id::SERVO_OUTPUT_RAW];
+const LOCKSTEP_STREAMS: [u32; 3] = [ATTITUDE_DATA::ID, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID];
 
 struct Stream {
     msgid: u32,
@@ -158,41 +104,16 @@ fn frame_target(f: &Frame, msg: Option<&MavMessage>) -> Option<(u8, u8)> {
         return m.target_system_id().map(|s| (s, m.target_component_id().unwrap_or(0)));
     }
     match f.msgid {
-        id::COMMAND_LONG | id::COMMAND_INT => {
+        COMMAND_LONG_DATA::ID | COMMAND_INT_DATA::ID => {
             let p = f.payload_padded(32);
             Some((p[30], p[31]))
         }
-        id::MISSION_ITEM_INT | id::MISSION_ITEM => {
+        MISSION_ITEM_INT_DATA::ID | MISSION_ITEM_DATA::ID => {
             let p = f.payload_padded(34);
             Some((p[32], p[33]))
         }
         _ => None,
     }
-}
-
-fn severity(s: u8) -> MavSeverity {
-    match s {
-        0 => MavSeverity::MAV_SEVERITY_EMERGENCY,
-        1 => MavSeverity::MAV_SEVERITY_ALERT,
-        2 => MavSeverity::MAV_SEVERITY_CRITICAL,
-        3 => MavSeverity::MAV_SEVERITY_ERROR,
-        4 => MavSeverity::MAV_SEVERITY_WARNING,
-        5 => MavSeverity::MAV_SEVERITY_NOTICE,
-        6 => MavSeverity::MAV_SEVERITY_INFO,
-        _ => MavSeverity::MAV_SEVERITY_DEBUG,
-    }
-}
-
-fn mission_type_enum(t: u8) -> MavMissionType {
-    match t {
-        1 => MavMissionType::MAV_MISSION_TYPE_FENCE,
-        2 => MavMissionType::MAV_MISSION_TYPE_RALLY,
-        _ => MavMissionType::MAV_MISSION_TYPE_MISSION,
-    }
-}
-
-fn mission_type_u8(t: MavMissionType) -> u8 {
-    t as u8
 }
 
 fn custom_mode(mode: Mode) -> u32 {
@@ -222,12 +143,12 @@ fn mode_from_main_sub(main: u32, sub: u32) -> Option<Mode> {
 }
 
 /// Base-mode flags without CUSTOM_MODE_ENABLED.
-fn mode_from_base(base: u32) -> Option<Mode> {
-    if base & 4 != 0 {
+fn mode_from_base(base: MavModeFlag) -> Option<Mode> {
+    if base.contains(MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED) {
         Some(Mode::Mission)
-    } else if base & 8 != 0 {
+    } else if base.contains(MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED) {
         Some(Mode::Hold)
-    } else if base & 64 != 0 {
+    } else if base.contains(MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED) {
         Some(Mode::Manual)
     } else {
         None
@@ -247,9 +168,9 @@ fn clamp_servo(v: f64) -> u16 {
 }
 
 enum CmdOutcome {
-    Result(u8),
+    Result(MavResult),
     /// ACK, then send these messages to the requester.
-    ThenSend(u8, Vec<MavMessage>),
+    ThenSend(MavResult, Vec<MavMessage>),
 }
 
 pub(crate) fn run_thread(
@@ -506,8 +427,8 @@ impl Core {
                 let (ep, peer, n, count) = (up.ep, up.peer, up.items.len(), up.count);
                 self.upload = None;
                 tracing::warn!("mission upload from {}/{} timed out at item {n} of {count}; previous mission kept", peer.0, peer.1);
-                self.send_mission_ack(ep, peer, MISSION_OPERATION_CANCELLED, 0);
-                self.statustext(4, "Mission upload timed out; previous mission kept");
+                self.send_mission_ack(ep, peer, MavMissionResult::MAV_MISSION_OPERATION_CANCELLED, MavMissionType::MAV_MISSION_TYPE_MISSION);
+                self.statustext(MavSeverity::MAV_SEVERITY_WARNING, "Mission upload timed out; previous mission kept");
             } else {
                 up.retries += 1;
                 up.last_request = Instant::now();
@@ -608,7 +529,7 @@ impl Core {
     }
 
     /// A STATUSTEXT to every link, through each link's wall-time rate limit ([`TextLimiter`]).
-    fn statustext(&mut self, sev: u8, text: &str) {
+    fn statustext(&mut self, sev: MavSeverity, text: &str) {
         let frames = self.statustext_frames(sev, text);
         let now = Instant::now();
         let links: BTreeSet<usize> = self.eps.values().map(|e| e.link).collect();
@@ -618,7 +539,7 @@ impl Core {
                 Admit::Hold => bump(&self.stats.statustext_held),
                 Admit::Send { held } => {
                     if held > 0 {
-                        let note = self.statustext_frames(6, &format!("{held} STATUSTEXT held back (rate limit)"));
+                        let note = self.statustext_frames(MavSeverity::MAV_SEVERITY_INFO, &format!("{held} STATUSTEXT held back (rate limit)"));
                         self.send_to_link(link, &note, true);
                     }
                     self.send_to_link(link, &frames, !logged);
@@ -629,10 +550,10 @@ impl Core {
     }
 
     /// The frames of one STATUSTEXT: one, or chunks of 50 bytes with a common id (MAVLink 2).
-    fn statustext_frames(&mut self, sev: u8, text: &str) -> Vec<Arc<Vec<u8>>> {
+    fn statustext_frames(&mut self, sev: MavSeverity, text: &str) -> Vec<Arc<Vec<u8>>> {
         let bytes = text.as_bytes();
         if bytes.len() <= 50 {
-            let msg = MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity: severity(sev), text: CharArray::from(text), id: 0, chunk_seq: 0 });
+            let msg = MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity: sev, text: CharArray::from(text), id: 0, chunk_seq: 0 });
             return vec![Arc::new(self.enc.encode(&msg))];
         }
         self.statustext_id = self.statustext_id.wrapping_add(1).max(1);
@@ -643,7 +564,7 @@ impl Core {
             .map(|(i, chunk)| {
                 let mut data = [0u8; 50];
                 data[..chunk.len()].copy_from_slice(chunk);
-                let msg = MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity: severity(sev), text: CharArray::new(data), id, chunk_seq: i as u8 });
+                let msg = MavMessage::STATUSTEXT(STATUSTEXT_DATA { severity: sev, text: CharArray::new(data), id, chunk_seq: i as u8 });
                 Arc::new(self.enc.encode(&msg))
             })
             .collect()
@@ -668,7 +589,7 @@ impl Core {
         tracing::warn!("rejected: {what}");
         let text = format!("Rejected: {what}");
         let t: String = text.chars().take(50).collect();
-        self.statustext(4, &t);
+        self.statustext(MavSeverity::MAV_SEVERITY_WARNING, &t);
     }
 
     // ------------------------------------------------------------------ inbound / router
@@ -726,7 +647,7 @@ impl Core {
             match frame.decode() {
                 Ok(m) => Some(m),
                 Err(e) => {
-                    if !matches!(frame.msgid, id::COMMAND_LONG | id::COMMAND_INT | id::MISSION_ITEM | id::MISSION_ITEM_INT) {
+                    if !matches!(frame.msgid, COMMAND_LONG_DATA::ID | COMMAND_INT_DATA::ID | MISSION_ITEM_DATA::ID | MISSION_ITEM_INT_DATA::ID) {
                         bump(&self.stats.decode_errors);
                         tracing::info!("message id {} from {}/{}: cannot decode ({e}); routed only", frame.msgid, src.0, src.1);
                     }
@@ -799,13 +720,13 @@ impl Core {
         );
         let text = format!("Rejected: {} msg {} from {}/{}", why.as_str(), frame.msgid, frame.sysid, frame.compid);
         let t: String = text.chars().take(50).collect();
-        self.statustext(4, &t);
+        self.statustext(MavSeverity::MAV_SEVERITY_WARNING, &t);
     }
 
     fn handle_local(&mut self, ep: EndpointId, frame: &Frame, msg: Option<MavMessage>) {
         let src = (frame.sysid, frame.compid);
         match frame.msgid {
-            id::COMMAND_LONG => {
+            COMMAND_LONG_DATA::ID => {
                 let p = frame.payload_padded(33);
                 let mut ps = [0f32; 7];
                 for (i, v) in ps.iter_mut().enumerate() {
@@ -814,7 +735,7 @@ impl Core {
                 self.handle_command(ep, src, Cmd { command: u16_at(&p, 28), p: ps, is_int: false });
                 return;
             }
-            id::COMMAND_INT => {
+            COMMAND_INT_DATA::ID => {
                 let p = frame.payload_padded(35);
                 let ps = [
                     f32_at(&p, 0),
@@ -828,7 +749,7 @@ impl Core {
                 self.handle_command(ep, src, Cmd { command: u16_at(&p, 28), p: ps, is_int: true });
                 return;
             }
-            id::MISSION_ITEM_INT | id::MISSION_ITEM => {
+            MISSION_ITEM_INT_DATA::ID | MISSION_ITEM_DATA::ID => {
                 self.handle_mission_item(ep, src, frame);
                 return;
             }
@@ -837,8 +758,8 @@ impl Core {
         let Some(msg) = msg else { return };
         match msg {
             MavMessage::SET_MODE(d) => {
-                let base = d.base_mode.bits() as u32;
-                let mode = if base & 1 != 0 {
+                let base = d.base_mode;
+                let mode = if base.contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) {
                     let cm = d.custom_mode;
                     if cm >= 1 << 16 { mode_from_main_sub((cm >> 16) & 0xff, cm >> 24) } else { mode_from_main_sub(cm, 0) }
                 } else {
@@ -848,41 +769,41 @@ impl Core {
                     Some(m) => {
                         let r = self.set_mode(m, "SET_MODE");
                         // SET_MODE has no ACK of its own; ArduPilot answers with COMMAND_ACK for command 11.
-                        self.send_command_ack(ep, src, 11, r);
+                        self.send_command_ack(ep, src, SET_MODE_DATA::ID as u16, r);
                     }
                     None => {
-                        tracing::warn!("SET_MODE base_mode {base} custom_mode {:#x}: unsupported mode", d.custom_mode);
-                        self.send_command_ack(ep, src, 11, UNSUPPORTED);
+                        tracing::warn!("SET_MODE base_mode {} custom_mode {:#x}: unsupported mode", base.bits(), d.custom_mode);
+                        self.send_command_ack(ep, src, SET_MODE_DATA::ID as u16, MavResult::MAV_RESULT_UNSUPPORTED);
                     }
                 }
             }
-            MavMessage::MISSION_COUNT(d) => self.handle_mission_count(ep, src, d.count, mission_type_u8(d.mission_type)),
+            MavMessage::MISSION_COUNT(d) => self.handle_mission_count(ep, src, d.count, d.mission_type),
             MavMessage::MISSION_REQUEST_LIST(d) => {
-                let mt = mission_type_u8(d.mission_type);
-                let count = if mt == 0 { self.sim.autopilot().mission().len() as u16 } else { 0 };
-                tracing::debug!("mission download (type {mt}) by {}/{}: {count} items", src.0, src.1);
+                let mt = d.mission_type;
+                let count = if mt == MavMissionType::MAV_MISSION_TYPE_MISSION { self.sim.autopilot().mission().len() as u16 } else { 0 };
+                tracing::debug!("mission download (type {}) by {}/{}: {count} items", mt as u8, src.0, src.1);
                 let m = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
                     count,
                     target_system: src.0,
                     target_component: src.1,
-                    mission_type: mission_type_enum(mt),
+                    mission_type: mt,
                     opaque_id: 0,
                 });
                 self.reply(ep, &m);
             }
-            MavMessage::MISSION_REQUEST_INT(d) => self.send_item(ep, src, d.seq, mission_type_u8(d.mission_type), true),
-            MavMessage::MISSION_REQUEST(d) => self.send_item(ep, src, d.seq, mission_type_u8(d.mission_type), false),
+            MavMessage::MISSION_REQUEST_INT(d) => self.send_item(ep, src, d.seq, d.mission_type, true),
+            MavMessage::MISSION_REQUEST(d) => self.send_item(ep, src, d.seq, d.mission_type, false),
             MavMessage::MISSION_ACK(d) => {
                 tracing::debug!("MISSION_ACK {:?} from {}/{}", d.mavtype, src.0, src.1);
             }
             MavMessage::MISSION_CLEAR_ALL(d) => {
-                let mt = mission_type_u8(d.mission_type);
-                if mt == 0 || mt == 255 {
+                let mt = d.mission_type;
+                if matches!(mt, MavMissionType::MAV_MISSION_TYPE_MISSION | MavMissionType::MAV_MISSION_TYPE_ALL) {
                     self.sim.autopilot_mut().clear_mission();
                     tracing::info!("mission cleared by {}/{}", src.0, src.1);
-                    self.statustext(6, "Mission cleared");
+                    self.statustext(MavSeverity::MAV_SEVERITY_INFO, "Mission cleared");
                 }
-                self.send_mission_ack(ep, src, MISSION_ACCEPTED, mt);
+                self.send_mission_ack(ep, src, MavMissionResult::MAV_MISSION_ACCEPTED, mt);
             }
             MavMessage::MISSION_SET_CURRENT(d) => {
                 if let Err(e) = self.sim.autopilot_mut().set_current(d.seq) {
@@ -922,10 +843,10 @@ impl Core {
 
     // ------------------------------------------------------------------ commands
 
-    fn send_command_ack(&mut self, ep: EndpointId, src: (u8, u8), command: u16, result: u8) {
+    fn send_command_ack(&mut self, ep: EndpointId, src: (u8, u8), command: u16, result: MavResult) {
         let c = command.to_le_bytes();
-        let payload = [c[0], c[1], result, 0, 0, 0, 0, 0, src.0, src.1];
-        let bytes = self.enc.encode_payload(id::COMMAND_ACK, &payload);
+        let payload = [c[0], c[1], result as u8, 0, 0, 0, 0, 0, src.0, src.1];
+        let bytes = self.enc.encode_payload(COMMAND_ACK_DATA::ID, &payload);
         self.reply_bytes(ep, bytes);
     }
 
@@ -946,13 +867,13 @@ impl Core {
     }
 
     /// A required finite parameter, or a DENIED naming it.
-    fn need(&mut self, kind: &str, cmd: &Cmd, idx: usize) -> Result<f32, u8> {
+    fn need(&mut self, kind: &str, cmd: &Cmd, idx: usize) -> Result<f32, MavResult> {
         let v = cmd.p[idx];
         if v.is_finite() {
             Ok(v)
         } else {
             self.reject(&format!("{kind} {} param{} = {v}", cmd.command, idx + 1));
-            Err(DENIED)
+            Err(MavResult::MAV_RESULT_DENIED)
         }
     }
 
@@ -967,36 +888,35 @@ impl Core {
             };
         }
         let c = cmd.command;
-        match c {
-            // MAV_CMD_COMPONENT_ARM_DISARM
-            400 => {
+        match MavCmd::from_u16(c) {
+            Some(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM) => {
                 let p1 = need!(0);
                 if p1 != 0.0 && p1 != 1.0 {
-                    self.reject(&format!("{kind} 400 param1 = {p1} (0 disarm, 1 arm)"));
-                    return Result(DENIED);
+                    self.reject(&format!("{kind} {c} param1 = {p1} (0 disarm, 1 arm)"));
+                    return Result(MavResult::MAV_RESULT_DENIED);
                 }
                 let arm = p1 == 1.0;
                 match self.sim.autopilot_mut().arm(arm) {
                     Ok(()) => {
                         self.report_state_changes();
-                        Result(ACCEPTED)
+                        Result(MavResult::MAV_RESULT_ACCEPTED)
                     }
                     Err(e) => {
                         tracing::warn!("{} refused: {e}", if arm { "arm" } else { "disarm" });
-                        self.statustext(4, &format!("{} refused: {e}", if arm { "Arm" } else { "Disarm" }).chars().take(50).collect::<String>());
-                        Result(DENIED)
+                        self.statustext(MavSeverity::MAV_SEVERITY_WARNING, &format!("{} refused: {e}", if arm { "Arm" } else { "Disarm" }).chars().take(50).collect::<String>());
+                        Result(MavResult::MAV_RESULT_DENIED)
                     }
                 }
             }
-            // MAV_CMD_DO_SET_MODE
-            176 => {
+            Some(MavCmd::MAV_CMD_DO_SET_MODE) => {
                 let p1 = need!(0);
-                let base = p1 as u32;
-                let mode = if base & 1 != 0 {
+                // Only the low byte holds flags (`as` saturates negatives to 0, as before).
+                let base = MavModeFlag::from_bits_retain(p1 as u32 as u8);
+                let mode = if base.contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) {
                     let p2 = need!(1);
                     let Some(main) = finite_int(p2).filter(|v| *v >= 0) else {
-                        self.reject(&format!("{kind} 176 param2 = {p2} (custom main mode)"));
-                        return Result(DENIED);
+                        self.reject(&format!("{kind} {c} param2 = {p2} (custom main mode)"));
+                        return Result(MavResult::MAV_RESULT_DENIED);
                     };
                     let sub = finite_int(cmd.p[2]).filter(|v| *v >= 0).unwrap_or(0);
                     mode_from_main_sub(main as u32, sub as u32)
@@ -1007,100 +927,92 @@ impl Core {
                     Some(m) => Result(self.set_mode(m, kind)),
                     None => {
                         tracing::warn!("DO_SET_MODE {:?}: no such mode on this vehicle", &cmd.p[..3]);
-                        Result(UNSUPPORTED)
+                        Result(MavResult::MAV_RESULT_UNSUPPORTED)
                     }
                 }
             }
-            // MAV_CMD_MISSION_START
-            300 => {
+            Some(MavCmd::MAV_CMD_MISSION_START) => {
                 let first = finite_int(cmd.p[0]).filter(|v| *v > 0);
                 if let Some(f) = first
                     && let Err(e) = self.sim.autopilot_mut().set_current(f as u16)
                 {
-                    self.reject(&format!("{kind} 300 param1 = {f}: {e}"));
-                    return Result(DENIED);
+                    self.reject(&format!("{kind} {c} param1 = {f}: {e}"));
+                    return Result(MavResult::MAV_RESULT_DENIED);
                 }
                 Result(self.set_mode(Mode::Mission, kind))
             }
-            // MAV_CMD_DO_CHANGE_SPEED
-            178 => {
+            Some(MavCmd::MAV_CMD_DO_CHANGE_SPEED) => {
                 let p1 = need!(0);
                 let p2 = need!(1);
                 if p1 != 0.0 && p1 != 1.0 {
-                    self.reject(&format!("{kind} 178 param1 = {p1} (speed type: 0 air, 1 ground)"));
-                    return Result(DENIED);
+                    self.reject(&format!("{kind} {c} param1 = {p1} (speed type: 0 air, 1 ground)"));
+                    return Result(MavResult::MAV_RESULT_DENIED);
                 }
                 if p2 == -1.0 || p2 == -2.0 {
-                    return Result(ACCEPTED); // no change
+                    return Result(MavResult::MAV_RESULT_ACCEPTED); // no change
                 }
                 if p2 <= 0.0 || p2 > 10.0 {
-                    self.reject(&format!("{kind} 178 param2 = {p2} m/s (0 < speed <= 10)"));
-                    return Result(DENIED);
+                    self.reject(&format!("{kind} {c} param2 = {p2} m/s (0 < speed <= 10)"));
+                    return Result(MavResult::MAV_RESULT_DENIED);
                 }
                 if COMPANION_COMPIDS.contains(&src.1) {
                     let now = self.now_us();
                     self.sim.autopilot_mut().companion_setpoint(SpeedSetpoint::SpeedMps(f64::from(p2)), now);
                     self.lockstep_ok = true;
-                    Result(ACCEPTED)
+                    Result(MavResult::MAV_RESULT_ACCEPTED)
                 } else {
                     match self.sim.autopilot_mut().set_cruise_speed(f64::from(p2)) {
                         Ok(()) => {
                             tracing::info!("cruise speed set to {p2} m/s by {}/{}", src.0, src.1);
-                            Result(ACCEPTED)
+                            Result(MavResult::MAV_RESULT_ACCEPTED)
                         }
                         Err(e) => {
-                            self.reject(&format!("{kind} 178 param2 = {p2}: {e}"));
-                            Result(DENIED)
+                            self.reject(&format!("{kind} {c} param2 = {p2}: {e}"));
+                            Result(MavResult::MAV_RESULT_DENIED)
                         }
                     }
                 }
             }
-            // MAV_CMD_DO_SET_MISSION_CURRENT
-            224 => {
+            Some(MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT) => {
                 let p1 = need!(0);
                 let Some(seq) = finite_int(p1).filter(|v| (0..=i64::from(u16::MAX)).contains(v)) else {
-                    self.reject(&format!("{kind} 224 param1 = {p1} (mission sequence)"));
-                    return Result(DENIED);
+                    self.reject(&format!("{kind} {c} param1 = {p1} (mission sequence)"));
+                    return Result(MavResult::MAV_RESULT_DENIED);
                 };
                 match self.sim.autopilot_mut().set_current(seq as u16) {
                     Ok(()) => {
                         let mc = self.mission_current();
-                        ThenSend(ACCEPTED, vec![mc])
+                        ThenSend(MavResult::MAV_RESULT_ACCEPTED, vec![mc])
                     }
                     Err(e) => {
-                        self.reject(&format!("{kind} 224 param1 = {seq}: {e}"));
-                        Result(DENIED)
+                        self.reject(&format!("{kind} {c} param1 = {seq}: {e}"));
+                        Result(MavResult::MAV_RESULT_DENIED)
                     }
                 }
             }
-            // MAV_CMD_GET_HOME_POSITION
-            410 => ThenSend(ACCEPTED, vec![self.home_position()]),
-            // MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES
-            520 => ThenSend(ACCEPTED, vec![self.autopilot_version()]),
-            // MAV_CMD_REQUEST_PROTOCOL_VERSION
-            519 => ThenSend(ACCEPTED, vec![self.protocol_version()]),
-            // MAV_CMD_REQUEST_MESSAGE
-            512 => {
+            Some(MavCmd::MAV_CMD_GET_HOME_POSITION) => ThenSend(MavResult::MAV_RESULT_ACCEPTED, vec![self.home_position()]),
+            Some(MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES) => ThenSend(MavResult::MAV_RESULT_ACCEPTED, vec![self.autopilot_version()]),
+            Some(MavCmd::MAV_CMD_REQUEST_PROTOCOL_VERSION) => ThenSend(MavResult::MAV_RESULT_ACCEPTED, vec![self.protocol_version()]),
+            Some(MavCmd::MAV_CMD_REQUEST_MESSAGE) => {
                 let p1 = need!(0);
                 let Some(mid) = finite_int(p1).filter(|v| *v >= 0) else {
-                    self.reject(&format!("{kind} 512 param1 = {p1} (message id)"));
-                    return Result(DENIED);
+                    self.reject(&format!("{kind} {c} param1 = {p1} (message id)"));
+                    return Result(MavResult::MAV_RESULT_DENIED);
                 };
                 match self.build(mid as u32) {
-                    Some(m) => ThenSend(ACCEPTED, vec![m]),
+                    Some(m) => ThenSend(MavResult::MAV_RESULT_ACCEPTED, vec![m]),
                     None => {
                         tracing::info!("REQUEST_MESSAGE {mid}: not provided by this vehicle");
-                        Result(UNSUPPORTED)
+                        Result(MavResult::MAV_RESULT_UNSUPPORTED)
                     }
                 }
             }
-            // MAV_CMD_SET_MESSAGE_INTERVAL
-            511 => {
+            Some(MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL) => {
                 let p1 = need!(0);
                 let p2 = need!(1);
                 let Some(mid) = finite_int(p1).filter(|v| *v >= 0) else {
-                    self.reject(&format!("{kind} 511 param1 = {p1} (message id)"));
-                    return Result(DENIED);
+                    self.reject(&format!("{kind} {c} param1 = {p1} (message id)"));
+                    return Result(MavResult::MAV_RESULT_DENIED);
                 };
                 let now = self.sim.time_us();
                 let link = self.cmd_link;
@@ -1109,7 +1021,7 @@ impl Core {
                     .and_then(|ss| ss.iter_mut().find(|s| i64::from(s.msgid) == mid))
                 else {
                     tracing::info!("SET_MESSAGE_INTERVAL {mid}: not a stream of this vehicle");
-                    return Result(UNSUPPORTED);
+                    return Result(MavResult::MAV_RESULT_UNSUPPORTED);
                 };
                 if p2 == -1.0 {
                     s.interval_us = None;
@@ -1118,15 +1030,14 @@ impl Core {
                 } else if p2 > 0.0 && p2 < 1e10 {
                     s.interval_us = Some(p2.max(1000.0) as u64);
                 } else {
-                    self.reject(&format!("{kind} 511 param2 = {p2} µs (-1, 0 or > 0)"));
-                    return Result(DENIED);
+                    self.reject(&format!("{kind} {c} param2 = {p2} µs (-1, 0 or > 0)"));
+                    return Result(MavResult::MAV_RESULT_DENIED);
                 }
                 s.next_us = now;
                 tracing::info!("message {mid} interval on link {}: {:?} µs (requested by {}/{})", link.unwrap_or(0), s.interval_us, src.0, src.1);
-                Result(ACCEPTED)
+                Result(MavResult::MAV_RESULT_ACCEPTED)
             }
-            // MAV_CMD_GET_MESSAGE_INTERVAL
-            510 => {
+            Some(MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL) => {
                 let p1 = need!(0);
                 let mid = finite_int(p1).unwrap_or(-1);
                 let streams = self.cmd_link.and_then(|l| self.streams.get(l));
@@ -1135,28 +1046,28 @@ impl Core {
                     None => 0,
                 };
                 let m = MavMessage::MESSAGE_INTERVAL(MESSAGE_INTERVAL_DATA { interval_us: interval, message_id: mid.clamp(0, 65535) as u16 });
-                ThenSend(ACCEPTED, vec![m])
+                ThenSend(MavResult::MAV_RESULT_ACCEPTED, vec![m])
             }
-            other => {
-                tracing::info!("{kind} command {other} from {}/{}: unsupported", src.0, src.1);
-                Result(UNSUPPORTED)
+            _ => {
+                tracing::info!("{kind} command {c} from {}/{}: unsupported", src.0, src.1);
+                Result(MavResult::MAV_RESULT_UNSUPPORTED)
             }
         }
     }
 
-    fn set_mode(&mut self, m: Mode, by: &str) -> u8 {
+    fn set_mode(&mut self, m: Mode, by: &str) -> MavResult {
         match self.sim.autopilot_mut().set_mode(m) {
             Ok(()) => {
                 self.report_state_changes();
-                ACCEPTED
+                MavResult::MAV_RESULT_ACCEPTED
             }
             Err(e) => {
                 tracing::warn!("{by}: mode {} refused: {e}", mode_name(m));
                 let t: String = format!("Mode {} refused: {e}", mode_name(m)).chars().take(50).collect();
-                self.statustext(4, &t);
+                self.statustext(MavSeverity::MAV_SEVERITY_WARNING, &t);
                 match e {
-                    crate::autopilot::CommandError::Denied(_) => DENIED,
-                    crate::autopilot::CommandError::Invalid(_) => FAILED,
+                    crate::autopilot::CommandError::Denied(_) => MavResult::MAV_RESULT_DENIED,
+                    crate::autopilot::CommandError::Invalid(_) => MavResult::MAV_RESULT_FAILED,
                 }
             }
         }
@@ -1171,12 +1082,12 @@ impl Core {
             if now.1 != old_armed {
                 let t = if now.1 { "Armed" } else { "Disarmed" };
                 tracing::info!("{t}");
-                self.statustext(5, t);
+                self.statustext(MavSeverity::MAV_SEVERITY_NOTICE, t);
             }
             if now.0 != old_mode {
                 tracing::info!("mode {} -> {}", mode_name(old_mode), mode_name(now.0));
                 let t = format!("Mode {}", mode_name(now.0));
-                self.statustext(5, &t);
+                self.statustext(MavSeverity::MAV_SEVERITY_NOTICE, &t);
             }
             let hb = self.heartbeat();
             self.broadcast(&hb);
@@ -1197,13 +1108,13 @@ impl Core {
     }
 
     fn handle_attitude_target(&mut self, d: &SET_ATTITUDE_TARGET_DATA) {
-        let mask = d.type_mask.bits();
-        let ok = if mask & 32 != 0 {
+        let mask = d.type_mask;
+        let ok = if mask.contains(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET) {
             self.apply_thrust(d.thrust_body[0], "SET_ATTITUDE_TARGET.thrust_body[0]")
-        } else if mask & 64 == 0 {
+        } else if !mask.contains(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE) {
             self.apply_thrust(d.thrust, "SET_ATTITUDE_TARGET.thrust")
         } else {
-            tracing::debug!("SET_ATTITUDE_TARGET ignores thrust (type_mask {mask}): nothing to apply");
+            tracing::debug!("SET_ATTITUDE_TARGET ignores thrust (type_mask {}): nothing to apply", mask.bits());
             false
         };
         if ok && d.time_boot_ms >= self.lockstep_tick_ms {
@@ -1249,8 +1160,8 @@ impl Core {
 
     // ------------------------------------------------------------------ missions
 
-    fn send_mission_ack(&mut self, ep: EndpointId, peer: (u8, u8), code: u8, mission_type: u8) {
-        let bytes = self.enc.encode_payload(id::MISSION_ACK, &[peer.0, peer.1, code, mission_type]);
+    fn send_mission_ack(&mut self, ep: EndpointId, peer: (u8, u8), result: MavMissionResult, mission_type: MavMissionType) {
+        let bytes = self.enc.encode_payload(MISSION_ACK_DATA::ID, &[peer.0, peer.1, result as u8, mission_type as u8]);
         self.reply_bytes(ep, bytes);
     }
 
@@ -1264,12 +1175,12 @@ impl Core {
         self.reply(ep, &m);
     }
 
-    fn handle_mission_count(&mut self, ep: EndpointId, src: (u8, u8), count: u16, mt: u8) {
-        if mt != 0 {
+    fn handle_mission_count(&mut self, ep: EndpointId, src: (u8, u8), count: u16, mt: MavMissionType) {
+        if mt != MavMissionType::MAV_MISSION_TYPE_MISSION {
             // Fence and rally: we keep none.
-            let code = if count == 0 { MISSION_ACCEPTED } else { MISSION_UNSUPPORTED };
+            let code = if count == 0 { MavMissionResult::MAV_MISSION_ACCEPTED } else { MavMissionResult::MAV_MISSION_UNSUPPORTED };
             if count > 0 {
-                tracing::info!("mission_type {mt} upload of {count} items from {}/{}: not supported", src.0, src.1);
+                tracing::info!("mission_type {} upload of {count} items from {}/{}: not supported", mt as u8, src.0, src.1);
             }
             self.send_mission_ack(ep, src, code, mt);
             return;
@@ -1281,7 +1192,7 @@ impl Core {
             self.upload = None;
             self.sim.autopilot_mut().clear_mission();
             tracing::info!("empty mission uploaded by {}/{}: mission cleared", src.0, src.1);
-            self.send_mission_ack(ep, src, MISSION_ACCEPTED, 0);
+            self.send_mission_ack(ep, src, MavMissionResult::MAV_MISSION_ACCEPTED, MavMissionType::MAV_MISSION_TYPE_MISSION);
             return;
         }
         tracing::info!("mission upload of {count} items from {}/{}", src.0, src.1);
@@ -1290,7 +1201,7 @@ impl Core {
     }
 
     fn handle_mission_item(&mut self, ep: EndpointId, src: (u8, u8), frame: &Frame) {
-        let is_int = frame.msgid == id::MISSION_ITEM_INT;
+        let is_int = frame.msgid == MISSION_ITEM_INT_DATA::ID;
         let p = frame.payload_padded(38);
         let mt = p[37];
         let seq = u16_at(&p, 28);
@@ -1298,7 +1209,7 @@ impl Core {
             tracing::info!("mission item {seq} from {}/{} without an upload in progress: ignored", src.0, src.1);
             return;
         };
-        if up.peer != src || mt != 0 {
+        if up.peer != src || mt != MavMissionType::MAV_MISSION_TYPE_MISSION as u8 {
             tracing::info!("mission item {seq} (type {mt}) from {}/{} not part of the upload: ignored", src.0, src.1);
             return;
         }
@@ -1316,11 +1227,11 @@ impl Core {
             let (fx, fy) = (f32_at(&p, 16), f32_at(&p, 20));
             if is_global_frame(frame_v) {
                 let Some(x) = deg_to_e7(f64::from(fx)) else {
-                    self.fail_upload(ep, src, MISSION_INVALID_PARAM5_X, &format!("mission item {seq}: x (latitude) = {fx} rejected: not a finite latitude"));
+                    self.fail_upload(ep, src, MavMissionResult::MAV_MISSION_INVALID_PARAM5_X, &format!("mission item {seq}: x (latitude) = {fx} rejected: not a finite latitude"));
                     return;
                 };
                 let Some(y) = deg_to_e7(f64::from(fy)) else {
-                    self.fail_upload(ep, src, MISSION_INVALID_PARAM5_X + 1, &format!("mission item {seq}: y (longitude) = {fy} rejected: not a finite longitude"));
+                    self.fail_upload(ep, src, MavMissionResult::MAV_MISSION_INVALID_PARAM6_Y, &format!("mission item {seq}: y (longitude) = {fy} rejected: not a finite longitude"));
                     return;
                 };
                 (x, y)
@@ -1343,7 +1254,7 @@ impl Core {
             z: f32_at(&p, 24),
         };
         if let Err(e) = item.validate(&self.sim.autopilot().mission_limits()) {
-            let code = e.field.mission_result();
+            let code = MavMissionResult::from_u8(e.field.mission_result()).unwrap_or(MavMissionResult::MAV_MISSION_ERROR);
             self.fail_upload(ep, src, code, &e.to_string());
             return;
         }
@@ -1357,28 +1268,29 @@ impl Core {
             let n = items.len();
             self.sim.autopilot_mut().set_mission(items);
             tracing::info!("mission of {n} items accepted from {}/{}", src.0, src.1);
-            self.send_mission_ack(ep, src, MISSION_ACCEPTED, 0);
-            self.statustext(6, &format!("Mission accepted: {n} items"));
+            self.send_mission_ack(ep, src, MavMissionResult::MAV_MISSION_ACCEPTED, MavMissionType::MAV_MISSION_TYPE_MISSION);
+            self.statustext(MavSeverity::MAV_SEVERITY_INFO, &format!("Mission accepted: {n} items"));
         } else {
             let next = up.items.len() as u16;
             self.request_item(ep, src, next);
         }
     }
 
-    fn fail_upload(&mut self, ep: EndpointId, src: (u8, u8), code: u8, why: &str) {
+    fn fail_upload(&mut self, ep: EndpointId, src: (u8, u8), code: MavMissionResult, why: &str) {
         self.upload = None;
         bump(&self.stats.rejected_inputs);
-        tracing::warn!("{why}; upload refused (MAV_MISSION_RESULT {code}), previous mission kept");
-        self.send_mission_ack(ep, src, code, 0);
+        tracing::warn!("{why}; upload refused (MAV_MISSION_RESULT {}), previous mission kept", code as u8);
+        self.send_mission_ack(ep, src, code, MavMissionType::MAV_MISSION_TYPE_MISSION);
         let t: String = why.chars().take(50).collect();
-        self.statustext(4, &t);
+        self.statustext(MavSeverity::MAV_SEVERITY_WARNING, &t);
     }
 
-    fn send_item(&mut self, ep: EndpointId, src: (u8, u8), seq: u16, mt: u8, int: bool) {
-        let item = if mt == 0 { self.sim.autopilot().mission().get(usize::from(seq)).copied() } else { None };
+    fn send_item(&mut self, ep: EndpointId, src: (u8, u8), seq: u16, mt: MavMissionType, int: bool) {
+        let mission = mt == MavMissionType::MAV_MISSION_TYPE_MISSION;
+        let item = if mission { self.sim.autopilot().mission().get(usize::from(seq)).copied() } else { None };
         let Some(it) = item else {
-            tracing::info!("mission request for item {seq} (type {mt}) from {}/{}: no such item", src.0, src.1);
-            let code = if mt == 0 { MISSION_INVALID_SEQUENCE } else { MISSION_ERROR };
+            tracing::info!("mission request for item {seq} (type {}) from {}/{}: no such item", mt as u8, src.0, src.1);
+            let code = if mission { MavMissionResult::MAV_MISSION_INVALID_SEQUENCE } else { MavMissionResult::MAV_MISSION_ERROR };
             self.send_mission_ack(ep, src, code, mt);
             return;
         };
@@ -1454,7 +1366,7 @@ impl Core {
                 Event::MissionComplete => {
                     self.mission_complete = true;
                     tracing::info!("mission complete at t = {:.2} s", self.now_us() as f64 * 1e-6);
-                    self.statustext(6, "Mission complete");
+                    self.statustext(MavSeverity::MAV_SEVERITY_INFO, "Mission complete");
                     let mc = self.mission_current();
                     self.broadcast(&mc);
                 }
@@ -1465,7 +1377,8 @@ impl Core {
                         5 | 6 => tracing::info!("{text}"),
                         _ => tracing::debug!("{text}"),
                     }
-                    self.statustext(s, &text);
+                    // The autopilot speaks MAV_SEVERITY numbers without depending on the dialect.
+                    self.statustext(MavSeverity::from_u8(s).unwrap_or(MavSeverity::MAV_SEVERITY_DEBUG), &text);
                 }
             }
         }
@@ -1535,19 +1448,19 @@ impl Core {
     fn heartbeat(&self) -> MavMessage {
         let ap = self.sim.autopilot();
         let mode = ap.mode();
-        let mut base: u8 = 1 | 16; // CUSTOM_MODE_ENABLED | STABILIZE_ENABLED
+        let mut base = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED;
         base |= match mode {
-            Mode::Manual => 64,
-            Mode::Hold | Mode::Mission => 4 | 8,
+            Mode::Manual => MavModeFlag::MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
+            Mode::Hold | Mode::Mission => MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED,
         };
         if ap.armed() {
-            base |= 128;
+            base |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
         }
         MavMessage::HEARTBEAT(HEARTBEAT_DATA {
             custom_mode: custom_mode(mode),
             mavtype: MavType::MAV_TYPE_SUBMARINE,
             autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
-            base_mode: MavModeFlag::from_bits_retain(base),
+            base_mode: base,
             system_status: if ap.armed() { MavState::MAV_STATE_ACTIVE } else { MavState::MAV_STATE_STANDBY },
             mavlink_version: 3,
         })
@@ -1608,10 +1521,16 @@ impl Core {
         let m = self.sim.measurements();
         let ms = self.now_ms();
         let home = self.sim.autopilot().home();
-        let sensors = MavSysStatusSensor::from_bits_retain(0x1 | 0x2 | 0x4 | 0x8 | 0x20 | 0x8000 | 0x1000_0000);
+        let sensors = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
+            | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_MAG
+            | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+            | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS
+            | MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+            | MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK;
         Some(match mid {
-            id::HEARTBEAT => self.heartbeat(),
-            id::SYS_STATUS => MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+            HEARTBEAT_DATA::ID => self.heartbeat(),
+            SYS_STATUS_DATA::ID => MavMessage::SYS_STATUS(SYS_STATUS_DATA {
                 onboard_control_sensors_present: sensors,
                 onboard_control_sensors_enabled: sensors,
                 onboard_control_sensors_health: sensors,
@@ -1627,8 +1546,8 @@ impl Core {
                 battery_remaining: 100,
                 ..Default::default()
             }),
-            id::SYSTEM_TIME => MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA { time_unix_usec: self.epoch_us + self.now_us(), time_boot_ms: ms }),
-            id::ATTITUDE => MavMessage::ATTITUDE(ATTITUDE_DATA {
+            SYSTEM_TIME_DATA::ID => MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA { time_unix_usec: self.epoch_us + self.now_us(), time_boot_ms: ms }),
+            ATTITUDE_DATA::ID => MavMessage::ATTITUDE(ATTITUDE_DATA {
                 time_boot_ms: ms,
                 roll: m.roll_rad as f32,
                 pitch: m.pitch_rad as f32,
@@ -1637,7 +1556,7 @@ impl Core {
                 pitchspeed: m.pitch_rate_rps as f32,
                 yawspeed: m.yaw_rate_rps as f32,
             }),
-            id::LOCAL_POSITION_NED => MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            LOCAL_POSITION_NED_DATA::ID => MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
                 time_boot_ms: ms,
                 x: m.north_m as f32,
                 y: m.east_m as f32,
@@ -1646,7 +1565,7 @@ impl Core {
                 vy: m.vel_east_mps as f32,
                 vz: m.vel_down_mps as f32,
             }),
-            id::GLOBAL_POSITION_INT => {
+            GLOBAL_POSITION_INT_DATA::ID => {
                 let (lat, lon) = home.to_lat_lon(m.north_m, m.east_m);
                 let alt_mm = (-m.depth_m * 1000.0).round().clamp(-2e9, 2e9) as i32;
                 let cms = |v: f64| (v * 100.0).round().clamp(-32767.0, 32767.0) as i16;
@@ -1662,7 +1581,7 @@ impl Core {
                     hdg: (m.yaw_rad.to_degrees().rem_euclid(360.0) * 100.0).round().min(35999.0) as u16,
                 })
             }
-            id::GPS_RAW_INT => {
+            GPS_RAW_INT_DATA::ID => {
                 let (lat, lon) = home.to_lat_lon(m.north_m, m.east_m);
                 let gs = m.vel_north_mps.hypot(m.vel_east_mps);
                 let cog = m.vel_east_mps.atan2(m.vel_north_mps).to_degrees().rem_euclid(360.0);
@@ -1680,7 +1599,7 @@ impl Core {
                     ..Default::default()
                 })
             }
-            id::VFR_HUD => {
+            VFR_HUD_DATA::ID => {
                 let gs = m.vel_north_mps.hypot(m.vel_east_mps);
                 MavMessage::VFR_HUD(VFR_HUD_DATA {
                     airspeed: gs as f32,
@@ -1691,7 +1610,7 @@ impl Core {
                     throttle: (self.thrust_n() / SERVO_THRUST_FULL_N * 100.0).round().clamp(0.0, 100.0) as u16,
                 })
             }
-            id::SERVO_OUTPUT_RAW => MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
+            SERVO_OUTPUT_RAW_DATA::ID => MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
                 time_usec: self.now_us() as u32,
                 servo1_raw: clamp_servo(1500.0 + 500.0 * m.rudder_rad / SERVO_FIN_FULL_RAD),
                 servo2_raw: clamp_servo(1500.0 + 500.0 * m.stern_plane_rad / SERVO_FIN_FULL_RAD),
@@ -1699,21 +1618,21 @@ impl Core {
                 servo4_raw: clamp_servo(1000.0 + m.shaft_rpm / 5.0),
                 ..Default::default()
             }),
-            id::SCALED_PRESSURE => MavMessage::SCALED_PRESSURE(SCALED_PRESSURE_DATA {
+            SCALED_PRESSURE_DATA::ID => MavMessage::SCALED_PRESSURE(SCALED_PRESSURE_DATA {
                 time_boot_ms: ms,
                 press_abs: m.pressure_hpa as f32,
                 press_diff: 0.0,
                 temperature: 1000,
                 temperature_press_diff: 0,
             }),
-            id::EXTENDED_SYS_STATE => MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+            EXTENDED_SYS_STATE_DATA::ID => MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
                 vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
                 landed_state: if self.sim.autopilot().armed() { MavLandedState::MAV_LANDED_STATE_IN_AIR } else { MavLandedState::MAV_LANDED_STATE_ON_GROUND },
             }),
-            id::MISSION_CURRENT => self.mission_current(),
-            id::HOME_POSITION => self.home_position(),
-            id::AUTOPILOT_VERSION => self.autopilot_version(),
-            id::PROTOCOL_VERSION => self.protocol_version(),
+            MISSION_CURRENT_DATA::ID => self.mission_current(),
+            HOME_POSITION_DATA::ID => self.home_position(),
+            AUTOPILOT_VERSION_DATA::ID => self.autopilot_version(),
+            PROTOCOL_VERSION_DATA::ID => self.protocol_version(),
             _ => return None,
         })
     }
@@ -1733,6 +1652,6 @@ mod tests {
         assert_eq!(mode_from_main_sub(6, 0), None);
         assert_eq!(custom_mode(Mode::Mission), 67_371_008);
         assert_eq!(custom_mode(Mode::Hold), 50_593_792);
-        assert_eq!(mode_from_base(29), Some(Mode::Mission));
+        assert_eq!(mode_from_base(MavModeFlag::from_bits_retain(29)), Some(Mode::Mission));
     }
 }

@@ -19,6 +19,14 @@ use tokio::time::{Instant, timeout_at};
 
 pub const WAIT: Duration = Duration::from_secs(10);
 
+/// SET_ATTITUDE_TARGET as the companion's `--output thrust` sends it: thrust_body only, attitude and
+/// body rates ignored (docs/mavlink.md §11).
+pub const THRUST_BODY_ONLY: AttitudeTargetTypemask = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET
+    .union(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE)
+    .union(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE)
+    .union(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE)
+    .union(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE);
+
 pub fn repo_path(rel: &str) -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join(rel)
 }
