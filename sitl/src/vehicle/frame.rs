@@ -105,6 +105,17 @@ pub(crate) fn bump(a: &AtomicU64) {
     a.fetch_add(1, Ordering::Relaxed);
 }
 
+/// Little-endian fields of a (zero-padded) payload, for the messages read raw.
+pub(crate) fn f32_at(p: &[u8], o: usize) -> f32 {
+    f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
+}
+pub(crate) fn i32_at(p: &[u8], o: usize) -> i32 {
+    i32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
+}
+pub(crate) fn u16_at(p: &[u8], o: usize) -> u16 {
+    u16::from_le_bytes([p[o], p[o + 1]])
+}
+
 /// One complete frame as received, bytes unchanged (for forwarding and the tlog).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Frame {

@@ -129,7 +129,19 @@ pub mod statustext;
 pub mod tlog;
 pub mod wpl;
 
+// The vehicle core and its protocols, one concern a file (the table is in core.rs).
+mod commands;
 mod core;
+mod lockstep;
+mod messages;
+mod mission_proto;
+mod modes;
+mod params_proto;
+mod rejects;
+mod router;
+mod send;
+mod setpoints;
+mod streams;
 
 use std::path::PathBuf;
 use std::sync::Arc;

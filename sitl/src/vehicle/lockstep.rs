@@ -1,0 +1,136 @@
+//! The lockstep protocol (`--lockstep`; the contract is in [`super`], the companion's side is
+//! `auvspeed run --lockstep`, `docs/mavlink.md` §11): after each control tick the vehicle sends
+//! ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW to the companion links, then waits, at most
+//! `--lockstep-wait-ms` of wall time, for a setpoint that answers that tick. Messages are handled in
+//! arrival order up to and including that setpoint; later ones wait for the next tick.
+
+use std::collections::BTreeSet;
+use std::sync::atomic::Ordering;
+use std::sync::mpsc::RecvTimeoutError;
+use std::time::{Duration, Instant};
+
+use super::core::Core;
+
+/// Where the vehicle is in the protocol.
+#[derive(Debug)]
+pub(super) struct Lockstep {
+    /// `Some(wait)`: lockstep, with that bound on the wall-time wait per control period.
+    pub(super) wait: Option<Duration>,
+    /// ⌊t_k / 1 ms⌋ of the tick being waited on.
+    tick_ms: u32,
+    /// A setpoint for this tick has arrived.
+    released: bool,
+    /// Ticks that ended by the wall-time bound.
+    pub(super) timeouts: u64,
+}
+
+impl Lockstep {
+    pub(super) fn new(wait: Option<Duration>) -> Self {
+        Lockstep { wait, tick_ms: 0, released: false, timeouts: 0 }
+    }
+
+    pub(super) fn enabled(&self) -> bool {
+        self.wait.is_some()
+    }
+
+    fn begin(&mut self, tick_ms: u32) {
+        self.tick_ms = tick_ms;
+        self.released = false;
+    }
+
+    /// A setpoint without a timestamp (MANUAL_CONTROL, a companion's DO_CHANGE_SPEED).
+    pub(super) fn release(&mut self) {
+        self.released = true;
+    }
+
+    /// A SET_ATTITUDE_TARGET: it answers this tick if it is not older.
+    pub(super) fn release_at(&mut self, time_boot_ms: u32) {
+        if time_boot_ms >= self.tick_ms {
+            self.released = true;
+        }
+    }
+
+    pub(super) fn released(&self) -> bool {
+        self.released
+    }
+}
+
+/// Whether `link` gets the lockstep streams on every tick: the links a companion was seen on, or all
+/// links until one is.
+pub(super) fn gets_tick_streams(link: usize, companion_links: &BTreeSet<usize>) -> bool {
+    companion_links.is_empty() || companion_links.contains(&link)
+}
+
+impl Core {
+    /// Handles inbound messages until one releases the tick or `max` of wall time has passed.
+    pub(super) fn lockstep_wait(&mut self, max: Duration) {
+        let tick_ms = self.now_ms();
+        self.lockstep.begin(tick_ms);
+        let deadline = Instant::now() + max;
+        loop {
+            if self.stop.load(Ordering::SeqCst) {
+                return;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                let ls = &mut self.lockstep;
+                ls.timeouts += 1;
+                if ls.timeouts == 1 || ls.timeouts.is_power_of_two() {
+                    tracing::info!("lockstep: no setpoint for t = {} ms within {max:?}; advancing ({} such ticks so far)", ls.tick_ms, ls.timeouts);
+                }
+                return;
+            }
+            // Heartbeats go on while waiting.
+            let until = deadline.min(self.next_heartbeat);
+            match self.rx.recv_timeout(until.saturating_duration_since(now)) {
+                Ok(m) => {
+                    self.handle_inbound(m);
+                    if self.lockstep.released() {
+                        return;
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => self.housekeeping(),
+                Err(RecvTimeoutError::Disconnected) => std::thread::sleep(until.saturating_duration_since(now)),
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_setpoint_releases_the_tick_it_answers() {
+        let mut ls = Lockstep::new(Some(Duration::from_millis(200)));
+        assert!(ls.enabled());
+        ls.begin(1_000);
+        ls.release_at(980);
+        assert!(!ls.released(), "an answer to an earlier tick does not count");
+        ls.release_at(1_000);
+        assert!(ls.released());
+        ls.begin(1_020);
+        assert!(!ls.released(), "every tick waits anew");
+        ls.release();
+        assert!(ls.released(), "untimed setpoints count at once");
+        assert!(!Lockstep::new(None).enabled());
+    }
+
+    #[test]
+    fn tick_streams_go_to_companion_links_once_one_is_known() {
+        let none = BTreeSet::new();
+        assert!(gets_tick_streams(0, &none) && gets_tick_streams(3, &none));
+        let comp: BTreeSet<usize> = [2].into();
+        assert!(gets_tick_streams(2, &comp));
+        assert!(!gets_tick_streams(0, &comp));
+    }
+
+    #[test]
+    fn without_a_setpoint_the_wait_ends_at_its_bound() {
+        let mut core = Core::for_tests(0);
+        let t = Instant::now();
+        core.lockstep_wait(Duration::from_millis(30));
+        assert!(t.elapsed() >= Duration::from_millis(30));
+        assert_eq!(core.lockstep.timeouts, 1);
+    }
+}

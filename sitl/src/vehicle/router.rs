@@ -1,0 +1,308 @@
+#![allow(deprecated)] // PING, SET_MODE, MISSION_ITEM/REQUEST: legacy messages clients still send
+//! The inbound path, as in ArduPilot's MAVLink routing (`docs/mavlink.md` §13): every frame is
+//! logged, checked against the signing key before anything else (§12), its source (sysid, compid) is
+//! remembered with the endpoint it came from, and it is forwarded unchanged: broadcasts (no target, or
+//! target_system 0) to every other endpoint, addressed frames to the endpoints where the target was
+//! seen (target_component 0: any component of that system), never back to the source. Ids the dialect
+//! does not know are forwarded too. What is for this vehicle goes on to the protocol handlers.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Arc;
+
+use mavlink::MessageData;
+use mavlink::dialects::common::*;
+use tokio::sync::mpsc::UnboundedSender;
+
+use super::commands::Cmd;
+use super::core::{COMPANION_COMPIDS, COMPID, Core};
+use super::frame::{Frame, bump};
+use super::link::{EndpointId, Inbound};
+
+/// One peer: a serial port, a TCP client, a UDP address.
+pub(super) struct Ep {
+    pub(super) link: usize,
+    pub(super) tx: UnboundedSender<Arc<Vec<u8>>>,
+    pub(super) desc: String,
+}
+
+#[derive(Default)]
+pub(super) struct Router {
+    pub(super) eps: BTreeMap<EndpointId, Ep>,
+    /// (sysid, compid) → the endpoints it was seen on.
+    routes: BTreeMap<(u8, u8), BTreeSet<EndpointId>>,
+    /// Links on which a companion (compid 191..=194) has been seen: they get the lockstep streams.
+    pub(super) companion_links: BTreeSet<usize>,
+}
+
+/// Where one frame goes.
+#[derive(Debug, Default, PartialEq, Eq)]
+struct Route {
+    forward: BTreeSet<EndpointId>,
+    /// For this vehicle (also when it is forwarded).
+    local: bool,
+}
+
+impl Router {
+    fn down(&mut self, ep: EndpointId) -> Option<Ep> {
+        for set in self.routes.values_mut() {
+            set.remove(&ep);
+        }
+        self.routes.retain(|_, s| !s.is_empty());
+        self.eps.remove(&ep)
+    }
+
+    /// Remembers that `src` speaks through `ep` (on `link`); true if that makes `link` a companion link.
+    fn learn(&mut self, src: (u8, u8), ep: EndpointId, link: Option<usize>) -> bool {
+        self.routes.entry(src).or_default().insert(ep);
+        COMPANION_COMPIDS.contains(&src.1) && link.is_some_and(|l| self.companion_links.insert(l))
+    }
+
+    /// The route of a frame from `from` to `target` (`None`: no target field), `own` = this vehicle.
+    fn route(&self, target: Option<(u8, u8)>, own: (u8, u8), from: EndpointId) -> Route {
+        let mut r = Route::default();
+        match target {
+            None | Some((0, _)) => {
+                r.forward.extend(self.eps.keys().copied());
+                r.local = true;
+            }
+            Some((ts, tc)) => {
+                r.local = ts == own.0 && (tc == 0 || tc == own.1);
+                if (ts, tc) != own {
+                    for ((s, c), eps) in &self.routes {
+                        if *s == ts && (tc == 0 || *c == tc) {
+                            r.forward.extend(eps.iter().copied());
+                        }
+                    }
+                }
+            }
+        }
+        r.forward.remove(&from);
+        r
+    }
+}
+
+/// Target (system, component) of a frame, from its decoded message or, for the messages read raw
+/// (they may not decode), from the payload. `None`: no target (broadcast).
+fn frame_target(f: &Frame, msg: Option<&MavMessage>) -> Option<(u8, u8)> {
+    use mavlink::Message;
+    if let Some(m) = msg {
+        return m.target_system_id().map(|s| (s, m.target_component_id().unwrap_or(0)));
+    }
+    match f.msgid {
+        COMMAND_LONG_DATA::ID | COMMAND_INT_DATA::ID => {
+            let p = f.payload_padded(32);
+            Some((p[30], p[31]))
+        }
+        MISSION_ITEM_INT_DATA::ID | MISSION_ITEM_DATA::ID => {
+            let p = f.payload_padded(34);
+            Some((p[32], p[33]))
+        }
+        _ => None,
+    }
+}
+
+/// Read from the raw payload: an unknown command id or item frame must not fail the whole message.
+fn read_raw(msgid: u32) -> bool {
+    matches!(msgid, COMMAND_LONG_DATA::ID | COMMAND_INT_DATA::ID | MISSION_ITEM_DATA::ID | MISSION_ITEM_INT_DATA::ID)
+}
+
+impl Core {
+    pub(super) fn handle_inbound(&mut self, m: Inbound) {
+        match m {
+            Inbound::Up { ep, link, tx, desc } => {
+                tracing::debug!("endpoint {ep} up on link {link}: {desc}");
+                self.router.eps.insert(ep, Ep { link, tx, desc });
+                // Greet it at once so udpout peers learn about us without waiting a second.
+                let hb = self.heartbeat();
+                self.reply(ep, &hb);
+            }
+            Inbound::Down { ep } => {
+                if let Some(e) = self.router.down(ep) {
+                    tracing::info!("endpoint {ep} down: {}", e.desc);
+                }
+            }
+            Inbound::Frame { ep, frame } => self.handle_frame(ep, frame),
+            Inbound::Wake => {}
+        }
+    }
+
+    fn handle_frame(&mut self, ep: EndpointId, frame: Frame) {
+        let link = self.router.eps.get(&ep).map(|e| e.link);
+        let t = self.now_us();
+        if let Some(tl) = self.tlog.as_mut() {
+            tl.record(t, link, &frame.raw);
+        }
+        let src = (frame.sysid, frame.compid);
+        if let Some(v) = self.verifier.as_mut()
+            && let Err(why) = v.check(&frame)
+        {
+            self.signature_rejected(why, &frame, ep);
+            return;
+        }
+        if src == (self.sysid, COMPID) {
+            tracing::debug!("frame claiming our own id {}/{} on endpoint {ep}: ignored", src.0, src.1);
+            return;
+        }
+        if self.router.learn(src, ep, link) {
+            tracing::info!("companion {}/{} seen on link {}: lockstep streams go to companion links only", src.0, src.1, link.unwrap_or(0));
+        }
+
+        let msg = if frame.known {
+            match frame.decode() {
+                Ok(m) => Some(m),
+                Err(e) => {
+                    if !read_raw(frame.msgid) {
+                        bump(&self.stats.decode_errors);
+                        tracing::info!("message id {} from {}/{}: cannot decode ({e}); routed only", frame.msgid, src.0, src.1);
+                    }
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        let route = self.router.route(frame_target(&frame, msg.as_ref()), (self.sysid, COMPID), ep);
+        if !route.forward.is_empty() {
+            let b = Arc::new(frame.raw.clone());
+            for d in route.forward {
+                bump(&self.stats.frames_forwarded);
+                self.send_raw_to(d, &b);
+            }
+        }
+        if route.local {
+            self.handle_local(ep, &frame, msg);
+        }
+    }
+
+    /// A frame for this vehicle, to the protocol it belongs to.
+    fn handle_local(&mut self, ep: EndpointId, frame: &Frame, msg: Option<MavMessage>) {
+        let src = (frame.sysid, frame.compid);
+        if let Some(cmd) = Cmd::read(frame) {
+            return self.handle_command(ep, src, cmd);
+        }
+        if matches!(frame.msgid, MISSION_ITEM_INT_DATA::ID | MISSION_ITEM_DATA::ID) {
+            return self.handle_mission_item(ep, src, frame);
+        }
+        let Some(msg) = msg else { return };
+        match msg {
+            MavMessage::SET_MODE(d) => self.handle_set_mode(ep, src, &d),
+            MavMessage::MISSION_COUNT(_)
+            | MavMessage::MISSION_REQUEST_LIST(_)
+            | MavMessage::MISSION_REQUEST_INT(_)
+            | MavMessage::MISSION_REQUEST(_)
+            | MavMessage::MISSION_ACK(_)
+            | MavMessage::MISSION_CLEAR_ALL(_)
+            | MavMessage::MISSION_SET_CURRENT(_) => self.handle_mission(ep, src, &msg),
+            MavMessage::PARAM_REQUEST_LIST(_) | MavMessage::PARAM_REQUEST_READ(_) | MavMessage::PARAM_SET(_) => self.handle_param(ep, src, &msg),
+            MavMessage::SET_ATTITUDE_TARGET(d) => self.handle_attitude_target(&d),
+            MavMessage::MANUAL_CONTROL(d) => self.handle_manual_control(&d),
+            MavMessage::TIMESYNC(d) if d.tc1 == 0 => {
+                let m = MavMessage::TIMESYNC(TIMESYNC_DATA {
+                    tc1: (self.now_us() as i64).saturating_mul(1000),
+                    ts1: d.ts1,
+                    target_system: src.0,
+                    target_component: src.1,
+                });
+                self.reply(ep, &m);
+            }
+            MavMessage::PING(d) if d.target_system == 0 && d.target_component == 0 => {
+                let m = MavMessage::PING(PING_DATA { time_usec: d.time_usec, seq: d.seq, target_system: src.0, target_component: src.1 });
+                self.reply(ep, &m);
+            }
+            MavMessage::FILE_TRANSFER_PROTOCOL(d) => {
+                // No MAVLink FTP: NAK at once so MAVProxy's `param fetch` falls back to PARAM_REQUEST_LIST.
+                let m = auv_mavlink::ftp::nak(&d, src);
+                self.reply(ep, &m);
+            }
+            _ => {}
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::frame::{Encoder, FrameScanner, LinkStats};
+    use super::*;
+    use tokio::sync::mpsc::{UnboundedReceiver, unbounded_channel};
+
+    const OWN: (u8, u8) = (1, COMPID);
+
+    fn router(eps: &[(EndpointId, usize)]) -> Router {
+        let mut r = Router::default();
+        for &(ep, link) in eps {
+            let (tx, _rx) = unbounded_channel();
+            r.eps.insert(ep, Ep { link, tx, desc: format!("ep {ep}") });
+        }
+        r
+    }
+
+    fn set(eps: &[EndpointId]) -> BTreeSet<EndpointId> {
+        eps.iter().copied().collect()
+    }
+
+    #[test]
+    fn broadcasts_go_everywhere_but_back_and_to_us() {
+        let r = router(&[(1, 0), (2, 1), (3, 2)]);
+        assert_eq!(r.route(None, OWN, 2), Route { forward: set(&[1, 3]), local: true });
+        assert_eq!(r.route(Some((0, 0)), OWN, 1), Route { forward: set(&[2, 3]), local: true });
+    }
+
+    #[test]
+    fn addressed_frames_follow_the_learned_routes() {
+        let mut r = router(&[(1, 0), (2, 1), (3, 2)]);
+        r.learn((255, 190), 1, Some(0));
+        r.learn((1, 191), 3, Some(2));
+        // the GCS talks to the companion's parameters through us: only the companion's endpoint
+        assert_eq!(r.route(Some((1, 191)), OWN, 1), Route { forward: set(&[3]), local: false });
+        // to us alone: nothing forwarded
+        assert_eq!(r.route(Some(OWN), OWN, 1), Route { forward: set(&[]), local: true });
+        // component 0 of our system: us and every component of system 1 that was seen
+        assert_eq!(r.route(Some((1, 0)), OWN, 1), Route { forward: set(&[3]), local: true });
+        // never back to the source, and nowhere for a target never seen
+        assert_eq!(r.route(Some((1, 191)), OWN, 3), Route::default());
+        assert_eq!(r.route(Some((42, 1)), OWN, 1), Route::default());
+    }
+
+    #[test]
+    fn a_closed_endpoint_is_forgotten_and_companion_links_are_learned_once() {
+        let mut r = router(&[(1, 0), (2, 1)]);
+        assert!(!r.learn((255, 190), 1, Some(0)), "a GCS does not make a companion link");
+        assert!(r.learn((1, 191), 2, Some(1)));
+        assert!(!r.learn((1, 191), 2, Some(1)));
+        assert!(r.down(2).is_some());
+        assert_eq!(r.route(Some((1, 191)), OWN, 1), Route::default());
+        assert_eq!(r.route(None, OWN, 1).forward, set(&[]));
+    }
+
+    fn frames_of(bytes: &[u8]) -> Vec<Frame> {
+        let mut out = Vec::new();
+        FrameScanner::new().push_datagram(bytes, &LinkStats::default(), &mut out);
+        out
+    }
+
+    fn connect(core: &mut Core, ep: EndpointId, link: usize) -> UnboundedReceiver<Arc<Vec<u8>>> {
+        let (tx, mut rx) = unbounded_channel();
+        core.handle_inbound(Inbound::Up { ep, link, tx, desc: format!("ep {ep}") });
+        assert!(rx.try_recv().is_ok(), "greeted with a heartbeat");
+        rx
+    }
+
+    #[test]
+    fn frames_are_forwarded_byte_for_byte_and_our_own_id_is_ignored() {
+        let mut core = Core::for_tests(2);
+        let _gcs = connect(&mut core, 1, 0);
+        let mut comp = connect(&mut core, 2, 1);
+        // A message id the dialect does not know, from the GCS: forwarded unchanged.
+        let raw = Encoder::new(255, 190).encode_payload(60_000, &[1, 2, 3]);
+        let frame = frames_of(&raw).remove(0);
+        assert!(!frame.known);
+        core.handle_inbound(Inbound::Frame { ep: 1, frame });
+        assert_eq!(comp.try_recv().ok().as_deref(), Some(&raw));
+        assert_eq!(core.stats.snapshot().frames_forwarded, 1);
+        // A frame that claims to be us is dropped before routing.
+        let spoof = Encoder::new(1, COMPID).encode(&MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()));
+        core.handle_inbound(Inbound::Frame { ep: 1, frame: frames_of(&spoof).remove(0) });
+        assert!(comp.try_recv().is_err());
+        assert!(!core.router.routes.contains_key(&(1, COMPID)));
+    }
+}

@@ -1,0 +1,177 @@
+//! Frames out of the vehicle: each message is encoded once (signed when a key is set), logged once in
+//! the tlog, and the same bytes go to every endpoint it is for. STATUSTEXT is cut into 50-byte chunks
+//! (MAVLink 2 `id` / `chunk_seq`) and passes each link's wall-time rate limit ([`TextLimiter`]).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::sync::Arc;
+use std::time::Instant;
+
+use mavlink::dialects::common::{MavMessage, MavSeverity, STATUSTEXT_DATA};
+use mavlink::types::CharArray;
+
+use super::core::Core;
+use super::frame::bump;
+use super::link::EndpointId;
+use super::statustext::{Admit, TextLimiter};
+
+/// STATUSTEXT.text capacity [bytes].
+const TEXT_LEN: usize = 50;
+
+/// STATUSTEXT state: the rate limit of each link and the id of the last chunked text.
+#[derive(Default)]
+pub(super) struct TextOut {
+    /// Per link (index of `VehicleConfig::links`).
+    limits: BTreeMap<usize, TextLimiter>,
+    chunked_id: u16,
+}
+
+/// The first 50 characters: what a text of ours may be when it names untrusted input.
+pub(super) fn clip(text: &str) -> String {
+    text.chars().take(TEXT_LEN).collect()
+}
+
+/// STATUSTEXT of `text`: one message if it fits (id 0), else chunks of 50 bytes sharing `id`.
+fn statustext_chunks(sev: MavSeverity, text: &str, id: impl FnOnce() -> u16) -> Vec<STATUSTEXT_DATA> {
+    let bytes = text.as_bytes();
+    if bytes.len() <= TEXT_LEN {
+        return vec![STATUSTEXT_DATA { severity: sev, text: CharArray::from(text), id: 0, chunk_seq: 0 }];
+    }
+    let id = id();
+    bytes
+        .chunks(TEXT_LEN)
+        .enumerate()
+        .map(|(i, chunk)| {
+            let mut data = [0u8; TEXT_LEN];
+            data[..chunk.len()].copy_from_slice(chunk);
+            STATUSTEXT_DATA { severity: sev, text: CharArray::new(data), id, chunk_seq: i as u8 }
+        })
+        .collect()
+}
+
+impl Core {
+    pub(super) fn send_raw_to(&mut self, ep: EndpointId, bytes: &Arc<Vec<u8>>) {
+        if let Some(e) = self.router.eps.get(&ep) {
+            let _ = e.tx.send(bytes.clone());
+        }
+    }
+
+    /// Outgoing frames go to the tlog without a link number.
+    pub(super) fn log_out(&mut self, bytes: &[u8]) {
+        let t = self.now_us();
+        if let Some(tl) = self.tlog.as_mut() {
+            tl.record(t, None, bytes);
+        }
+    }
+
+    pub(super) fn broadcast(&mut self, msg: &MavMessage) {
+        let bytes = self.enc.encode(msg);
+        self.broadcast_bytes(bytes);
+    }
+
+    pub(super) fn broadcast_bytes(&mut self, bytes: Vec<u8>) {
+        self.log_out(&bytes);
+        let b = Arc::new(bytes);
+        for e in self.router.eps.values() {
+            let _ = e.tx.send(b.clone());
+        }
+    }
+
+    pub(super) fn reply(&mut self, ep: EndpointId, msg: &MavMessage) {
+        let bytes = self.enc.encode(msg);
+        self.reply_bytes(ep, bytes);
+    }
+
+    pub(super) fn reply_bytes(&mut self, ep: EndpointId, bytes: Vec<u8>) {
+        self.log_out(&bytes);
+        self.send_raw_to(ep, &Arc::new(bytes));
+    }
+
+    /// To every endpoint of the links in `links`, logged once.
+    pub(super) fn send_to_links(&mut self, links: &BTreeSet<usize>, msg: &MavMessage) {
+        let bytes = self.enc.encode(msg);
+        self.log_out(&bytes);
+        let b = Arc::new(bytes);
+        for e in self.router.eps.values().filter(|e| links.contains(&e.link)) {
+            let _ = e.tx.send(b.clone());
+        }
+    }
+
+    /// A STATUSTEXT to every link, through each link's wall-time rate limit ([`TextLimiter`]).
+    pub(super) fn statustext(&mut self, sev: MavSeverity, text: &str) {
+        let frames = self.statustext_frames(sev, text);
+        let now = Instant::now();
+        let links: BTreeSet<usize> = self.router.eps.values().map(|e| e.link).collect();
+        let mut logged = false;
+        for link in links {
+            match self.texts.limits.entry(link).or_default().admit(now) {
+                Admit::Hold => bump(&self.stats.statustext_held),
+                Admit::Send { held } => {
+                    if held > 0 {
+                        let note = self.statustext_frames(MavSeverity::MAV_SEVERITY_INFO, &format!("{held} STATUSTEXT held back (rate limit)"));
+                        self.send_frames_to_link(link, &note, true);
+                    }
+                    // The same frames on every link: the tlog gets them once.
+                    self.send_frames_to_link(link, &frames, !logged);
+                    logged = true;
+                }
+            }
+        }
+    }
+
+    fn statustext_frames(&mut self, sev: MavSeverity, text: &str) -> Vec<Arc<Vec<u8>>> {
+        let texts = &mut self.texts;
+        let chunks = statustext_chunks(sev, text, || {
+            texts.chunked_id = texts.chunked_id.wrapping_add(1).max(1);
+            texts.chunked_id
+        });
+        chunks.into_iter().map(|d| Arc::new(self.enc.encode(&MavMessage::STATUSTEXT(d)))).collect()
+    }
+
+    fn send_frames_to_link(&mut self, link: usize, frames: &[Arc<Vec<u8>>], log: bool) {
+        if log {
+            for f in frames {
+                self.log_out(f);
+            }
+        }
+        for e in self.router.eps.values().filter(|e| e.link == link) {
+            for f in frames {
+                let _ = e.tx.send(f.clone());
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn short_text_is_one_message_long_text_shares_one_chunk_id() {
+        let sev = MavSeverity::MAV_SEVERITY_WARNING;
+        let one = statustext_chunks(sev, "Mission complete", || panic!("no id for a short text"));
+        assert_eq!(one.len(), 1);
+        assert_eq!((one[0].id, one[0].chunk_seq, one[0].text.to_str().ok()), (0, 0, Some("Mission complete")));
+        let text: String = (0..120).map(|i| char::from(b'a' + (i % 26) as u8)).collect();
+        let chunks = statustext_chunks(sev, &text, || 7);
+        assert_eq!(chunks.len(), 3);
+        assert!(chunks.iter().enumerate().all(|(i, c)| c.id == 7 && usize::from(c.chunk_seq) == i && c.severity == sev));
+        let joined: String = chunks.iter().map(|c| c.text.to_str().unwrap_or_default()).collect();
+        assert_eq!(joined, text);
+    }
+
+    #[test]
+    fn clip_counts_characters_not_bytes() {
+        let s = "µ".repeat(60);
+        assert_eq!(clip(&s).chars().count(), 50);
+        assert_eq!(clip("short"), "short");
+    }
+
+    #[test]
+    fn chunk_ids_are_never_zero() {
+        let mut core = Core::for_tests(0);
+        core.texts.chunked_id = u16::MAX;
+        let frames = core.statustext_frames(MavSeverity::MAV_SEVERITY_INFO, &"x".repeat(60));
+        assert_eq!(frames.len(), 2);
+        assert_eq!(core.texts.chunked_id, 1, "wraps past 0: id 0 means not chunked");
+    }
+}

@@ -1,0 +1,98 @@
+//! Speed setpoints from a companion (`docs/mavlink.md` §11, speed authority in `autopilot`):
+//! SET_ATTITUDE_TARGET's `thrust_body[0]` (type_mask THRUST_BODY_SET) or `thrust` (unless
+//! THROTTLE_IGNORE), and MANUAL_CONTROL.x in the ArduSub convention, both normalised −1…1, negative
+//! clamped to 0, × the plant's full thrust. Attitude fields are ignored. DO_CHANGE_SPEED, the third
+//! form, is a command (`commands.rs`). Invalid values are rejected; the previous setpoint stays.
+
+use mavlink::dialects::common::{AttitudeTargetTypemask, MANUAL_CONTROL_DATA, SET_ATTITUDE_TARGET_DATA};
+
+use super::core::Core;
+use crate::autopilot::SpeedSetpoint;
+
+/// The normalised thrust a SET_ATTITUDE_TARGET carries and the name of its field, if any.
+fn attitude_target_thrust(d: &SET_ATTITUDE_TARGET_DATA) -> Option<(f32, &'static str)> {
+    if d.type_mask.contains(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET) {
+        Some((d.thrust_body[0], "SET_ATTITUDE_TARGET.thrust_body[0]"))
+    } else if !d.type_mask.contains(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE) {
+        Some((d.thrust, "SET_ATTITUDE_TARGET.thrust"))
+    } else {
+        None
+    }
+}
+
+impl Core {
+    /// A normalised thrust as the companion's setpoint; false (and rejected) unless finite in −1…1.
+    fn apply_thrust(&mut self, normalised: f32, field: &str) -> bool {
+        if !normalised.is_finite() || !(-1.0..=1.0).contains(&normalised) {
+            self.reject(&format!("{field} = {normalised} (finite, -1..1)"));
+            return false;
+        }
+        let n = f64::from(normalised.max(0.0)) * self.sim.plant().max_thrust_n();
+        let now = self.now_us();
+        self.sim.autopilot_mut().companion_setpoint(SpeedSetpoint::ThrustN(n), now);
+        true
+    }
+
+    pub(super) fn handle_attitude_target(&mut self, d: &SET_ATTITUDE_TARGET_DATA) {
+        let ok = match attitude_target_thrust(d) {
+            Some((thrust, field)) => self.apply_thrust(thrust, field),
+            None => {
+                tracing::debug!("SET_ATTITUDE_TARGET ignores thrust (type_mask {}): nothing to apply", d.type_mask.bits());
+                false
+            }
+        };
+        if ok {
+            self.lockstep.release_at(d.time_boot_ms);
+        }
+    }
+
+    pub(super) fn handle_manual_control(&mut self, d: &MANUAL_CONTROL_DATA) {
+        if d.x == i16::MAX {
+            return; // axis unused
+        }
+        if !(-1000..=1000).contains(&d.x) {
+            self.reject(&format!("MANUAL_CONTROL.x = {} (-1000..1000)", d.x));
+            return;
+        }
+        if self.apply_thrust(f32::from(d.x) / 1000.0, "MANUAL_CONTROL.x") {
+            self.lockstep.release();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn target(mask: AttitudeTargetTypemask, thrust: f32, body: f32) -> SET_ATTITUDE_TARGET_DATA {
+        SET_ATTITUDE_TARGET_DATA { type_mask: mask, thrust, thrust_body: [body, 0.0, 0.0], ..Default::default() }
+    }
+
+    #[test]
+    fn which_thrust_field_counts() {
+        let body = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE;
+        let ignore = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE;
+        assert_eq!(attitude_target_thrust(&target(body, 0.1, 0.6)), Some((0.6, "SET_ATTITUDE_TARGET.thrust_body[0]")));
+        assert_eq!(attitude_target_thrust(&target(AttitudeTargetTypemask::empty(), 0.1, 0.6)), Some((0.1, "SET_ATTITUDE_TARGET.thrust")));
+        assert_eq!(attitude_target_thrust(&target(ignore, 0.1, 0.6)), None);
+        assert_eq!(attitude_target_thrust(&target(body | ignore, 0.1, 0.6)).map(|t| t.0), Some(0.6), "THRUST_BODY_SET wins");
+    }
+
+    #[test]
+    fn thrust_setpoints_are_checked_clamped_and_release_the_tick() {
+        let mut core = Core::for_tests(0);
+        let full = core.sim.plant().max_thrust_n();
+        core.handle_manual_control(&MANUAL_CONTROL_DATA { x: i16::MAX, ..Default::default() });
+        core.handle_manual_control(&MANUAL_CONTROL_DATA { x: 1001, ..Default::default() });
+        assert!(core.sim.autopilot().last_companion_setpoint().is_none() && !core.lockstep.released());
+        assert_eq!(core.stats.snapshot().rejected_inputs, 1, "only the out-of-range x");
+        core.handle_manual_control(&MANUAL_CONTROL_DATA { x: -300, ..Default::default() });
+        assert_eq!(core.sim.autopilot().last_companion_setpoint().map(|s| s.0), Some(SpeedSetpoint::ThrustN(0.0)), "reverse clamped to 0");
+        assert!(core.lockstep.released());
+        let body = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET;
+        core.handle_attitude_target(&target(body, 0.0, f32::NAN));
+        assert_eq!(core.stats.snapshot().rejected_inputs, 2);
+        core.handle_attitude_target(&target(body, 0.0, 0.5));
+        assert_eq!(core.sim.autopilot().last_companion_setpoint().map(|s| s.0), Some(SpeedSetpoint::ThrustN(0.5 * full)));
+    }
+}

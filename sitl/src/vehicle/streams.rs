@@ -1,0 +1,234 @@
+//! Telemetry streams (`docs/mavlink.md` §10): PX4's way, a default set sent to every link without
+//! being asked (MAVSDK never asks), on the **simulated** clock. Intervals are per link, as ArduPilot
+//! keeps them per channel: SET_MESSAGE_INTERVAL and GET_MESSAGE_INTERVAL (`commands.rs`) act on the
+//! link the command came on, so a companion's 50 Hz requests do not flood the ground-station links.
+//! Under `--speedup max` each stream is also capped per wall second; in lockstep the companion links
+//! get ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW on every control tick (`lockstep.rs`).
+
+use std::collections::BTreeSet;
+use std::time::{Duration, Instant};
+
+use mavlink::MessageData;
+use mavlink::dialects::common::*;
+
+use super::core::Core;
+use super::lockstep::gets_tick_streams;
+
+/// Default streams: (message id, rate [Hz] of simulated time), in the order they go out in a tick.
+const DEFAULT_STREAMS: [(u32, f64); 12] = [
+    (ATTITUDE_DATA::ID, 10.0),
+    (LOCAL_POSITION_NED_DATA::ID, 10.0),
+    (GLOBAL_POSITION_INT_DATA::ID, 5.0),
+    (SERVO_OUTPUT_RAW_DATA::ID, 10.0),
+    (VFR_HUD_DATA::ID, 4.0),
+    (GPS_RAW_INT_DATA::ID, 2.0),
+    (SCALED_PRESSURE_DATA::ID, 2.0),
+    (SYS_STATUS_DATA::ID, 1.0),
+    (EXTENDED_SYS_STATE_DATA::ID, 1.0),
+    (SYSTEM_TIME_DATA::ID, 1.0),
+    (MISSION_CURRENT_DATA::ID, 1.0),
+    (HOME_POSITION_DATA::ID, 0.2),
+];
+
+/// Sent on every control tick in lockstep (the companion's clock).
+const LOCKSTEP_STREAMS: [u32; 3] = [ATTITUDE_DATA::ID, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID];
+
+/// SET_MESSAGE_INTERVAL's shortest interval [µs] (1 kHz).
+const MIN_INTERVAL_US: f32 = 1000.0;
+
+struct Stream {
+    msgid: u32,
+    default_us: u64,
+    /// `None`: disabled.
+    interval_us: Option<u64>,
+    /// Simulated time it is due next [µs].
+    next_us: u64,
+    last_wall: Option<Instant>,
+}
+
+pub(super) struct Streams {
+    /// Per link (index of `VehicleConfig::links`).
+    links: Vec<Vec<Stream>>,
+    /// Least wall time between two sends of one stream (`--speedup max`).
+    wall_cap: Option<Duration>,
+}
+
+/// Why SET_MESSAGE_INTERVAL was refused.
+#[derive(Debug, PartialEq, Eq)]
+pub(super) enum IntervalError {
+    /// UNSUPPORTED: not a stream of this vehicle (or no link to set it on).
+    NotAStream,
+    /// DENIED: param2 is not −1, 0 or a positive interval.
+    BadInterval,
+}
+
+impl Streams {
+    pub(super) fn new(links: usize, wall_cap: Option<Duration>) -> Self {
+        let defaults = || -> Vec<Stream> {
+            DEFAULT_STREAMS
+                .iter()
+                .map(|&(msgid, hz)| {
+                    let us = (1e6 / hz) as u64;
+                    Stream { msgid, default_us: us, interval_us: Some(us), next_us: 0, last_wall: None }
+                })
+                .collect()
+        };
+        Streams { links: (0..links).map(|_| defaults()).collect(), wall_cap }
+    }
+
+    fn find(&self, link: Option<usize>, msgid: i64) -> Option<&Stream> {
+        self.links.get(link?)?.iter().find(|s| i64::from(s.msgid) == msgid)
+    }
+
+    /// The streams due at simulated `now_us` (and `wall`), each with the links it is due on, in
+    /// [`DEFAULT_STREAMS`] order; advances their due times. `forced(link)`: that link gets the lockstep
+    /// streams on this tick whatever their interval (a forced send restarts the interval).
+    fn due(&mut self, now_us: u64, wall: Instant, forced: impl Fn(usize) -> bool) -> Vec<(u32, BTreeSet<usize>)> {
+        let mut due: Vec<(u32, BTreeSet<usize>)> = DEFAULT_STREAMS.iter().map(|&(m, _)| (m, BTreeSet::new())).collect();
+        let mut mark = |mid: u32, link: usize| {
+            if let Some((_, l)) = due.iter_mut().find(|(m, _)| *m == mid) {
+                l.insert(link);
+            }
+        };
+        for (link, streams) in self.links.iter_mut().enumerate() {
+            let forced_here = forced(link);
+            for s in streams.iter_mut() {
+                if forced_here && LOCKSTEP_STREAMS.contains(&s.msgid) {
+                    mark(s.msgid, link);
+                    s.next_us = now_us + s.interval_us.unwrap_or(s.default_us);
+                    continue;
+                }
+                let Some(iv) = s.interval_us else { continue };
+                if now_us < s.next_us {
+                    continue;
+                }
+                // Late by more than an interval (after a pause): no burst to catch up.
+                s.next_us = if s.next_us + iv <= now_us { now_us + iv } else { s.next_us + iv };
+                if let (Some(cap), Some(last)) = (self.wall_cap, s.last_wall)
+                    && wall.duration_since(last) < cap
+                {
+                    continue;
+                }
+                s.last_wall = Some(wall);
+                mark(s.msgid, link);
+            }
+        }
+        due.retain(|(_, links)| !links.is_empty());
+        due
+    }
+
+    /// SET_MESSAGE_INTERVAL param2 on `link`: −1 off, 0 the default, otherwise µs (at least 1 ms).
+    /// The stream is due at once. Returns the interval now in force (`None`: off).
+    pub(super) fn set_interval(&mut self, link: Option<usize>, msgid: i64, param2: f32, now_us: u64) -> Result<Option<u64>, IntervalError> {
+        let s = link.and_then(|l| self.links.get_mut(l)).and_then(|ss| ss.iter_mut().find(|s| i64::from(s.msgid) == msgid)).ok_or(IntervalError::NotAStream)?;
+        s.interval_us = if param2 == -1.0 {
+            None
+        } else if param2 == 0.0 {
+            Some(s.default_us)
+        } else if param2 > 0.0 && param2 < 1e10 {
+            Some(param2.max(MIN_INTERVAL_US) as u64)
+        } else {
+            return Err(IntervalError::BadInterval);
+        };
+        s.next_us = now_us;
+        Ok(s.interval_us)
+    }
+
+    /// MESSAGE_INTERVAL.interval_us of `msgid` on `link`: −1 disabled, 0 not a stream of this vehicle.
+    pub(super) fn interval(&self, link: Option<usize>, msgid: i64) -> i32 {
+        match self.find(link, msgid) {
+            Some(s) => s.interval_us.map(|u| u.min(i32::MAX as u64) as i32).unwrap_or(-1),
+            None => 0,
+        }
+    }
+}
+
+impl Core {
+    /// After each control period: MISSION_CURRENT if it changed, then every stream that is due.
+    pub(super) fn emit_streams(&mut self) {
+        self.mission_current_on_change();
+        let lockstep = self.lockstep.enabled();
+        let companion_links = &self.router.companion_links;
+        let due = self.streams.due(self.sim.time_us(), Instant::now(), |link| lockstep && gets_tick_streams(link, companion_links));
+        for (mid, links) in due {
+            if let Some(m) = self.build(mid) {
+                self.send_to_links(&links, &m);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ATT: u32 = ATTITUDE_DATA::ID;
+    const HOME: u32 = HOME_POSITION_DATA::ID;
+
+    fn ids(due: &[(u32, BTreeSet<usize>)]) -> Vec<u32> {
+        due.iter().map(|(m, _)| *m).collect()
+    }
+
+    fn links_of(due: &[(u32, BTreeSet<usize>)], mid: u32) -> Vec<usize> {
+        due.iter().find(|(m, _)| *m == mid).map(|(_, l)| l.iter().copied().collect()).unwrap_or_default()
+    }
+
+    #[test]
+    fn everything_at_start_then_each_at_its_rate() {
+        let mut s = Streams::new(2, None);
+        let w = Instant::now();
+        let all = s.due(0, w, |_| false);
+        assert_eq!(ids(&all), DEFAULT_STREAMS.map(|(m, _)| m).to_vec(), "all of them, in the documented order");
+        assert_eq!(links_of(&all, HOME), vec![0, 1]);
+        assert!(s.due(0, w, |_| false).is_empty());
+        assert!(links_of(&s.due(99_999, w, |_| false), ATT).is_empty());
+        let at_100ms = s.due(100_000, w, |_| false);
+        assert_eq!(ids(&at_100ms), vec![ATT, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID]);
+        // 10 s late (the Sim stood still): sent once, then on the new phase, no catch-up burst
+        assert_eq!(links_of(&s.due(10_000_000, w, |_| false), ATT), vec![0, 1]);
+        assert!(links_of(&s.due(10_050_000, w, |_| false), ATT).is_empty());
+        assert_eq!(links_of(&s.due(10_100_000, w, |_| false), ATT), vec![0, 1]);
+    }
+
+    #[test]
+    fn intervals_are_per_link() {
+        let mut s = Streams::new(2, None);
+        let w = Instant::now();
+        s.due(0, w, |_| false);
+        assert_eq!(s.set_interval(Some(1), i64::from(ATT), 20_000.0, 0), Ok(Some(20_000)));
+        assert_eq!(links_of(&s.due(0, w, |_| false), ATT), vec![1], "due at once, on that link only");
+        assert_eq!(links_of(&s.due(20_000, w, |_| false), ATT), vec![1]);
+        assert_eq!((s.interval(Some(0), i64::from(ATT)), s.interval(Some(1), i64::from(ATT))), (100_000, 20_000));
+        assert_eq!(s.set_interval(Some(1), i64::from(ATT), -1.0, 20_000), Ok(None));
+        assert!(links_of(&s.due(1_000_000, w, |_| false), ATT) == vec![0]);
+        assert_eq!(s.interval(Some(1), i64::from(ATT)), -1);
+        assert_eq!(s.set_interval(Some(1), i64::from(ATT), 0.0, 0), Ok(Some(100_000)), "0: back to the default");
+        assert_eq!(s.set_interval(Some(0), i64::from(ATT), 10.0, 0), Ok(Some(1000)), "at most 1 kHz");
+        assert_eq!(s.set_interval(Some(0), i64::from(ATT), -3.0, 0), Err(IntervalError::BadInterval));
+        assert_eq!(s.set_interval(Some(0), 9_999, 0.0, 0), Err(IntervalError::NotAStream));
+        assert_eq!(s.set_interval(None, i64::from(ATT), 0.0, 0), Err(IntervalError::NotAStream));
+        assert_eq!(s.interval(Some(0), 9_999), 0);
+    }
+
+    #[test]
+    fn lockstep_forces_its_three_streams_on_the_forced_links() {
+        let mut s = Streams::new(2, None);
+        let w = Instant::now();
+        s.due(0, w, |_| false);
+        let tick = s.due(20_000, w, |link| link == 1);
+        assert_eq!(ids(&tick), LOCKSTEP_STREAMS.to_vec());
+        assert!(tick.iter().all(|(_, l)| l.iter().eq([1].iter())));
+        // a forced send restarts the interval of that link only
+        assert_eq!(links_of(&s.due(100_000, w, |_| false), ATT), vec![0]);
+    }
+
+    #[test]
+    fn wall_cap_skips_sends_that_come_too_fast() {
+        let mut s = Streams::new(1, Some(Duration::from_millis(20)));
+        let w = Instant::now();
+        assert_eq!(links_of(&s.due(0, w, |_| false), ATT), vec![0]);
+        // 1 s of simulated time within 1 ms of wall time: skipped, and not owed later
+        assert!(links_of(&s.due(1_000_000, w + Duration::from_millis(1), |_| false), ATT).is_empty());
+        assert_eq!(links_of(&s.due(1_100_000, w + Duration::from_millis(25), |_| false), ATT), vec![0]);
+    }
+}
