@@ -427,6 +427,22 @@ mod tests {
     }
 
     #[test]
+    fn signed_frames_verify_through_the_scanner() {
+        use super::super::signing::{Reject, Signer, Verifier};
+        let key = [3u8; 32];
+        let mut enc = Encoder::new(1, 191);
+        enc.set_signer(Some(Signer::new(key, 0)));
+        let mut out = Vec::new();
+        FrameScanner::new().push_datagram(&enc.encode(&hb()), &LinkStats::default(), &mut out);
+        let f = out.remove(0);
+        assert_eq!(f.signature().map(<[u8]>::len), Some(13));
+        let check = |v: &mut Verifier| v.check((f.sysid, f.compid), f.signed_part(), f.signature());
+        assert_eq!(check(&mut Verifier::new(key, false)), Ok(()));
+        assert_eq!(check(&mut Verifier::new([4u8; 32], false)), Err(Reject::BadSignature));
+        assert_eq!(f.decode().ok(), Some(hb()), "the signature does not disturb the payload");
+    }
+
+    #[test]
     fn stream_keeps_partial_frames() {
         let stats = LinkStats::default();
         let mut enc = Encoder::new(1, 1);

@@ -134,7 +134,7 @@ impl Core {
         }
         let src = (frame.sysid, frame.compid);
         if let Some(v) = self.verifier.as_mut()
-            && let Err(why) = v.check(&frame)
+            && let Err(why) = v.check(src, frame.signed_part(), frame.signature())
         {
             self.signature_rejected(why, &frame, ep);
             return;

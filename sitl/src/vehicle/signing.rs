@@ -5,13 +5,14 @@
 //! first 6 bytes of SHA-256(key ‖ frame from magic byte to CRC ‖ link_id ‖ timestamp), the same
 //! computation as `mavlink-core` 0.21 `signing.rs` (and pymavlink, ArduPilot). The timestamps are wall
 //! time (never simulated time: peers compare them with their own clocks); nothing here reaches the Sim.
+//!
+//! This works on bytes and knows no frame type: the encoder signs through a [`Signer`], the router
+//! hands [`Verifier::check`] the parts of a received `frame::Frame`.
 
 use std::collections::HashMap;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 use sha2::{Digest, Sha256};
-
-use super::frame::Frame;
 
 /// 2015-01-01 00:00:00 UTC in Unix seconds.
 const EPOCH_2015_S: u64 = 1_420_070_400;
@@ -103,10 +104,11 @@ impl Verifier {
         Self { key, allow_unsigned, streams: HashMap::new(), newest: 0 }
     }
 
-    /// Accepts a frame (updating the replay state) or says why not. `newest` also follows the own wall
-    /// clock, as in mavlink-core and pymavlink.
-    pub fn check(&mut self, frame: &Frame) -> Result<(), Reject> {
-        let Some(sig) = frame.signature() else {
+    /// Accepts a frame from `src` = (sysid, compid) (updating the replay state) or says why not.
+    /// `signed_part`: magic byte to CRC; `signature`: the 13 bytes after it, `None` if unsigned.
+    /// `newest` also follows the own wall clock, as in mavlink-core and pymavlink.
+    pub fn check(&mut self, src: (u8, u8), signed_part: &[u8], signature: Option<&[u8]>) -> Result<(), Reject> {
+        let Some(sig) = signature else {
             return if self.allow_unsigned { Ok(()) } else { Err(Reject::Unsigned) };
         };
         let link_id = sig[0];
@@ -114,11 +116,11 @@ impl Verifier {
         t[..6].copy_from_slice(&sig[1..7]);
         let ts = u64::from_le_bytes(t);
         // Signature first: a forged frame must not be able to poison the replay state.
-        if signature_value(&self.key, frame.signed_part(), link_id, ts)[..] != sig[7..13] {
+        if signature_value(&self.key, signed_part, link_id, ts)[..] != sig[7..13] {
             return Err(Reject::BadSignature);
         }
         self.newest = self.newest.max(now_timestamp());
-        let stream = (link_id, frame.sysid, frame.compid);
+        let stream = (link_id, src.0, src.1);
         match self.streams.get(&stream) {
             Some(&last) if ts <= last => return Err(Reject::Replay),
             None if ts + NEW_STREAM_WINDOW < self.newest => return Err(Reject::Replay),
@@ -132,34 +134,57 @@ impl Verifier {
 
 #[cfg(test)]
 mod tests {
-    use super::super::frame::{Encoder, FrameScanner, LinkStats};
     use super::*;
-    use mavlink::dialects::common::*;
 
-    fn frames(bytes: &[u8]) -> Vec<Frame> {
-        let mut out = Vec::new();
-        FrameScanner::new().push_datagram(bytes, &LinkStats::default(), &mut out);
-        out
+    /// A v2 frame header with the signed flag, a payload and a (dummy) CRC: what the signature covers.
+    fn unsigned_v2(seq: u8) -> Vec<u8> {
+        vec![0xFD, 2, 0x01, 0, seq, 1, 191, 0, 0, 0, 7, 8, 0x12, 0x34]
+    }
+
+    fn split(frame: &[u8]) -> (&[u8], Option<&[u8]>) {
+        let (covered, sig) = frame.split_at(14);
+        (covered, Some(sig))
     }
 
     #[test]
     fn sign_verify_replay() {
         let key = [3u8; 32];
-        let mut enc = Encoder::new(1, 191);
-        enc.set_signer(Some(Signer::new(key, 0)));
-        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA::default());
-        let a = enc.encode(&hb);
-        let b = enc.encode(&hb);
-        let fa = frames(&a).remove(0);
-        let fb = frames(&b).remove(0);
-        assert!(fa.signature().is_some());
+        let mut signer = Signer::new(key, 0);
+        let (mut a, mut b) = (unsigned_v2(0), unsigned_v2(1));
+        signer.sign(&mut a);
+        signer.sign(&mut b);
+        assert_eq!(a.len(), 14 + 13);
+        let src = (1, 191);
         let mut v = Verifier::new(key, false);
-        assert_eq!(v.check(&fa), Ok(()));
-        assert_eq!(v.check(&fa), Err(Reject::Replay));
-        assert_eq!(v.check(&fb), Ok(()));
-        assert_eq!(Verifier::new([4u8; 32], false).check(&fa), Err(Reject::BadSignature));
-        let plain = frames(&Encoder::new(1, 191).encode(&hb)).remove(0);
-        assert_eq!(v.check(&plain), Err(Reject::Unsigned));
-        assert_eq!(Verifier::new(key, true).check(&plain), Ok(()));
+        let (ca, sa) = split(&a);
+        assert_eq!(v.check(src, ca, sa), Ok(()));
+        assert_eq!(v.check(src, ca, sa), Err(Reject::Replay));
+        let (cb, sb) = split(&b);
+        assert_eq!(v.check(src, cb, sb), Ok(()));
+        assert_eq!(Verifier::new([4u8; 32], false).check(src, ca, sa), Err(Reject::BadSignature));
+        // the replay state is per (link id, sysid, compid)
+        assert_eq!(v.check((1, 192), ca, sa), Ok(()));
+        let plain = unsigned_v2(2);
+        assert_eq!(v.check(src, &plain, None), Err(Reject::Unsigned));
+        assert_eq!(Verifier::new(key, true).check(src, &plain, None), Ok(()));
+    }
+
+    #[test]
+    fn timestamps_strictly_increase() {
+        let mut signer = Signer::new([1u8; 32], 5);
+        let ts = |f: &[u8]| {
+            let mut t = [0u8; 8];
+            t[..6].copy_from_slice(&f[15..21]);
+            u64::from_le_bytes(t)
+        };
+        let frames: Vec<Vec<u8>> = (0..3)
+            .map(|i| {
+                let mut f = unsigned_v2(i);
+                signer.sign(&mut f);
+                f
+            })
+            .collect();
+        assert!(frames.iter().all(|f| f[14] == 5), "link id");
+        assert!(ts(&frames[0]) < ts(&frames[1]) && ts(&frames[1]) < ts(&frames[2]));
     }
 }
