@@ -29,7 +29,7 @@ fn thrust_sp(x: f32) -> MavMessage {
         q: [1.0, 0.0, 0.0, 0.0],
         target_system: 1,
         target_component: 1,
-        type_mask: AttitudeTargetTypemask::from_bits_retain(32 | 128 | 7),
+        type_mask: THRUST_BODY_ONLY,
         thrust_body: [x, 0.0, 0.0],
         ..Default::default()
     })
@@ -104,13 +104,15 @@ async fn signed_setpoints_accepted_unsigned_and_wrong_key_rejected_with_fallback
     // Signed again: live again.
     comp.signing = keep;
     assert!(stream_until(&mut comp, &mut gcs, 0.6, "live", 100).await.is_some(), "resumes with signed setpoints");
+    // (By now the texts have spent the GCS link's STATUSTEXT bucket: the wrong-key phase's texts wait
+    // in its queue, in order, and arrive at 2 per wall second; none is dropped.)
 
     // 3. Wrong key: rejected as bad signature, counted, fallback.
     comp.signing = Some(signing_data(WRONG, 2));
     let rej = stream_until(&mut comp, &mut gcs, 0.6, "Rejected: bad signature", 100).await;
     assert!(rej.is_some());
     let stale = stream_until(&mut comp, &mut gcs, 0.6, "stale", 200).await;
-    assert!(stale.is_some(), "falls back under a wrong-key companion");
+    assert!(stale.is_some(), "falls back under a wrong-key companion; {:?}", v.stats());
     let s = v.stats();
     assert!(s.bad_signature >= 2, "{s:?}");
     let summary = v.shutdown().await.expect("stops");

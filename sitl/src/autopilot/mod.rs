@@ -465,8 +465,8 @@ impl Autopilot {
         let max_fin = self.propulsion.max_fin_rad();
         let (sphi, cphi) = m.roll_rad.sin_cos();
         let cth = m.pitch_rad.cos().max(0.1);
-        let psi_dot = (m.pitch_rate_rps * sphi + m.yaw_rate_rps * cphi) / cth;
-        let theta_dot = m.pitch_rate_rps * cphi - m.yaw_rate_rps * sphi;
+        let psi_dot = (m.pitch_rate_radps * sphi + m.yaw_rate_radps * cphi) / cth;
+        let theta_dot = m.pitch_rate_radps * cphi - m.yaw_rate_radps * sphi;
         let e_psi = guidance::wrap_pi(heading_cmd - m.yaw_rad);
         let g = PidGains {
             kp: self.params.value(P::HDG_KP),

@@ -46,9 +46,9 @@ pub struct Measurements {
     pub pitch_rad: f64,
     pub yaw_rad: f64,
     /// IMU body rates [rad/s].
-    pub roll_rate_rps: f64,
-    pub pitch_rate_rps: f64,
-    pub yaw_rate_rps: f64,
+    pub roll_rate_radps: f64,
+    pub pitch_rate_radps: f64,
+    pub yaw_rate_radps: f64,
     /// DVL velocity over ground, rotated to NED [m/s] (what LOCAL_POSITION_NED vx/vy/vz carry).
     pub vel_north_mps: f64,
     pub vel_east_mps: f64,
@@ -194,9 +194,9 @@ impl Sensors {
                 roll_rad: s.phi,
                 pitch_rad: s.theta,
                 yaw_rad: crate::autopilot::guidance::wrap_pi(s.psi),
-                roll_rate_rps: s.p,
-                pitch_rate_rps: s.q,
-                yaw_rate_rps: s.r,
+                roll_rate_radps: s.p,
+                pitch_rate_radps: s.q,
+                yaw_rate_radps: s.r,
                 vel_north_mps: vn,
                 vel_east_mps: ve,
                 vel_down_mps: vd,
@@ -240,9 +240,9 @@ impl Sensors {
             roll_rad: roll,
             pitch_rad: pitch,
             yaw_rad: yaw,
-            roll_rate_rps: p,
-            pitch_rate_rps: q,
-            yaw_rate_rps: r,
+            roll_rate_radps: p,
+            pitch_rate_radps: q,
+            yaw_rate_radps: r,
             vel_north_mps: vn,
             vel_east_mps: ve,
             vel_down_mps: vd,
@@ -304,7 +304,7 @@ mod tests {
         let mut sen = Sensors::new(SensorNoise::default(), 7, true, &s);
         let m = sen.measure(&s, 1234, 0.02);
         assert_eq!((m.roll_rad, m.pitch_rad, m.yaw_rad), (s.phi, s.theta, s.psi));
-        assert_eq!((m.roll_rate_rps, m.pitch_rate_rps, m.yaw_rate_rps), (s.p, s.q, s.r));
+        assert_eq!((m.roll_rate_radps, m.pitch_rate_radps, m.yaw_rate_radps), (s.p, s.q, s.r));
         assert_eq!((m.north_m, m.east_m, m.depth_m), (s.x, s.y, s.z));
         assert_eq!((m.rudder_rad, m.stern_plane_rad, m.shaft_rpm), (s.delta_r, s.delta_s, s.n_rpm));
         assert_eq!(m.time_us, 1234);
@@ -350,7 +350,7 @@ mod tests {
         let mut acc = [[0.0f64; 2]; 5];
         for k in 0..n {
             let m = sen.measure(&s, k, 0.0);
-            let e = [m.pitch_rad - s.theta, m.yaw_rad - s.psi, m.yaw_rate_rps - s.r, m.depth_m - s.z, m.shaft_rpm - s.n_rpm];
+            let e = [m.pitch_rad - s.theta, m.yaw_rad - s.psi, m.yaw_rate_radps - s.r, m.depth_m - s.z, m.shaft_rpm - s.n_rpm];
             for (a, x) in acc.iter_mut().zip(e) {
                 a[0] += x;
                 a[1] += x * x;

@@ -105,6 +105,17 @@ pub(crate) fn bump(a: &AtomicU64) {
     a.fetch_add(1, Ordering::Relaxed);
 }
 
+/// Little-endian fields of a (zero-padded) payload, for the messages read raw.
+pub(crate) fn f32_at(p: &[u8], o: usize) -> f32 {
+    f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
+}
+pub(crate) fn i32_at(p: &[u8], o: usize) -> i32 {
+    i32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
+}
+pub(crate) fn u16_at(p: &[u8], o: usize) -> u16 {
+    u16::from_le_bytes([p[o], p[o + 1]])
+}
+
 /// One complete frame as received, bytes unchanged (for forwarding and the tlog).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Frame {
@@ -413,6 +424,22 @@ mod tests {
         assert_eq!(s.frames_ok, 1);
         assert!(s.crc_errors >= 1 && s.truncated >= 1, "{s:?}");
         assert!(s.garbage_bytes >= 3);
+    }
+
+    #[test]
+    fn signed_frames_verify_through_the_scanner() {
+        use super::super::signing::{Reject, Signer, Verifier};
+        let key = [3u8; 32];
+        let mut enc = Encoder::new(1, 191);
+        enc.set_signer(Some(Signer::new(key, 0)));
+        let mut out = Vec::new();
+        FrameScanner::new().push_datagram(&enc.encode(&hb()), &LinkStats::default(), &mut out);
+        let f = out.remove(0);
+        assert_eq!(f.signature().map(<[u8]>::len), Some(13));
+        let check = |v: &mut Verifier| v.check((f.sysid, f.compid), f.signed_part(), f.signature());
+        assert_eq!(check(&mut Verifier::new(key, false)), Ok(()));
+        assert_eq!(check(&mut Verifier::new([4u8; 32], false)), Err(Reject::BadSignature));
+        assert_eq!(f.decode().ok(), Some(hb()), "the signature does not disturb the payload");
     }
 
     #[test]
