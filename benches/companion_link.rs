@@ -36,7 +36,15 @@ fn enc(seq: &mut u8, msg: &MavMessage) -> Vec<u8> {
 
 fn tick_msgs(t_ms: u32) -> [MavMessage; 3] {
     [
-        MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA { time_boot_ms: t_ms, x: 0.0, y: 0.0, z: 10.0, vx: 2.0, vy: 0.01, vz: 0.02 }),
+        MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+            time_boot_ms: t_ms,
+            x: 0.0,
+            y: 0.0,
+            z: 10.0,
+            vx: 2.0,
+            vy: 0.01,
+            vz: 0.02,
+        }),
         MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
             time_usec: t_ms.wrapping_mul(1000),
             servo1_raw: 1510,
@@ -45,7 +53,15 @@ fn tick_msgs(t_ms: u32) -> [MavMessage; 3] {
             servo4_raw: 1900,
             ..Default::default()
         }),
-        MavMessage::ATTITUDE(ATTITUDE_DATA { time_boot_ms: t_ms, roll: 0.0, pitch: 0.01, yaw: 0.3, rollspeed: 0.0, pitchspeed: 0.001, yawspeed: 0.002 }),
+        MavMessage::ATTITUDE(ATTITUDE_DATA {
+            time_boot_ms: t_ms,
+            roll: 0.0,
+            pitch: 0.01,
+            yaw: 0.3,
+            rollspeed: 0.0,
+            pitchspeed: 0.001,
+            yawspeed: 0.002,
+        }),
     ]
 }
 
@@ -63,7 +79,8 @@ async fn companion_on(sock: &UdpSocket, lockstep: bool) -> (companion::Companion
     c.core.lockstep = lockstep;
     let h = companion::spawn(c).await.expect("companion");
     let mut buf = vec![0u8; 2048];
-    let (_, from) = tokio::time::timeout(Duration::from_secs(5), sock.recv_from(&mut buf)).await.expect("companion heartbeat").expect("recv");
+    let (_, from) =
+        tokio::time::timeout(Duration::from_secs(5), sock.recv_from(&mut buf)).await.expect("companion heartbeat").expect("recv");
     (h, from)
 }
 
@@ -90,7 +107,9 @@ async fn main() {
     let rss_50hz = vm_rss_kb();
     let s = comp.stats();
     comp.shutdown().await.expect("shutdown");
-    println!("memory: VmRSS runtime + fake vehicle (baseline) {rss_runtime} kB; after companion start {rss_spawned} kB; after 5 s at 50 Hz {rss_50hz} kB");
+    println!(
+        "memory: VmRSS runtime + fake vehicle (baseline) {rss_runtime} kB; after companion start {rss_spawned} kB; after 5 s at 50 Hz {rss_50hz} kB"
+    );
     println!(
         "memory: companion adds {} kB; total {:.2} MB; ratio total/baseline {:.2}; {} control steps, {} setpoints",
         rss_50hz.saturating_sub(rss_runtime),
@@ -158,7 +177,16 @@ async fn main() {
     let (b50, b99, bmax) = (pct(&mut base, 0.5), pct(&mut base, 0.99), pct(&mut base, 1.0));
     let (c50, c99, cmax) = (pct(&mut lat, 0.5), pct(&mut lat, 0.99), pct(&mut lat, 1.0));
     println!("latency: bare UDP echo RTT (baseline)         p50 {b50:7.1} µs  p99 {b99:7.1} µs  max {bmax:8.1} µs  (n = {})", base.len());
-    println!("latency: ATTITUDE -> SET_ATTITUDE_TARGET RTT  p50 {c50:7.1} µs  p99 {c99:7.1} µs  max {cmax:8.1} µs  (n = {}, lost {lost})", lat.len());
-    println!("latency: ratio companion/echo p50 {:.2}, p99 {:.2}; companion's own share ≈ p50 {:.1} µs, p99 {:.1} µs", c50 / b50, c99 / b99, c50 - b50, c99 - b99);
+    println!(
+        "latency: ATTITUDE -> SET_ATTITUDE_TARGET RTT  p50 {c50:7.1} µs  p99 {c99:7.1} µs  max {cmax:8.1} µs  (n = {}, lost {lost})",
+        lat.len()
+    );
+    println!(
+        "latency: ratio companion/echo p50 {:.2}, p99 {:.2}; companion's own share ≈ p50 {:.1} µs, p99 {:.1} µs",
+        c50 / b50,
+        c99 / b99,
+        c50 - b50,
+        c99 - b99
+    );
     println!("companion stats: {s:?}");
 }

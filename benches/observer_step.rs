@@ -38,7 +38,10 @@ use nalgebra::{Matrix5, Vector3, Vector5};
 
 fn model() -> ObserverModel {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/vehicles/nps_auv.toml");
-    match vehicle_file::VehicleFile::load(&path).map_err(|e| e.to_string()).and_then(|v| ObserverModel::from_vehicle(&v).map_err(|e| e.to_string())) {
+    match vehicle_file::VehicleFile::load(&path)
+        .map_err(|e| e.to_string())
+        .and_then(|v| ObserverModel::from_vehicle(&v).map_err(|e| e.to_string()))
+    {
         Ok(m) => m,
         Err(e) => {
             eprintln!("vehicle file unavailable ({e}); using the reference coefficients");
@@ -56,7 +59,13 @@ fn samples() -> Vec<(Vector5<f64>, Vector3<f64>)> {
         .map(|i| {
             let t = i as f64 * 0.37;
             (
-                Vector5::new(2.0 + 0.3 * (0.3 * t).sin(), 0.1 * t.cos(), 0.08 * (0.5 * t).sin(), 0.05 * (0.4 * t).cos(), 0.1 * (0.2 * t).sin()),
+                Vector5::new(
+                    2.0 + 0.3 * (0.3 * t).sin(),
+                    0.1 * t.cos(),
+                    0.08 * (0.5 * t).sin(),
+                    0.05 * (0.4 * t).cos(),
+                    0.1 * (0.2 * t).sin(),
+                ),
                 Vector3::new(250.0 + 50.0 * t.sin(), 0.2 * (0.7 * t).sin(), 0.1 * (0.9 * t).cos()),
             )
         })

@@ -9,13 +9,13 @@
 //! | [`observer`] | eq. (3)–(12) | premises, memberships, 256 T-S rules, LMI gains, the adaptive observer |
 //! | [`speed`] | eq. (13)–(27) | lever-plane, vertical-plane and speed-kept strategies, PID, switching law |
 
-pub mod model;
-pub mod observer;
-pub mod speed;
-pub mod link;
-pub mod params;
 pub mod companion;
 #[cfg(feature = "sim")]
-pub mod report;
-#[cfg(feature = "sim")]
 pub mod demo;
+pub mod link;
+pub mod model;
+pub mod observer;
+pub mod params;
+#[cfg(feature = "sim")]
+pub mod report;
+pub mod speed;

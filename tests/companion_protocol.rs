@@ -9,8 +9,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use auvspeed::companion::{self, CompanionConfig, CompanionError, EstimatorError, ObserverKind};
-use auvspeed::observer::gains::GainsError;
 use auvspeed::link::{ConnectUrl, Inbound, Link};
+use auvspeed::observer::gains::GainsError;
 use mavlink::dialects::common::MavMessage;
 use tokio::sync::mpsc;
 

@@ -113,7 +113,9 @@ fn short_mission_switching_and_thrust_over_mavlink_then_report_recomputes_the_sa
         assert_eq!(line.matches('|').count(), 2 + 2 * runs.len(), "{line}");
         assert!(!line.contains("NaN") && !line.contains("non-finite"), "{line}");
     }
-    assert!(out.join("report.md").exists() && out.join("figures/fig03_trajectory.png").exists() && out.join("figures/fig12_ucom.svg").exists());
+    assert!(
+        out.join("report.md").exists() && out.join("figures/fig03_trajectory.png").exists() && out.join("figures/fig12_ucom.svg").exists()
+    );
     // `auvspeed report DIR` recomputes the same table from the files alone
     let again = report::report(&out, true).expect("report");
     let table = |s: &str| s.lines().filter(|l| l.starts_with("| ")).map(str::to_string).collect::<Vec<_>>();

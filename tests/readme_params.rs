@@ -34,5 +34,7 @@ fn readme_parameter_tables_are_generated_from_the_declarative_tables() {
         std::fs::write(&path, updated).expect("write README.md");
         return;
     }
-    panic!("README.md's parameter tables differ from the declarative tables; regenerate with\n  UPDATE_README=1 cargo test --test readme_params");
+    panic!(
+        "README.md's parameter tables differ from the declarative tables; regenerate with\n  UPDATE_README=1 cargo test --test readme_params"
+    );
 }

@@ -90,9 +90,10 @@ pub fn serve_param_message(set: &mut ParamSet, own: (u8, u8), msg: &MavMessage) 
         }
         MavMessage::PARAM_REQUEST_READ(d) if addressed(own, d.target_system, d.target_component) => {
             let index = if d.param_index >= 0 {
-                usize::try_from(d.param_index).ok().filter(|i| *i < set.len()).ok_or_else(|| {
-                    format!("PARAM_REQUEST_READ.param_index = {}: only {} parameters", d.param_index, set.len())
-                })
+                usize::try_from(d.param_index)
+                    .ok()
+                    .filter(|i| *i < set.len())
+                    .ok_or_else(|| format!("PARAM_REQUEST_READ.param_index = {}: only {} parameters", d.param_index, set.len()))
             } else {
                 let raw: [u8; 16] = d.param_id.into();
                 match decode_param_id(&raw) {
@@ -118,7 +119,9 @@ pub fn serve_param_message(set: &mut ParamSet, own: (u8, u8), msg: &MavMessage) 
             let values = param_value(set, index).into_iter().collect();
             Some(match result {
                 Ok(_) => ParamReply { values, changed: Some(index), refused: None },
-                Err(e) => ParamReply { values, changed: None, refused: Some(format!("PARAM_SET {name}.param_value = {}: {e}", d.param_value)) },
+                Err(e) => {
+                    ParamReply { values, changed: None, refused: Some(format!("PARAM_SET {name}.param_value = {}: {e}", d.param_value)) }
+                }
             })
         }
         _ => None,

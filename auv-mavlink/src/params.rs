@@ -247,7 +247,8 @@ mod tests {
     fn validate_rejects_bad_tables() {
         static LONG: &[ParamDef] =
             &[ParamDef { name: "SEVENTEEN_CHARS_X", unit: "1", min: 0.0, max: 1.0, default: 0.0, live: true, description: "x" }];
-        static LOWER: &[ParamDef] = &[ParamDef { name: "lower", unit: "1", min: 0.0, max: 1.0, default: 0.0, live: true, description: "x" }];
+        static LOWER: &[ParamDef] =
+            &[ParamDef { name: "lower", unit: "1", min: 0.0, max: 1.0, default: 0.0, live: true, description: "x" }];
         static DEF: &[ParamDef] = &[ParamDef { name: "X", unit: "1", min: 0.0, max: 1.0, default: 2.0, live: true, description: "x" }];
         assert!(validate_table(LONG).is_err());
         assert!(validate_table(LOWER).is_err());

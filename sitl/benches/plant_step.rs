@@ -44,23 +44,9 @@ fn case() -> Result<Case, String> {
         n_rpm: 1800.0,
         ..Default::default()
     };
-    let cmd = ActuatorCmd {
-        delta_r_rad: 0.25,
-        delta_s_rad: -0.05,
-        n_rpm: 2000.0,
-        ..Default::default()
-    };
-    let current = Current {
-        speed_mps: 0.25,
-        direction_rad: 0.0,
-        vertical_mps: 0.0,
-    };
-    Ok(Case {
-        plant,
-        state,
-        cmd,
-        current,
-    })
+    let cmd = ActuatorCmd { delta_r_rad: 0.25, delta_s_rad: -0.05, n_rpm: 2000.0, ..Default::default() };
+    let current = Current { speed_mps: 0.25, direction_rad: 0.0, vertical_mps: 0.0 };
+    Ok(Case { plant, state, cmd, current })
 }
 
 const DT_S: f64 = 0.01;
@@ -111,16 +97,10 @@ fn main() {
     let mut crit = Criterion::default().configure_from_args();
     {
         let mut g = crit.benchmark_group("plant");
-        g.bench_function("rk4_step", |b| {
-            b.iter_batched_ref(|| c.state, |s| step(&c, black_box(s)), criterion::BatchSize::SmallInput)
-        });
+        g.bench_function("rk4_step", |b| b.iter_batched_ref(|| c.state, |s| step(&c, black_box(s)), criterion::BatchSize::SmallInput));
         g.bench_function("derivatives", |b| b.iter(|| derivatives(&c, black_box(&c.state))));
         g.bench_function("rk4_step_reinverting_M", |b| {
-            b.iter_batched_ref(
-                || c.state,
-                |s| step_reinverting(&c, black_box(s)),
-                criterion::BatchSize::SmallInput,
-            )
+            b.iter_batched_ref(|| c.state, |s| step_reinverting(&c, black_box(s)), criterion::BatchSize::SmallInput)
         });
         g.finish();
     }
@@ -171,10 +151,7 @@ fn main() {
         Some(((c1 - c0) * 1e9 / f64::from(n), (d1 - d0) * 1e9 / f64::from(n)))
     })();
     if let Some((step_cpu, der_cpu)) = cpu_ns {
-        println!(
-            "summary (thread CPU time): rk4 step {step_cpu:.0} ns, derivatives {der_cpu:.0} ns, ratio {:.2}",
-            step_cpu / der_cpu
-        );
+        println!("summary (thread CPU time): rk4 step {step_cpu:.0} ns, derivatives {der_cpu:.0} ns, ratio {:.2}", step_cpu / der_cpu);
     }
     println!(
         "summary (wall): rk4 step {t_step:.0} ns (goal <= 1000 ns); derivatives {t_der:.0} ns, step/derivatives = {:.2}; \

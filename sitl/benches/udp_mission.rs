@@ -215,7 +215,10 @@ fn main() {
         }
         match rt.block_on(over_udp(&items)) {
             Ok((s, w, f)) => {
-                println!("run {run}: over UDP    {s:8.1} s simulated in {w:.3} s wall = {:9.0}x real time ({f} frames read by the GCS)", s / w);
+                println!(
+                    "run {run}: over UDP    {s:8.1} s simulated in {w:.3} s wall = {:9.0}x real time ({f} frames read by the GCS)",
+                    s / w
+                );
                 sim_udp = s;
                 frames = f;
                 best_udp = best_udp.min(w / s);

@@ -116,13 +116,7 @@ pub struct DepthHold {
 
 impl DepthHold {
     pub fn new(z_ref_m: f64) -> Self {
-        DepthHold {
-            z_ref_m,
-            k_theta: 1.0,
-            k_q_s: 1.0,
-            k_z_rad_per_m: 0.05,
-            theta_max_rad: 20f64.to_radians(),
-        }
+        DepthHold { z_ref_m, k_theta: 1.0, k_q_s: 1.0, k_z_rad_per_m: 0.05, theta_max_rad: 20f64.to_radians() }
     }
 
     /// Stern-plane demand [rad] (positive = nose down).
@@ -211,16 +205,7 @@ impl<'a> Runner<'a> {
     fn new(plant: &'a Plant, setup: ManeuverSetup) -> Self {
         let mut s = plant.trim_state(setup.n_rpm);
         s.z = APPROACH_DEPTH_M;
-        let mut r = Runner {
-            plant,
-            setup,
-            s,
-            t: 0.0,
-            x0: 0.0,
-            y0: 0.0,
-            psi0: 0.0,
-            max_dz: 0.0,
-        };
+        let mut r = Runner { plant, setup, s, t: 0.0, x0: 0.0, y0: 0.0, psi0: 0.0, max_dz: 0.0 };
         if setup.current.speed_mps != 0.0 || setup.current.vertical_mps != 0.0 {
             let steps = (120.0 / setup.dt_s).round() as usize;
             for _ in 0..steps {
@@ -237,15 +222,8 @@ impl<'a> Runner<'a> {
 
     fn step(&mut self, rudder_rad: f64) {
         let ds = self.setup.depth_hold.map_or(0.0, |h| h.stern_plane_rad(&self.s));
-        let cmd = ActuatorCmd {
-            delta_r_rad: rudder_rad,
-            delta_s_rad: ds,
-            delta_bp_rad: 0.0,
-            delta_bs_rad: 0.0,
-            n_rpm: self.setup.n_rpm,
-        };
-        self.plant
-            .step_rk4(&mut self.s, &cmd, &self.setup.current, self.setup.dt_s);
+        let cmd = ActuatorCmd { delta_r_rad: rudder_rad, delta_s_rad: ds, delta_bp_rad: 0.0, delta_bs_rad: 0.0, n_rpm: self.setup.n_rpm };
+        self.plant.step_rk4(&mut self.s, &cmd, &self.setup.current, self.setup.dt_s);
         self.t += self.setup.dt_s;
         self.max_dz = self.max_dz.max((self.s.z - APPROACH_DEPTH_M).abs());
     }
@@ -267,21 +245,13 @@ impl<'a> Runner<'a> {
 
     fn check(&self) -> Result<(), ManeuverError> {
         if !self.s.to_array().iter().all(|x| x.is_finite()) {
-            return Err(ManeuverError::Incomplete(format!(
-                "the state became non-finite at t = {:.2} s",
-                self.t
-            )));
+            return Err(ManeuverError::Incomplete(format!("the state became non-finite at t = {:.2} s", self.t)));
         }
         if self.s.theta.abs() > 80f64.to_radians() {
-            return Err(ManeuverError::Incomplete(format!(
-                "pitch exceeded 80° at t = {:.2} s",
-                self.t
-            )));
+            return Err(ManeuverError::Incomplete(format!("pitch exceeded 80° at t = {:.2} s", self.t)));
         }
         if self.t > T_MAX_S {
-            return Err(ManeuverError::Incomplete(format!(
-                "not finished after {T_MAX_S} s of simulated time"
-            )));
+            return Err(ManeuverError::Incomplete(format!("not finished after {T_MAX_S} s of simulated time")));
         }
         Ok(())
     }
@@ -309,20 +279,12 @@ pub fn turning_circle(plant: &Plant, setup: ManeuverSetup) -> Result<TurningCirc
         let turned = (psi_u - run.psi0).abs();
         let (xp, yp) = run.track();
         let lerp = |target: f64, a: f64, b: f64| {
-            let f = if turned > prev.0 {
-                (target - prev.0) / (turned - prev.0)
-            } else {
-                1.0
-            };
+            let f = if turned > prev.0 { (target - prev.0) / (turned - prev.0) } else { 1.0 };
             a + f * (b - a)
         };
         let deg90 = PI / 2.0;
         if at90.is_none() && turned >= deg90 {
-            at90 = Some((
-                lerp(deg90, prev.1, run.t),
-                lerp(deg90, prev.2, xp),
-                lerp(deg90, prev.3, yp),
-            ));
+            at90 = Some((lerp(deg90, prev.1, run.t), lerp(deg90, prev.2, xp), lerp(deg90, prev.3, yp)));
         }
         if at180.is_none() && turned >= PI {
             at180 = Some((lerp(PI, prev.1, run.t), lerp(PI, prev.3, yp)));
@@ -436,28 +398,17 @@ pub fn zigzag(plant: &Plant, setup: ManeuverSetup, heading_rad: f64) -> Result<Z
 }
 
 fn invalid(name: &'static str, reason: impl Into<String>) -> ManeuverError {
-    ManeuverError::InvalidArg {
-        name,
-        reason: reason.into(),
-    }
+    ManeuverError::InvalidArg { name, reason: reason.into() }
 }
 
 fn finite(name: &'static str, x: f64) -> Result<f64, ManeuverError> {
-    if x.is_finite() {
-        Ok(x)
-    } else {
-        Err(invalid(name, format!("{x} is not finite")))
-    }
+    if x.is_finite() { Ok(x) } else { Err(invalid(name, format!("{x} is not finite"))) }
 }
 
 /// Runs `auv-sitl maneuver …` and returns the labelled report.
 pub fn run_maneuver(args: &ManeuverArgs) -> Result<String, ManeuverError> {
     let vehicle = VehicleFile::load(&args.vehicle)?;
-    let set = if args.mss_limits {
-        LimitSet::Mss
-    } else {
-        LimitSet::Paper
-    };
+    let set = if args.mss_limits { LimitSet::Mss } else { LimitSet::Paper };
     let plant = Plant::with_limits(&vehicle, set)?;
     let lim = *plant.limits();
 
@@ -468,10 +419,7 @@ pub fn run_maneuver(args: &ManeuverArgs) -> Result<String, ManeuverError> {
         (None, ManeuverKind::Zigzag) => 10.0,
     };
     if rudder_deg == 0.0 || rudder_deg.abs() > max_deg + 1e-9 {
-        return Err(invalid(
-            "rudder-deg",
-            format!("{rudder_deg}° must be non-zero and within ±{max_deg:.1}° (limit set)"),
-        ));
+        return Err(invalid("rudder-deg", format!("{rudder_deg}° must be non-zero and within ±{max_deg:.1}° (limit set)")));
     }
     let n_rpm = match (args.rpm, args.thrust_n) {
         (Some(_), Some(_)) => return Err(invalid("rpm", "give --rpm or --thrust-n, not both")),
@@ -479,20 +427,14 @@ pub fn run_maneuver(args: &ManeuverArgs) -> Result<String, ManeuverError> {
         (None, Some(t)) => {
             let t = finite("thrust-n", t)?;
             if !(t > 0.0 && t <= lim.thrust_max_n + 1e-9) {
-                return Err(invalid(
-                    "thrust-n",
-                    format!("{t} N must be in (0, {:.1}] N", lim.thrust_max_n),
-                ));
+                return Err(invalid("thrust-n", format!("{t} N must be in (0, {:.1}] N", lim.thrust_max_n)));
             }
             plant.thrust_to_rpm(t).min(lim.n_max_rpm)
         }
         (None, None) => 1500.0,
     };
     if !(n_rpm > 0.0 && n_rpm <= lim.n_max_rpm + 1e-9) {
-        return Err(invalid(
-            "rpm",
-            format!("{n_rpm} rpm must be in (0, {:.1}] rpm", lim.n_max_rpm),
-        ));
+        return Err(invalid("rpm", format!("{n_rpm} rpm must be in (0, {:.1}] rpm", lim.n_max_rpm)));
     }
     let current_mps = finite("current-mps", args.current_mps)?;
     if current_mps < 0.0 {
@@ -507,11 +449,7 @@ pub fn run_maneuver(args: &ManeuverArgs) -> Result<String, ManeuverError> {
     let setup = ManeuverSetup {
         rudder_rad: rudder_deg.to_radians(),
         n_rpm,
-        current: Current {
-            speed_mps: current_mps,
-            direction_rad: current_dir_deg.to_radians(),
-            vertical_mps: 0.0,
-        },
+        current: Current { speed_mps: current_mps, direction_rad: current_dir_deg.to_radians(), vertical_mps: 0.0 },
         depth_hold,
         dt_s,
     };
@@ -546,11 +484,7 @@ pub fn run_maneuver(args: &ManeuverArgs) -> Result<String, ManeuverError> {
     let _ = writeln!(
         o,
         "current: {current_mps:.2} m/s towards {current_dir_deg:.1}°{}",
-        if current_mps > 0.0 {
-            " (track figures in the water-fixed frame)"
-        } else {
-            ""
-        }
+        if current_mps > 0.0 { " (track figures in the water-fixed frame)" } else { "" }
     );
     match depth_hold {
         Some(h) => {
@@ -581,20 +515,12 @@ pub fn run_maneuver(args: &ManeuverArgs) -> Result<String, ManeuverError> {
             let _ = writeln!(o, "steady diameter (2U/|r|): {:.1} m", r.steady_diameter_from_rate_m);
             let _ = writeln!(o, "steady speed: {:.3} m/s", r.steady_speed_mps);
             let _ = writeln!(o, "steady yaw rate: {:.3} deg/s", r.steady_yaw_rate_radps.to_degrees());
-            let _ = writeln!(
-                o,
-                "steady drift angle: {:.1} deg",
-                r.steady_drift_angle_rad.to_degrees()
-            );
+            let _ = writeln!(o, "steady drift angle: {:.1} deg", r.steady_drift_angle_rad.to_degrees());
             let _ = writeln!(o, "steady heel: {:.1} deg", r.steady_heel_rad.to_degrees());
             let _ = writeln!(o, "time to 90 deg: {:.1} s", r.time_to_90_s);
             let _ = writeln!(o, "time to 180 deg: {:.1} s", r.time_to_180_s);
             let _ = writeln!(o, "advance/L: {:.2}", r.advance_m / vehicle.geometry.length_m);
-            let _ = writeln!(
-                o,
-                "tactical diameter/L: {:.2}",
-                r.tactical_diameter_m / vehicle.geometry.length_m
-            );
+            let _ = writeln!(o, "tactical diameter/L: {:.2}", r.tactical_diameter_m / vehicle.geometry.length_m);
             let _ = writeln!(o, "max depth excursion: {:.2} m", r.max_depth_excursion_m);
         }
         ManeuverKind::Zigzag => {
@@ -607,12 +533,7 @@ pub fn run_maneuver(args: &ManeuverArgs) -> Result<String, ManeuverError> {
             }
             let r = zigzag(&plant, setup, heading_deg.to_radians())?;
             let side = if r.first_to_port { "port" } else { "starboard" };
-            let _ = writeln!(
-                o,
-                "zig-zag: {:.0}°/{:.0}°, first execute {rudder_deg:+.1}° (to {side})",
-                rudder_deg.abs(),
-                heading_deg
-            );
+            let _ = writeln!(o, "zig-zag: {:.0}°/{:.0}°, first execute {rudder_deg:+.1}° (to {side})", rudder_deg.abs(), heading_deg);
             let _ = writeln!(o, "approach speed: {:.3} m/s", r.approach_speed_mps);
             let _ = writeln!(o, "first overshoot: {:.2} deg", r.first_overshoot_rad.to_degrees());
             let _ = writeln!(o, "second overshoot: {:.2} deg", r.second_overshoot_rad.to_degrees());
@@ -644,30 +565,13 @@ mod tests {
     }
 
     fn figure(report: &str, label: &str) -> f64 {
-        let line = report
-            .lines()
-            .find(|l| l.starts_with(label))
-            .unwrap_or_else(|| panic!("{label} in\n{report}"));
-        line[label.len()..]
-            .trim_start_matches(':')
-            .split_whitespace()
-            .next()
-            .unwrap()
-            .parse()
-            .unwrap()
+        let line = report.lines().find(|l| l.starts_with(label)).unwrap_or_else(|| panic!("{label} in\n{report}"));
+        line[label.len()..].trim_start_matches(':').split_whitespace().next().unwrap().parse().unwrap()
     }
 
     #[test]
     fn turning_circle_reports_the_imo_figures() {
-        let rep = run_maneuver(&parse(&[
-            "turning-circle",
-            "--rpm",
-            "1500",
-            "--rudder-deg",
-            "20",
-            "--mss-limits",
-        ]))
-        .unwrap();
+        let rep = run_maneuver(&parse(&["turning-circle", "--rpm", "1500", "--rudder-deg", "20", "--mss-limits"])).unwrap();
         eprintln!("{rep}");
         assert!(rep.contains("turns to port"), "{rep}");
         let d = figure(&rep, "steady diameter");
@@ -696,14 +600,7 @@ mod tests {
 
     #[test]
     fn current_and_thrust_options_run() {
-        let rep = run_maneuver(&parse(&[
-            "turning-circle",
-            "--thrust-n",
-            "250",
-            "--current-mps",
-            "0.25",
-        ]))
-        .unwrap();
+        let rep = run_maneuver(&parse(&["turning-circle", "--thrust-n", "250", "--current-mps", "0.25"])).unwrap();
         assert!(rep.contains("water-fixed frame"));
         assert!(figure(&rep, "steady diameter") > 0.0);
     }

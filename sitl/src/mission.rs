@@ -153,7 +153,9 @@ impl MissionItem {
         match self.command {
             CMD_NAV_WAYPOINT => self.validate_waypoint(limits),
             CMD_DO_CHANGE_SPEED => self.validate_change_speed(),
-            other => Err(self.err(ItemField::Command, f64::from(other), "command not supported (NAV_WAYPOINT 16 and DO_CHANGE_SPEED 178 are)")),
+            other => {
+                Err(self.err(ItemField::Command, f64::from(other), "command not supported (NAV_WAYPOINT 16 and DO_CHANGE_SPEED 178 are)"))
+            }
         }
     }
 
@@ -250,10 +252,7 @@ impl Home {
     /// Latitude and longitude [deg] of a local north/east offset.
     pub fn to_lat_lon(&self, north_m: f64, east_m: f64) -> (f64, f64) {
         let (r_m, r_n) = self.radii_m();
-        (
-            self.lat_deg + (north_m / r_m).to_degrees(),
-            self.lon_deg + (east_m / (r_n * self.lat_deg.to_radians().cos())).to_degrees(),
-        )
+        (self.lat_deg + (north_m / r_m).to_degrees(), self.lon_deg + (east_m / (r_n * self.lat_deg.to_radians().cos())).to_degrees())
     }
 
     /// The NED target of a NAV item.

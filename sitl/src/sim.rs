@@ -145,13 +145,18 @@ impl Sim {
         if !(c.speed_mps.is_finite() && c.direction_rad.is_finite() && c.vertical_mps.is_finite()) {
             return Err(SimError::Setup(format!("current {c:?} must be finite")));
         }
-        if !(cfg.home.lat_deg.is_finite() && cfg.home.lat_deg.abs() < 90.0 && cfg.home.lon_deg.is_finite() && cfg.home.lon_deg.abs() <= 180.0) {
+        if !(cfg.home.lat_deg.is_finite()
+            && cfg.home.lat_deg.abs() < 90.0
+            && cfg.home.lon_deg.is_finite()
+            && cfg.home.lon_deg.abs() <= 180.0)
+        {
             return Err(SimError::Setup(format!("home {:?} is not a valid position", cfg.home)));
         }
         let vehicle = VehicleFile::load(&cfg.vehicle_file).map_err(|e| SimError::Setup(e.to_string()))?;
         let plant = if cfg.mss_limits { Plant::with_mss_limits(&vehicle) } else { Plant::new(&vehicle) };
         let plant = plant.map_err(|e| SimError::Setup(e.to_string()))?;
-        let state = initial_state(&plant, f64::from(crate::autopilot::params::TABLE[crate::autopilot::params::P::CRUISE_SPEED as usize].default));
+        let state =
+            initial_state(&plant, f64::from(crate::autopilot::params::TABLE[crate::autopilot::params::P::CRUISE_SPEED as usize].default));
         let mut sensors = Sensors::new(SensorNoise::default(), cfg.seed, cfg.truth_sensors, &state);
         let meas = sensors.measure(&state, 0, 0.0);
         let autopilot = Autopilot::new(cfg.home, &plant);
@@ -222,8 +227,28 @@ impl Sim {
         let s = &self.state;
         let mut h = Fnv1a::new();
         for v in [
-            s.u, s.v, s.w, s.p, s.q, s.r, s.x, s.y, s.z, s.phi, s.theta, s.psi, s.delta_r, s.delta_s, s.delta_bp, s.delta_bs, s.n_rpm,
-            self.cmd.delta_r_rad, self.cmd.delta_s_rad, self.cmd.delta_bp_rad, self.cmd.delta_bs_rad, self.cmd.n_rpm,
+            s.u,
+            s.v,
+            s.w,
+            s.p,
+            s.q,
+            s.r,
+            s.x,
+            s.y,
+            s.z,
+            s.phi,
+            s.theta,
+            s.psi,
+            s.delta_r,
+            s.delta_s,
+            s.delta_bp,
+            s.delta_bs,
+            s.n_rpm,
+            self.cmd.delta_r_rad,
+            self.cmd.delta_s_rad,
+            self.cmd.delta_bp_rad,
+            self.cmd.delta_bs_rad,
+            self.cmd.n_rpm,
         ] {
             h.write_u64(v.to_bits());
         }
@@ -311,7 +336,23 @@ impl Sim {
             w,
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.time_us as f64 * 1e-6,
-            s.u, s.v, s.w, s.p, s.q, s.r, s.x, s.y, s.z, s.phi, s.theta, s.psi, s.delta_r, s.delta_s, s.delta_bp, s.delta_bs, s.n_rpm,
+            s.u,
+            s.v,
+            s.w,
+            s.p,
+            s.q,
+            s.r,
+            s.x,
+            s.y,
+            s.z,
+            s.phi,
+            s.theta,
+            s.psi,
+            s.delta_r,
+            s.delta_s,
+            s.delta_bp,
+            s.delta_bs,
+            s.n_rpm,
             ap.current_seq(),
             ap.mission_state() as u8,
             mode,

@@ -44,9 +44,8 @@ async fn lockstep_run(gain: f32) -> (RunSummary, u32) {
     let v = start(cfg).await;
     comp.connect().await;
     let mut answered = 0u32;
-    while let Some(t) = comp
-        .wait_msg(Duration::from_secs(3), |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None })
-        .await
+    while let Some(t) =
+        comp.wait_msg(Duration::from_secs(3), |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None }).await
     {
         let x = gain * (0.4 + 0.2 * (t as f32 * 1e-3).sin());
         let sp = MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
@@ -105,9 +104,8 @@ async fn lockstep_streams_go_to_the_companion_link_only() {
     let v = start(cfg).await;
     comp.connect().await;
     let mut comp_times = Vec::new();
-    while let Some(t) = comp
-        .wait_msg(Duration::from_secs(3), |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None })
-        .await
+    while let Some(t) =
+        comp.wait_msg(Duration::from_secs(3), |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None }).await
     {
         comp_times.push(t);
         let sp = MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
@@ -129,9 +127,8 @@ async fn lockstep_streams_go_to_the_companion_link_only() {
     let dt: Vec<u32> = comp_times.windows(2).map(|w| w[1] - w[0]).collect();
     assert!(dt.iter().all(|d| *d == 20), "companion: ATTITUDE every control tick: {dt:?}");
     let mut gcs_times = Vec::new();
-    while let Some(t) = gcs
-        .wait_msg(Duration::from_millis(300), |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None })
-        .await
+    while let Some(t) =
+        gcs.wait_msg(Duration::from_millis(300), |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None }).await
     {
         gcs_times.push(t);
     }

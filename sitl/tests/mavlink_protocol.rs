@@ -40,9 +40,8 @@ async fn heartbeat_identity_and_v1_commands() {
 
     // Arm: the heartbeat flips.
     assert_eq!(gcs.command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0., 0., 0., 0., 0., 0.]).await, Some(0));
-    let armed = gcs
-        .wait_msg(WAIT, |m| if let MavMessage::HEARTBEAT(h) = m { (h.base_mode.bits() & 128 != 0).then_some(()) } else { None })
-        .await;
+    let armed =
+        gcs.wait_msg(WAIT, |m| if let MavMessage::HEARTBEAT(h) = m { (h.base_mode.bits() & 128 != 0).then_some(()) } else { None }).await;
     assert!(armed.is_some(), "armed flag in the heartbeat");
     // Every frame from the vehicle is MAVLink 2.
     let f = gcs.wait_for(WAIT, |f, _| Some(f.version)).await;
@@ -129,16 +128,22 @@ async fn modes_pymavlink_mavsdk_and_ardusub_numbers() {
     assert_eq!(gcs.upload(&table1_items()).await, Some(0));
     // MAVSDK start_mission(): p1 = 1, main 4, sub 4.
     assert_eq!(gcs.command(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0, 4.0, 0., 0., 0., 0.]).await, Some(0));
-    let hb = gcs.wait_msg(WAIT, |m| if let MavMessage::HEARTBEAT(h) = m { (h.custom_mode == MISSION_MODE).then_some(()) } else { None }).await;
+    let hb =
+        gcs.wait_msg(WAIT, |m| if let MavMessage::HEARTBEAT(h) = m { (h.custom_mode == MISSION_MODE).then_some(()) } else { None }).await;
     assert!(hb.is_some());
     // pymavlink set_mode('LOITER') with the px4 map: base 29, main 4, sub 3 → HOLD.
     assert_eq!(gcs.command(MavCmd::MAV_CMD_DO_SET_MODE, [29.0, 4.0, 3.0, 0., 0., 0., 0.]).await, Some(0));
-    let hb = gcs.wait_msg(WAIT, |m| if let MavMessage::HEARTBEAT(h) = m { (h.custom_mode == 0x0304_0000).then_some(()) } else { None }).await;
+    let hb =
+        gcs.wait_msg(WAIT, |m| if let MavMessage::HEARTBEAT(h) = m { (h.custom_mode == 0x0304_0000).then_some(()) } else { None }).await;
     assert!(hb.is_some());
     // MAVProxy "mode AUTO" with the ArduSub table: p2 = 3.
     assert_eq!(gcs.command(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 3.0, 0., 0., 0., 0., 0.]).await, Some(0));
     // SET_MODE message with a PX4 custom mode: MANUAL; answered with COMMAND_ACK for command 11.
-    let sm = MavMessage::SET_MODE(SET_MODE_DATA { custom_mode: 1 << 16, target_system: 1, base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED });
+    let sm = MavMessage::SET_MODE(SET_MODE_DATA {
+        custom_mode: 1 << 16,
+        target_system: 1,
+        base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    });
     gcs.send(&sm).await;
     assert_eq!(gcs.wait_ack(11).await, Some(0));
     let hb = gcs.wait_msg(WAIT, |m| if let MavMessage::HEARTBEAT(h) = m { (h.custom_mode == 1 << 16).then_some(()) } else { None }).await;
@@ -171,7 +176,12 @@ async fn parameters_read_set_and_refuse() {
 
     // read by name
     let read = |name: &str, index: i16| {
-        MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA { param_index: index, target_system: 1, target_component: 1, param_id: name.into() })
+        MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
+            param_index: index,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+        })
     };
     gcs.send(&read("CRUISE_SPEED", -1)).await;
     let (idx, val) = gcs
@@ -201,12 +211,16 @@ async fn parameters_read_set_and_refuse() {
         })
     };
     gcs.send(&set(2.25)).await;
-    let got = gcs.wait_msg(WAIT, |m| if let MavMessage::PARAM_VALUE(p) = m { (p.param_index == idx).then_some(p.param_value) } else { None }).await;
+    let got = gcs
+        .wait_msg(WAIT, |m| if let MavMessage::PARAM_VALUE(p) = m { (p.param_index == idx).then_some(p.param_value) } else { None })
+        .await;
     assert_eq!(got, Some(2.25));
     // out of range / NaN: refused, the current value is echoed
     for bad in [1000.0, f32::NAN] {
         gcs.send(&set(bad)).await;
-        let got = gcs.wait_msg(WAIT, |m| if let MavMessage::PARAM_VALUE(p) = m { (p.param_index == idx).then_some(p.param_value) } else { None }).await;
+        let got = gcs
+            .wait_msg(WAIT, |m| if let MavMessage::PARAM_VALUE(p) = m { (p.param_index == idx).then_some(p.param_value) } else { None })
+            .await;
         assert_eq!(got, Some(2.25), "refused {bad}");
     }
     v.shutdown().await.expect("stops");
@@ -233,12 +247,14 @@ async fn message_interval_and_request_message() {
     // Per link: the other link keeps the default 10 Hz, and GET_MESSAGE_INTERVAL answers per link.
     let mut times = Vec::new();
     while times.len() < 8 {
-        let t = other.wait_msg(WAIT, |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None }).await.expect("ATTITUDE");
+        let t =
+            other.wait_msg(WAIT, |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None }).await.expect("ATTITUDE");
         times.push(t);
     }
     let dt: Vec<u32> = times.windows(2).map(|w| w[1] - w[0]).collect();
     assert!(dt.iter().all(|d| *d == 100), "the other link's ATTITUDE stays at 10 Hz: {dt:?}");
-    let ask = |c: &mut Client| c.enc.encode(&Client::command_long_msg(MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL, [30.0, 0., 0., 0., 0., 0., 0.]));
+    let ask =
+        |c: &mut Client| c.enc.encode(&Client::command_long_msg(MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL, [30.0, 0., 0., 0., 0., 0., 0.]));
     let b = ask(&mut other);
     other.send_bytes(&b).await;
     let iv = other.wait_msg(WAIT, |m| if let MavMessage::MESSAGE_INTERVAL(i) = m { Some(i.interval_us) } else { None }).await;
@@ -267,7 +283,8 @@ async fn message_interval_and_request_message() {
     let r = gcs.wait_msg(WAIT, |m| if let MavMessage::TIMESYNC(t) = m { (t.ts1 == 12345).then_some(t.tc1) } else { None }).await;
     assert!(r.is_some_and(|tc1| tc1 > 0));
     // SYS_STATUS health bits MAVSDK waits for; MISSION_CURRENT with total
-    let bits = gcs.wait_msg(WAIT, |m| if let MavMessage::SYS_STATUS(s) = m { Some(s.onboard_control_sensors_health.bits()) } else { None }).await;
+    let bits =
+        gcs.wait_msg(WAIT, |m| if let MavMessage::SYS_STATUS(s) = m { Some(s.onboard_control_sensors_health.bits()) } else { None }).await;
     assert!(bits.is_some_and(|b| b & 0x20 != 0 && b & 0x1000_0000 != 0 && b & 0x7 == 0x7), "{bits:?}");
     v.shutdown().await.expect("stops");
 }
@@ -325,7 +342,9 @@ async fn mission_round_trip_naks_and_empty_fence_rally() {
     for mt in [MavMissionType::MAV_MISSION_TYPE_FENCE, MavMissionType::MAV_MISSION_TYPE_RALLY] {
         let req = MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA { target_system: 1, target_component: 0, mission_type: mt });
         gcs.send(&req).await;
-        let c = gcs.wait_msg(WAIT, |m| if let MavMessage::MISSION_COUNT(c) = m { (c.mission_type == mt).then_some(c.count) } else { None }).await;
+        let c = gcs
+            .wait_msg(WAIT, |m| if let MavMessage::MISSION_COUNT(c) = m { (c.mission_type == mt).then_some(c.count) } else { None })
+            .await;
         assert_eq!(c, Some(0));
     }
     // Set current (command 224 and message), then clear.
@@ -480,9 +499,8 @@ async fn companion_setpoints_take_authority_and_go_stale() {
     assert!(stale.is_some(), "stale fallback announced");
     // MANUAL_CONTROL.x also counts as a setpoint (a stream of it resumes; "live" is told once it has
     // held 2 s of simulated time), out-of-range is refused.
-    let mc = |x: i16| {
-        MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA { x, y: 0, z: 500, r: 0, buttons: 0, target: 1, ..Default::default() })
-    };
+    let mc =
+        |x: i16| MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA { x, y: 0, z: 500, r: 0, buttons: 0, target: 1, ..Default::default() });
     let r1 = v.stats().rejected_inputs;
     comp.send(&mc(5000)).await;
     let mut resumed = None;
@@ -597,7 +615,8 @@ async fn statustext_flood_is_rate_limited_per_link_and_counted() {
     assert!(rejected as f64 <= cap, "{rejected} 'Rejected' texts in {elapsed_s:.2} s (cap {cap:.1}): {texts:?}");
     assert!(rejected >= BURST as usize, "the burst and the queue get through: {texts:?}");
     // Nothing unaccounted for: every refusal was shown, or counted in the one "dropped" notice.
-    let dropped: usize = texts.iter().filter_map(|t| t.strip_suffix(" STATUSTEXT dropped (rate limit)")).map(|n| n.parse::<usize>().unwrap_or(0)).sum();
+    let dropped: usize =
+        texts.iter().filter_map(|t| t.strip_suffix(" STATUSTEXT dropped (rate limit)")).map(|n| n.parse::<usize>().unwrap_or(0)).sum();
     assert_eq!(rejected + dropped, 300, "{rejected} shown + {dropped} dropped: {texts:?}");
     assert!(rejected <= BURST as usize + QUEUE + 1, "{texts:?}");
     let s = v.stats();

@@ -324,7 +324,13 @@ impl Core {
                 tracing::warn!("PARAM_SET {} refused: {why}", self.params.def(i).map_or("?", |d| d.name));
                 values = param_value(&self.params, i).into_iter().collect();
             } else if let Some(i) = reply.changed {
-                tracing::info!("parameter {} = {} (set by {}/{})", self.params.def(i).map_or("?", |d| d.name), self.params.value(i), header.system_id, header.component_id);
+                tracing::info!(
+                    "parameter {} = {} (set by {}/{})",
+                    self.params.def(i).map_or("?", |d| d.name),
+                    self.params.value(i),
+                    header.system_id,
+                    header.component_id
+                );
             }
             out.extend(values.into_iter().map(MavMessage::PARAM_VALUE));
             return;
@@ -411,7 +417,14 @@ impl Core {
     /// rejected (five jumps of more than 1 s in a row: a vehicle restart, the time base is reset);
     /// a repeated time is counted, and in lockstep answered with the last setpoint again.
     fn accept_attitude(&mut self, a: &ATTITUDE_DATA, out: &mut Vec<MavMessage>) -> Option<u32> {
-        let fields = [("roll", a.roll), ("pitch", a.pitch), ("yaw", a.yaw), ("rollspeed", a.rollspeed), ("pitchspeed", a.pitchspeed), ("yawspeed", a.yawspeed)];
+        let fields = [
+            ("roll", a.roll),
+            ("pitch", a.pitch),
+            ("yaw", a.yaw),
+            ("rollspeed", a.rollspeed),
+            ("pitchspeed", a.pitchspeed),
+            ("yawspeed", a.yawspeed),
+        ];
         if let Some((name, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
             self.reject(&format!("ATTITUDE.{name} = {v}"));
             return None;
@@ -451,7 +464,12 @@ impl Core {
         self.last_vehicle_wall = Some(now);
         match self.state {
             LinkState::Waiting => {
-                tracing::info!("telemetry from vehicle {}: commanding ({:?} output, {} observer)", self.sysid, self.cfg.output, self.observer.name());
+                tracing::info!(
+                    "telemetry from vehicle {}: commanding ({:?} output, {} observer)",
+                    self.sysid,
+                    self.cfg.output,
+                    self.observer.name()
+                );
                 self.state = LinkState::Commanding;
             }
             LinkState::Stale => {
@@ -483,7 +501,14 @@ impl Core {
     fn measurement(&self, a: &ATTITUDE_DATA, t: u32) -> (Option<Vector5<f64>>, Option<Vector3<f64>>) {
         let meas_tmo_ms = self.p(P::SPD_MEAS_TMO_S) * 1e3;
         let y = self.lpn.filter(|(tl, _)| f64::from(t.abs_diff(*tl)) <= meas_tmo_ms).map(|(_, v)| {
-            telemetry::measurement(v, f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw), f64::from(a.pitchspeed), f64::from(a.yawspeed))
+            telemetry::measurement(
+                v,
+                f64::from(a.roll),
+                f64::from(a.pitch),
+                f64::from(a.yaw),
+                f64::from(a.pitchspeed),
+                f64::from(a.yawspeed),
+            )
         });
         let tau = self
             .tau
@@ -567,7 +592,11 @@ impl Core {
                 ("SPD_THR", o.thrust_n),
             ];
             for (name, v) in named {
-                out.push(MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA { time_boot_ms: t, value: v as f32, name: CharArray::from(name) }));
+                out.push(MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA {
+                    time_boot_ms: t,
+                    value: v as f32,
+                    name: CharArray::from(name),
+                }));
             }
         }
     }
@@ -680,7 +709,16 @@ mod tests {
         MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA { time_boot_ms: t, x: 0.0, y: 0.0, z: 0.0, vx, vy: 0.0, vz: 0.0 })
     }
     fn setpoints(out: &[MavMessage]) -> Vec<&MavMessage> {
-        out.iter().filter(|m| matches!(m, MavMessage::SET_ATTITUDE_TARGET(_) | MavMessage::MANUAL_CONTROL(_) | MavMessage::COMMAND_LONG(COMMAND_LONG_DATA { command: MavCmd::MAV_CMD_DO_CHANGE_SPEED, .. }))).collect()
+        out.iter()
+            .filter(|m| {
+                matches!(
+                    m,
+                    MavMessage::SET_ATTITUDE_TARGET(_)
+                        | MavMessage::MANUAL_CONTROL(_)
+                        | MavMessage::COMMAND_LONG(COMMAND_LONG_DATA { command: MavCmd::MAV_CMD_DO_CHANGE_SPEED, .. })
+                )
+            })
+            .collect()
     }
 
     #[test]
@@ -697,11 +735,20 @@ mod tests {
         let req: Vec<_> = out
             .iter()
             .filter_map(|m| match m {
-                MavMessage::COMMAND_LONG(d) if d.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => Some((d.param1 as u32, d.param2, d.target_system, d.target_component)),
+                MavMessage::COMMAND_LONG(d) if d.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                    Some((d.param1 as u32, d.param2, d.target_system, d.target_component))
+                }
                 _ => None,
             })
             .collect();
-        assert_eq!(req, vec![(ATTITUDE_DATA::ID, 20000.0, 1, 1), (LOCAL_POSITION_NED_DATA::ID, 20000.0, 1, 1), (SERVO_OUTPUT_RAW_DATA::ID, 20000.0, 1, 1)]);
+        assert_eq!(
+            req,
+            vec![
+                (ATTITUDE_DATA::ID, 20000.0, 1, 1),
+                (LOCAL_POSITION_NED_DATA::ID, 20000.0, 1, 1),
+                (SERVO_OUTPUT_RAW_DATA::ID, 20000.0, 1, 1)
+            ]
+        );
         assert_eq!(STREAMS, [30, 32, 36]);
     }
 
@@ -747,7 +794,8 @@ mod tests {
                 MavMessage::SET_ATTITUDE_TARGET(d) => {
                     assert_eq!(d.time_boot_ms, 1020);
                     assert!(d.type_mask.contains(
-                        AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
+                        AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET
+                            | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE
                     ));
                     assert_eq!(d.type_mask.bits(), 1 | 2 | 4 | 32 | 128, "body rates, attitude ignored; thrust_body set");
                     assert!((f64::from(d.thrust_body[0]) - thrust / 2000.0).abs() < 1e-6);
@@ -790,7 +838,11 @@ mod tests {
             })
             .collect();
         ids.sort();
-        assert_eq!(ids, vec![LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID], "LOCAL_POSITION_NED too slow, SERVO_OUTPUT_RAW missing, ATTITUDE fine");
+        assert_eq!(
+            ids,
+            vec![LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID],
+            "LOCAL_POSITION_NED too slow, SERVO_OUTPUT_RAW missing, ATTITUDE fine"
+        );
     }
 
     #[test]
@@ -816,7 +868,10 @@ mod tests {
         for k in 1..=40 {
             c.on_timer(t0 + Duration::from_millis(50 * k), &mut out);
         }
-        let texts: Vec<_> = out.iter().filter_map(|m| if let MavMessage::STATUSTEXT(s) = m { s.text.to_str().ok().map(String::from) } else { None }).collect();
+        let texts: Vec<_> = out
+            .iter()
+            .filter_map(|m| if let MavMessage::STATUSTEXT(s) = m { s.text.to_str().ok().map(String::from) } else { None })
+            .collect();
         assert_eq!(texts.len(), 1, "{texts:?}");
         assert!(texts[0].contains("setpoints stopped"));
         assert_eq!(c.state(), LinkState::Stale);
@@ -887,7 +942,12 @@ mod tests {
             payload[2] = 3; // session
             payload[3] = 4; // OpenFileRO "@PARAM/param.pck"
             payload[12..28].copy_from_slice(b"@PARAM/param.pck");
-            MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA { target_network: 0, target_system: 1, target_component: tc, payload })
+            MavMessage::FILE_TRANSFER_PROTOCOL(FILE_TRANSFER_PROTOCOL_DATA {
+                target_network: 0,
+                target_system: 1,
+                target_component: tc,
+                payload,
+            })
         };
         c.on_frame(&hdr(255, 230), &ftp(COMPANION_COMPID), Instant::now(), &mut out);
         let [MavMessage::FILE_TRANSFER_PROTOCOL(r)] = out.as_slice() else { panic!("want one FTP NAK, got {out:?}") };

@@ -54,12 +54,18 @@ pub type BoxedObserver = Box<dyn StateObserver + Send>;
 
 /// The observer model of eq. (1)–(2) from the vehicle file.
 pub fn load_model(vehicle: &Path) -> Result<ObserverModel, EstimatorError> {
-    let vf = vehicle_file::VehicleFile::load(vehicle).map_err(|source| EstimatorError::VehicleFile { path: vehicle.display().to_string(), source })?;
+    let vf = vehicle_file::VehicleFile::load(vehicle)
+        .map_err(|source| EstimatorError::VehicleFile { path: vehicle.display().to_string(), source })?;
     Ok(ObserverModel::from_vehicle(&vf)?)
 }
 
 /// Builds the estimator from the parameter set, the vehicle file and (for `ts`) the gains file.
-pub fn build_observer(kind: ObserverKind, set: &auv_mavlink::ParamSet, vehicle: &Path, gains: &Path) -> Result<BoxedObserver, EstimatorError> {
+pub fn build_observer(
+    kind: ObserverKind,
+    set: &auv_mavlink::ParamSet,
+    vehicle: &Path,
+    gains: &Path,
+) -> Result<BoxedObserver, EstimatorError> {
     if kind == ObserverKind::Passthrough {
         return Ok(Box::new(PassThrough::default()));
     }

@@ -228,7 +228,13 @@ pub async fn spawn(cfg: CompanionConfig) -> Result<CompanionHandle, CompanionErr
 /// `auvspeed run`: until Ctrl-C.
 pub async fn run(args: RunArgs) -> Result<(), CompanionError> {
     let cfg = args.to_config()?;
-    tracing::info!("auvspeed run: {} ({:?} strategy, {:?} output, {:?} observer)", cfg.url, cfg.core.strategy, cfg.core.output, cfg.observer);
+    tracing::info!(
+        "auvspeed run: {} ({:?} strategy, {:?} output, {:?} observer)",
+        cfg.url,
+        cfg.core.strategy,
+        cfg.core.output,
+        cfg.observer
+    );
     let handle = spawn(cfg).await?;
     let _ = tokio::signal::ctrl_c().await;
     tracing::info!("Ctrl-C: stopping");

@@ -115,7 +115,9 @@ impl Gcs {
     pub async fn wait_vehicle(&mut self) -> Result<(), DemoError> {
         for _ in 0..20 {
             self.heartbeat().await?;
-            let got = self.until(Duration::from_millis(500), "vehicle frame", |rx| (rx.frame.sysid == 1 && rx.frame.compid == 1).then_some(())).await;
+            let got = self
+                .until(Duration::from_millis(500), "vehicle frame", |rx| (rx.frame.sysid == 1 && rx.frame.compid == 1).then_some(()))
+                .await;
             if got.is_ok() {
                 return Ok(());
             }
@@ -127,7 +129,8 @@ impl Gcs {
     /// into the payload as the file has them).
     pub async fn upload_mission(&mut self, items: &[MissionItem]) -> Result<(), DemoError> {
         let count = u16::try_from(items.len()).map_err(|_| DemoError::Gcs("mission longer than 65535 items".into()))?;
-        self.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA { count, target_system: 1, target_component: 1, ..Default::default() })).await?;
+        self.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA { count, target_system: 1, target_component: 1, ..Default::default() }))
+            .await?;
         let deadline = Instant::now() + Duration::from_secs(10);
         loop {
             let left = deadline.saturating_duration_since(Instant::now());

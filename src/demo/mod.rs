@@ -202,7 +202,8 @@ fn run_params(base: &Path, overrides: &[(&str, f64)], out: &Path) -> Result<auv_
     for (name, v) in overrides {
         set.set(name, *v as f32).map_err(|e| DemoError::Config(format!("{name} = {v}: {e}")))?;
     }
-    let text = format!("# auvspeed demo: the parameters of this run ({} with the demo's overrides)\n{}", base.display(), set.to_parm_string());
+    let text =
+        format!("# auvspeed demo: the parameters of this run ({} with the demo's overrides)\n{}", base.display(), set.to_parm_string());
     std::fs::write(out, text).map_err(|e| ReportError::io(out, e))?;
     Ok(set)
 }
@@ -257,7 +258,13 @@ impl EstimateLog {
             .iter()
             .filter_map(|(t, v)| {
                 let v: Vec<f64> = v.iter().copied().collect::<Option<Vec<f64>>>()?;
-                Some(EstimateSample { t_s: f64::from(*t) * 1e-3, x_hat: [v[0], v[1], v[2], v[3], v[4]], sigma: v[5], u_com_mps: v[6], thrust_n: v[7] })
+                Some(EstimateSample {
+                    t_s: f64::from(*t) * 1e-3,
+                    x_hat: [v[0], v[1], v[2], v[3], v[4]],
+                    sigma: v[5],
+                    u_com_mps: v[6],
+                    thrust_n: v[7],
+                })
             })
             .collect()
     }
@@ -443,7 +450,8 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
     if args.strategies.is_empty() {
         return Err(DemoError::Config("--strategies: none given".into()));
     }
-    let items = auv_sitl::vehicle::wpl::load_wpl(&args.mission).map_err(|e| DemoError::Config(format!("{}: {e}", args.mission.display())))?;
+    let items =
+        auv_sitl::vehicle::wpl::load_wpl(&args.mission).map_err(|e| DemoError::Config(format!("{}: {e}", args.mission.display())))?;
     let geo = geometry(&items, &auv_sitl::sim::DEFAULT_HOME);
     let vf = vehicle_file::VehicleFile::load(&args.vehicle).map_err(|e| DemoError::Config(format!("{}: {e}", args.vehicle.display())))?;
     let plant = auv_sitl::plant::Plant::new(&vf)?;
@@ -474,11 +482,22 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
             }
             (ThrustBaseline::MeanSpeed, Some(u)) => {
                 let t = trim_thrust_n(&plant, u);
-                (t, format!("THR_CRUISE = {t:.1} N, the trim thrust (straight and level, no current) at the switching run's mean surge speed {u:.3} m/s"))
+                (
+                    t,
+                    format!(
+                        "THR_CRUISE = {t:.1} N, the trim thrust (straight and level, no current) at the switching run's mean surge speed {u:.3} m/s"
+                    ),
+                )
             }
             (ThrustBaseline::Cruise, _) | (ThrustBaseline::MeanSpeed, None) => {
                 let t = trim_thrust_n(&plant, base.spd_cruise_mps);
-                (t, format!("THR_CRUISE = {t:.1} N, the trim thrust (straight and level, no current) at SPD_CRUISE = {:.2} m/s, the pid baseline's speed", base.spd_cruise_mps))
+                (
+                    t,
+                    format!(
+                        "THR_CRUISE = {t:.1} N, the trim thrust (straight and level, no current) at SPD_CRUISE = {:.2} m/s, the pid baseline's speed",
+                        base.spd_cruise_mps
+                    ),
+                )
             }
         }
     };
@@ -493,7 +512,8 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
     for (wave, list) in [first, second].into_iter().enumerate() {
         let mut thr = None;
         if list.contains(&StrategyArg::Thrust) {
-            let u_mean = if wave == 1 { Some(report::load_run(&RunPaths::new(&args.out, "switching"))?.metrics.mean_surge_mps) } else { None };
+            let u_mean =
+                if wave == 1 { Some(report::load_run(&RunPaths::new(&args.out, "switching"))?.metrics.mean_surge_mps) } else { None };
             let (t, why) = thrust_for(u_mean);
             thrust_note = why;
             thr = Some(t);

@@ -215,7 +215,12 @@ impl Link {
         let mut conn = match tokio::time::timeout(Duration::from_secs(5), open).await {
             Ok(Ok(c)) => c,
             Ok(Err(source)) => return Err(LinkError::Open { url: addr, source }),
-            Err(_) => return Err(LinkError::Open { url: addr, source: std::io::Error::new(std::io::ErrorKind::TimedOut, "connect timed out after 5 s") }),
+            Err(_) => {
+                return Err(LinkError::Open {
+                    url: addr,
+                    source: std::io::Error::new(std::io::ErrorKind::TimedOut, "connect timed out after 5 s"),
+                });
+            }
         };
         conn.set_protocol_version(mavlink::MavlinkVersion::V2);
         conn.set_allow_recv_any_version(true);
@@ -280,7 +285,9 @@ async fn receive_task(conn: Arc<Conn>, tx: mpsc::Sender<Inbound>, tlog: Option<S
                 header: MavHeader { system_id: raw.system_id(), component_id: raw.component_id(), sequence: raw.sequence() },
                 msg,
             },
-            Err(e) => Inbound::Undecodable { msg_id: raw.message_id(), sysid: raw.system_id(), compid: raw.component_id(), reason: e.to_string() },
+            Err(e) => {
+                Inbound::Undecodable { msg_id: raw.message_id(), sysid: raw.system_id(), compid: raw.component_id(), reason: e.to_string() }
+            }
         };
         if tx.send(item).await.is_err() {
             return;

@@ -96,14 +96,7 @@ impl ModelCoefficients {
     pub fn nps_auv_reference() -> Self {
         let length_m = 5.3;
         let dx = length_m / 10.0;
-        let strips = (0..11)
-            .map(|i| Strip {
-                x_m: -length_m / 2.0 + i as f64 * dx,
-                height_m: 0.53,
-                width_m: 0.53,
-                dx_m: dx,
-            })
-            .collect();
+        let strips = (0..11).map(|i| Strip { x_m: -length_m / 2.0 + i as f64 * dx, height_m: 0.53, width_m: 0.53, dx_m: dx }).collect();
         ModelCoefficients {
             rho_kg_m3: 1025.0,
             length_m,
@@ -166,13 +159,8 @@ impl ModelCoefficients {
 
     /// Every number finite, the physical ones positive.
     pub fn validate(&self) -> Result<(), ModelError> {
-        let positive = [
-            ("rho", self.rho_kg_m3),
-            ("length", self.length_m),
-            ("mass", self.mass_kg),
-            ("Iy", self.iy_kg_m2),
-            ("Iz", self.iz_kg_m2),
-        ];
+        let positive =
+            [("rho", self.rho_kg_m3), ("length", self.length_m), ("mass", self.mass_kg), ("Iy", self.iy_kg_m2), ("Iz", self.iz_kg_m2)];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return Err(ModelError::Invalid(format!("{name} must be finite and > 0, got {v}")));
@@ -187,13 +175,56 @@ impl ModelCoefficients {
             }
         }
         let rest = [
-            self.z_g_m, self.ixy_kg_m2, self.iyz_kg_m2, self.ixz_kg_m2, self.cdy, self.cdz, self.cd0,
-            self.x_udot, self.y_vdot, self.y_rdot, self.z_wdot, self.z_qdot, self.m_wdot, self.m_qdot,
-            self.n_vdot, self.n_rdot, self.x_vv, self.x_ww, self.x_qq, self.x_rr, self.x_wq, self.x_vr,
-            self.x_drdr, self.x_dsds, self.y_v, self.y_r, self.y_vq, self.y_vw, self.y_wr, self.y_qr,
-            self.y_dr, self.z_w, self.z_q, self.z_vv, self.z_vr, self.z_rr, self.z_ds, self.m_uw,
-            self.m_uq, self.m_vv, self.m_vr, self.m_rr, self.m_ds, self.n_v, self.n_r, self.n_vq,
-            self.n_vw, self.n_wr, self.n_qr, self.n_dr,
+            self.z_g_m,
+            self.ixy_kg_m2,
+            self.iyz_kg_m2,
+            self.ixz_kg_m2,
+            self.cdy,
+            self.cdz,
+            self.cd0,
+            self.x_udot,
+            self.y_vdot,
+            self.y_rdot,
+            self.z_wdot,
+            self.z_qdot,
+            self.m_wdot,
+            self.m_qdot,
+            self.n_vdot,
+            self.n_rdot,
+            self.x_vv,
+            self.x_ww,
+            self.x_qq,
+            self.x_rr,
+            self.x_wq,
+            self.x_vr,
+            self.x_drdr,
+            self.x_dsds,
+            self.y_v,
+            self.y_r,
+            self.y_vq,
+            self.y_vw,
+            self.y_wr,
+            self.y_qr,
+            self.y_dr,
+            self.z_w,
+            self.z_q,
+            self.z_vv,
+            self.z_vr,
+            self.z_rr,
+            self.z_ds,
+            self.m_uw,
+            self.m_uq,
+            self.m_vv,
+            self.m_vr,
+            self.m_rr,
+            self.m_ds,
+            self.n_v,
+            self.n_r,
+            self.n_vq,
+            self.n_vw,
+            self.n_wr,
+            self.n_qr,
+            self.n_dr,
         ];
         if !rest.iter().all(|v| v.is_finite()) {
             return Err(ModelError::Invalid("a hydrodynamic coefficient is not finite".into()));

@@ -11,10 +11,7 @@ pub(super) fn coefficients_from_vehicle(v: &vehicle_file::VehicleFile) -> Result
     }
     if v.mass.r_g_m[0] != 0.0 || v.mass.r_g_m[1] != 0.0 {
         // eq. (2) and the rigid-body terms below assume x_G = y_G = 0 (true for the NPS AUV)
-        return Err(ModelError::Vehicle(format!(
-            "mass.r_g_m = {:?}: the observer model supports x_G = y_G = 0 only",
-            v.mass.r_g_m
-        )));
+        return Err(ModelError::Vehicle(format!("mass.r_g_m = {:?}: the observer model supports x_G = y_G = 0 only", v.mass.r_g_m)));
     }
     // stations from −L/2 to +L/2, spacing (and strip length) L/(n − 1), as the file documents
     let dx = l / (n - 1) as f64;

@@ -75,11 +75,7 @@ pub struct SolverConfig {
 
 impl Default for SolverConfig {
     fn default() -> Self {
-        SolverConfig {
-            verbose: false,
-            max_iter: 200,
-            time_limit: 600.0,
-        }
+        SolverConfig { verbose: false, max_iter: 200, time_limit: 600.0 }
     }
 }
 
@@ -96,12 +92,7 @@ pub enum DesignError {
         "the LMIs of eq. (12) were not solved: clarabel status {status} after {iterations} iterations \
          ({rules} rules, alpha = {alpha}); lower --alpha or check the model"
     )]
-    Status {
-        status: String,
-        iterations: u32,
-        rules: usize,
-        alpha: f64,
-    },
+    Status { status: String, iterations: u32, rules: usize, alpha: f64 },
     #[error("the solver's P is not positive definite (Cholesky failed); status {status}")]
     SingularP { status: String },
     #[error("solver status {status}, but the independent verification failed: {source}")]
@@ -133,11 +124,7 @@ pub struct DesignReport {
 
 impl fmt::Display for DesignReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(
-            f,
-            "LMI design, eq. (12) in vertex form, {} rules, alpha = {} 1/s",
-            self.rules, self.alpha
-        )?;
+        writeln!(f, "LMI design, eq. (12) in vertex form, {} rules, alpha = {} 1/s", self.rules, self.alpha)?;
         writeln!(f, "  problem: {}", self.size)?;
         writeln!(
             f,
@@ -149,29 +136,17 @@ impl fmt::Display for DesignReport {
             self.solve_time,
             self.build_time + self.setup_time + self.solve_time
         )?;
-        writeln!(
-            f,
-            "  mu* = {:.6} (max ||vec K_i||_2), objective = {:.6}, tr P = {:.6}",
-            self.mu, self.objective, self.trace_p
-        )?;
+        writeln!(f, "  mu* = {:.6} (max ||vec K_i||_2), objective = {:.6}, tr P = {:.6}", self.mu, self.objective, self.trace_p)?;
         write!(f, "{}", self.verify)
     }
 }
 
 /// Designs P and the L_i for the vertex set `a` and output matrix `c` (default solver settings).
-pub fn design(
-    a: &[Matrix5<f64>],
-    c: &Matrix5<f64>,
-    opts: &DesignOptions,
-) -> Result<(ObserverGains, DesignReport), DesignError> {
+pub fn design(a: &[Matrix5<f64>], c: &Matrix5<f64>, opts: &DesignOptions) -> Result<(ObserverGains, DesignReport), DesignError> {
     design_with(a, c, opts, &SolverConfig::default())
 }
 
-fn check_inputs(
-    a: &[Matrix5<f64>],
-    c: &Matrix5<f64>,
-    o: &DesignOptions,
-) -> Result<(), DesignError> {
+fn check_inputs(a: &[Matrix5<f64>], c: &Matrix5<f64>, o: &DesignOptions) -> Result<(), DesignError> {
     if a.is_empty() {
         return Err(DesignError::Input("no vertex matrices".into()));
     }
@@ -238,15 +213,10 @@ pub fn design_with(
     let (p0, q, am, b, cones) = pr.assemble();
     let build_time = t0.elapsed().as_secs_f64();
 
-    let settings = DefaultSettings::<f64> {
-        verbose: cfg.verbose,
-        max_iter: cfg.max_iter,
-        time_limit: cfg.time_limit,
-        ..DefaultSettings::default()
-    };
+    let settings =
+        DefaultSettings::<f64> { verbose: cfg.verbose, max_iter: cfg.max_iter, time_limit: cfg.time_limit, ..DefaultSettings::default() };
     let t1 = Instant::now();
-    let mut solver = DefaultSolver::new(&p0, &q, &am, &b, &cones, settings)
-        .map_err(DesignError::Solver)?;
+    let mut solver = DefaultSolver::new(&p0, &q, &am, &b, &cones, settings).map_err(DesignError::Solver)?;
     let setup_time = t1.elapsed().as_secs_f64();
     let t2 = Instant::now();
     solver.solve();
@@ -254,23 +224,13 @@ pub fn design_with(
 
     let sol = &solver.solution;
     let status = format!("{:?}", sol.status);
-    if !matches!(
-        sol.status,
-        SolverStatus::Solved | SolverStatus::AlmostSolved
-    ) {
-        return Err(DesignError::Status {
-            status,
-            iterations: sol.iterations,
-            rules: a.len(),
-            alpha: opts.alpha,
-        });
+    if !matches!(sol.status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
+        return Err(DesignError::Status { status, iterations: sol.iterations, rules: a.len(), alpha: opts.alpha });
     }
     let x = &sol.x;
     let p = eval5(&pm, x);
     let p = (p + p.transpose()) * 0.5;
-    let chol = p.cholesky().ok_or_else(|| DesignError::SingularP {
-        status: status.clone(),
-    })?;
+    let chol = p.cholesky().ok_or_else(|| DesignError::SingularP { status: status.clone() })?;
     let l: Vec<Matrix5<f64>> = km.iter().map(|k| chol.solve(&eval5(k, x))).collect();
     let mu = mue.eval(x);
     // the bound actually realised by the stored gains (μ up to the solver tolerance)
@@ -288,10 +248,7 @@ pub fn design_with(
         iterations: sol.iterations,
         source: None,
     };
-    let report = verify(a, c, &gains).map_err(|source| DesignError::Verification {
-        status: status.clone(),
-        source,
-    })?;
+    let report = verify(a, c, &gains).map_err(|source| DesignError::Verification { status: status.clone(), source })?;
     let rep = DesignReport {
         rules: a.len(),
         size: pr.size(),
@@ -323,20 +280,9 @@ mod tests {
         eprintln!("{r}");
         assert!(matches!(r.status.as_str(), "Solved" | "AlmostSolved"));
         assert!(r.verify.passed());
-        assert!(
-            r.verify.open_unstable > 0,
-            "the synthetic set has unstable vertices"
-        );
-        assert!(
-            r.verify.lmi_max <= -0.9 * opts.epsilon,
-            "{}",
-            r.verify.lmi_max
-        );
-        assert!(
-            r.verify.lmi_max >= -10.0 * opts.epsilon,
-            "minimum-gain design sits at the margin: {}",
-            r.verify.lmi_max
-        );
+        assert!(r.verify.open_unstable > 0, "the synthetic set has unstable vertices");
+        assert!(r.verify.lmi_max <= -0.9 * opts.epsilon, "{}", r.verify.lmi_max);
+        assert!(r.verify.lmi_max >= -10.0 * opts.epsilon, "minimum-gain design sits at the margin: {}", r.verify.lmi_max);
         assert!(r.verify.closed_max_re < -opts.alpha);
         assert!(r.verify.p_eig_min >= opts.p_min * (1.0 - 1e-6));
         assert!(r.verify.max_l_norm <= g.gain_bound * (1.0 + 1e-6));
@@ -345,15 +291,8 @@ mod tests {
         assert_eq!(r.size.rows, 15 + 16 * (15 + 26));
         assert_eq!(g.input_hash, input_hash(&a, &c, &opts));
         // the minimum gain must be far below the trivial L_i = A_i + (α + 1)I
-        let trivial = a
-            .iter()
-            .map(|ai| (ai + Matrix5::identity() * (opts.alpha + 1.0)).norm())
-            .fold(0.0, f64::max);
-        assert!(
-            g.gain_bound < trivial,
-            "mu* {} vs trivial {trivial}",
-            g.gain_bound
-        );
+        let trivial = a.iter().map(|ai| (ai + Matrix5::identity() * (opts.alpha + 1.0)).norm()).fold(0.0, f64::max);
+        assert!(g.gain_bound < trivial, "mu* {} vs trivial {trivial}", g.gain_bound);
         // a larger decay rate needs more gain
         let (g2, _) = design(&a, &c, &DesignOptions { alpha: 1.0, ..opts }).expect("alpha = 1");
         assert!(g2.gain_bound > g.gain_bound);
@@ -364,19 +303,13 @@ mod tests {
         // C3 = measure u, q, r only (rows 1, 2 zero): the (v, w) block must be stabilised through coupling
         let a = synthetic_vertices(4, 5);
         let c = Matrix5::from_diagonal(&nalgebra::Vector5::new(1.0, 0.0, 0.0, 1.0, 1.0));
-        let opts = DesignOptions {
-            alpha: 0.3,
-            ..DesignOptions::default()
-        };
+        let opts = DesignOptions { alpha: 0.3, ..DesignOptions::default() };
         let (g, r) = design(&a, &c, &opts).expect("C3 design");
         eprintln!("{r}");
         assert!(r.verify.passed());
         // the columns of L_i that multiply unmeasured outputs carry no gain
         for li in &g.l {
-            assert!(
-                li.column(1).norm() < 1e-3 && li.column(2).norm() < 1e-3,
-                "{li}"
-            );
+            assert!(li.column(1).norm() < 1e-3 && li.column(2).norm() < 1e-3, "{li}");
         }
     }
 
@@ -385,13 +318,7 @@ mod tests {
         // nothing measured (C = 0) and unstable vertices: no L_i can help
         let a = synthetic_vertices(3, 11);
         let e = design(&a, &Matrix5::zeros(), &DesignOptions::default()).expect_err("must fail");
-        assert!(
-            matches!(
-                e,
-                DesignError::Status { .. } | DesignError::Verification { .. }
-            ),
-            "{e}"
-        );
+        assert!(matches!(e, DesignError::Status { .. } | DesignError::Verification { .. }), "{e}");
         let msg = e.to_string();
         assert!(!msg.is_empty());
     }
@@ -401,24 +328,12 @@ mod tests {
         let a = synthetic_vertices(2, 1);
         let c = Matrix5::identity();
         for o in [
-            DesignOptions {
-                alpha: -1.0,
-                ..Default::default()
-            },
-            DesignOptions {
-                epsilon: 0.0,
-                ..Default::default()
-            },
-            DesignOptions {
-                p_min: f64::NAN,
-                ..Default::default()
-            },
+            DesignOptions { alpha: -1.0, ..Default::default() },
+            DesignOptions { epsilon: 0.0, ..Default::default() },
+            DesignOptions { p_min: f64::NAN, ..Default::default() },
         ] {
             assert!(matches!(design(&a, &c, &o), Err(DesignError::Input(_))));
         }
-        assert!(matches!(
-            design(&[], &c, &DesignOptions::default()),
-            Err(DesignError::Input(_))
-        ));
+        assert!(matches!(design(&[], &c, &DesignOptions::default()), Err(DesignError::Input(_))));
     }
 }

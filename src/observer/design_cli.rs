@@ -68,42 +68,25 @@ pub enum DesignCmdError {
 
 /// The design inputs of the current model: the 256 vertex matrices A_i (T⁻¹ folded in) of the
 /// observer's T-S model with the default premise ranges, and its output matrix C (= I).
-pub fn current_design_inputs(
-    vehicle: &std::path::Path,
-) -> Result<(Vec<Matrix5<f64>>, Matrix5<f64>), DesignCmdError> {
+pub fn current_design_inputs(vehicle: &std::path::Path) -> Result<(Vec<Matrix5<f64>>, Matrix5<f64>), DesignCmdError> {
     let vf = vehicle_file::VehicleFile::load(vehicle)?;
     let model = crate::model::ObserverModel::from_vehicle(&vf)?;
-    let ts = crate::observer::rules::TsModel::try_build(
-        &model,
-        &crate::observer::rules::PremiseRanges::default(),
-    )?;
+    let ts = crate::observer::rules::TsModel::try_build(&model, &crate::observer::rules::PremiseRanges::default())?;
     Ok((ts.a, ts.c))
 }
 
 /// Runs `auvspeed design` and returns the report to print.
 pub fn run_design(args: &DesignArgs) -> Result<String, DesignCmdError> {
     if !(args.alpha.is_finite() && args.alpha >= 0.0) {
-        return Err(DesignCmdError::Option(format!(
-            "--alpha {} must be finite and >= 0",
-            args.alpha
-        )));
+        return Err(DesignCmdError::Option(format!("--alpha {} must be finite and >= 0", args.alpha)));
     }
     let t0 = std::time::Instant::now();
     let (a, c) = current_design_inputs(&args.vehicle)?;
     let model_time = t0.elapsed().as_secs_f64();
-    if args.check {
-        check(&a, &c, args, model_time)
-    } else {
-        solve(&a, &c, args, model_time)
-    }
+    if args.check { check(&a, &c, args, model_time) } else { solve(&a, &c, args, model_time) }
 }
 
-fn check(
-    a: &[Matrix5<f64>],
-    c: &Matrix5<f64>,
-    args: &DesignArgs,
-    model_time: f64,
-) -> Result<String, DesignCmdError> {
+fn check(a: &[Matrix5<f64>], c: &Matrix5<f64>, args: &DesignArgs, model_time: f64) -> Result<String, DesignCmdError> {
     let g = ObserverGains::load(&args.out)?;
     let expected = input_hash(a, c, &g.options());
     g.check_inputs(&expected)?;
@@ -125,38 +108,21 @@ fn check(
 }
 
 #[cfg(not(feature = "design"))]
-fn solve(
-    _a: &[Matrix5<f64>],
-    _c: &Matrix5<f64>,
-    _args: &DesignArgs,
-    _model_time: f64,
-) -> Result<String, DesignCmdError> {
+fn solve(_a: &[Matrix5<f64>], _c: &Matrix5<f64>, _args: &DesignArgs, _model_time: f64) -> Result<String, DesignCmdError> {
     Err(DesignCmdError::FeatureOff)
 }
 
 #[cfg(feature = "design")]
-fn solve(
-    a: &[Matrix5<f64>],
-    c: &Matrix5<f64>,
-    args: &DesignArgs,
-    model_time: f64,
-) -> Result<String, DesignCmdError> {
+fn solve(a: &[Matrix5<f64>], c: &Matrix5<f64>, args: &DesignArgs, model_time: f64) -> Result<String, DesignCmdError> {
     use crate::observer::design::design;
-    let opts = DesignOptions {
-        alpha: args.alpha,
-        ..DesignOptions::default()
-    };
+    let opts = DesignOptions { alpha: args.alpha, ..DesignOptions::default() };
     let (g, rep) = design(a, c, &opts)?;
     g.write(&args.out)?;
     // read back what was written and check it the way the runtime will
     let back = ObserverGains::load(&args.out)?;
     back.check_inputs(&input_hash(a, c, &opts))?;
     verify(a, c, &back)?;
-    Ok(format!(
-        "{rep}\nmodel built in {model_time:.3} s\nwrote {} (input hash {})\n",
-        args.out.display(),
-        g.input_hash
-    ))
+    Ok(format!("{rep}\nmodel built in {model_time:.3} s\nwrote {} (input hash {})\n", args.out.display(), g.input_hash))
 }
 
 #[cfg(test)]
@@ -169,21 +135,14 @@ mod tests {
     }
 
     fn repo_args() -> DesignArgs {
-        DesignArgs {
-            out: repo(DEFAULT_GAINS_PATH),
-            vehicle: repo(DEFAULT_VEHICLE_PATH),
-            ..DesignArgs::default()
-        }
+        DesignArgs { out: repo(DEFAULT_GAINS_PATH), vehicle: repo(DEFAULT_VEHICLE_PATH), ..DesignArgs::default() }
     }
 
     /// The shipped `params/observer_gains.toml` is current (hash) and verifies against the current
     /// T-S model. No solver needed. If this fails after a model change, regenerate the file.
     #[test]
     fn shipped_gains_verify_against_the_current_model() {
-        let args = DesignArgs {
-            check: true,
-            ..repo_args()
-        };
+        let args = DesignArgs { check: true, ..repo_args() };
         match run_design(&args) {
             Ok(report) => eprintln!("{report}"),
             Err(e) => panic!("{e}"),
@@ -219,35 +178,21 @@ mod tests {
             }
         }
         assert_eq!(pairs, 256 * 257 / 2);
-        assert!(
-            worst <= -2.0 * g.epsilon * (1.0 - 1e-4),
-            "worst pair eigenvalue {worst}"
-        );
+        assert!(worst <= -2.0 * g.epsilon * (1.0 - 1e-4), "worst pair eigenvalue {worst}");
     }
 
     #[test]
     fn bad_alpha_is_refused() {
-        let args = DesignArgs {
-            alpha: f64::NAN,
-            ..repo_args()
-        };
+        let args = DesignArgs { alpha: f64::NAN, ..repo_args() };
         assert!(matches!(run_design(&args), Err(DesignCmdError::Option(_))));
     }
 
     #[cfg(not(feature = "design"))]
     #[test]
     fn solve_without_the_feature_says_how_to_rebuild() {
-        let out =
-            std::env::temp_dir().join(format!("auvspeed-nofeature-{}.toml", std::process::id()));
-        let e = run_design(&DesignArgs {
-            out: out.clone(),
-            ..repo_args()
-        })
-        .expect_err("no solver");
-        assert!(
-            e.to_string().contains("rebuild with --features design"),
-            "{e}"
-        );
+        let out = std::env::temp_dir().join(format!("auvspeed-nofeature-{}.toml", std::process::id()));
+        let e = run_design(&DesignArgs { out: out.clone(), ..repo_args() }).expect_err("no solver");
+        assert!(e.to_string().contains("rebuild with --features design"), "{e}");
         assert!(!out.exists());
     }
 
@@ -272,10 +217,7 @@ mod tests {
     fn alpha_sweep() {
         let (a, c) = current_design_inputs(&repo(DEFAULT_VEHICLE_PATH)).expect("model");
         for alpha in [0.0, 0.25, 0.5, 1.0, 2.0, 4.0] {
-            let opts = DesignOptions {
-                alpha,
-                ..DesignOptions::default()
-            };
+            let opts = DesignOptions { alpha, ..DesignOptions::default() };
             match crate::observer::design::design(&a, &c, &opts) {
                 Ok((g, r)) => eprintln!(
                     "alpha {alpha:4}: {} {:2} it, solve {:.3} s, mu* {:.4}, max||L||_2 {:.4}, cond P {:.3}, \
@@ -300,18 +242,9 @@ mod tests {
     #[test]
     fn design_256_rules_into_a_temporary_file() {
         let out = std::env::temp_dir().join(format!("auvspeed-design-{}.toml", std::process::id()));
-        let report = run_design(&DesignArgs {
-            out: out.clone(),
-            ..repo_args()
-        })
-        .unwrap_or_else(|e| panic!("{e}"));
+        let report = run_design(&DesignArgs { out: out.clone(), ..repo_args() }).unwrap_or_else(|e| panic!("{e}"));
         eprintln!("{report}");
-        let check = run_design(&DesignArgs {
-            out: out.clone(),
-            check: true,
-            ..repo_args()
-        })
-        .unwrap_or_else(|e| panic!("{e}"));
+        let check = run_design(&DesignArgs { out: out.clone(), check: true, ..repo_args() }).unwrap_or_else(|e| panic!("{e}"));
         eprintln!("{check}");
         let _ = std::fs::remove_file(&out);
     }

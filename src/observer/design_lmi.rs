@@ -25,30 +25,18 @@ pub struct AffExpr {
 
 impl AffExpr {
     pub fn constant(c: f64) -> Self {
-        AffExpr {
-            constant: c,
-            terms: Vec::new(),
-        }
+        AffExpr { constant: c, terms: Vec::new() }
     }
     pub fn var(k: usize) -> Self {
-        AffExpr {
-            constant: 0.0,
-            terms: vec![(k, 1.0)],
-        }
+        AffExpr { constant: 0.0, terms: vec![(k, 1.0)] }
     }
     pub fn scale(&self, s: f64) -> Self {
-        AffExpr {
-            constant: self.constant * s,
-            terms: self.terms.iter().map(|&(k, c)| (k, c * s)).collect(),
-        }
+        AffExpr { constant: self.constant * s, terms: self.terms.iter().map(|&(k, c)| (k, c * s)).collect() }
     }
     pub fn add(&self, o: &AffExpr) -> Self {
         let mut terms = self.terms.clone();
         terms.extend_from_slice(&o.terms);
-        AffExpr {
-            constant: self.constant + o.constant,
-            terms,
-        }
+        AffExpr { constant: self.constant + o.constant, terms }
     }
     pub fn sub(&self, o: &AffExpr) -> Self {
         self.add(&o.scale(-1.0))
@@ -67,20 +55,14 @@ impl AffExpr {
         for &(k, c) in &self.terms {
             *m.entry(k).or_insert(0.0) += c;
         }
-        AffExpr {
-            constant: self.constant,
-            terms: m.into_iter().filter(|&(_, c)| c != 0.0).collect(),
-        }
+        AffExpr { constant: self.constant, terms: m.into_iter().filter(|&(_, c)| c != 0.0).collect() }
     }
     /// Value at x.
     pub fn eval(&self, x: &[f64]) -> f64 {
         self.constant + self.terms.iter().map(|&(k, c)| c * x[k]).sum::<f64>()
     }
     fn max_abs(&self) -> f64 {
-        self.terms
-            .iter()
-            .map(|t| t.1.abs())
-            .fold(self.constant.abs(), f64::max)
+        self.terms.iter().map(|t| t.1.abs()).fold(self.constant.abs(), f64::max)
     }
 }
 
@@ -103,16 +85,10 @@ pub enum LmiError {
 
 impl AffMat {
     pub fn zeros(rows: usize, cols: usize) -> Self {
-        AffMat {
-            rows,
-            cols,
-            data: vec![AffExpr::default(); rows * cols],
-        }
+        AffMat { rows, cols, data: vec![AffExpr::default(); rows * cols] }
     }
     pub fn identity(n: usize) -> Self {
-        Self::from_fn(n, n, |i, j| {
-            AffExpr::constant(if i == j { 1.0 } else { 0.0 })
-        })
+        Self::from_fn(n, n, |i, j| AffExpr::constant(if i == j { 1.0 } else { 0.0 }))
     }
     pub fn from_fn(rows: usize, cols: usize, mut f: impl FnMut(usize, usize) -> AffExpr) -> Self {
         let mut data = Vec::with_capacity(rows * cols);
@@ -140,36 +116,21 @@ impl AffMat {
         if self.rows == o.rows && self.cols == o.cols {
             Ok(())
         } else {
-            Err(LmiError::Dimension(format!(
-                "{op}: {}x{} and {}x{}",
-                self.rows, self.cols, o.rows, o.cols
-            )))
+            Err(LmiError::Dimension(format!("{op}: {}x{} and {}x{}", self.rows, self.cols, o.rows, o.cols)))
         }
     }
     pub fn add(&self, o: &AffMat) -> Result<Self, LmiError> {
         self.check_same(o, "add")?;
-        Ok(Self::from_fn(self.rows, self.cols, |i, j| {
-            self.get(i, j).add(o.get(i, j))
-        }))
+        Ok(Self::from_fn(self.rows, self.cols, |i, j| self.get(i, j).add(o.get(i, j))))
     }
     pub fn sub(&self, o: &AffMat) -> Result<Self, LmiError> {
         self.check_same(o, "sub")?;
-        Ok(Self::from_fn(self.rows, self.cols, |i, j| {
-            self.get(i, j).sub(o.get(i, j))
-        }))
+        Ok(Self::from_fn(self.rows, self.cols, |i, j| self.get(i, j).sub(o.get(i, j))))
     }
     /// self · M for a constant M (m_rows × m_cols, entries m(i, j)).
-    pub fn mul_r(
-        &self,
-        m_rows: usize,
-        m_cols: usize,
-        m: impl Fn(usize, usize) -> f64,
-    ) -> Result<Self, LmiError> {
+    pub fn mul_r(&self, m_rows: usize, m_cols: usize, m: impl Fn(usize, usize) -> f64) -> Result<Self, LmiError> {
         if self.cols != m_rows {
-            return Err(LmiError::Dimension(format!(
-                "mul_r: {}x{} * {m_rows}x{m_cols}",
-                self.rows, self.cols
-            )));
+            return Err(LmiError::Dimension(format!("mul_r: {}x{} * {m_rows}x{m_cols}", self.rows, self.cols)));
         }
         Ok(Self::from_fn(self.rows, m_cols, |i, j| {
             let mut e = AffExpr::default();
@@ -180,17 +141,9 @@ impl AffMat {
         }))
     }
     /// M · self for a constant M.
-    pub fn mul_l(
-        &self,
-        m_rows: usize,
-        m_cols: usize,
-        m: impl Fn(usize, usize) -> f64,
-    ) -> Result<Self, LmiError> {
+    pub fn mul_l(&self, m_rows: usize, m_cols: usize, m: impl Fn(usize, usize) -> f64) -> Result<Self, LmiError> {
         if m_cols != self.rows {
-            return Err(LmiError::Dimension(format!(
-                "mul_l: {m_rows}x{m_cols} * {}x{}",
-                self.rows, self.cols
-            )));
+            return Err(LmiError::Dimension(format!("mul_l: {m_rows}x{m_cols} * {}x{}", self.rows, self.cols)));
         }
         Ok(Self::from_fn(m_rows, self.cols, |i, j| {
             let mut e = AffExpr::default();
@@ -221,19 +174,14 @@ impl AffMat {
     pub fn block(blocks: &[Vec<&AffMat>]) -> Result<Self, LmiError> {
         let br = blocks.len();
         if br == 0 || blocks[0].is_empty() || blocks.iter().any(|r| r.len() != blocks[0].len()) {
-            return Err(LmiError::Dimension(
-                "block: ragged or empty block layout".into(),
-            ));
+            return Err(LmiError::Dimension("block: ragged or empty block layout".into()));
         }
         let heights: Vec<usize> = blocks.iter().map(|r| r[0].rows).collect();
         let widths: Vec<usize> = blocks[0].iter().map(|b| b.cols).collect();
         for (bi, r) in blocks.iter().enumerate() {
             for (bj, b) in r.iter().enumerate() {
                 if b.rows != heights[bi] || b.cols != widths[bj] {
-                    return Err(LmiError::Dimension(format!(
-                        "block ({bi}, {bj}) is {}x{}",
-                        b.rows, b.cols
-                    )));
+                    return Err(LmiError::Dimension(format!("block ({bi}, {bj}) is {}x{}", b.rows, b.cols)));
                 }
             }
         }
@@ -257,9 +205,7 @@ impl AffMat {
     }
     /// Values at x.
     pub fn eval(&self, x: &[f64]) -> Vec<Vec<f64>> {
-        (0..self.rows)
-            .map(|i| (0..self.cols).map(|j| self.get(i, j).eval(x)).collect())
-            .collect()
+        (0..self.rows).map(|i| (0..self.cols).map(|j| self.get(i, j).eval(x)).collect()).collect()
     }
 }
 
@@ -277,13 +223,7 @@ pub struct LmiProblem {
 }
 
 /// clarabel's problem data: (P, q, A, b, cones).
-pub type ConicData = (
-    CscMatrix<f64>,
-    Vec<f64>,
-    CscMatrix<f64>,
-    Vec<f64>,
-    Vec<SupportedConeT<f64>>,
-);
+pub type ConicData = (CscMatrix<f64>, Vec<f64>, CscMatrix<f64>, Vec<f64>, Vec<SupportedConeT<f64>>);
 
 /// Sizes of the assembled problem.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -296,11 +236,7 @@ pub struct ProblemSize {
 
 impl fmt::Display for ProblemSize {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(
-            f,
-            "{} variables, {} cone rows, {} nonzeros in A, {} cones",
-            self.variables, self.rows, self.nonzeros, self.cones
-        )
+        write!(f, "{} variables, {} cone rows, {} nonzeros in A, {} cones", self.variables, self.rows, self.nonzeros, self.cones)
     }
 }
 
@@ -357,10 +293,7 @@ impl LmiProblem {
     /// The rows svec(F) of a PSD constraint, as affine expressions (exposed for tests).
     pub fn svec(name: &str, f: &AffMat) -> Result<Vec<AffExpr>, LmiError> {
         if f.rows != f.cols {
-            return Err(LmiError::Dimension(format!(
-                "PSD constraint {name:?} is {}x{}",
-                f.rows, f.cols
-            )));
+            return Err(LmiError::Dimension(format!("PSD constraint {name:?} is {}x{}", f.rows, f.cols)));
         }
         let n = f.rows;
         let mut out = Vec::with_capacity(n * (n + 1) / 2);
@@ -374,11 +307,7 @@ impl LmiProblem {
                     let d = up.sub(&lo).compact();
                     let tol = 1e-9 * up.max_abs().max(lo.max_abs()).max(1.0);
                     if d.max_abs() > tol {
-                        return Err(LmiError::NotSymmetric {
-                            name: name.to_string(),
-                            i,
-                            j,
-                        });
+                        return Err(LmiError::NotSymmetric { name: name.to_string(), i, j });
                     }
                     out.push(up.add(&lo).scale(std::f64::consts::FRAC_1_SQRT_2).compact());
                 }
@@ -401,8 +330,7 @@ impl LmiProblem {
         for e in xs {
             self.push_row(e);
         }
-        self.cones
-            .push(SupportedConeT::SecondOrderConeT(xs.len() + 1));
+        self.cones.push(SupportedConeT::SecondOrderConeT(xs.len() + 1));
     }
     /// e ≥ 0.
     pub fn nonneg(&mut self, e: &AffExpr) {
@@ -410,20 +338,14 @@ impl LmiProblem {
         self.cones.push(SupportedConeT::NonnegativeConeT(1));
     }
     pub fn size(&self) -> ProblemSize {
-        ProblemSize {
-            variables: self.nvars,
-            rows: self.b.len(),
-            nonzeros: self.av.len(),
-            cones: self.cones.len(),
-        }
+        ProblemSize { variables: self.nvars, rows: self.b.len(), nonzeros: self.av.len(), cones: self.cones.len() }
     }
     /// (P = 0, q, A, b, cones) for `clarabel::solver::DefaultSolver::new`.
     pub fn assemble(&self) -> ConicData {
         let n = self.nvars;
         let m = self.b.len();
         let p = CscMatrix::zeros((n, n));
-        let a =
-            CscMatrix::new_from_triplets(m, n, self.ai.clone(), self.aj.clone(), self.av.clone());
+        let a = CscMatrix::new_from_triplets(m, n, self.ai.clone(), self.aj.clone(), self.av.clone());
         (p, self.q.clone(), a, self.b.clone(), self.cones.clone())
     }
     /// Dense A (tests only; small problems).
@@ -491,35 +413,14 @@ mod tests {
         });
         let f = half.he().unwrap(); // [[x, y], [y, 1 - x]]
         let rows = LmiProblem::svec("F", &f).unwrap();
-        assert_eq!(
-            rows[0].compact(),
-            AffExpr {
-                constant: 0.0,
-                terms: vec![(0, 1.0)]
-            }
-        );
-        assert_eq!(
-            rows[1].compact(),
-            AffExpr {
-                constant: 0.0,
-                terms: vec![(1, S2)]
-            }
-        );
-        assert_eq!(
-            rows[2].compact(),
-            AffExpr {
-                constant: 1.0,
-                terms: vec![(0, -1.0)]
-            }
-        );
+        assert_eq!(rows[0].compact(), AffExpr { constant: 0.0, terms: vec![(0, 1.0)] });
+        assert_eq!(rows[1].compact(), AffExpr { constant: 0.0, terms: vec![(1, S2)] });
+        assert_eq!(rows[2].compact(), AffExpr { constant: 1.0, terms: vec![(0, -1.0)] });
         // maximise y subject to F ⪰ 0: y² ≤ x(1 − x) → y* = 1/2 at x = 1/2
         pr.psd("F", &f).unwrap();
         pr.minimize(&y.scale(-1.0));
         let (p, q, a, b, cones) = pr.assemble();
-        let set = DefaultSettings {
-            verbose: false,
-            ..DefaultSettings::default()
-        };
+        let set = DefaultSettings { verbose: false, ..DefaultSettings::default() };
         let mut s = DefaultSolver::new(&p, &q, &a, &b, &cones, set).unwrap();
         s.solve();
         assert_eq!(s.solution.status, SolverStatus::Solved);
@@ -534,16 +435,8 @@ mod tests {
         let t = pr.scalar();
         // [[t, kᵀ], [k, t I]] layout check
         let tm = AffMat::from_fn(1, 1, |_, _| t.clone());
-        let ti = AffMat::identity(2)
-            .scale(0.0)
-            .add(&AffMat::from_fn(2, 2, |i, j| {
-                if i == j {
-                    t.clone()
-                } else {
-                    AffExpr::default()
-                }
-            }))
-            .unwrap();
+        let ti =
+            AffMat::identity(2).scale(0.0).add(&AffMat::from_fn(2, 2, |i, j| if i == j { t.clone() } else { AffExpr::default() })).unwrap();
         let kt = k.transpose();
         let blk = AffMat::block(&[vec![&tm, &kt], vec![&k, &ti]]).unwrap();
         assert_eq!((blk.rows, blk.cols), (3, 3));
@@ -553,32 +446,14 @@ mod tests {
         assert!(AffMat::block(&[vec![&tm, &k]]).is_err());
         // mul_r / mul_l against hand values: [x0; x1] · [3, 4] and [[1, 2]] · [x0; x1]
         let outer = k.mul_r(1, 2, |_, j| [3.0, 4.0][j]).unwrap();
-        assert_eq!(
-            outer.eval(&[1.0, 2.0, 0.0]),
-            vec![vec![3.0, 4.0], vec![6.0, 8.0]]
-        );
+        assert_eq!(outer.eval(&[1.0, 2.0, 0.0]), vec![vec![3.0, 4.0], vec![6.0, 8.0]]);
         let inner = k.mul_l(1, 2, |_, j| [1.0, 2.0][j]).unwrap();
         assert_eq!(inner.eval(&[1.0, 2.0, 0.0]), vec![vec![5.0]]);
         // a non-symmetric PSD argument is refused
-        assert!(matches!(
-            pr.clone().psd("bad", &k),
-            Err(LmiError::Dimension(_))
-        ));
-        assert!(matches!(
-            pr.clone().psd("rank1", &k.mul_r(1, 2, |_, _| 1.0).unwrap()),
-            Err(LmiError::NotSymmetric { .. })
-        ));
-        let ns = AffMat::from_fn(2, 2, |i, j| {
-            if (i, j) == (0, 1) {
-                t.clone()
-            } else {
-                AffExpr::default()
-            }
-        });
-        assert!(matches!(
-            pr.clone().psd("ns", &ns),
-            Err(LmiError::NotSymmetric { .. })
-        ));
+        assert!(matches!(pr.clone().psd("bad", &k), Err(LmiError::Dimension(_))));
+        assert!(matches!(pr.clone().psd("rank1", &k.mul_r(1, 2, |_, _| 1.0).unwrap()), Err(LmiError::NotSymmetric { .. })));
+        let ns = AffMat::from_fn(2, 2, |i, j| if (i, j) == (0, 1) { t.clone() } else { AffExpr::default() });
+        assert!(matches!(pr.clone().psd("ns", &ns), Err(LmiError::NotSymmetric { .. })));
         // min t s.t. ‖k‖ ≤ t, k = (3, 4) via two nonneg pairs → t* = 5
         pr.soc(&t, k.entries());
         for (e, v) in k.entries().iter().zip([3.0, 4.0]) {
@@ -587,10 +462,7 @@ mod tests {
         }
         pr.minimize(&t);
         let (p, q, a, b, cones) = pr.assemble();
-        let set = DefaultSettings {
-            verbose: false,
-            ..DefaultSettings::default()
-        };
+        let set = DefaultSettings { verbose: false, ..DefaultSettings::default() };
         let mut s = DefaultSolver::new(&p, &q, &a, &b, &cones, set).unwrap();
         s.solve();
         assert_eq!(s.solution.status, SolverStatus::Solved);

@@ -62,21 +62,14 @@ pub struct DesignOptions {
 
 impl Default for DesignOptions {
     fn default() -> Self {
-        DesignOptions {
-            alpha: 0.5,
-            epsilon: 1e-3,
-            p_min: 1.0,
-            trace_weight: 0.01,
-        }
+        DesignOptions { alpha: 0.5, epsilon: 1e-3, p_min: 1.0, trace_weight: 0.01 }
     }
 }
 
 /// Errors of the gains file and its verification.
 #[derive(Debug, thiserror::Error)]
 pub enum GainsError {
-    #[error(
-        "{path}: cannot read/write the observer gains file: {source}; regenerate it with `{REGENERATE}`"
-    )]
+    #[error("{path}: cannot read/write the observer gains file: {source}; regenerate it with `{REGENERATE}`")]
     Io {
         path: String,
         #[source]
@@ -94,11 +87,7 @@ pub enum GainsError {
         "{path}: the observer gains are stale: the file was designed for inputs with hash {file_hash}, \
          the current observer model and options hash to {expected_hash}; regenerate it with `{REGENERATE}`"
     )]
-    Stale {
-        path: String,
-        file_hash: String,
-        expected_hash: String,
-    },
+    Stale { path: String, file_hash: String, expected_hash: String },
     #[error("observer gains do not fit the model: {0}")]
     Dimension(String),
     #[error("observer gains fail verification: {}", .report.failures.join("; "))]
@@ -220,11 +209,7 @@ fn from_rows(r: &Rows) -> Matrix5<f64> {
 /// Shortest round-trip representation of a finite f64, valid as a TOML float.
 fn fmt_f64(v: f64) -> String {
     let s = format!("{v:?}");
-    if s.contains(['.', 'e', 'E']) || s.contains("inf") || s.contains("NaN") {
-        s
-    } else {
-        format!("{s}.0")
-    }
+    if s.contains(['.', 'e', 'E']) || s.contains("inf") || s.contains("NaN") { s } else { format!("{s}.0") }
 }
 
 fn write_rows(out: &mut String, indent: &str, m: &Matrix5<f64>) {
@@ -247,19 +232,11 @@ fn all_finite(m: &Matrix5<f64>) -> bool {
 impl ObserverGains {
     /// The design options stored with the gains (those that enter the hash).
     pub fn options(&self) -> DesignOptions {
-        DesignOptions {
-            alpha: self.alpha,
-            epsilon: self.epsilon,
-            p_min: self.p_min,
-            trace_weight: self.trace_weight,
-        }
+        DesignOptions { alpha: self.alpha, epsilon: self.epsilon, p_min: self.p_min, trace_weight: self.trace_weight }
     }
 
     fn path_str(&self) -> String {
-        self.source.as_ref().map_or_else(
-            || "<observer gains>".to_string(),
-            |p| p.display().to_string(),
-        )
+        self.source.as_ref().map_or_else(|| "<observer gains>".to_string(), |p| p.display().to_string())
     }
 
     /// Refuses gains whose stored input hash differs from `expected_hash` (computed by
@@ -268,11 +245,7 @@ impl ObserverGains {
         if self.input_hash == expected_hash {
             Ok(())
         } else {
-            Err(GainsError::Stale {
-                path: self.path_str(),
-                file_hash: self.input_hash.clone(),
-                expected_hash: expected_hash.to_string(),
-            })
+            Err(GainsError::Stale { path: self.path_str(), file_hash: self.input_hash.clone(), expected_hash: expected_hash.to_string() })
         }
     }
 
@@ -281,11 +254,7 @@ impl ObserverGains {
     pub fn check_against(&self, a: &[Matrix5<f64>], c: &Matrix5<f64>) -> Result<(), GainsError> {
         self.check_inputs(&input_hash(a, c, &self.options()))?;
         if self.l.len() != a.len() {
-            return Err(GainsError::Dimension(format!(
-                "{} gains for {} rules",
-                self.l.len(),
-                a.len()
-            )));
+            return Err(GainsError::Dimension(format!("{} gains for {} rules", self.l.len(), a.len())));
         }
         Ok(())
     }
@@ -293,11 +262,7 @@ impl ObserverGains {
     /// What the runtime does at start-up: [`ObserverGains::load`], refuse a stale file
     /// ([`ObserverGains::check_against`] the current vertex set `a` and output matrix `c`), then
     /// [`verify`] (a few ms for 256 rules).
-    pub fn load_checked(
-        path: impl AsRef<Path>,
-        a: &[Matrix5<f64>],
-        c: &Matrix5<f64>,
-    ) -> Result<Self, GainsError> {
+    pub fn load_checked(path: impl AsRef<Path>, a: &[Matrix5<f64>], c: &Matrix5<f64>) -> Result<Self, GainsError> {
         let g = Self::load(path)?;
         g.check_against(a, c)?;
         verify(a, c, &g)?;
@@ -309,40 +274,24 @@ impl ObserverGains {
     pub fn load(path: impl AsRef<Path>) -> Result<Self, GainsError> {
         let path = path.as_ref();
         let ps = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| GainsError::Io {
-            path: ps.clone(),
-            source,
-        })?;
+        let text = std::fs::read_to_string(path).map_err(|source| GainsError::Io { path: ps.clone(), source })?;
         Self::parse(&text, path)
     }
 
     fn parse(text: &str, path: &Path) -> Result<Self, GainsError> {
         let ps = path.display().to_string();
-        let fmt_err = |reason: String| GainsError::Format {
-            path: ps.clone(),
-            reason,
-        };
+        let fmt_err = |reason: String| GainsError::Format { path: ps.clone(), reason };
         let f: GainsFile = toml::from_str(text).map_err(|source| GainsError::Toml { path: ps.clone(), source })?;
         if f.format != FORMAT_VERSION {
-            return Err(fmt_err(format!(
-                "format {} (this program reads format {FORMAT_VERSION})",
-                f.format
-            )));
+            return Err(fmt_err(format!("format {} (this program reads format {FORMAT_VERSION})", f.format)));
         }
         if f.gain.len() != f.rules {
-            return Err(fmt_err(format!(
-                "rules = {} but {} [[gain]] entries",
-                f.rules,
-                f.gain.len()
-            )));
+            return Err(fmt_err(format!("rules = {} but {} [[gain]] entries", f.rules, f.gain.len())));
         }
         let mut l = Vec::with_capacity(f.gain.len());
         for (k, g) in f.gain.iter().enumerate() {
             if g.rule != k {
-                return Err(fmt_err(format!(
-                    "[[gain]] entry {k} has rule = {} (expected {k})",
-                    g.rule
-                )));
+                return Err(fmt_err(format!("[[gain]] entry {k} has rule = {} (expected {k})", g.rule)));
             }
             let m = from_rows(&g.l);
             if !all_finite(&m) {
@@ -355,23 +304,13 @@ impl ObserverGains {
             return Err(fmt_err("P has a non-finite entry".into()));
         }
         let o = f.options;
-        let scalars = [
-            o.alpha,
-            o.epsilon,
-            o.p_min,
-            o.trace_weight,
-            f.solution.gain_bound,
-        ];
+        let scalars = [o.alpha, o.epsilon, o.p_min, o.trace_weight, f.solution.gain_bound];
         if scalars.iter().any(|v| !v.is_finite()) {
             return Err(fmt_err("a non-finite option or gain bound".into()));
         }
-        let hex_ok =
-            f.input_hash.len() == 16 && f.input_hash.bytes().all(|b| b.is_ascii_hexdigit());
+        let hex_ok = f.input_hash.len() == 16 && f.input_hash.bytes().all(|b| b.is_ascii_hexdigit());
         if !hex_ok {
-            return Err(fmt_err(format!(
-                "input_hash {:?} is not 16 hex digits",
-                f.input_hash
-            )));
+            return Err(fmt_err(format!("input_hash {:?} is not 16 hex digits", f.input_hash)));
         }
         Ok(ObserverGains {
             p,
@@ -390,10 +329,7 @@ impl ObserverGains {
 
     /// The TOML text of the file (header comments, options, P, the L_i).
     pub fn to_toml(&self) -> Result<String, GainsError> {
-        let bad = |reason: String| GainsError::Format {
-            path: self.path_str(),
-            reason,
-        };
+        let bad = |reason: String| GainsError::Format { path: self.path_str(), reason };
         if !all_finite(&self.p) || self.l.iter().any(|m| !all_finite(m)) {
             return Err(bad("refusing to write non-finite gains".into()));
         }
@@ -408,9 +344,7 @@ impl ObserverGains {
             "# input_hash = FNV-1a 64 of the {} vertex matrices A_i, C and [options] (see src/observer/gains.rs);\n",
             self.l.len()
         ));
-        s.push_str(
-            "# a file whose hash does not match the current model is refused at start-up.\n",
-        );
+        s.push_str("# a file whose hash does not match the current model is refused at start-up.\n");
         s.push_str("# Matrices are written row by row; L_i = P^-1 K_i.\n\n");
         s.push_str(&format!("format = {FORMAT_VERSION}\n"));
         s.push_str(&format!("input_hash = \"{}\"\n", self.input_hash));
@@ -440,10 +374,7 @@ impl ObserverGains {
         let ps = path.display().to_string();
         let text = self.to_toml()?;
         let tmp = path.with_extension("toml.tmp");
-        std::fs::write(&tmp, text).map_err(|source| GainsError::Io {
-            path: tmp.display().to_string(),
-            source,
-        })?;
+        std::fs::write(&tmp, text).map_err(|source| GainsError::Io { path: tmp.display().to_string(), source })?;
         std::fs::rename(&tmp, path).map_err(|source| GainsError::Io { path: ps, source })
     }
 }
@@ -486,43 +417,21 @@ impl VerifyReport {
 
 impl fmt::Display for VerifyReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        writeln!(
-            f,
-            "verification ({} rules, independent of the solver, nalgebra):",
-            self.rules
-        )?;
-        writeln!(
-            f,
-            "  eig(P) in [{:.6}, {:.6}] (cond {:.3})",
-            self.p_eig_min,
-            self.p_eig_max,
-            self.p_eig_max / self.p_eig_min
-        )?;
-        writeln!(
-            f,
-            "  max_i lambda_max(He(P(A_i - L_i C)) + 2 alpha P) = {:.6e} (rule {})",
-            self.lmi_max, self.lmi_argmax
-        )?;
+        writeln!(f, "verification ({} rules, independent of the solver, nalgebra):", self.rules)?;
+        writeln!(f, "  eig(P) in [{:.6}, {:.6}] (cond {:.3})", self.p_eig_min, self.p_eig_max, self.p_eig_max / self.p_eig_min)?;
+        writeln!(f, "  max_i lambda_max(He(P(A_i - L_i C)) + 2 alpha P) = {:.6e} (rule {})", self.lmi_max, self.lmi_argmax)?;
         writeln!(
             f,
             "  max_i Re lambda(A_i - L_i C) = {:.6} (open loop: max Re lambda(A_i) = {:.6}, {} unstable vertices)",
             self.closed_max_re, self.open_max_re, self.open_unstable
         )?;
-        writeln!(
-            f,
-            "  max_i ||L_i||_2 = {:.6}, ||L_i||_F = {:.6}, ||K_i||_F = {:.6}",
-            self.max_l_norm, self.max_l_frob, self.max_k_frob
-        )?;
+        writeln!(f, "  max_i ||L_i||_2 = {:.6}, ||L_i||_F = {:.6}, ||K_i||_F = {:.6}", self.max_l_norm, self.max_l_frob, self.max_k_frob)?;
         write!(
             f,
             "  {} random convex blends: max lambda_max = {:.6e}, max Re lambda = {:.6}",
             self.blends, self.blend_lmi_max, self.blend_max_re
         )?;
-        if self.passed() {
-            write!(f, "\n  PASSED")
-        } else {
-            write!(f, "\n  FAILED: {}", self.failures.join("; "))
-        }
+        if self.passed() { write!(f, "\n  PASSED") } else { write!(f, "\n  FAILED: {}", self.failures.join("; ")) }
     }
 }
 
@@ -558,12 +467,7 @@ fn sym_eig_range(m: &Matrix5<f64>) -> Option<(f64, f64)> {
 
 fn max_re(m: &Matrix5<f64>) -> Option<f64> {
     let s = nalgebra::Schur::try_new(*m, EIG_EPS, EIG_MAX_ITER)?;
-    Some(
-        s.complex_eigenvalues()
-            .iter()
-            .map(|z| z.re)
-            .fold(f64::NEG_INFINITY, f64::max),
-    )
+    Some(s.complex_eigenvalues().iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max))
 }
 
 fn spectral_norm(m: &Matrix5<f64>) -> Option<f64> {
@@ -581,29 +485,17 @@ pub const VERIFY_BLENDS: usize = 400;
 /// Computes all figures of [`VerifyReport`] without failing early (`failures` says what failed).
 // `!(x < 0.0)` on purpose: a NaN figure must count as a failure.
 #[allow(clippy::neg_cmp_op_on_partial_ord)]
-pub fn verify_report(
-    a: &[Matrix5<f64>],
-    c: &Matrix5<f64>,
-    gains: &ObserverGains,
-) -> Result<VerifyReport, GainsError> {
+pub fn verify_report(a: &[Matrix5<f64>], c: &Matrix5<f64>, gains: &ObserverGains) -> Result<VerifyReport, GainsError> {
     if a.is_empty() {
         return Err(GainsError::Dimension("no vertex matrices".into()));
     }
     if gains.l.len() != a.len() {
-        return Err(GainsError::Dimension(format!(
-            "{} gains for {} rules",
-            gains.l.len(),
-            a.len()
-        )));
+        return Err(GainsError::Dimension(format!("{} gains for {} rules", gains.l.len(), a.len())));
     }
     let mut failures = Vec::new();
     let alpha = gains.alpha;
     let p = gains.p;
-    if !all_finite(&p)
-        || gains.l.iter().any(|m| !all_finite(m))
-        || a.iter().any(|m| !all_finite(m))
-        || !all_finite(c)
-    {
+    if !all_finite(&p) || gains.l.iter().any(|m| !all_finite(m)) || a.iter().any(|m| !all_finite(m)) || !all_finite(c) {
         failures.push("non-finite entries in P, L_i, A_i or C".to_string());
     }
     let asym = (p - p.transpose()).amax();
@@ -613,9 +505,7 @@ pub fn verify_report(
     let fail_eig = |what: &str| format!("eigenvalue iteration did not converge for {what}");
     let (p_eig_min, p_eig_max) = sym_eig_range(&p).unwrap_or((f64::NAN, f64::NAN));
     if !(p_eig_min > 0.0) {
-        failures.push(format!(
-            "P is not positive definite (lambda_min(P) = {p_eig_min:.6e})"
-        ));
+        failures.push(format!("P is not positive definite (lambda_min(P) = {p_eig_min:.6e})"));
     }
 
     let mut r = VerifyReport {
@@ -666,11 +556,7 @@ pub fn verify_report(
 
     // random convex blends: half product-form T-S weights (when the rule count is 2^k), half sparse
     let n = a.len();
-    let bits = if n.is_power_of_two() {
-        n.trailing_zeros() as usize
-    } else {
-        0
-    };
+    let bits = if n.is_power_of_two() { n.trailing_zeros() as usize } else { 0 };
     let mut rng = XorShift::new(0x5eed_0b5e_77e5_0001);
     let mut w = vec![0.0; n];
     for b in 0..VERIFY_BLENDS {
@@ -678,15 +564,7 @@ pub fn verify_report(
         if bits > 0 && b % 2 == 0 {
             let theta: Vec<f64> = (0..bits).map(|_| rng.uniform()).collect();
             for (i, wi) in w.iter_mut().enumerate() {
-                *wi = (0..bits)
-                    .map(|k| {
-                        if (i >> k) & 1 == 1 {
-                            theta[k]
-                        } else {
-                            1.0 - theta[k]
-                        }
-                    })
-                    .product();
+                *wi = (0..bits).map(|k| if (i >> k) & 1 == 1 { theta[k] } else { 1.0 - theta[k] }).product();
             }
         } else {
             let picks = 2 + (rng.next_u64() % 3) as usize;
@@ -714,29 +592,18 @@ pub fn verify_report(
     }
 
     if !(r.lmi_max < 0.0) {
-        failures.push(format!(
-            "LMI violated: lambda_max(He(P(A_i - L_i C)) + 2 alpha P) = {:.6e} >= 0 at rule {}",
-            r.lmi_max, r.lmi_argmax
-        ));
+        failures
+            .push(format!("LMI violated: lambda_max(He(P(A_i - L_i C)) + 2 alpha P) = {:.6e} >= 0 at rule {}", r.lmi_max, r.lmi_argmax));
     }
     if !(r.closed_max_re < -alpha + 1e-6) {
-        failures.push(format!(
-            "max Re lambda(A_i - L_i C) = {:.6} is not below -alpha = {:.6}",
-            r.closed_max_re, -alpha
-        ));
+        failures.push(format!("max Re lambda(A_i - L_i C) = {:.6} is not below -alpha = {:.6}", r.closed_max_re, -alpha));
     }
     if !(r.blend_lmi_max < 0.0) {
-        failures.push(format!(
-            "a convex blend violates the LMI (lambda_max = {:.6e})",
-            r.blend_lmi_max
-        ));
+        failures.push(format!("a convex blend violates the LMI (lambda_max = {:.6e})", r.blend_lmi_max));
     }
     let l_bound = gains.gain_bound / gains.p_min.min(p_eig_min).max(f64::MIN_POSITIVE);
     if !(r.max_l_norm <= l_bound * (1.0 + 1e-6) + 1e-9) {
-        failures.push(format!(
-            "max ||L_i||_2 = {:.6} exceeds the claimed bound {:.6}",
-            r.max_l_norm, l_bound
-        ));
+        failures.push(format!("max ||L_i||_2 = {:.6} exceeds the claimed bound {:.6}", r.max_l_norm, l_bound));
     }
     failures.sort();
     failures.dedup();
@@ -746,19 +613,9 @@ pub fn verify_report(
 
 /// Verifies the gains independently of the solver; `Err(GainsError::Verification)` (carrying the
 /// full report) if any check fails. See the module docs for the checks.
-pub fn verify(
-    a: &[Matrix5<f64>],
-    c: &Matrix5<f64>,
-    gains: &ObserverGains,
-) -> Result<VerifyReport, GainsError> {
+pub fn verify(a: &[Matrix5<f64>], c: &Matrix5<f64>, gains: &ObserverGains) -> Result<VerifyReport, GainsError> {
     let r = verify_report(a, c, gains)?;
-    if r.passed() {
-        Ok(r)
-    } else {
-        Err(GainsError::Verification {
-            report: Box::new(r),
-        })
-    }
+    if r.passed() { Ok(r) } else { Err(GainsError::Verification { report: Box::new(r) }) }
 }
 
 #[cfg(test)]
@@ -770,16 +627,7 @@ pub(crate) mod tests {
     pub(crate) fn synthetic_vertices(bits: usize, seed: u64) -> Vec<Matrix5<f64>> {
         let mut rng = XorShift::new(seed);
         let n = 1usize << bits;
-        let lo_hi = [
-            (0.5, 2.0),
-            (-0.5, 0.5),
-            (-0.3, 0.3),
-            (0.0, 0.5),
-            (0.0, 0.5),
-            (0.0, 0.3),
-            (0.0, 0.5),
-            (0.0, 1.0),
-        ];
+        let lo_hi = [(0.5, 2.0), (-0.5, 0.5), (-0.3, 0.3), (0.0, 0.5), (0.0, 0.5), (0.0, 0.3), (0.0, 0.5), (0.0, 1.0)];
         let mut delta = Matrix5::zeros();
         for k in 0..6 {
             let (i, j) = ((rng.next_u64() % 5) as usize, (rng.next_u64() % 5) as usize);
@@ -791,11 +639,7 @@ pub(crate) mod tests {
                 let mut z = [0.0; 8];
                 for (k, zk) in z.iter_mut().enumerate() {
                     let (lo, hi) = lo_hi[k];
-                    *zk = if k < bits {
-                        if (i >> k) & 1 == 1 { hi } else { lo }
-                    } else {
-                        0.5 * (lo + hi)
-                    };
+                    *zk = if k < bits { if (i >> k) & 1 == 1 { hi } else { lo } } else { 0.5 * (lo + hi) };
                 }
                 let [u, r, q, av, aw, aq, ar, rho] = z;
                 #[rustfmt::skip]
@@ -825,10 +669,7 @@ pub(crate) mod tests {
             epsilon: 1e-3,
             p_min: 1.0,
             trace_weight: 0.01,
-            gain_bound: a
-                .iter()
-                .map(|ai| (ai + Matrix5::identity() * k).norm())
-                .fold(0.0, f64::max),
+            gain_bound: a.iter().map(|ai| (ai + Matrix5::identity() * k).norm()).fold(0.0, f64::max),
             input_hash: input_hash(a, &Matrix5::identity(), &DesignOptions::default()),
             solver_status: "Solved".into(),
             iterations: 0,
@@ -837,10 +678,7 @@ pub(crate) mod tests {
     }
 
     fn tmp_path(name: &str) -> PathBuf {
-        std::env::temp_dir().join(format!(
-            "auvspeed-gains-test-{}-{name}.toml",
-            std::process::id()
-        ))
+        std::env::temp_dir().join(format!("auvspeed-gains-test-{}-{name}.toml", std::process::id()))
     }
 
     #[test]
@@ -888,12 +726,7 @@ pub(crate) mod tests {
         let mut cmp = back.clone();
         cmp.source = None;
         assert_eq!(cmp, g);
-        for (x, y) in back
-            .l
-            .iter()
-            .zip(&g.l)
-            .chain(std::iter::once((&back.p, &g.p)))
-        {
+        for (x, y) in back.l.iter().zip(&g.l).chain(std::iter::once((&back.p, &g.p))) {
             for (u, v) in x.iter().zip(y.iter()) {
                 assert_eq!(u.to_bits(), v.to_bits());
             }
@@ -915,15 +748,10 @@ pub(crate) mod tests {
         back.check_against(&a, &c).expect("fresh file accepted");
         let mut changed = a.clone();
         changed[0][(0, 0)] -= 1e-9;
-        let err = back
-            .check_against(&changed, &c)
-            .expect_err("stale file must be refused");
+        let err = back.check_against(&changed, &c).expect_err("stale file must be refused");
         let msg = err.to_string();
         assert!(matches!(err, GainsError::Stale { .. }), "{msg}");
-        assert!(
-            msg.contains("cargo run --release --features design -- design"),
-            "{msg}"
-        );
+        assert!(msg.contains("cargo run --release --features design -- design"), "{msg}");
         assert!(msg.contains(&path.display().to_string()), "{msg}");
         let _ = std::fs::remove_file(&path);
     }
@@ -956,15 +784,9 @@ pub(crate) mod tests {
         let g = sample_gains(&a);
         let r = verify(&a, &c, &g).expect("A_i - L_i = -I is stable with P = I");
         assert!((r.lmi_max - (-1.0)).abs() < 1e-9, "{r}");
-        assert!(
-            r.open_unstable > 0,
-            "the synthetic set must have unstable vertices: {r}"
-        );
+        assert!(r.open_unstable > 0, "the synthetic set must have unstable vertices: {r}");
         // tamper: L_i = 0 on an open-loop unstable vertex
-        let bad = a
-            .iter()
-            .position(|ai| max_re(ai).is_some_and(|v| v > 0.0))
-            .expect("an unstable vertex");
+        let bad = a.iter().position(|ai| max_re(ai).is_some_and(|v| v > 0.0)).expect("an unstable vertex");
         let mut t = g.clone();
         t.l[bad] = Matrix5::zeros();
         let e = verify(&a, &c, &t).expect_err("tampered gains must fail");
@@ -985,9 +807,6 @@ pub(crate) mod tests {
         t3.gain_bound = 0.9 * r.max_l_norm;
         assert!(verify(&a, &c, &t3).is_err());
         // wrong rule count
-        assert!(matches!(
-            verify(&a[..8], &c, &g),
-            Err(GainsError::Dimension(_))
-        ));
+        assert!(matches!(verify(&a[..8], &c, &g), Err(GainsError::Dimension(_))));
     }
 }

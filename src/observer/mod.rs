@@ -12,8 +12,9 @@ pub mod baseline;
 pub mod rules;
 pub mod ts_observer;
 
+#[cfg(feature = "design")]
+pub mod design;
 pub mod gains;
-#[cfg(feature = "design")] pub mod design;
 
 pub use baseline::LuenbergerObserver;
 pub use rules::{PremiseRanges, TsModel};

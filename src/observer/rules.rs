@@ -98,16 +98,7 @@ impl Default for PremiseRanges {
 impl PremiseRanges {
     /// The ranges in premise order.
     pub fn as_array(&self) -> [Range; N_PREMISES] {
-        [
-            self.u_mps,
-            self.v_mps,
-            self.w_mps,
-            self.q_radps,
-            self.r_radps,
-            self.vw_mps,
-            self.delta_r_rad,
-            self.delta_s_rad,
-        ]
+        [self.u_mps, self.v_mps, self.w_mps, self.q_radps, self.r_radps, self.vw_mps, self.delta_r_rad, self.delta_s_rad]
     }
 
     pub fn validate(&self) -> Result<(), RangesError> {
@@ -142,10 +133,7 @@ pub struct Memberships {
 impl Memberships {
     pub fn new(ranges: &PremiseRanges) -> Self {
         let r = ranges.as_array();
-        Memberships {
-            min: std::array::from_fn(|j| r[j].min),
-            inv_width: std::array::from_fn(|j| 1.0 / (r[j].max - r[j].min)),
-        }
+        Memberships { min: std::array::from_fn(|j| r[j].min), inv_width: std::array::from_fn(|j| 1.0 / (r[j].max - r[j].min)) }
     }
 
     /// μ_j = clamp((z_j − min_j)/(max_j − min_j), 0, 1). A NaN premise gives 0 (callers reject
@@ -233,12 +221,8 @@ impl<const R: usize, const C: usize> MultilinearBlend<R, C> {
             }
         }
         let tol = rel_tol * scale;
-        let terms: Vec<(u8, SMatrix<f64, R, C>)> = c
-            .into_iter()
-            .enumerate()
-            .filter(|(i, g)| *i == 0 || g.amax() > tol)
-            .map(|(i, g)| (i as u8, g))
-            .collect();
+        let terms: Vec<(u8, SMatrix<f64, R, C>)> =
+            c.into_iter().enumerate().filter(|(i, g)| *i == 0 || g.amax() > tol).map(|(i, g)| (i as u8, g)).collect();
         if terms.len() <= MAX_SPARSE_TERMS {
             let mut cols = Vec::new();
             for (t, (_, g)) in terms.iter().enumerate() {
@@ -474,13 +458,7 @@ pub struct ApproximationReport {
 
 /// Sample x, τ uniformly in the box of `ranges` (s = √(v²+w²) follows from v, w; X_prop uniform in
 /// [0, thrust_max_n]) and compare Σ w_i(z)(A_i x + D_i τ) with A(x)x + D(x)τ. Deterministic (seeded).
-pub fn approximation_error(
-    model: &ObserverModel,
-    ts: &TsModel,
-    samples: usize,
-    thrust_max_n: f64,
-    seed: u64,
-) -> ApproximationReport {
+pub fn approximation_error(model: &ObserverModel, ts: &TsModel, samples: usize, thrust_max_n: f64, seed: u64) -> ApproximationReport {
     let r = ts.ranges.as_array();
     let mut rng = SplitMix64(seed);
     let mut max_abs = [0.0; 5];

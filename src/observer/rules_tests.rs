@@ -179,10 +179,7 @@ fn ts_error_bound() {
     let show = |title: &str, rep: &ApproximationReport| {
         println!("{title} ({} samples):", rep.samples);
         for k in 0..5 {
-            println!(
-                "  {:>13}: max {:.3e}  rms {:.3e}  (rms of f {:.3e})",
-                names[k], rep.max_abs[k], rep.rms[k], rep.rms_f[k]
-            );
+            println!("  {:>13}: max {:.3e}  rms {:.3e}  (rms of f {:.3e})", names[k], rep.max_abs[k], rep.rms[k], rep.rms_f[k]);
         }
     };
     let rep = approximation_error(&m, &t, 4000, 2000.0, 42);

@@ -53,11 +53,7 @@ impl RuleGains {
     /// P = I: He(−αI) + 2αI = 0, so it is met with margin ε for any α' < α). Used by the tests and as a
     /// fallback; the shipped gains come from `auvspeed design`.
     pub fn pole_shift(ts: &TsModel, alpha: f64) -> Self {
-        RuleGains {
-            p: Matrix5::identity(),
-            l: ts.a.iter().map(|a| a + Matrix5::identity() * alpha).collect(),
-            alpha,
-        }
+        RuleGains { p: Matrix5::identity(), l: ts.a.iter().map(|a| a + Matrix5::identity() * alpha).collect(), alpha }
     }
 }
 
@@ -299,13 +295,7 @@ impl TsObserver {
             state: AdaptiveState::zero_with(x0),
             tau_last: Vector3::zeros(),
             y_last: None,
-            est: Estimate {
-                x_hat: x0,
-                disturbance: Vector5::zeros(),
-                a_hat: Vector5::zeros(),
-                time_s: 0.0,
-                since_measurement_s: 0.0,
-            },
+            est: Estimate { x_hat: x0, disturbance: Vector5::zeros(), a_hat: Vector5::zeros(), time_s: 0.0, since_measurement_s: 0.0 },
             stats: ObserverStats::default(),
             w: Box::new([0.0; N_RULES]),
         };

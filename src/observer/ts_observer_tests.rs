@@ -64,7 +64,11 @@ fn run(obs: &mut dyn StateObserver, adaptive_norm: &dyn Fn(&dyn StateObserver) -
             cnt += 1;
         }
         let th = adaptive_norm(obs);
-        if k < n / 2 { th1 = th1.max(th) } else { th2 = th2.max(th) }
+        if k < n / 2 {
+            th1 = th1.max(th)
+        } else {
+            th2 = th2.max(th)
+        }
         err_end = e;
     }
     Run {
@@ -226,7 +230,11 @@ fn leakage_keeps_adaptive_estimates_bounded_under_a_constant_disturbance() {
         let e1 = with.update(&y, &tau, dt).unwrap().x_hat - x;
         let e0 = without.update(&y, &tau, dt).unwrap().x_hat - x;
         let th = adaptive_norm(&with);
-        if k < n / 2 { th1 = th1.max(th) } else { th2 = th2.max(th) }
+        if k < n / 2 {
+            th1 = th1.max(th)
+        } else {
+            th2 = th2.max(th)
+        }
         if k > n / 2 {
             sq_with += e1.norm_squared();
             sq_without += e0.norm_squared();

@@ -56,7 +56,8 @@ impl RunManifest {
         toml::from_str(&text).map_err(|e| ReportError::Parse { path: path.to_path_buf(), line: 0, reason: e.to_string() })
     }
     pub fn save(&self, path: &Path) -> Result<(), ReportError> {
-        let text = toml::to_string_pretty(self).map_err(|e| ReportError::Parse { path: path.to_path_buf(), line: 0, reason: e.to_string() })?;
+        let text =
+            toml::to_string_pretty(self).map_err(|e| ReportError::Parse { path: path.to_path_buf(), line: 0, reason: e.to_string() })?;
         std::fs::write(path, text).map_err(|e| ReportError::io(path, e))
     }
 }
@@ -74,9 +75,11 @@ fn open(path: &Path) -> Result<(BufReader<std::fs::File>, Vec<String>), ReportEr
 }
 
 fn index(cols: &[String], name: &str, path: &Path) -> Result<usize, ReportError> {
-    cols.iter()
-        .position(|c| c == name)
-        .ok_or_else(|| ReportError::Parse { path: path.to_path_buf(), line: 1, reason: format!("no column `{name}`") })
+    cols.iter().position(|c| c == name).ok_or_else(|| ReportError::Parse {
+        path: path.to_path_buf(),
+        line: 1,
+        reason: format!("no column `{name}`"),
+    })
 }
 
 /// Reads every row as f64 fields, calling `f` with the fields of the wanted columns.
@@ -91,7 +94,11 @@ fn rows(path: &Path, wanted: &[&str], mut f: impl FnMut(&[f64])) -> Result<(), R
         }
         let fields: Vec<&str> = line.split(',').collect();
         for (k, &i) in idx.iter().enumerate() {
-            let s = fields.get(i).ok_or_else(|| ReportError::Parse { path: path.to_path_buf(), line: n + 2, reason: format!("no field {}", i + 1) })?;
+            let s = fields.get(i).ok_or_else(|| ReportError::Parse {
+                path: path.to_path_buf(),
+                line: n + 2,
+                reason: format!("no field {}", i + 1),
+            })?;
             vals[k] = s.trim().parse::<f64>().map_err(|_| ReportError::Parse {
                 path: path.to_path_buf(),
                 line: n + 2,
@@ -106,7 +113,24 @@ fn rows(path: &Path, wanted: &[&str], mut f: impl FnMut(&[f64])) -> Result<(), R
 /// Reads a truth log; `x_prop` computes the propeller force [N] of each sample (from the plant).
 pub fn read_truth(path: &Path, mut x_prop: impl FnMut(&TruthSample, f64) -> f64) -> Result<Vec<TruthSample>, ReportError> {
     const COLS: [&str; 19] = [
-        "time_s", "u", "v", "w", "p", "q", "r", "x", "y", "z", "phi", "theta", "psi", "n_rpm", "mission_seq", "mission_state", "mode", "armed",
+        "time_s",
+        "u",
+        "v",
+        "w",
+        "p",
+        "q",
+        "r",
+        "x",
+        "y",
+        "z",
+        "phi",
+        "theta",
+        "psi",
+        "n_rpm",
+        "mission_seq",
+        "mission_state",
+        "mode",
+        "armed",
         "thrust_cmd_n",
     ];
     let mut out = Vec::new();

@@ -320,7 +320,12 @@ fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Lo
             p.scale = 0.85;
             p.into_matrix()
         });
-        c.configure_axes().label_style(("sans-serif", 13)).light_grid_style(RGBColor(230, 230, 230)).max_light_lines(3).draw().map_err(err)?;
+        c.configure_axes()
+            .label_style(("sans-serif", 13))
+            .light_grid_style(RGBColor(230, 230, 230))
+            .max_light_lines(3)
+            .draw()
+            .map_err(err)?;
         c.draw_series(LineSeries::new(wps.iter().map(|w| (w[0], -w[2], w[1])), BLACK.mix(0.5).stroke_width(1))).map_err(err)?;
         for (label, col, w, pts) in &tracks {
             let col = *col;
@@ -329,7 +334,13 @@ fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Lo
                 .label(label.clone())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], col.stroke_width(3)));
         }
-        c.configure_series_labels().position(SeriesLabelPosition::UpperLeft).label_font(("sans-serif", 15)).background_style(WHITE.mix(0.85)).border_style(BLACK).draw().map_err(err)?;
+        c.configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .label_font(("sans-serif", 15))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)?;
     }
     // XY plan view: y east horizontal, x north vertical (as a chart)
     {
@@ -340,13 +351,23 @@ fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Lo
             .y_label_area_size(60)
             .build_cartesian_2d(padr(yb), padr(xb))
             .map_err(err)?;
-        c.configure_mesh().x_desc("y (east) [m]").y_desc("x (north) [m]").label_style(("sans-serif", 14)).light_line_style(RGBColor(240, 240, 240)).draw().map_err(err)?;
+        c.configure_mesh()
+            .x_desc("y (east) [m]")
+            .y_desc("x (north) [m]")
+            .label_style(("sans-serif", 14))
+            .light_line_style(RGBColor(240, 240, 240))
+            .draw()
+            .map_err(err)?;
         c.draw_series(LineSeries::new(wps.iter().map(|w| (w[1], w[0])), BLACK.mix(0.5).stroke_width(1))).map_err(err)?;
         for (_, col, w, pts) in &tracks {
             c.draw_series(LineSeries::new(pts.iter().map(|p| (p.1, p.0)), col.stroke_width(*w))).map_err(err)?;
         }
         if let (Some(s), Some(e)) = (wps.first(), wps.last()) {
-            c.draw_series([Text::new("S", (s[1] + 15.0, s[0]), ("sans-serif", 20)), Text::new("E", (e[1] + 15.0, e[0]), ("sans-serif", 20))]).map_err(err)?;
+            c.draw_series([
+                Text::new("S", (s[1] + 15.0, s[0]), ("sans-serif", 20)),
+                Text::new("E", (e[1] + 15.0, e[0]), ("sans-serif", 20)),
+            ])
+            .map_err(err)?;
         }
     }
     // XZ: x north horizontal, −z vertical
@@ -358,7 +379,13 @@ fn draw_trajectory<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, runs: &[Lo
             .y_label_area_size(60)
             .build_cartesian_2d(padr(xb), padr((-zb.1, -zb.0)))
             .map_err(err)?;
-        c.configure_mesh().x_desc("x (north) [m]").y_desc("−z [m] (depth down)").label_style(("sans-serif", 14)).light_line_style(RGBColor(240, 240, 240)).draw().map_err(err)?;
+        c.configure_mesh()
+            .x_desc("x (north) [m]")
+            .y_desc("−z [m] (depth down)")
+            .label_style(("sans-serif", 14))
+            .light_line_style(RGBColor(240, 240, 240))
+            .draw()
+            .map_err(err)?;
         c.draw_series(LineSeries::new(wps.iter().map(|w| (w[0], -w[2])), BLACK.mix(0.5).stroke_width(1))).map_err(err)?;
         for (_, col, w, pts) in &tracks {
             c.draw_series(LineSeries::new(pts.iter().map(|p| (p.0, -p.2)), col.stroke_width(*w))).map_err(err)?;
@@ -380,12 +407,28 @@ pub fn all(runs: &[LoadedRun], dir: &Path) -> Result<Vec<PathBuf>, ReportError> 
     files.extend(line_figure(dir, "fig06_heel", &fig("Heel (Fig. 6)", "φ [deg]", truth_series(runs, |s| s.phi_rad.to_degrees())))?);
     let zt = "t since reaching the first corner at depth [s]".to_string();
     let zoom = |title: &str, y: &str, series| LineFig { title: title.into(), x_desc: zt.clone(), y_desc: y.into(), series };
-    files.extend(line_figure(dir, "fig07_heel_zoom", &zoom("Heel, zoom on the first turn at depth (Fig. 7)", "φ [deg]", zoom_series(runs, 20.0, 80.0, |s| s.phi_rad.to_degrees())))?);
+    files.extend(line_figure(
+        dir,
+        "fig07_heel_zoom",
+        &zoom("Heel, zoom on the first turn at depth (Fig. 7)", "φ [deg]", zoom_series(runs, 20.0, 80.0, |s| s.phi_rad.to_degrees())),
+    )?);
     let yr = yaw_runs(runs);
     files.extend(line_figure(dir, "fig08_yaw", &fig("Yaw (Fig. 8)", "ψ [deg] (unwrapped)", truth_series(&yr, |s| s.psi_rad)))?);
-    files.extend(line_figure(dir, "fig09_yaw_zoom", &zoom("Yaw, zoom on the first turn at depth (Fig. 9)", "ψ [deg] (unwrapped)", zoom_series(&yr, 20.0, 80.0, |s| s.psi_rad)))?);
+    files.extend(line_figure(
+        dir,
+        "fig09_yaw_zoom",
+        &zoom("Yaw, zoom on the first turn at depth (Fig. 9)", "ψ [deg] (unwrapped)", zoom_series(&yr, 20.0, 80.0, |s| s.psi_rad)),
+    )?);
     files.extend(line_figure(dir, "fig10_pitch", &fig("Pitch (Fig. 10)", "θ [deg]", truth_series(runs, |s| s.theta_rad.to_degrees())))?);
-    files.extend(line_figure(dir, "fig11_sigma", &fig("Active strategy σ (1 lever, 2 vertical, 3 kept; 0 baseline)", "σ", estimate_series(runs, |e| e.sigma)))?);
-    files.extend(line_figure(dir, "fig12_ucom", &fig("Speed command u_com (thrust baseline: û)", "u_com [m/s]", estimate_series(runs, |e| e.u_com_mps)))?);
+    files.extend(line_figure(
+        dir,
+        "fig11_sigma",
+        &fig("Active strategy σ (1 lever, 2 vertical, 3 kept; 0 baseline)", "σ", estimate_series(runs, |e| e.sigma)),
+    )?);
+    files.extend(line_figure(
+        dir,
+        "fig12_ucom",
+        &fig("Speed command u_com (thrust baseline: û)", "u_com [m/s]", estimate_series(runs, |e| e.u_com_mps)),
+    )?);
     Ok(files)
 }

@@ -329,7 +329,18 @@ mod tests {
     }
 
     fn sample(t: f64, seq: u16, x: f64, y: f64, z: f64) -> TruthSample {
-        TruthSample { t_s: t, x_m: x, y_m: y, z_m: z, seq, mode: MODE_MISSION, armed: true, mission_state: 3, u_mps: 2.0, ..Default::default() }
+        TruthSample {
+            t_s: t,
+            x_m: x,
+            y_m: y,
+            z_m: z,
+            seq,
+            mode: MODE_MISSION,
+            armed: true,
+            mission_state: 3,
+            u_mps: 2.0,
+            ..Default::default()
+        }
     }
 
     fn close(a: f64, b: f64) {
@@ -448,9 +459,8 @@ mod tests {
     fn energy_cross_track_and_mean_speed_by_construction() {
         let g = table1();
         // 10 s on the y-parallel leg to (300, 1000), 3 m off the line, X_prop 100 N at u = 2 m/s
-        let mut v: Vec<_> = (0..=10)
-            .map(|k| TruthSample { x_prop_n: 100.0, ..sample(f64::from(k), 4, 303.0, 10.0 * f64::from(k), 170.0) })
-            .collect();
+        let mut v: Vec<_> =
+            (0..=10).map(|k| TruthSample { x_prop_n: 100.0, ..sample(f64::from(k), 4, 303.0, 10.0 * f64::from(k), 170.0) }).collect();
         v[10].mission_state = MISSION_STATE_COMPLETE;
         let m = compute(&v, &[], &g, 7);
         close(m.mission_time_s, 10.0);
@@ -466,7 +476,8 @@ mod tests {
     #[test]
     fn observer_rms_against_interpolated_truth() {
         // truth u ramps 2.0 -> 2.1 over 10 s; estimates at half-steps, 0.1 m/s high on u, 0.01 rad/s on r
-        let v: Vec<_> = (0..=10).map(|k| TruthSample { u_mps: 2.0 + 0.01 * f64::from(k), ..sample(f64::from(k), 4, 300.0, 0.0, 170.0) }).collect();
+        let v: Vec<_> =
+            (0..=10).map(|k| TruthSample { u_mps: 2.0 + 0.01 * f64::from(k), ..sample(f64::from(k), 4, 300.0, 0.0, 170.0) }).collect();
         let est: Vec<_> = (0..10)
             .map(|k| {
                 let t = f64::from(k) + 0.5;

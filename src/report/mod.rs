@@ -84,7 +84,8 @@ impl DemoManifest {
         toml::from_str(&text).map_err(|e| ReportError::Parse { path: path.to_path_buf(), line: 0, reason: e.to_string() })
     }
     pub fn save(&self, path: &Path) -> Result<(), ReportError> {
-        let text = toml::to_string_pretty(self).map_err(|e| ReportError::Parse { path: path.to_path_buf(), line: 0, reason: e.to_string() })?;
+        let text =
+            toml::to_string_pretty(self).map_err(|e| ReportError::Parse { path: path.to_path_buf(), line: 0, reason: e.to_string() })?;
         std::fs::write(path, text).map_err(|e| ReportError::io(path, e))
     }
 }
@@ -103,7 +104,8 @@ pub struct LoadedRun {
 pub fn load_run(paths: &RunPaths) -> Result<LoadedRun, ReportError> {
     let manifest = RunManifest::load(&paths.manifest())?;
     let vf_path = resolve(&manifest.vehicle_file);
-    let vehicle = vehicle_file::VehicleFile::load(&vf_path).map_err(|e| ReportError::Vehicle { path: vf_path.clone(), reason: e.to_string() })?;
+    let vehicle =
+        vehicle_file::VehicleFile::load(&vf_path).map_err(|e| ReportError::Vehicle { path: vf_path.clone(), reason: e.to_string() })?;
     let plant = auv_sitl::plant::Plant::new(&vehicle).map_err(|e| ReportError::Vehicle { path: vf_path.clone(), reason: e.to_string() })?;
     let current = auv_sitl::plant::Current {
         speed_mps: manifest.current_mps,

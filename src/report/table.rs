@@ -107,7 +107,11 @@ pub fn report_markdown(runs: &[LoadedRun], demo: Option<&DemoManifest>, figures:
                 d.mission_file
             );
             let rt = if d.wall_s > 0.0 { d.sim_s / d.wall_s } else { 0.0 };
-            let _ = writeln!(s, "- wall time of the runs {:.1} s for {:.0} s simulated ({rt:.0}× real time), lockstep over UDP on loopback", d.wall_s, d.sim_s);
+            let _ = writeln!(
+                s,
+                "- wall time of the runs {:.1} s for {:.0} s simulated ({rt:.0}× real time), lockstep over UDP on loopback",
+                d.wall_s, d.sim_s
+            );
             let _ = writeln!(s, "- thrust baseline: {}", d.thrust_baseline);
         }
         None => {

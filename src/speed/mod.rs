@@ -267,13 +267,7 @@ impl SpeedController {
                 SpeedOutput { thrust_n: o.thrust_n, u_com_mps: self.u_com_mps, strategy: Strategy::PidCruise, switched: false }
             }
             StrategyKind::Switching => {
-                let chi = Vec5::from([
-                    input.u_mps - self.u_com_mps,
-                    input.w_mps,
-                    input.q_radps,
-                    input.r_radps,
-                    input.theta_rad,
-                ]);
+                let chi = Vec5::from([input.u_mps - self.u_com_mps, input.w_mps, input.q_radps, input.r_radps, input.theta_rad]);
                 let (sigma, switched) = match self.law.as_mut() {
                     Some(law) => law.step(&chi, dt),
                     None => (2, false), // unreachable by construction; hold the speed
@@ -282,9 +276,7 @@ impl SpeedController {
                 // the active strategy's increment, (13) / (17) / (20)
                 let u_next = match strategy {
                     Strategy::LeverPlane => self.u_com_mps + lever::increment_mps(input.r_radps, p.m_yaw_dps, p.k1_mps2, dt),
-                    Strategy::VerticalPlane => {
-                        self.u_com_mps + vertical::increment_mps(input.w_mps, input.q_radps, input.theta_rad, p, dt)
-                    }
+                    Strategy::VerticalPlane => self.u_com_mps + vertical::increment_mps(input.w_mps, input.q_radps, input.theta_rad, p, dt),
                     _ => kept::kept_command(self.u_com_mps, p.u_min_mps, p.u_max_mps),
                 };
                 self.u_com_mps = kept::clamp_command(u_next, p.u_min_mps, p.u_max_mps);

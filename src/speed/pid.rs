@@ -105,9 +105,7 @@ impl Pid {
         let unsat_with = p + candidate + d;
         let integrate = match self.anti_windup {
             AntiWindup::None => true,
-            AntiWindup::Conditional => {
-                !((unsat_with > self.out_max_n && e > 0.0) || (unsat_with < self.out_min_n && e < 0.0))
-            }
+            AntiWindup::Conditional => !((unsat_with > self.out_max_n && e > 0.0) || (unsat_with < self.out_min_n && e < 0.0)),
         };
         if integrate {
             self.integral_n = match self.anti_windup {

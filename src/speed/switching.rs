@@ -118,7 +118,9 @@ pub const N_STRATEGIES: usize = 3;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SwitchingError {
     /// A_0 = Σ w_i A_i has an eigenvalue with non-negative real part.
-    #[error("A_0 = Σ w_i A_i is not Hurwitz (largest real part of its eigenvalues {max_real_part:.4e}); (23) does not hold for these A_i and weights")]
+    #[error(
+        "A_0 = Σ w_i A_i is not Hurwitz (largest real part of its eigenvalues {max_real_part:.4e}); (23) does not hold for these A_i and weights"
+    )]
     AverageNotHurwitz {
         /// Largest real part of the eigenvalues of A_0.
         max_real_part: f64,
@@ -282,11 +284,8 @@ fn couple(mut a: Mat5, j: usize, kappa: f64, b_j: f64) -> Mat5 {
 /// The planes of χ = [û − u_com, ŵ, q̂, r̂, θ̂] each strategy is driven by (§4.1–4.3, "the states
 /// involved"): lever plane → r̂ (f1 depends on r̂ only, docs/paper-map.md §3.7; v̂ is not in χ),
 /// vertical plane → ŵ, q̂, θ̂ (f2), speed kept → the speed error (21). They partition χ.
-pub const PLANES: [[bool; 5]; N_STRATEGIES] = [
-    [false, false, false, true, false],
-    [false, true, true, false, true],
-    [true, false, false, false, false],
-];
+pub const PLANES: [[bool; 5]; N_STRATEGIES] =
+    [[false, false, false, true, false], [false, true, true, false, true], [true, false, false, false, false]];
 
 /// The scale of each χ component, from the strategies' own design constants (the "error
 /// coordinates relative to each strategy's target" of the decomposition reading): speed error
@@ -722,7 +721,12 @@ mod tests {
         let p = SpeedParams::default();
         let a = strategy_matrices(&LinearPlant::default(), &p);
         let law = SwitchingLaw::new(a, [1.0 / 3.0; 3], 2.0).expect("default design is valid");
-        println!("A0 max Re λ {:.4}, subsystems {:?}, residual {:.2e}", law.a0_max_real_eigenvalue(), law.subsystem_max_real_eigenvalues(), law.lyapunov_residual());
+        println!(
+            "A0 max Re λ {:.4}, subsystems {:?}, residual {:.2e}",
+            law.a0_max_real_eigenvalue(),
+            law.subsystem_max_real_eigenvalues(),
+            law.lyapunov_residual()
+        );
         assert!(law.lyapunov_residual() < 1e-12);
         let r = law.a0().transpose() * law.p() + law.p() * law.a0() + Mat5::identity();
         assert!(r.norm() < 1e-10);

@@ -97,11 +97,8 @@ fn speed_kept_holds_at_bounds() {
 #[test]
 fn pid_baseline_holds_spd_cruise() {
     let mut c = SpeedController::new(SpeedParams::default(), StrategyKind::Pid).unwrap();
-    let (u, outs) = run(&mut c, 1.8, 120.0, 0.05, |t, u| SpeedInput {
-        u_mps: u,
-        r_radps: if t > 10.0 { 0.1 } else { 0.0 },
-        ..Default::default()
-    });
+    let (u, outs) =
+        run(&mut c, 1.8, 120.0, 0.05, |t, u| SpeedInput { u_mps: u, r_radps: if t > 10.0 { 0.1 } else { 0.0 }, ..Default::default() });
     assert!((u - 2.0).abs() < 0.005);
     assert!(outs.iter().all(|o| o.strategy == Strategy::PidCruise && o.u_com_mps == 2.0 && !o.switched));
     assert_eq!(c.switches(), 0);

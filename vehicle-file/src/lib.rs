@@ -48,10 +48,7 @@ pub enum VehicleFileError {
     #[error("key `{key}`: {reason}")]
     Inconsistent { key: String, reason: String },
     #[error("{path}: {source}")]
-    InFile {
-        path: String,
-        source: Box<VehicleFileError>,
-    },
+    InFile { path: String, source: Box<VehicleFileError> },
 }
 
 impl VehicleFileError {
@@ -264,21 +261,14 @@ impl VehicleFile {
     /// Reads and validates `path`. Errors carry the path ([`VehicleFileError::InFile`]) around the
     /// reason; [`VehicleFileError::key`] gives the key.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| VehicleFileError::Io {
-            path: path.display().to_string(),
-            reason: e.to_string(),
-        })?;
-        Self::from_toml_str(&text).map_err(|e| VehicleFileError::InFile {
-            path: path.display().to_string(),
-            source: Box::new(e),
-        })
+        let text =
+            std::fs::read_to_string(path).map_err(|e| VehicleFileError::Io { path: path.display().to_string(), reason: e.to_string() })?;
+        Self::from_toml_str(&text).map_err(|e| VehicleFileError::InFile { path: path.display().to_string(), source: Box::new(e) })
     }
 
     /// Parses and validates TOML text.
     pub fn from_toml_str(text: &str) -> Result<Self> {
-        let table: Table = text.parse::<Table>().map_err(|e| VehicleFileError::Syntax {
-            reason: e.to_string().trim_end().to_string(),
-        })?;
+        let table: Table = text.parse::<Table>().map_err(|e| VehicleFileError::Syntax { reason: e.to_string().trim_end().to_string() })?;
         let root = Section::new(&table, "");
         let name = root.string("name")?;
 
@@ -290,9 +280,7 @@ impl VehicleFile {
         env_s.finish()?;
 
         let geo_s = root.section("geometry")?;
-        let geometry = Geometry {
-            length_m: geo_s.num_pos("length_m", 200.0)?,
-        };
+        let geometry = Geometry { length_m: geo_s.num_pos("length_m", 200.0)? };
         geo_s.finish()?;
         let l = geometry.length_m;
 
@@ -335,11 +323,7 @@ impl VehicleFile {
         let paper = read_limits(&a_s.section("paper")?)?;
         let mss = read_limits(&a_s.section("mss")?)?;
         a_s.finish()?;
-        let actuators = Actuators {
-            time_constant_s,
-            paper,
-            mss,
-        };
+        let actuators = Actuators { time_constant_s, paper, mss };
 
         let h_s = root.section("hydro")?;
         let hydro = Hydro {
@@ -353,16 +337,7 @@ impl VehicleFile {
         h_s.finish()?;
         root.finish()?;
 
-        Ok(VehicleFile {
-            name,
-            environment,
-            geometry,
-            mass,
-            cross_flow,
-            propulsion,
-            actuators,
-            hydro,
-        })
+        Ok(VehicleFile { name, environment, geometry, mass, cross_flow, propulsion, actuators, hydro })
     }
 
     /// Mass m = W / g [kg].
@@ -379,10 +354,7 @@ fn read_coeffs<T>(h: &Section<'_>, axis: &str, read: fn(&Section<'_>) -> Result<
 }
 
 fn read_limits(s: &Section<'_>) -> Result<FinLimits> {
-    let deg = |k: &str| {
-        s.num(k, 0.0, 90.0, "a fin bound between 0 and 90 degrees")
-            .map(f64::to_radians)
-    };
+    let deg = |k: &str| s.num(k, 0.0, 90.0, "a fin bound between 0 and 90 degrees").map(f64::to_radians);
     let rudder_max_rad = deg("rudder_max_deg")?;
     let stern_plane_max_rad = deg("stern_plane_max_deg")?;
     let bow_plane_max_rad = deg("bow_plane_max_deg")?;
@@ -414,23 +386,15 @@ fn read_limits(s: &Section<'_>) -> Result<FinLimits> {
         (true, true) => {
             return Err(VehicleFileError::Inconsistent {
                 key: s.key("thrust_max_n"),
-                reason: "give either thrust_min_n/thrust_max_n or shaft_speed_min_rpm/shaft_speed_max_rpm, not both"
-                    .into(),
+                reason: "give either thrust_min_n/thrust_max_n or shaft_speed_min_rpm/shaft_speed_max_rpm, not both".into(),
             });
         }
         (false, false) => {
-            return Err(VehicleFileError::Missing {
-                key: s.key("thrust_max_n"),
-            });
+            return Err(VehicleFileError::Missing { key: s.key("thrust_max_n") });
         }
     };
     s.finish()?;
-    Ok(FinLimits {
-        rudder_max_rad,
-        stern_plane_max_rad,
-        bow_plane_max_rad,
-        shaft,
-    })
+    Ok(FinLimits { rudder_max_rad, stern_plane_max_rad, bow_plane_max_rad, shaft })
 }
 
 /// Sylvester's criterion on the 3×3 inertia tensor.
@@ -458,19 +422,11 @@ struct Section<'a> {
 
 impl<'a> Section<'a> {
     fn new(table: &'a Table, path: &str) -> Self {
-        Section {
-            table,
-            path: path.to_string(),
-            taken: RefCell::new(Vec::new()),
-        }
+        Section { table, path: path.to_string(), taken: RefCell::new(Vec::new()) }
     }
 
     fn key(&self, k: &str) -> String {
-        if self.path.is_empty() {
-            k.to_string()
-        } else {
-            format!("{}.{}", self.path, k)
-        }
+        if self.path.is_empty() { k.to_string() } else { format!("{}.{}", self.path, k) }
     }
 
     fn has(&self, k: &str) -> bool {
@@ -479,28 +435,20 @@ impl<'a> Section<'a> {
 
     fn get(&self, k: &str) -> Result<&'a Value> {
         self.taken.borrow_mut().push(k.to_string());
-        self.table
-            .get(k)
-            .ok_or_else(|| VehicleFileError::Missing { key: self.key(k) })
+        self.table.get(k).ok_or_else(|| VehicleFileError::Missing { key: self.key(k) })
     }
 
     fn section(&self, k: &str) -> Result<Section<'a>> {
         match self.get(k)? {
             Value::Table(t) => Ok(Section::new(t, &self.key(k))),
-            _ => Err(VehicleFileError::WrongType {
-                key: self.key(k),
-                expected: "a table",
-            }),
+            _ => Err(VehicleFileError::WrongType { key: self.key(k), expected: "a table" }),
         }
     }
 
     fn string(&self, k: &str) -> Result<String> {
         match self.get(k)? {
             Value::String(s) => Ok(s.clone()),
-            _ => Err(VehicleFileError::WrongType {
-                key: self.key(k),
-                expected: "a string",
-            }),
+            _ => Err(VehicleFileError::WrongType { key: self.key(k), expected: "a string" }),
         }
     }
 
@@ -509,10 +457,7 @@ impl<'a> Section<'a> {
             Value::Float(x) => *x,
             Value::Integer(i) => *i as f64,
             _ => {
-                return Err(VehicleFileError::WrongType {
-                    key,
-                    expected: "a number",
-                });
+                return Err(VehicleFileError::WrongType { key, expected: "a number" });
             }
         };
         if !x.is_finite() {
@@ -525,11 +470,7 @@ impl<'a> Section<'a> {
     fn num(&self, k: &str, lo: f64, hi: f64, reason: &str) -> Result<f64> {
         let x = self.value_f64(self.key(k), self.get(k)?)?;
         if x < lo || x > hi {
-            return Err(VehicleFileError::OutOfRange {
-                key: self.key(k),
-                value: x,
-                reason: reason.to_string(),
-            });
+            return Err(VehicleFileError::OutOfRange { key: self.key(k), value: x, reason: reason.to_string() });
         }
         Ok(x)
     }
@@ -538,11 +479,7 @@ impl<'a> Section<'a> {
     fn num_pos(&self, k: &str, hi: f64) -> Result<f64> {
         let x = self.value_f64(self.key(k), self.get(k)?)?;
         if !(x > 0.0 && x <= hi) {
-            return Err(VehicleFileError::OutOfRange {
-                key: self.key(k),
-                value: x,
-                reason: format!("must be positive and at most {hi}"),
-            });
+            return Err(VehicleFileError::OutOfRange { key: self.key(k), value: x, reason: format!("must be positive and at most {hi}") });
         }
         Ok(x)
     }
@@ -566,10 +503,7 @@ impl<'a> Section<'a> {
                 value: *i as f64,
                 reason: format!("an integer between {lo} and {hi}"),
             }),
-            _ => Err(VehicleFileError::WrongType {
-                key: self.key(k),
-                expected: "an integer",
-            }),
+            _ => Err(VehicleFileError::WrongType { key: self.key(k), expected: "an integer" }),
         }
     }
 
@@ -578,10 +512,7 @@ impl<'a> Section<'a> {
         let arr = match self.get(k)? {
             Value::Array(a) if a.len() == 3 => a,
             _ => {
-                return Err(VehicleFileError::WrongType {
-                    key: self.key(k),
-                    expected: "an array of 3 numbers",
-                });
+                return Err(VehicleFileError::WrongType { key: self.key(k), expected: "an array of 3 numbers" });
             }
         };
         let mut out = [0.0; 3];
@@ -655,20 +586,8 @@ mod tests {
         assert_eq!(v.hydro.m.ds, -4.1e-2);
         assert_eq!(v.hydro.x.udot, -7.6e-3);
         assert_eq!(v.cross_flow.strips, 11);
-        assert_eq!(
-            v.actuators.paper.shaft,
-            ShaftLimit::Thrust {
-                min_n: 0.0,
-                max_n: 2000.0
-            }
-        );
-        assert_eq!(
-            v.actuators.mss.shaft,
-            ShaftLimit::ShaftSpeed {
-                min_rpm: -1500.0,
-                max_rpm: 1500.0
-            }
-        );
+        assert_eq!(v.actuators.paper.shaft, ShaftLimit::Thrust { min_n: 0.0, max_n: 2000.0 });
+        assert_eq!(v.actuators.mss.shaft, ShaftLimit::ShaftSpeed { min_rpm: -1500.0, max_rpm: 1500.0 });
         assert!((v.actuators.paper.rudder_max_rad - 30f64.to_radians()).abs() < 1e-15);
         assert_eq!(v.actuators.paper.bow_plane_max_rad, 0.0);
         assert!((v.actuators.mss.stern_plane_max_rad - 20f64.to_radians()).abs() < 1e-15);
@@ -678,12 +597,7 @@ mod tests {
     fn missing_key_is_named() {
         let text = edit(&shipped_text(), "hydro.x", "udot", "");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert_eq!(
-            e,
-            VehicleFileError::Missing {
-                key: "hydro.x.udot".into()
-            }
-        );
+        assert_eq!(e, VehicleFileError::Missing { key: "hydro.x.udot".into() });
         assert!(e.to_string().contains("hydro.x.udot"), "{e}");
 
         let text = edit(&shipped_text(), "geometry", "length_m", "");
@@ -695,17 +609,11 @@ mod tests {
     fn nan_and_inf_are_rejected_naming_the_key() {
         let text = edit(&shipped_text(), "hydro.m", "uw ", "uw = nan");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert!(
-            matches!(&e, VehicleFileError::NonFinite { key, value } if key == "hydro.m.uw" && value.is_nan()),
-            "{e}"
-        );
+        assert!(matches!(&e, VehicleFileError::NonFinite { key, value } if key == "hydro.m.uw" && value.is_nan()), "{e}");
 
         let text = edit(&shipped_text(), "mass", "weight_n", "weight_n = inf");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert!(
-            matches!(&e, VehicleFileError::NonFinite { key, .. } if key == "mass.weight_n"),
-            "{e}"
-        );
+        assert!(matches!(&e, VehicleFileError::NonFinite { key, .. } if key == "mass.weight_n"), "{e}");
         assert!(e.to_string().contains("not finite"));
     }
 
@@ -715,28 +623,15 @@ mod tests {
             ("geometry", "length_m", "length_m = -5.3", "geometry.length_m"),
             ("environment", "rho_kg_m3", "rho_kg_m3 = 1.025", "environment.rho_kg_m3"),
             ("hydro.z", "w ", "w = -300.0", "hydro.z.w"),
-            (
-                "actuators.paper",
-                "rudder_max_deg",
-                "rudder_max_deg = 120",
-                "actuators.paper.rudder_max_deg",
-            ),
-            (
-                "actuators",
-                "time_constant_s",
-                "time_constant_s = 0",
-                "actuators.time_constant_s",
-            ),
+            ("actuators.paper", "rudder_max_deg", "rudder_max_deg = 120", "actuators.paper.rudder_max_deg"),
+            ("actuators", "time_constant_s", "time_constant_s = 0", "actuators.time_constant_s"),
             ("cross_flow", "strips", "strips = 1", "cross_flow.strips"),
             ("mass", "r_g_m", "r_g_m = [0.0, 0.0, 61.0]", "mass.r_g_m[2]"),
         ];
         for (table, prefix, line, key) in cases {
             let text = edit(&shipped_text(), table, prefix, line);
             let e = VehicleFile::from_toml_str(&text).unwrap_err();
-            assert!(
-                matches!(&e, VehicleFileError::OutOfRange { key: k, .. } if k == key),
-                "{line}: {e}"
-            );
+            assert!(matches!(&e, VehicleFileError::OutOfRange { key: k, .. } if k == key), "{line}: {e}");
             assert!(e.to_string().contains("out of range"), "{e}");
         }
     }
@@ -745,35 +640,19 @@ mod tests {
     fn unknown_wrong_type_and_inconsistent_keys() {
         let text = edit(&shipped_text(), "hydro.x", "udot", "udot = -7.6e-3\nXudot = -7.6e-3");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert_eq!(
-            e,
-            VehicleFileError::UnknownKey {
-                key: "hydro.x.Xudot".into()
-            }
-        );
+        assert_eq!(e, VehicleFileError::UnknownKey { key: "hydro.x.Xudot".into() });
 
         let text = edit(&shipped_text(), "hydro.n", "dr ", "dr = \"-1.3e-2\"");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert!(
-            matches!(&e, VehicleFileError::WrongType { key, .. } if key == "hydro.n.dr"),
-            "{e}"
-        );
+        assert!(matches!(&e, VehicleFileError::WrongType { key, .. } if key == "hydro.n.dr"), "{e}");
 
-        let text = edit(
-            &shipped_text(),
-            "actuators.paper",
-            "thrust_max_n",
-            "thrust_max_n = -1.0",
-        );
+        let text = edit(&shipped_text(), "actuators.paper", "thrust_max_n", "thrust_max_n = -1.0");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
         assert_eq!(e.key(), Some("actuators.paper.thrust_max_n"));
 
         let text = edit(&shipped_text(), "mass", "ixy_kg_m2", "ixy_kg_m2 = 1e6");
         let e = VehicleFile::from_toml_str(&text).unwrap_err();
-        assert!(
-            matches!(&e, VehicleFileError::Inconsistent { key, .. } if key == "mass"),
-            "{e}"
-        );
+        assert!(matches!(&e, VehicleFileError::Inconsistent { key, .. } if key == "mass"), "{e}");
 
         let e = VehicleFile::from_toml_str("name = [").unwrap_err();
         assert!(matches!(e, VehicleFileError::Syntax { .. }));

@@ -125,11 +125,12 @@ mod tests {
 
     /// Feeds a condition as a function of time at 50 Hz and collects the reports with their times.
     fn run(a: &mut Announcer, until_s: u64, f: impl Fn(u64) -> bool) -> Vec<(u64, Report)> {
-        (0..until_s * 50).filter_map(|k| {
-            let t = k * 20_000;
-            a.update(t, f(t)).map(|r| (t, r))
-        })
-        .collect()
+        (0..until_s * 50)
+            .filter_map(|k| {
+                let t = k * 20_000;
+                a.update(t, f(t)).map(|r| (t, r))
+            })
+            .collect()
     }
 
     #[test]

@@ -49,7 +49,14 @@ pub fn los(a: &Ned, b: &Ned, north_m: f64, east_m: f64, lookahead_m: f64) -> Leg
     let to_end = (b.north_m - north_m).hypot(b.east_m - east_m);
     if leg < 1.0 {
         let h = (b.east_m - east_m).atan2(b.north_m - north_m);
-        return LegGeometry { path_rad: h, cross_track_m: 0.0, along_track_m: 0.0, leg_length_m: leg, dist_to_end_m: to_end, heading_cmd_rad: wrap_pi(h) };
+        return LegGeometry {
+            path_rad: h,
+            cross_track_m: 0.0,
+            along_track_m: 0.0,
+            leg_length_m: leg,
+            dist_to_end_m: to_end,
+            heading_cmd_rad: wrap_pi(h),
+        };
     }
     let alpha = de.atan2(dn);
     let (s, c) = alpha.sin_cos();
@@ -57,7 +64,14 @@ pub fn los(a: &Ned, b: &Ned, north_m: f64, east_m: f64, lookahead_m: f64) -> Leg
     let along = pn * c + pe * s;
     let cross = -pn * s + pe * c;
     let cmd = alpha + (-cross / lookahead_m.max(1e-3)).atan();
-    LegGeometry { path_rad: alpha, cross_track_m: cross, along_track_m: along, leg_length_m: leg, dist_to_end_m: to_end, heading_cmd_rad: wrap_pi(cmd) }
+    LegGeometry {
+        path_rad: alpha,
+        cross_track_m: cross,
+        along_track_m: along,
+        leg_length_m: leg,
+        dist_to_end_m: to_end,
+        heading_cmd_rad: wrap_pi(cmd),
+    }
 }
 
 #[cfg(test)]

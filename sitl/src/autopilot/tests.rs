@@ -37,7 +37,19 @@ fn wp(seq: u16, n: f64, e: f64, depth: f64) -> MissionItem {
 }
 
 fn speed(seq: u16, mps: f32) -> MissionItem {
-    MissionItem { seq, frame: FRAME_MISSION, command: CMD_DO_CHANGE_SPEED, param1: 1.0, param2: mps, param3: -1.0, param4: 0.0, x: 0, y: 0, z: f32::NAN, ..wp(seq, 0.0, 0.0, 0.0) }
+    MissionItem {
+        seq,
+        frame: FRAME_MISSION,
+        command: CMD_DO_CHANGE_SPEED,
+        param1: 1.0,
+        param2: mps,
+        param3: -1.0,
+        param4: 0.0,
+        x: 0,
+        y: 0,
+        z: f32::NAN,
+        ..wp(seq, 0.0, 0.0, 0.0)
+    }
 }
 
 /// At (n, e, depth) heading `yaw`, moving at 2 m/s along the heading.

@@ -116,10 +116,8 @@ pub struct PlantState {
 
 impl PlantState {
     /// Names of the 17 states in `xdot` column order.
-    pub const NAMES: [&'static str; 17] = [
-        "u", "v", "w", "p", "q", "r", "x", "y", "z", "phi", "theta", "psi", "delta_r", "delta_s", "delta_bp",
-        "delta_bs", "n_rpm",
-    ];
+    pub const NAMES: [&'static str; 17] =
+        ["u", "v", "w", "p", "q", "r", "x", "y", "z", "phi", "theta", "psi", "delta_r", "delta_s", "delta_bp", "delta_bs", "n_rpm"];
 
     /// The state as an array in [`PlantState::NAMES`] order.
     #[inline]
@@ -432,14 +430,7 @@ impl Plant {
         let d = Dimensional::new(vehicle);
         let mass_kg = vehicle.mass_kg();
         let mp = &vehicle.mass;
-        let inertia = [
-            mp.ix_kg_m2,
-            mp.iy_kg_m2,
-            mp.iz_kg_m2,
-            mp.ixy_kg_m2,
-            mp.iyz_kg_m2,
-            mp.ixz_kg_m2,
-        ];
+        let inertia = [mp.ix_kg_m2, mp.iy_kg_m2, mp.iz_kg_m2, mp.ixy_kg_m2, mp.iyz_kg_m2, mp.ixz_kg_m2];
         let m_mat = mass_matrix(mass_kg, mp.r_g_m, &mp.inertia_tensor_kg_m2(), &d);
         let m_inv = invert6(&m_mat).ok_or(PlantError::SingularMassMatrix)?;
 
@@ -453,9 +444,7 @@ impl Plant {
         let ct_k = pr.ct_gain * l * l / 2.0;
         let ct1_den = (ct_k + 1.0).sqrt() - 1.0;
         if !(ct1_den > 0.0) {
-            return Err(PlantError::Vehicle(
-                "propulsion.ct_gain must be positive for the wash correction".into(),
-            ));
+            return Err(PlantError::Vehicle("propulsion.ct_gain must be positive for the wash correction".into()));
         }
 
         let mut plant = Plant {
@@ -497,9 +486,7 @@ impl Plant {
             ShaftLimit::ShaftSpeed { min_rpm, max_rpm } => (min_rpm, max_rpm),
         };
         if !(n_min_rpm.is_finite() && n_max_rpm.is_finite() && n_min_rpm <= n_max_rpm) {
-            return Err(PlantError::Limits(format!(
-                "shaft speed bounds {n_min_rpm}..{n_max_rpm} rpm"
-            )));
+            return Err(PlantError::Limits(format!("shaft speed bounds {n_min_rpm}..{n_max_rpm} rpm")));
         }
         plant.limits = ActuatorLimits {
             set,
@@ -599,11 +586,7 @@ impl Plant {
 
     /// The straight-and-level trim state at `n_rpm`: u = 0.012·n, everything else zero but n.
     pub fn trim_state(&self, n_rpm: f64) -> PlantState {
-        PlantState {
-            u: self.trim_speed_mps(n_rpm),
-            n_rpm,
-            ..PlantState::default()
-        }
+        PlantState { u: self.trim_speed_mps(n_rpm), n_rpm, ..PlantState::default() }
     }
 
     /// The propeller force X_prop [N] acting at `s` (for propulsive energy ∫ X_prop·u dt): the thrust
@@ -731,11 +714,7 @@ impl Plant {
         let (sth, cth) = trig::sin_cos(theta);
         let (spsi, cpsi) = trig::sin_cos(psi);
         // cos(β − ψ), sin(β − ψ) from the sin/cos of ψ and of β (computed once per step).
-        let (uc, vc, wc) = (
-            current.vn * cpsi + current.ve * spsi,
-            current.ve * cpsi - current.vn * spsi,
-            current.wc,
-        );
+        let (uc, vc, wc) = (current.vn * cpsi + current.ve * spsi, current.ve * cpsi - current.vn * spsi, current.wc);
         let (ur, vr, wr) = (u - uc, v - vc, w - wc);
 
         let d = &self.d;
@@ -801,14 +780,7 @@ impl Plant {
 
         // --- Heave (Newton–Euler sign of the rigid-body group; see module doc on MSS 2024).
         let c = &d.z;
-        let fz = c.w * ur * wr
-            + c.vv * vr * vr
-            + c.q * ur * q
-            + c.vp * vr * p
-            + c.vr * vr * r
-            + c.pp * pp
-            + c.pr * p * r
-            + c.rr * rr
+        let fz = c.w * ur * wr + c.vv * vr * vr + c.q * ur * q + c.vp * vr * p + c.vr * vr * r + c.pp * pp + c.pr * p * r + c.rr * rr
             - m * (vr * p - ur * q + xg * p * r + yg * q * r - zg * (pp + qq))
             + ur * ur * (c.ds * ds + c.db2 * db)
             + eps * (c.qn * ur * q + c.wn * ur * wr + c.dsn * ur * ur * ds)
@@ -881,12 +853,7 @@ impl Plant {
         let mi = &self.m_inv;
         let mut nudot = [0.0; 6];
         for (i, row) in mi.iter().enumerate() {
-            nudot[i] = row[0] * tau[0]
-                + row[1] * tau[1]
-                + row[2] * tau[2]
-                + row[3] * tau[3]
-                + row[4] * tau[4]
-                + row[5] * tau[5];
+            nudot[i] = row[0] * tau[0] + row[1] * tau[1] + row[2] * tau[2] + row[3] * tau[3] + row[4] * tau[4] + row[5] * tau[5];
         }
         // Current rotation: ν̇ = ν̇_c + ν̇_r, ν̇_c = [r v_c, −r u_c, 0, …].
         nudot[0] += r * vc;
@@ -903,8 +870,8 @@ impl Plant {
         let psidot = (sphi * q + cphi * r) * inv_cth;
 
         [
-            nudot[0], nudot[1], nudot[2], nudot[3], nudot[4], nudot[5], xdot, ydot, zdot, phidot, thetadot, psidot,
-            act[0], act[1], act[2], act[3], act[4],
+            nudot[0], nudot[1], nudot[2], nudot[3], nudot[4], nudot[5], xdot, ydot, zdot, phidot, thetadot, psidot, act[0], act[1], act[2],
+            act[3], act[4],
         ]
     }
 }
@@ -921,29 +888,17 @@ impl CurrentDir {
     #[inline]
     fn new(c: &Current) -> Self {
         if c.speed_mps == 0.0 {
-            return CurrentDir {
-                vn: 0.0,
-                ve: 0.0,
-                wc: c.vertical_mps,
-            };
+            return CurrentDir { vn: 0.0, ve: 0.0, wc: c.vertical_mps };
         }
         let (sb, cb) = c.direction_rad.sin_cos();
-        CurrentDir {
-            vn: c.speed_mps * cb,
-            ve: c.speed_mps * sb,
-            wc: c.vertical_mps,
-        }
+        CurrentDir { vn: c.speed_mps * cb, ve: c.speed_mps * sb, wc: c.vertical_mps }
     }
 }
 
 /// Saturation; NaN maps to 0 clamped into [lo, hi] (neutral). Requires lo <= hi.
 #[inline]
 fn sat(x: f64, lo: f64, hi: f64) -> f64 {
-    if x.is_nan() {
-        0.0f64.max(lo).min(hi)
-    } else {
-        x.max(lo).min(hi)
-    }
+    if x.is_nan() { 0.0f64.max(lo).min(hi) } else { x.max(lo).min(hi) }
 }
 
 /// Sign with sgn(0) = 0 (MATLAB's `sign`; Rust's `signum` gives ±1 at ±0).

@@ -16,20 +16,10 @@ fn mss() -> Plant {
     Plant::with_mss_limits(&vehicle()).unwrap()
 }
 
-const NO_CURRENT: Current = Current {
-    speed_mps: 0.0,
-    direction_rad: 0.0,
-    vertical_mps: 0.0,
-};
+const NO_CURRENT: Current = Current { speed_mps: 0.0, direction_rad: 0.0, vertical_mps: 0.0 };
 
 fn hold(s: &PlantState) -> ActuatorCmd {
-    ActuatorCmd {
-        delta_r_rad: s.delta_r,
-        delta_s_rad: s.delta_s,
-        delta_bp_rad: s.delta_bp,
-        delta_bs_rad: s.delta_bs,
-        n_rpm: s.n_rpm,
-    }
+    ActuatorCmd { delta_r_rad: s.delta_r, delta_s_rad: s.delta_s, delta_bp_rad: s.delta_bp, delta_bs_rad: s.delta_bs, n_rpm: s.n_rpm }
 }
 
 fn run(plant: &Plant, s: &mut PlantState, cmd: &ActuatorCmd, cur: &Current, dt: f64, t_end: f64) {
@@ -60,20 +50,13 @@ fn straight_and_level_trim_is_exact() {
     // The published figures: 1500 rpm -> 1.885 m/s, 197 N.
     let p = mss();
     assert!((p.trim_speed_mps(1500.0) - 1.885).abs() < 5e-4);
-    assert!(
-        (p.rpm_to_thrust(1500.0) - 197.0).abs() < 0.5,
-        "{}",
-        p.rpm_to_thrust(1500.0)
-    );
+    assert!((p.rpm_to_thrust(1500.0) - 197.0).abs() < 0.5, "{}", p.rpm_to_thrust(1500.0));
     // And it stays trimmed under RK4 for a minute (drift below 1e-12 m/s).
     let mut s = p.trim_state(1500.0);
     let u0 = s.u;
     let c = hold(&s);
     run(&p, &mut s, &c, &NO_CURRENT, 0.01, 60.0);
-    assert!(
-        (s.u - u0).abs() < 1e-12 && s.w.abs() < 1e-12 && s.q.abs() < 1e-12,
-        "{s:?}"
-    );
+    assert!((s.u - u0).abs() < 1e-12 && s.w.abs() < 1e-12 && s.q.abs() < 1e-12, "{s:?}");
 }
 
 #[test]
@@ -128,11 +111,7 @@ fn actuators_saturate_at_the_limits() {
             assert!((s.delta_s - sign * fin).abs() < 1e-9);
             assert!((s.delta_bp - sign * bow).abs() < 1e-9 && (s.delta_bs + sign * bow).abs() < 1e-9);
             let n_target = if sign > 0.0 { n_hi } else { n_lo };
-            assert!(
-                (s.n_rpm - n_target).abs() < 1e-6 * n_hi,
-                "n = {} vs {n_target}",
-                s.n_rpm
-            );
+            assert!((s.n_rpm - n_target).abs() < 1e-6 * n_hi, "n = {} vs {n_target}", s.n_rpm);
             // A state outside the limits acts as the limit.
             let mut wild = s;
             wild.delta_r = sign * 2.0;
@@ -144,23 +123,12 @@ fn actuators_saturate_at_the_limits() {
     // First-order lag, T = 0.1 s: after one time constant 63.2 % of a small step.
     let p = paper();
     let mut s = p.trim_state(1000.0);
-    let cmd = ActuatorCmd {
-        delta_r_rad: 0.1,
-        ..hold(&s)
-    };
+    let cmd = ActuatorCmd { delta_r_rad: 0.1, ..hold(&s) };
     run(&p, &mut s, &cmd, &NO_CURRENT, 0.001, 0.1);
-    assert!(
-        (s.delta_r / 0.1 - (1.0 - (-1.0f64).exp())).abs() < 1e-9,
-        "{}",
-        s.delta_r
-    );
+    assert!((s.delta_r / 0.1 - (1.0 - (-1.0f64).exp())).abs() < 1e-9, "{}", s.delta_r);
     // A NaN command is neutral, never NaN in the state.
     let mut s = p.trim_state(1000.0);
-    let cmd = ActuatorCmd {
-        delta_r_rad: f64::NAN,
-        n_rpm: f64::NAN,
-        ..hold(&s)
-    };
+    let cmd = ActuatorCmd { delta_r_rad: f64::NAN, n_rpm: f64::NAN, ..hold(&s) };
     p.step_rk4(&mut s, &cmd, &NO_CURRENT, 0.01);
     assert!(s.to_array().iter().all(|x| x.is_finite()));
 }
@@ -169,17 +137,7 @@ fn actuators_saturate_at_the_limits() {
 #[test]
 fn energy_decays_with_zero_thrust() {
     let p = paper();
-    let mut s = PlantState {
-        u: 2.0,
-        v: 0.2,
-        w: 0.1,
-        p: 0.1,
-        q: 0.05,
-        r: 0.1,
-        phi: 0.2,
-        theta: 0.1,
-        ..Default::default()
-    };
+    let mut s = PlantState { u: 2.0, v: 0.2, w: 0.1, p: 0.1, q: 0.05, r: 0.1, phi: 0.2, theta: 0.1, ..Default::default() };
     let cmd = ActuatorCmd::default();
     let energy = |s: &PlantState| p.kinetic_energy_j(s) + p.restoring_energy_j(s);
     let e0 = energy(&s);
@@ -214,17 +172,8 @@ fn rk4_is_fourth_order() {
         n_rpm: 1200.0,
         ..Default::default()
     };
-    let cmd = ActuatorCmd {
-        delta_r_rad: 0.15,
-        delta_s_rad: 0.05,
-        n_rpm: 1500.0,
-        ..Default::default()
-    };
-    let cur = Current {
-        speed_mps: 0.25,
-        direction_rad: 0.3,
-        vertical_mps: 0.0,
-    };
+    let cmd = ActuatorCmd { delta_r_rad: 0.15, delta_s_rad: 0.05, n_rpm: 1500.0, ..Default::default() };
+    let cur = Current { speed_mps: 0.25, direction_rad: 0.3, vertical_mps: 0.0 };
     let t_end = 4.0;
     let integrate = |dt: f64| {
         let mut s = s0;
@@ -244,10 +193,7 @@ fn rk4_is_fourth_order() {
     let (e1, e2, e3) = (err(0.04), err(0.02), err(0.01));
     let (r1, r2) = (e1 / e2, e2 / e3);
     eprintln!("RK4 errors {e1:.3e} {e2:.3e} {e3:.3e}, ratios {r1:.2} {r2:.2}");
-    assert!(
-        (12.0..20.0).contains(&r1) && (12.0..20.0).contains(&r2),
-        "ratios {r1} {r2}"
-    );
+    assert!((12.0..20.0).contains(&r1) && (12.0..20.0).contains(&r2), "ratios {r1} {r2}");
 }
 
 #[test]
@@ -273,11 +219,7 @@ fn thrust_map_is_the_propeller_law_and_invertible() {
     // Without current the propeller force is independent of speed, down to rest (the u -> 0 guard).
     let n = p.thrust_to_rpm(300.0);
     for u in [-0.05, 0.0, 0.01, 0.099, 0.1, 0.5, 2.3, 5.0] {
-        let s = PlantState {
-            u,
-            n_rpm: n,
-            ..Default::default()
-        };
+        let s = PlantState { u, n_rpm: n, ..Default::default() };
         let f = p.propeller_force_n(&s, &NO_CURRENT);
         assert!((f - 300.0).abs() < 1e-9, "u = {u}: {f}");
     }
@@ -288,51 +230,24 @@ fn starts_from_rest_and_reaches_the_trim_speed() {
     let p = paper();
     let n = p.thrust_to_rpm(250.0);
     let mut s = PlantState::default();
-    let cmd = ActuatorCmd {
-        n_rpm: n,
-        ..Default::default()
-    };
-    let d = p.derivatives(
-        &PlantState {
-            n_rpm: n,
-            ..Default::default()
-        },
-        &cmd,
-        &NO_CURRENT,
-    );
+    let cmd = ActuatorCmd { n_rpm: n, ..Default::default() };
+    let d = p.derivatives(&PlantState { n_rpm: n, ..Default::default() }, &cmd, &NO_CURRENT);
     assert!(d.u > 0.0);
     run(&p, &mut s, &cmd, &NO_CURRENT, 0.01, 300.0);
-    assert!(
-        (s.u - p.trim_speed_mps(n)).abs() < 1e-3,
-        "u = {} vs {}",
-        s.u,
-        p.trim_speed_mps(n)
-    );
+    assert!((s.u - p.trim_speed_mps(n)).abs() < 1e-3, "u = {} vs {}", s.u, p.trim_speed_mps(n));
     // Accelerating with the centre of gravity below the origin pitches the nose up a little (surge-pitch
     // coupling m z_G in M_RB); once at speed the vehicle is level again.
-    eprintln!(
-        "from rest: u = {}, w = {}, q = {}, theta = {}, z = {}",
-        s.u, s.w, s.q, s.theta, s.z
-    );
+    eprintln!("from rest: u = {}, w = {}, q = {}, theta = {}, z = {}", s.u, s.w, s.q, s.theta, s.z);
     assert!(s.w.abs() < 1e-4 && s.q.abs() < 1e-5 && s.theta.abs() < 1e-3 && s.z.abs() < 2.0);
 }
 
 #[test]
 fn drifting_with_the_current_is_an_equilibrium() {
     let p = paper();
-    let cur = Current {
-        speed_mps: 0.25,
-        direction_rad: 0.4,
-        vertical_mps: 0.0,
-    };
+    let cur = Current { speed_mps: 0.25, direction_rad: 0.4, vertical_mps: 0.0 };
     let psi = 1.1;
     let (uc, vc, _) = cur.body_components(psi);
-    let s = PlantState {
-        u: uc,
-        v: vc,
-        psi,
-        ..Default::default()
-    };
+    let s = PlantState { u: uc, v: vc, psi, ..Default::default() };
     let d = p.derivatives(&s, &ActuatorCmd::default(), &cur);
     for a in [d.u, d.v, d.w, d.p, d.q, d.r] {
         assert!(a.abs() < 1e-15, "{d:?}");
@@ -350,10 +265,7 @@ fn mass_matrix_is_inverted_once_and_correctly() {
             let e: f64 = (0..6).map(|k| m[i][k] * mi[k][j]).sum();
             let want = if i == j { 1.0 } else { 0.0 };
             assert!((e - want).abs() < 1e-12, "({i},{j}) {e}");
-            assert!(
-                (m[i][j] - m[j][i]).abs() < 1e-9 * m[i][i].max(m[j][j]),
-                "M not symmetric at ({i},{j})"
-            );
+            assert!((m[i][j] - m[j][i]).abs() < 1e-9 * m[i][i].max(m[j][j]), "M not symmetric at ({i},{j})");
         }
     }
     assert!((m[0][0] - (p.mass_kg() + 0.5 * 1025.0 * 5.3f64.powi(3) * 7.6e-3)).abs() < 1e-9);
@@ -378,8 +290,5 @@ fn heave_and_pitch_rigid_body_signs_follow_newton_euler() {
     let r3 = 0.5 * v.environment.rho_kg_m3 * l.powi(3);
     // Linear in q: Z = (Z'q ½ρL³ + m) u q minus the cross-flow drag of the rotating strips (O(q²)).
     let expected = (r3 * v.hydro.z.q + p.mass_kg()) * base.u * dq;
-    assert!(
-        (tau_z - expected).abs() < 1e-3 * expected.abs(),
-        "{tau_z} vs {expected}"
-    );
+    assert!((tau_z - expected).abs() < 1e-3 * expected.abs(), "{tau_z} vs {expected}");
 }

@@ -70,10 +70,7 @@ mod tests {
                 worst = worst.max((s - s0).abs().max((c - c0).abs()) / f64::EPSILON);
                 if s0.abs() > 1e-300 {
                     // relative for tiny sin
-                    assert!(
-                        ((s - s0) / s0).abs() < 4.0 * f64::EPSILON || (s - s0).abs() < 2.0 * f64::EPSILON,
-                        "sin({x}) = {s} vs {s0}"
-                    );
+                    assert!(((s - s0) / s0).abs() < 4.0 * f64::EPSILON || (s - s0).abs() < 2.0 * f64::EPSILON, "sin({x}) = {s} vs {s0}");
                 }
             }
         }
@@ -81,10 +78,7 @@ mod tests {
         for x in [0.0, -0.0, 1e-300, 1e5, -3e7, f64::NAN, f64::INFINITY] {
             let (s, c) = sin_cos(x);
             let (s0, c0) = x.sin_cos();
-            assert!(
-                (s == s0 || (s.is_nan() && s0.is_nan())) && (c == c0 || (c.is_nan() && c0.is_nan())),
-                "{x}"
-            );
+            assert!((s == s0 || (s.is_nan() && s0.is_nan())) && (c == c0 || (c.is_nan() && c0.is_nan())), "{x}");
         }
     }
 }

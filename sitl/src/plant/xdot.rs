@@ -111,12 +111,7 @@ pub enum XdotError {
     #[error("line {line}: expected 25 columns, found {found}")]
     ColumnCount { line: usize, found: usize },
     #[error("line {line}, column {column} ({name}): {reason}")]
-    BadField {
-        line: usize,
-        column: usize,
-        name: &'static str,
-        reason: String,
-    },
+    BadField { line: usize, column: usize, name: &'static str, reason: String },
     #[error("{count} bad row(s); first: {first}")]
     BadRows { count: usize, first: Box<XdotError> },
 }
@@ -125,11 +120,7 @@ pub enum XdotError {
 /// `output` (module doc for the format and the error policy).
 pub fn run_xdot(args: &XdotArgs, input: impl BufRead, mut output: impl Write) -> Result<(), XdotError> {
     let vehicle = VehicleFile::load(&args.vehicle)?;
-    let set = if args.mss_limits {
-        LimitSet::Mss
-    } else {
-        LimitSet::Paper
-    };
+    let set = if args.mss_limits { LimitSet::Mss } else { LimitSet::Paper };
     let plant = Plant::with_limits(&vehicle, set)?;
     let mut first_data = true;
     let mut bad: Option<(usize, XdotError)> = None;
@@ -145,10 +136,7 @@ pub fn run_xdot(args: &XdotArgs, input: impl BufRead, mut output: impl Write) ->
             first_data = false;
             if looks_like_header(&fields) {
                 if fields.len() != 25 {
-                    return Err(XdotError::ColumnCount {
-                        line: lineno,
-                        found: fields.len(),
-                    });
+                    return Err(XdotError::ColumnCount { line: lineno, found: fields.len() });
                 }
                 let names: Vec<String> = PlantState::NAMES.iter().map(|n| format!("{n}_dot")).collect();
                 writeln!(output, "{}", names.join(","))?;
@@ -177,19 +165,12 @@ pub fn run_xdot(args: &XdotArgs, input: impl BufRead, mut output: impl Write) ->
     output.flush()?;
     match bad {
         None => Ok(()),
-        Some((count, first)) => Err(XdotError::BadRows {
-            count,
-            first: Box::new(first),
-        }),
+        Some((count, first)) => Err(XdotError::BadRows { count, first: Box::new(first) }),
     }
 }
 
 fn split_fields(line: &str) -> Vec<&str> {
-    if line.contains(',') {
-        line.split(',').map(str::trim).collect()
-    } else {
-        line.split_whitespace().collect()
-    }
+    if line.contains(',') { line.split(',').map(str::trim).collect() } else { line.split_whitespace().collect() }
 }
 
 fn looks_like_header(fields: &[&str]) -> bool {
@@ -202,19 +183,11 @@ fn looks_like_header(fields: &[&str]) -> bool {
 
 fn parse_row(fields: &[&str], line: usize) -> Result<[f64; 25], XdotError> {
     if fields.len() != 25 {
-        return Err(XdotError::ColumnCount {
-            line,
-            found: fields.len(),
-        });
+        return Err(XdotError::ColumnCount { line, found: fields.len() });
     }
     let mut row = [0.0; 25];
     for (i, f) in fields.iter().enumerate() {
-        let bad = |reason: String| XdotError::BadField {
-            line,
-            column: i + 1,
-            name: XDOT_INPUT_COLUMNS[i],
-            reason,
-        };
+        let bad = |reason: String| XdotError::BadField { line, column: i + 1, name: XDOT_INPUT_COLUMNS[i], reason };
         let x: f64 = f.parse().map_err(|_| bad(format!("`{f}` is not a number")))?;
         if !x.is_finite() {
             return Err(bad(format!("`{f}` is not finite")));
@@ -227,18 +200,8 @@ fn parse_row(fields: &[&str], line: usize) -> Result<[f64; 25], XdotError> {
 fn row_to_inputs(row: &[f64; 25]) -> (PlantState, ActuatorCmd, Current) {
     let mut st = [0.0; 17];
     st.copy_from_slice(&row[..17]);
-    let cmd = ActuatorCmd {
-        delta_r_rad: row[17],
-        delta_s_rad: row[18],
-        delta_bp_rad: row[19],
-        delta_bs_rad: row[20],
-        n_rpm: row[21],
-    };
-    let cur = Current {
-        speed_mps: row[22],
-        direction_rad: row[23],
-        vertical_mps: row[24],
-    };
+    let cmd = ActuatorCmd { delta_r_rad: row[17], delta_s_rad: row[18], delta_bp_rad: row[19], delta_bs_rad: row[20], n_rpm: row[21] };
+    let cur = Current { speed_mps: row[22], direction_rad: row[23], vertical_mps: row[24] };
     (PlantState::from_array(&st), cmd, cur)
 }
 
@@ -281,10 +244,7 @@ mod tests {
     #[test]
     fn trim_row_gives_zero_derivatives_and_header_is_echoed() {
         let header = XDOT_INPUT_COLUMNS.join(",");
-        let (r, out) = run(
-            &args(true, false),
-            &format!("{header}\n{TRIM_1500}\n\n# comment\n{TRIM_1500}\n"),
-        );
+        let (r, out) = run(&args(true, false), &format!("{header}\n{TRIM_1500}\n\n# comment\n{TRIM_1500}\n"));
         r.unwrap();
         let lines: Vec<&str> = out.lines().collect();
         assert_eq!(lines.len(), 3, "{out}");
@@ -328,10 +288,7 @@ mod tests {
     fn keep_going_writes_nan_rows_and_reports_at_the_end() {
         let nan = TRIM_1500.replacen("0,0,0,0,0,0,0", "0,0,nan,0,0,0,0", 1);
         let short = "1,2,3";
-        let (r, out) = run(
-            &args(false, true),
-            &format!("{TRIM_1500}\n{nan}\n{short}\n{TRIM_1500}\n"),
-        );
+        let (r, out) = run(&args(false, true), &format!("{TRIM_1500}\n{nan}\n{short}\n{TRIM_1500}\n"));
         match r.unwrap_err() {
             XdotError::BadRows { count, first } => {
                 assert_eq!(count, 2);
@@ -358,16 +315,7 @@ mod tests {
     fn help_documents_the_columns() {
         let mut cmd = XdotArgs::augment_args(Command::new("xdot"));
         let help = cmd.render_long_help().to_string();
-        for name in [
-            "delta_bp_cmd",
-            "n_cmd_rpm",
-            "Vc_mps",
-            "betaVc_rad",
-            "wc_mps",
-            "theta",
-            "--mss-limits",
-            "--vehicle",
-        ] {
+        for name in ["delta_bp_cmd", "n_cmd_rpm", "Vc_mps", "betaVc_rad", "wc_mps", "theta", "--mss-limits", "--vehicle"] {
             assert!(help.contains(name), "{name} missing from --help:\n{help}");
         }
     }

@@ -41,7 +41,15 @@ impl Cmd {
             }
             COMMAND_INT_DATA::ID => {
                 let p = frame.payload_padded(35);
-                let ps = [f32_at(&p, 0), f32_at(&p, 4), f32_at(&p, 8), f32_at(&p, 12), i32_at(&p, 16) as f32, i32_at(&p, 20) as f32, f32_at(&p, 24)];
+                let ps = [
+                    f32_at(&p, 0),
+                    f32_at(&p, 4),
+                    f32_at(&p, 8),
+                    f32_at(&p, 12),
+                    i32_at(&p, 16) as f32,
+                    i32_at(&p, 20) as f32,
+                    f32_at(&p, 24),
+                ];
                 Some(Cmd { command: u16_at(&p, 28), p: ps, is_int: true })
             }
             _ => None,
@@ -289,7 +297,13 @@ mod tests {
 
     #[test]
     fn read_from_the_raw_payload_even_for_unknown_ids() {
-        let m = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA { param1: 1.0, param7: 7.5, target_system: 1, target_component: 1, ..Default::default() });
+        let m = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: 1.0,
+            param7: 7.5,
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        });
         let f = frame_of(&m, |p| p[28..30].copy_from_slice(&31_000u16.to_le_bytes()), 33);
         assert_eq!(Cmd::read(&f), Some(long(31_000, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 7.5])));
         let m = MavMessage::COMMAND_INT(COMMAND_INT_DATA {

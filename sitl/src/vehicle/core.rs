@@ -117,7 +117,10 @@ impl Core {
         enc.set_signer(cfg.signing.as_ref().map(|s| Signer::new(s.key, s.link_id)));
         let verifier = cfg.signing.as_ref().map(|s| Verifier::new(s.key, s.allow_unsigned));
         if let Some(s) = &cfg.signing {
-            tracing::info!("MAVLink 2 signing on: frames sent are signed; unsigned frames {}", if s.allow_unsigned { "accepted" } else { "rejected" });
+            tracing::info!(
+                "MAVLink 2 signing on: frames sent are signed; unsigned frames {}",
+                if s.allow_unsigned { "accepted" } else { "rejected" }
+            );
         }
         Ok(Core {
             sysid: cfg.sysid,

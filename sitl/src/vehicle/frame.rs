@@ -18,7 +18,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use mavlink::dialects::common::MavMessage;
-use mavlink::{Message, MavlinkVersion};
+use mavlink::{MavlinkVersion, Message};
 
 pub const STX_V1: u8 = 0xFE;
 pub const STX_V2: u8 = 0xFD;

@@ -85,9 +85,19 @@ pub type EndpointId = u32;
 /// What link tasks tell the vehicle core.
 #[derive(Debug)]
 pub(crate) enum Inbound {
-    Up { ep: EndpointId, link: usize, tx: UnboundedSender<Arc<Vec<u8>>>, desc: String },
-    Down { ep: EndpointId },
-    Frame { ep: EndpointId, frame: Frame },
+    Up {
+        ep: EndpointId,
+        link: usize,
+        tx: UnboundedSender<Arc<Vec<u8>>>,
+        desc: String,
+    },
+    Down {
+        ep: EndpointId,
+    },
+    Frame {
+        ep: EndpointId,
+        frame: Frame,
+    },
     /// Wake the core (stop requested).
     Wake,
 }
@@ -312,10 +322,7 @@ mod tests {
         assert_eq!("udpout:127.0.0.1:14550".parse::<LinkSpec>(), Ok(LinkSpec::UdpOut("127.0.0.1:14550".into())));
         assert_eq!("udpin://0.0.0.0:14580".parse::<LinkSpec>(), Ok(LinkSpec::UdpIn("0.0.0.0:14580".into())));
         assert_eq!("tcpin::5760".parse::<LinkSpec>(), Ok(LinkSpec::TcpIn("0.0.0.0:5760".into())));
-        assert_eq!(
-            "serial:/dev/ttyUSB0:57600".parse::<LinkSpec>(),
-            Ok(LinkSpec::Serial { path: "/dev/ttyUSB0".into(), baud: 57600 })
-        );
+        assert_eq!("serial:/dev/ttyUSB0:57600".parse::<LinkSpec>(), Ok(LinkSpec::Serial { path: "/dev/ttyUSB0".into(), baud: 57600 }));
         assert!("udpout:host".parse::<LinkSpec>().is_err());
         assert!("ftp:1:2".parse::<LinkSpec>().is_err());
         assert!("udpin:1.2.3.4:99999".parse::<LinkSpec>().is_err());

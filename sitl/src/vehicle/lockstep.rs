@@ -76,7 +76,11 @@ impl Core {
                 let ls = &mut self.lockstep;
                 ls.timeouts += 1;
                 if ls.timeouts == 1 || ls.timeouts.is_power_of_two() {
-                    tracing::info!("lockstep: no setpoint for t = {} ms within {max:?}; advancing ({} such ticks so far)", ls.tick_ms, ls.timeouts);
+                    tracing::info!(
+                        "lockstep: no setpoint for t = {} ms within {max:?}; advancing ({} such ticks so far)",
+                        ls.tick_ms,
+                        ls.timeouts
+                    );
                 }
                 return;
             }

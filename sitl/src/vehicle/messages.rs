@@ -120,7 +120,9 @@ impl Core {
                 battery_remaining: 100,
                 ..Default::default()
             }),
-            SYSTEM_TIME_DATA::ID => MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA { time_unix_usec: self.epoch_us + self.now_us(), time_boot_ms: ms }),
+            SYSTEM_TIME_DATA::ID => {
+                MavMessage::SYSTEM_TIME(SYSTEM_TIME_DATA { time_unix_usec: self.epoch_us + self.now_us(), time_boot_ms: ms })
+            }
             ATTITUDE_DATA::ID => MavMessage::ATTITUDE(ATTITUDE_DATA {
                 time_boot_ms: ms,
                 roll: m.roll_rad as f32,
@@ -201,7 +203,11 @@ impl Core {
             }),
             EXTENDED_SYS_STATE_DATA::ID => MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
                 vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
-                landed_state: if self.sim.autopilot().armed() { MavLandedState::MAV_LANDED_STATE_IN_AIR } else { MavLandedState::MAV_LANDED_STATE_ON_GROUND },
+                landed_state: if self.sim.autopilot().armed() {
+                    MavLandedState::MAV_LANDED_STATE_IN_AIR
+                } else {
+                    MavLandedState::MAV_LANDED_STATE_ON_GROUND
+                },
             }),
             MISSION_CURRENT_DATA::ID => self.mission_current(),
             HOME_POSITION_DATA::ID => self.home_position(),
@@ -254,7 +260,10 @@ mod tests {
     fn heartbeat_identity() {
         let core = Core::for_tests(0);
         let MavMessage::HEARTBEAT(hb) = core.heartbeat() else { panic!() };
-        assert_eq!((hb.mavtype, hb.autopilot, hb.system_status), (MavType::MAV_TYPE_SUBMARINE, MavAutopilot::MAV_AUTOPILOT_PX4, MavState::MAV_STATE_STANDBY));
+        assert_eq!(
+            (hb.mavtype, hb.autopilot, hb.system_status),
+            (MavType::MAV_TYPE_SUBMARINE, MavAutopilot::MAV_AUTOPILOT_PX4, MavState::MAV_STATE_STANDBY)
+        );
         assert_eq!((hb.custom_mode, hb.base_mode.bits()), (65_536, 1 | 16 | 64), "disarmed in Manual");
     }
 }

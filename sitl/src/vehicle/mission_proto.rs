@@ -120,7 +120,13 @@ impl Core {
                 let mt = d.mission_type;
                 let count = if mt == MISSION { self.sim.autopilot().mission().len() as u16 } else { 0 };
                 tracing::debug!("mission download (type {}) by {}/{}: {count} items", mt as u8, src.0, src.1);
-                let m = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA { count, target_system: src.0, target_component: src.1, mission_type: mt, opaque_id: 0 });
+                let m = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                    count,
+                    target_system: src.0,
+                    target_component: src.1,
+                    mission_type: mt,
+                    opaque_id: 0,
+                });
                 self.reply(ep, &m);
             }
             MavMessage::MISSION_REQUEST_INT(d) => self.send_item(ep, src, d.seq, d.mission_type, true),
@@ -155,7 +161,12 @@ impl Core {
     }
 
     fn request_item(&mut self, ep: EndpointId, peer: (u8, u8), seq: u16) {
-        let m = MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA { seq, target_system: peer.0, target_component: peer.1, mission_type: MISSION });
+        let m = MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq,
+            target_system: peer.0,
+            target_component: peer.1,
+            mission_type: MISSION,
+        });
         self.reply(ep, &m);
     }
 
@@ -349,7 +360,14 @@ mod tests {
     #[test]
     fn items_from_raw_payloads() {
         let p = payload(
-            &MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA { seq: 3, x: 368_000_000, y: -1_219_000_000, z: -5.0, param2: 4.0, ..Default::default() }),
+            &MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+                seq: 3,
+                x: 368_000_000,
+                y: -1_219_000_000,
+                z: -5.0,
+                param2: 4.0,
+                ..Default::default()
+            }),
             FRAME_GLOBAL_RELATIVE_ALT_INT,
             // a command id the dialect may not know still arrives as a number
             31_000,
@@ -398,7 +416,8 @@ mod tests {
     #[test]
     fn upload_in_order_replaces_the_mission_only_when_complete() {
         let mut core = Core::for_tests(0);
-        let count = |n| MavMessage::MISSION_COUNT(MISSION_COUNT_DATA { count: n, target_system: 1, target_component: 1, ..Default::default() });
+        let count =
+            |n| MavMessage::MISSION_COUNT(MISSION_COUNT_DATA { count: n, target_system: 1, target_component: 1, ..Default::default() });
         core.handle_mission(1, GCS, &count(3));
         core.handle_mission_item(1, GCS, &item_frame(0));
         core.handle_mission_item(1, GCS, &item_frame(2)); // out of order: re-requested, not taken

@@ -81,7 +81,11 @@ fn mode_from_set_mode(base: MavModeFlag, custom_mode: u32) -> Option<Mode> {
     if !base.contains(MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED) {
         return mode_from_base(base);
     }
-    if custom_mode >= 1 << 16 { mode_from_main_sub((custom_mode >> 16) & 0xff, custom_mode >> 24) } else { mode_from_main_sub(custom_mode, 0) }
+    if custom_mode >= 1 << 16 {
+        mode_from_main_sub((custom_mode >> 16) & 0xff, custom_mode >> 24)
+    } else {
+        mode_from_main_sub(custom_mode, 0)
+    }
 }
 
 impl Core {

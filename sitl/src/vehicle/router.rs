@@ -193,7 +193,9 @@ impl Core {
             | MavMessage::MISSION_ACK(_)
             | MavMessage::MISSION_CLEAR_ALL(_)
             | MavMessage::MISSION_SET_CURRENT(_) => self.handle_mission(ep, src, &msg),
-            MavMessage::PARAM_REQUEST_LIST(_) | MavMessage::PARAM_REQUEST_READ(_) | MavMessage::PARAM_SET(_) => self.handle_param(ep, src, &msg),
+            MavMessage::PARAM_REQUEST_LIST(_) | MavMessage::PARAM_REQUEST_READ(_) | MavMessage::PARAM_SET(_) => {
+                self.handle_param(ep, src, &msg)
+            }
             MavMessage::SET_ATTITUDE_TARGET(d) => self.handle_attitude_target(&d),
             MavMessage::MANUAL_CONTROL(d) => self.handle_manual_control(&d),
             MavMessage::TIMESYNC(d) if d.tc1 == 0 => {

@@ -119,7 +119,8 @@ impl Core {
         for link in links {
             while let Some(Out::Send { dropped, text }) = self.texts.limits.get_mut(&link).and_then(|l| l.pop(now)) {
                 if dropped > 0 {
-                    let note = self.statustext_frames(MavSeverity::MAV_SEVERITY_INFO, &format!("{dropped} STATUSTEXT dropped (rate limit)"));
+                    let note =
+                        self.statustext_frames(MavSeverity::MAV_SEVERITY_INFO, &format!("{dropped} STATUSTEXT dropped (rate limit)"));
                     for f in &note {
                         self.log_out(f);
                     }

@@ -70,7 +70,8 @@ mod tests {
 
     #[test]
     fn which_thrust_field_counts() {
-        let body = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE;
+        let body = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET
+            | AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE;
         let ignore = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE;
         assert_eq!(attitude_target_thrust(&target(body, 0.1, 0.6)), Some((0.6, "SET_ATTITUDE_TARGET.thrust_body[0]")));
         assert_eq!(attitude_target_thrust(&target(AttitudeTargetTypemask::empty(), 0.1, 0.6)), Some((0.1, "SET_ATTITUDE_TARGET.thrust")));

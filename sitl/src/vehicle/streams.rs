@@ -120,7 +120,10 @@ impl Streams {
     /// SET_MESSAGE_INTERVAL param2 on `link`: −1 off, 0 the default, otherwise µs (at least 1 ms).
     /// The stream is due at once. Returns the interval now in force (`None`: off).
     pub(super) fn set_interval(&mut self, link: Option<usize>, msgid: i64, param2: f32, now_us: u64) -> Result<Option<u64>, IntervalError> {
-        let s = link.and_then(|l| self.links.get_mut(l)).and_then(|ss| ss.iter_mut().find(|s| i64::from(s.msgid) == msgid)).ok_or(IntervalError::NotAStream)?;
+        let s = link
+            .and_then(|l| self.links.get_mut(l))
+            .and_then(|ss| ss.iter_mut().find(|s| i64::from(s.msgid) == msgid))
+            .ok_or(IntervalError::NotAStream)?;
         s.interval_us = if param2 == -1.0 {
             None
         } else if param2 == 0.0 {
