@@ -15,8 +15,13 @@ if ! ldconfig -p 2>/dev/null | grep -q 'libopenblas\.so '; then
 fi
 export OPENBLAS_NUM_THREADS=1
 
-echo "== cargo test (workspace, with the LMI design feature)"
+echo "== formatting and lints (rustfmt.toml, [workspace.lints], clippy -D warnings)"
+cargo fmt --all --check
+cargo clippy --workspace --locked --all-targets --all-features -- -D warnings
+
+echo "== cargo test (workspace, with the LMI design feature), then the doc tests"
 cargo test --workspace --locked --all-targets --features auvspeed/design
+cargo test --workspace --locked --doc --features auvspeed/design
 echo "== the flight binary without the simulator (auvspeed --no-default-features)"
 cargo check --locked -p auvspeed --no-default-features --all-targets
 

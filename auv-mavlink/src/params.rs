@@ -194,6 +194,25 @@ impl ParamSet {
     }
 }
 
+/// The table as a Markdown table (name, unit, range, default, when a PARAM_SET applies,
+/// description): what the README shows, generated rather than typed twice.
+pub fn markdown_table(table: &[ParamDef]) -> String {
+    let mut s = String::from("| name | unit | range | default | applies | description |\n|---|---|---|---|---|---|\n");
+    for d in table {
+        s.push_str(&format!(
+            "| `{}` | {} | {} … {} | {} | {} | {} |\n",
+            d.name,
+            d.unit,
+            d.min,
+            d.max,
+            d.default,
+            d.applies(),
+            d.description.replace('|', "\\|")
+        ));
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -223,8 +242,8 @@ mod tests {
 
     mod generated {
         crate::param_table! {
-            FIRST:  "FIRST",  "m/s", 0.5, 4.0, 2.0, live,  "applies at once";
-            SECOND: "SECOND", "1",   0.0, 1.0, 1.0, start, "applies at the next start";
+            FIRST_ROW:  "FIRST",  "m/s", 0.5, 4.0, 2.0, live,  "applies at once";
+            SECOND_ROW: "SECOND", "1",   0.0, 1.0, 1.0, start, "applies at the next start";
         }
     }
 
@@ -233,11 +252,11 @@ mod tests {
         use generated::{P, TABLE};
         validate_table(TABLE).unwrap();
         assert_eq!(TABLE.len(), 2);
-        assert_eq!((P::SECOND as usize, usize::from(P::FIRST)), (1, 0));
-        assert_eq!(P::SECOND.def().name, "SECOND");
-        assert_eq!((P::FIRST.def().live, P::SECOND.def().live), (true, false));
-        assert_eq!((P::FIRST.def().applies(), P::SECOND.def().applies()), ("at once", "next start"));
-        assert_eq!(ParamSet::new(TABLE).value(P::FIRST), 2.0);
+        assert_eq!((P::SECOND_ROW as usize, usize::from(P::FIRST_ROW)), (1, 0));
+        assert_eq!(P::SECOND_ROW.def().name, "SECOND");
+        assert_eq!((P::FIRST_ROW.def().live, P::SECOND_ROW.def().live), (true, false));
+        assert_eq!((P::FIRST_ROW.def().applies(), P::SECOND_ROW.def().applies()), ("at once", "next start"));
+        assert_eq!(ParamSet::new(TABLE).value(P::FIRST_ROW), 2.0);
         let md = markdown_table(TABLE);
         assert!(md.starts_with("| name | unit | range | default | applies | description |\n"), "{md}");
         assert!(md.contains("| `SECOND` | 1 | 0 … 1 | 1 | next start | applies at the next start |\n"), "{md}");
@@ -254,23 +273,4 @@ mod tests {
         assert!(validate_table(LOWER).is_err());
         assert!(validate_table(DEF).is_err());
     }
-}
-
-/// The table as a Markdown table (name, unit, range, default, when a PARAM_SET applies,
-/// description): what the README shows, generated rather than typed twice.
-pub fn markdown_table(table: &[ParamDef]) -> String {
-    let mut s = String::from("| name | unit | range | default | applies | description |\n|---|---|---|---|---|---|\n");
-    for d in table {
-        s.push_str(&format!(
-            "| `{}` | {} | {} … {} | {} | {} | {} |\n",
-            d.name,
-            d.unit,
-            d.min,
-            d.max,
-            d.default,
-            d.applies(),
-            d.description.replace('|', "\\|")
-        ));
-    }
-    s
 }

@@ -69,7 +69,7 @@ async fn bad_input_is_counted_and_survived() {
     let good = gcs.enc.encode(&m);
     gcs.send_bytes(&good[..good.len() - 5]).await;
     // unknown message id (v2 id 0x00ABCD, CRC not checkable)
-    let unk = gcs.enc.encode_payload(0x00AB_CD, &[1, 2, 3, 4]);
+    let unk = gcs.enc.encode_payload(0x0000_ABCD, &[1, 2, 3, 4]);
     gcs.send_bytes(&unk).await;
     // garbage then a good frame in one datagram: resync finds it.
     let mut mixed = vec![0xFD, 0x03, 0x99, 0x42];
@@ -419,9 +419,9 @@ async fn router_companion_params_reach_the_gcs() {
     let fwd = comp.wait_for(WAIT, |f, _| (f.msgid == 76 && f.sysid == 255).then_some(())).await;
     assert!(fwd.is_some(), "COMMAND_LONG to 1/0 forwarded to the companion");
     // A message id the dialect does not know is still routed (unchanged bytes).
-    let unk = gcs.enc.encode_payload(0x00AB_CD, &[9, 8, 7]);
+    let unk = gcs.enc.encode_payload(0x0000_ABCD, &[9, 8, 7]);
     gcs.send_bytes(&unk).await;
-    let fwd = comp.wait_for(WAIT, |f, _| (f.msgid == 0x00AB_CD).then(|| f.raw.clone())).await;
+    let fwd = comp.wait_for(WAIT, |f, _| (f.msgid == 0x0000_ABCD).then(|| f.raw.clone())).await;
     assert_eq!(fwd, Some(unk), "unknown id forwarded byte for byte");
     assert!(v.stats().frames_forwarded >= 2);
     v.shutdown().await.expect("stops");

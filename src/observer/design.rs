@@ -87,7 +87,8 @@ pub enum DesignError {
     #[error("LMI builder: {0}")]
     Lmi(#[from] LmiError),
     #[error("clarabel refused the problem: {0}")]
-    Solver(#[source] clarabel::solver::SolverError),
+    /// Boxed: clarabel's error is large and this is the rare path.
+    Solver(#[source] Box<clarabel::solver::SolverError>),
     #[error(
         "the LMIs of eq. (12) were not solved: clarabel status {status} after {iterations} iterations \
          ({rules} rules, alpha = {alpha}); lower --alpha or check the model"
@@ -99,7 +100,7 @@ pub enum DesignError {
     Verification {
         status: String,
         #[source]
-        source: GainsError,
+        source: Box<GainsError>,
     },
 }
 
@@ -216,7 +217,7 @@ pub fn design_with(
     let settings =
         DefaultSettings::<f64> { verbose: cfg.verbose, max_iter: cfg.max_iter, time_limit: cfg.time_limit, ..DefaultSettings::default() };
     let t1 = Instant::now();
-    let mut solver = DefaultSolver::new(&p0, &q, &am, &b, &cones, settings).map_err(DesignError::Solver)?;
+    let mut solver = DefaultSolver::new(&p0, &q, &am, &b, &cones, settings).map_err(|e| DesignError::Solver(Box::new(e)))?;
     let setup_time = t1.elapsed().as_secs_f64();
     let t2 = Instant::now();
     solver.solve();
@@ -248,7 +249,7 @@ pub fn design_with(
         iterations: sol.iterations,
         source: None,
     };
-    let report = verify(a, c, &gains).map_err(|source| DesignError::Verification { status: status.clone(), source })?;
+    let report = verify(a, c, &gains).map_err(|source| DesignError::Verification { status: status.clone(), source: Box::new(source) })?;
     let rep = DesignReport {
         rules: a.len(),
         size: pr.size(),

@@ -242,7 +242,7 @@ impl SpeedController {
     /// counted in [`rejected_ticks`](Self::rejected_ticks) and returns the previous output (with
     /// `switched = false`). A dt above `max_dt_s` is integrated as `max_dt_s`.
     pub fn tick(&mut self, input: &SpeedInput, dt_s: f64) -> SpeedOutput {
-        if !(dt_s.is_finite() && dt_s > 0.0) || !input.is_finite() {
+        if !(dt_s.is_finite() && dt_s > 0.0 && input.is_finite()) {
             self.rejected_ticks += 1;
             return SpeedOutput { switched: false, ..self.last };
         }

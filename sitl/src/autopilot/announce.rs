@@ -154,7 +154,7 @@ mod tests {
     fn fast_flapping_is_told_once_then_settled_once() {
         let mut a = Announcer::new(true, 2 * S, 30 * S, 3);
         // 5 s on / 5 s off from 0 to 100 s, then steady good
-        let r = run(&mut a, 200, |t| t >= 100 * S || (t / (5 * S)) % 2 == 0);
+        let r = run(&mut a, 200, |t| t >= 100 * S || (t / (5 * S)).is_multiple_of(2));
         // the third dropout within 30 s (at 25 s) is flapping; nothing more until good held 30 s
         let want = vec![
             (5 * S, Report::Bad),
@@ -170,7 +170,7 @@ mod tests {
     #[test]
     fn one_dropout_and_recovery_is_not_flapping() {
         let mut a = Announcer::new(false, 2 * S, 30 * S, 3);
-        let r = run(&mut a, 20, |t| t < 4 * S || t >= 4 * S + 40_000);
+        let r = run(&mut a, 20, |t| !(4 * S..4 * S + 40_000).contains(&t));
         assert_eq!(r, vec![(2 * S, Report::Good), (4 * S, Report::Bad), (6 * S + 40_000, Report::Good)]);
     }
 
