@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Runs every test of the workspace: unit tests, the Rust integration tests over real loopback
-# sockets (UDP, TCP, a pseudo-terminal pair for serial), the LMI design tests, and the
-# pymavlink/MAVSDK/MAVProxy interoperability suite in tests/interop/.
+# Runs every test of the workspace: the formatting and clippy gates, unit tests, the Rust
+# integration tests over real loopback sockets (UDP, TCP, a pseudo-terminal pair for serial), the
+# LMI design tests, doc tests, and the pymavlink/MAVSDK/MAVProxy interoperability suite in
+# tests/interop/.
 # It sets up what it needs itself; the same command runs in CI (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
