@@ -247,8 +247,8 @@ async fn lockstep_vehicle_advances_on_the_companion_setpoints() {
     let s = comp.stats();
     println!("lockstep: {sim_s} s simulated in {wall:?}; vehicle {summary:?}\ncompanion {s:?}");
     assert!(summary.sim_time_us >= 19_900_000, "{summary:?}");
-    // the first periods time out until the vehicle has learned the companion's endpoint
-    assert!(summary.lockstep_timeouts <= 10, "{} periods ended by the wall-clock bound", summary.lockstep_timeouts);
+    // the vehicle holds t = 0 until the companion's first setpoint: no period ends by the wall-clock bound
+    assert_eq!(summary.lockstep_timeouts, 0, "{} periods ended by the wall-clock bound", summary.lockstep_timeouts);
     assert!(s.setpoints_sent as f64 >= 0.95 * sim_s * 50.0, "{s:?}");
     assert_eq!(s.rejected_samples, 0, "{s:?}");
     // the vehicle has stopped: after SPD_NAV_TMO_S (1 s wall) the companion stops commanding, once.
@@ -276,14 +276,17 @@ async fn lockstep_vehicle_advances_on_the_companion_setpoints() {
     assert_eq!(recs.iter().map(|r| 8 + r.frame.len()).sum::<usize>(), bytes.len(), "every byte accounted for");
     let _ = std::fs::remove_file(&tlog);
 
-    // determinism: the same run again gives the same trajectory, bit for bit
+    // determinism: the same run again gives the same trajectory, bit for bit, also when the companion
+    // starts well after the vehicle (longer than one --lockstep-wait-ms: the vehicle holds t = 0)
     let vehicle = start_vehicle(Pace::Max, Some(Duration::from_millis(200)), Some(sim_s)).await;
     let mut cfg = companion_cfg(&vehicle);
     cfg.core.lockstep = true;
+    tokio::time::sleep(Duration::from_millis(700)).await;
     let comp = companion::spawn(cfg).await.expect("companion spawn");
     let again = tokio::time::timeout(Duration::from_secs(60), vehicle.wait()).await.expect("bounded").expect("summary");
     comp.shutdown().await.expect("shutdown");
     assert_eq!(again.state_hash, summary.state_hash, "lockstep runs differ: {again:?} vs {summary:?}");
+    assert_eq!(again.lockstep_timeouts, 0, "{again:?}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -299,7 +302,7 @@ async fn manual_control_and_change_speed_outputs_drive_the_lockstep_vehicle() {
         let s = comp.stats();
         comp.shutdown().await.expect("shutdown");
         println!("{output:?}: {summary:?}\n  companion {s:?}");
-        assert!(summary.lockstep_timeouts <= 10, "{output:?}: {} lockstep timeouts", summary.lockstep_timeouts);
+        assert_eq!(summary.lockstep_timeouts, 0, "{output:?}: {} lockstep timeouts", summary.lockstep_timeouts);
         assert_eq!(summary.stats.rejected_inputs, 0, "{output:?}: the vehicle rejected setpoints");
         assert!(s.setpoints_sent as f64 >= 0.95 * sim_s * 50.0, "{output:?}: {s:?}");
     }
@@ -322,7 +325,7 @@ async fn the_lmi_observer_from_the_shipped_gains_runs_the_lockstep_mission_start
     let snap = comp.snapshot().last.expect("output");
     comp.shutdown().await.expect("shutdown");
     println!("ts observer (LMI gains): {summary:?}\n  companion {s:?}\n  last {snap:?}");
-    assert!(summary.lockstep_timeouts <= 10);
+    assert_eq!(summary.lockstep_timeouts, 0);
     assert_eq!(s.observer_errors, 0, "{s:?}");
     assert!((snap.x_hat[0] - 2.0).abs() < 0.3, "û near the 2 m/s start speed: {snap:?}");
 }

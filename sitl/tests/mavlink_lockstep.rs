@@ -86,10 +86,13 @@ async fn lockstep_without_a_companion_still_advances() {
     let gcs = Client::bind(255, 190).await;
     let mut cfg = mission_cfg(&[&gcs], Pace::RealTime(1.0), 0.2);
     cfg.lockstep = Some(Duration::from_millis(5));
+    cfg.lockstep_start = Duration::from_millis(50);
+    let t0 = std::time::Instant::now();
     let v = start(cfg).await;
     let s = tokio::time::timeout(Duration::from_secs(20), v.wait()).await.expect("bounded").expect("runs");
     assert_eq!(s.sim_time_us, 200_000);
     assert_eq!(s.lockstep_timeouts, 10, "one bounded wait per control period");
+    assert!(t0.elapsed() >= Duration::from_millis(50 + 9 * 5), "t = 0 held for the start bound, then 5 ms per tick");
 }
 
 /// The per-tick lockstep streams go only to the companion's link once a companion (compid 191) has

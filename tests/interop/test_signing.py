@@ -78,12 +78,15 @@ def test_vehicle_accepts_signed_setpoints_rejects_others_and_falls_back(procs, t
     # what it sends and verifies what it receives (per link, replay window as rust-mavlink's).
     gport, cport = free_port(), free_port()
     key = key_file(tmp_path, KEY)
-    v = procs.sitl([f"udpout:127.0.0.1:{gport}", f"udpin:127.0.0.1:{cport}"], speedup=5,
-                   extra=["--signing-key", key])
+    # Lockstep, so that the companion has the speed authority whatever the machine's load (free-running,
+    # a starved companion's stream flaps and is reported as flapping, not live). 50 ms per tick without
+    # a setpoint: the wrong-key phase goes stale after 1 s simulated = 50 ticks, 2.5 s of wall time.
+    v = procs.sitl([f"udpout:127.0.0.1:{gport}", f"udpin:127.0.0.1:{cport}"], lockstep=True,
+                   extra=["--signing-key", key, "--lockstep-wait-ms", "50"])
     time.sleep(0.5)
     if not v.alive():
         pytest.fail(f"auv-sitl --signing-key: exited {v.proc.returncode}: {v.tail(5)}")
-    comp = procs.companion(f"udpout:127.0.0.1:{cport}", extra=["--signing-key", key])
+    comp = procs.companion(f"udpout:127.0.0.1:{cport}", lockstep=True, extra=["--signing-key", key])
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gport}", source_system=255)
     m.setup_signing(KEY, sign_outgoing=True, link_id=1)
     assert m.wait_heartbeat(timeout=10) is not None, "want a signed vehicle heartbeat"
@@ -101,7 +104,7 @@ def test_vehicle_accepts_signed_setpoints_rejects_others_and_falls_back(procs, t
                what="STATUSTEXT 'Rejected: ... unsigned/bad signature'")
     # 3. the companion with a wrong key: its setpoints are rejected, the vehicle falls back after SP_TIMEOUT_S
     comp.stop()
-    procs.companion(f"udpout:127.0.0.1:{cport}", extra=["--signing-key", key_file(tmp_path, WRONG, "wrong.hex")],
+    procs.companion(f"udpout:127.0.0.1:{cport}", lockstep=True, extra=["--signing-key", key_file(tmp_path, WRONG, "wrong.hex")],
                     name="auvspeed-wrong-key")
     # (the vehicle splits STATUSTEXT longer than 50 chars into chunks; the first reads
     # "companion speed setpoints stale (1.0 s): own speed")

@@ -135,7 +135,7 @@ impl Core {
             texts: TextOut::default(),
             streams: Streams::new(cfg.links.len(), wall_cap),
             mission: MissionProto::default(),
-            lockstep: Lockstep::new(cfg.lockstep),
+            lockstep: Lockstep::new(cfg.lockstep, cfg.lockstep_start),
             cmd_link: None,
             tlog,
             events: Vec::new(),

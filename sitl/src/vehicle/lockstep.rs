@@ -2,14 +2,22 @@
 //! `auvspeed run --lockstep`, `docs/mavlink.md` §11): after each control tick the vehicle sends
 //! ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW to the companion links, then waits, at most
 //! `--lockstep-wait-ms` of wall time, for a setpoint that answers that tick. Messages are handled in
-//! arrival order up to and including that setpoint; later ones wait for the next tick.
+//! arrival order up to and including that setpoint; later ones wait for the next tick. Until the
+//! first setpoint of the run it holds t = 0 longer (`--lockstep-start-s`), repeating the t = 0
+//! telemetry, so that when the companion starts does not change the trajectory.
 
 use std::collections::BTreeSet;
 use std::sync::atomic::Ordering;
 use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
+use mavlink::MessageData;
+use mavlink::dialects::common::{ATTITUDE_DATA, LOCAL_POSITION_NED_DATA, SERVO_OUTPUT_RAW_DATA};
+
 use super::core::Core;
+
+/// While holding t = 0 for the companion, the t = 0 telemetry goes out again this often.
+const JOIN_RESEND: Duration = Duration::from_millis(100);
 
 /// Where the vehicle is in the protocol.
 #[derive(Debug)]
@@ -22,11 +30,15 @@ pub(super) struct Lockstep {
     released: bool,
     /// Ticks that ended by the wall-time bound.
     pub(super) timeouts: u64,
+    /// The bound on holding t = 0 for the first setpoint of the run.
+    start: Duration,
+    /// A setpoint has released a tick, or the start bound has passed: per-tick bounds from now on.
+    joined: bool,
 }
 
 impl Lockstep {
-    pub(super) fn new(wait: Option<Duration>) -> Self {
-        Lockstep { wait, tick_ms: 0, released: false, timeouts: 0 }
+    pub(super) fn new(wait: Option<Duration>, start: Duration) -> Self {
+        Lockstep { wait, tick_ms: 0, released: false, timeouts: 0, start, joined: false }
     }
 
     pub(super) fn enabled(&self) -> bool {
@@ -62,11 +74,15 @@ pub(super) fn gets_tick_streams(link: usize, companion_links: &BTreeSet<usize>) 
 }
 
 impl Core {
-    /// Handles inbound messages until one releases the tick or `max` of wall time has passed.
+    /// Handles inbound messages until one releases the tick or `max` of wall time has passed (before
+    /// the first release of the run: the start bound, repeating the tick's telemetry meanwhile).
     pub(super) fn lockstep_wait(&mut self, max: Duration) {
         let tick_ms = self.now_ms();
         self.lockstep.begin(tick_ms);
-        let deadline = Instant::now() + max;
+        let joining = !self.lockstep.joined;
+        let bound = if joining { self.lockstep.start.max(max) } else { max };
+        let deadline = Instant::now() + bound;
+        let mut resend = Instant::now() + JOIN_RESEND;
         loop {
             if self.stop.load(Ordering::SeqCst) {
                 return;
@@ -75,7 +91,10 @@ impl Core {
             if now >= deadline {
                 let ls = &mut self.lockstep;
                 ls.timeouts += 1;
-                if ls.timeouts == 1 || ls.timeouts.is_power_of_two() {
+                if joining {
+                    ls.joined = true;
+                    tracing::info!("lockstep: no companion setpoint within {bound:?} of the start; advancing without one");
+                } else if ls.timeouts == 1 || ls.timeouts.is_power_of_two() {
                     tracing::info!(
                         "lockstep: no setpoint for t = {} ms within {max:?}; advancing ({} such ticks so far)",
                         ls.tick_ms,
@@ -84,17 +103,34 @@ impl Core {
                 }
                 return;
             }
+            if joining && now >= resend {
+                self.resend_tick_telemetry();
+                resend = now + JOIN_RESEND;
+            }
             // Heartbeats go on while waiting.
-            let until = deadline.min(self.next_heartbeat);
+            let until = deadline.min(self.next_heartbeat).min(if joining { resend } else { deadline });
             match self.rx.recv_timeout(until.saturating_duration_since(now)) {
                 Ok(m) => {
                     self.handle_inbound(m);
                     if self.lockstep.released() {
+                        self.lockstep.joined = true;
                         return;
                     }
                 }
                 Err(RecvTimeoutError::Timeout) => self.housekeeping(),
                 Err(RecvTimeoutError::Disconnected) => std::thread::sleep(until.saturating_duration_since(now)),
+            }
+        }
+    }
+
+    /// ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW of the current tick again, to the links that
+    /// get the tick streams (a companion that has just started answers the ATTITUDE).
+    fn resend_tick_telemetry(&mut self) {
+        let links: BTreeSet<usize> =
+            self.router.eps.values().map(|e| e.link).filter(|l| gets_tick_streams(*l, &self.router.companion_links)).collect();
+        for mid in [ATTITUDE_DATA::ID, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID] {
+            if let Some(m) = self.build(mid) {
+                self.send_to_links(&links, &m);
             }
         }
     }
@@ -106,7 +142,7 @@ mod tests {
 
     #[test]
     fn a_setpoint_releases_the_tick_it_answers() {
-        let mut ls = Lockstep::new(Some(Duration::from_millis(200)));
+        let mut ls = Lockstep::new(Some(Duration::from_millis(200)), Duration::ZERO);
         assert!(ls.enabled());
         ls.begin(1_000);
         ls.release_at(980);
@@ -117,7 +153,7 @@ mod tests {
         assert!(!ls.released(), "every tick waits anew");
         ls.release();
         assert!(ls.released(), "untimed setpoints count at once");
-        assert!(!Lockstep::new(None).enabled());
+        assert!(!Lockstep::new(None, Duration::ZERO).enabled());
     }
 
     #[test]
@@ -132,9 +168,25 @@ mod tests {
     #[test]
     fn without_a_setpoint_the_wait_ends_at_its_bound() {
         let mut core = Core::for_tests(0);
+        core.lockstep = Lockstep::new(Some(Duration::from_millis(30)), Duration::ZERO);
         let t = Instant::now();
         core.lockstep_wait(Duration::from_millis(30));
         assert!(t.elapsed() >= Duration::from_millis(30));
         assert_eq!(core.lockstep.timeouts, 1);
+    }
+
+    #[test]
+    fn the_first_tick_waits_for_the_start_bound_then_per_tick_bounds_apply() {
+        let mut core = Core::for_tests(0);
+        core.lockstep = Lockstep::new(Some(Duration::from_millis(10)), Duration::from_millis(250));
+        let t = Instant::now();
+        core.lockstep_wait(Duration::from_millis(10));
+        assert!(t.elapsed() >= Duration::from_millis(250), "held t = 0 for the start bound: {:?}", t.elapsed());
+        assert!(core.lockstep.joined);
+        let t = Instant::now();
+        core.lockstep_wait(Duration::from_millis(10));
+        let second = t.elapsed();
+        assert!(second >= Duration::from_millis(10) && second < Duration::from_millis(250), "{second:?}");
+        assert_eq!(core.lockstep.timeouts, 2);
     }
 }

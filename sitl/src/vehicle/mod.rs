@@ -111,6 +111,11 @@
 //! 3. It waits at most `--lockstep-wait-ms` of wall time (200 ms default); then it advances on the last
 //!    setpoint (or its own speed control once the setpoint is stale), so a dead companion slows the vehicle
 //!    down but never freezes it. Heartbeats go on meanwhile.
+//! 4. Until the first setpoint of the run, the vehicle holds t_0 = 0 for up to `--lockstep-start-s` of
+//!    wall time (10 s default), sending the three t_0 messages again every 100 ms: a companion that
+//!    starts after the vehicle joins at t_0 however long its start-up takes, so the same seed gives the
+//!    same trajectory (without this, a companion slower to start than one `--lockstep-wait-ms` joined a
+//!    tick or more later, and the run differed). Without a companion the vehicle then advances as in 3.
 //!
 //! A companion answering each ATTITUDE at once with `SET_ATTITUDE_TARGET{time_boot_ms: ATTITUDE.time_boot_ms}`
 //! therefore gets one control period per setpoint, deterministically.
@@ -213,6 +218,10 @@ pub struct RunArgs {
     /// Longest wall-clock wait for a companion setpoint per control period in lockstep [ms].
     #[arg(long, default_value_t = 200, value_name = "MS")]
     pub lockstep_wait_ms: u64,
+    /// In lockstep, how long the vehicle holds t = 0 for the companion's first setpoint [s of wall
+    /// time], repeating the t = 0 telemetry, so a companion started after the vehicle joins at t = 0.
+    #[arg(long, default_value_t = 10.0, value_name = "S")]
+    pub lockstep_start_s: f64,
     /// Seed of the sensor noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -286,6 +295,8 @@ pub struct VehicleConfig {
     pub pace: Pace,
     /// `Some(wait)`: lockstep with that bounded wall wait per control period.
     pub lockstep: Option<Duration>,
+    /// Lockstep: the wall-time bound on holding t = 0 for the companion's first setpoint.
+    pub lockstep_start: Duration,
     pub duration_s: Option<f64>,
     pub exit_on_complete: bool,
     pub tlog: Option<PathBuf>,
@@ -309,6 +320,7 @@ impl VehicleConfig {
             sysid: 1,
             pace: Pace::RealTime(1.0),
             lockstep: None,
+            lockstep_start: Duration::from_secs(10),
             duration_s: None,
             exit_on_complete: false,
             tlog: None,
@@ -372,6 +384,10 @@ impl RunArgs {
         cfg.sysid = self.sysid;
         cfg.pace = pace;
         cfg.lockstep = self.lockstep.then(|| Duration::from_millis(self.lockstep_wait_ms));
+        if !(self.lockstep_start_s.is_finite() && (0.0..=3600.0).contains(&self.lockstep_start_s)) {
+            return Err(VehicleError::Config(format!("--lockstep-start-s {}: want 0 … 3600 s", self.lockstep_start_s)));
+        }
+        cfg.lockstep_start = Duration::from_secs_f64(self.lockstep_start_s);
         cfg.duration_s = self.duration_s;
         cfg.exit_on_complete = self.exit_on_complete;
         cfg.tlog = self.tlog.clone();
