@@ -39,7 +39,7 @@
 //!   mission completed restarts it at seq 1. HOLD entered by command holds the heading and depth
 //!   measured at the next update. Clearing the mission while in MISSION switches to HOLD.
 
-use crate::mission::{CMD_DO_CHANGE_SPEED, Home, MissionItem, MissionLimits, Ned};
+use crate::mission::{Home, MissionItem, MissionLimits, Ned};
 use crate::plant::{ActuatorCmd, Plant};
 use crate::sensors::Measurements;
 
@@ -47,16 +47,14 @@ pub mod announce;
 pub mod guidance;
 pub mod params;
 pub mod pid;
+mod sequencer;
+mod speed;
 
-use announce::{Announcer, Report};
+pub use sequencer::first_flown_seq;
+
+use announce::Announcer;
 use params::{P, ParamSet};
 use pid::{Pid, PidGains};
-
-/// The setpoint stream's reports: "live" once it held 2 s; flapping after 3 live spells shorter than
-/// that, or 3 dropouts within 30 s; settled once live held 30 s (all simulated time, see [`announce`]).
-fn new_stream_announcer() -> Announcer {
-    Announcer::new(false, 2_000_000, 30_000_000, 3)
-}
 
 /// Flight modes, encoded PX4-style in HEARTBEAT.custom_mode by the vehicle module.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -221,7 +219,7 @@ impl Autopilot {
             cruise_override_mps: None,
             companion: None,
             stream_live: false,
-            stream_announcer: new_stream_announcer(),
+            stream_announcer: speed::new_stream_announcer(),
             source: SpeedSource::Cruise,
             pid_speed: Pid::default(),
             pid_heading: Pid::default(),
@@ -520,25 +518,6 @@ impl Autopilot {
 
     // ---- internals ----
 
-    fn speed_gains(&self, max_thrust: f64) -> PidGains {
-        PidGains {
-            kp: self.params.value(P::CRUISE_KP),
-            ki: self.params.value(P::CRUISE_KI),
-            kd: self.params.value(P::CRUISE_KD),
-            i_max: self.params.value(P::CRUISE_I_MAX),
-            out_min: -max_thrust,
-            out_max: max_thrust,
-        }
-    }
-
-    /// Feed-forward + PID on surge speed → thrust [N] in 0 … max (the PID's own bounds are shifted by
-    /// the feed-forward so its anti-windup sees the real saturation).
-    fn speed_pid(&mut self, v_cmd: f64, u: f64, accel: f64, dt: f64, max_thrust: f64) -> f64 {
-        let ff = (self.params.value(P::CRUISE_FF) * v_cmd * v_cmd).min(max_thrust);
-        let g = PidGains { out_min: -ff, out_max: max_thrust - ff, ..self.speed_gains(max_thrust) };
-        (ff + self.pid_speed.update(&g, v_cmd - u, -accel, dt)).clamp(0.0, max_thrust)
-    }
-
     fn deactivate(&mut self) {
         self.active = false;
         self.source = SpeedSource::Cruise;
@@ -547,145 +526,6 @@ impl Autopilot {
         self.pid_depth.reset();
         self.pid_pitch.reset();
         self.out = GuidanceOutput::IDLE;
-    }
-
-    fn update_stream(&mut self, now_us: u64, events: &mut Vec<Event>) {
-        let timeout_s = self.params.value(P::SP_TIMEOUT_S);
-        let timeout_us = (timeout_s * 1e6).round() as u64;
-        let live = self.companion.is_some_and(|(_, t)| now_us.saturating_sub(t) <= timeout_us);
-        if live != self.stream_live {
-            tracing::debug!(time_us = now_us, "companion setpoint stream {}", if live { "live" } else { "stale" });
-        }
-        // The authority follows the stream at once; only what is told is filtered.
-        self.stream_live = live;
-        let Some(report) = self.stream_announcer.update(now_us, live) else {
-            return;
-        };
-        let own = format!("own speed control at {:.2} m/s", self.cruise_speed_mps());
-        let (severity, text) = match report {
-            Report::Good => (SEVERITY_NOTICE, "companion speed setpoints live: companion has speed authority in MISSION".to_string()),
-            Report::Bad => (SEVERITY_WARNING, format!("companion speed setpoints stale ({timeout_s:.1} s): {own}")),
-            Report::Flapping { changes } => {
-                (SEVERITY_WARNING, format!("companion speed setpoints flapping ({changes} changes): {own} whenever stale"))
-            }
-            Report::Settled { changes } => {
-                (SEVERITY_NOTICE, format!("companion speed setpoints live again after {changes} changes: companion has speed authority"))
-            }
-        };
-        if severity == SEVERITY_WARNING {
-            tracing::warn!(time_us = now_us, "{text}");
-        } else {
-            tracing::info!(time_us = now_us, "{text}");
-        }
-        events.push(Event::Status { severity, text });
-    }
-
-    /// Makes `seq` the target: the leg starts at the previous NAV item after home, else at the vehicle.
-    fn restart_at(&mut self, seq: u16) {
-        self.seq = seq;
-        let from = usize::from(self.first_seq).min(usize::from(seq));
-        self.leg_start = self.items[from..usize::from(seq)].iter().rev().find(|it| it.is_nav()).map(|it| self.home.item_ned(it));
-        self.last_path_rad = None;
-        self.pending.push(Event::CurrentItem(seq));
-    }
-
-    fn enter_hold_from_mission(&mut self, why: &str) {
-        self.mode = Mode::Hold;
-        self.hold = None;
-        tracing::info!("{why}");
-        self.pending.push(Event::Status { severity: SEVERITY_INFO, text: why.to_string() });
-    }
-
-    fn last_nav_index(&self) -> Option<usize> {
-        self.items.iter().rposition(|it| it.is_nav())
-    }
-
-    /// Runs the sequencer: executes DO items, accepts reached waypoints, and returns the heading and
-    /// depth commands and the cross-track error for the current leg. Returns None when the mission has
-    /// just completed (the mode is then HOLD).
-    fn sequence(&mut self, m: &Measurements, events: &mut Vec<Event>) -> Option<(f64, f64, f64)> {
-        self.started = true;
-        // Each pass either returns or advances seq, so this terminates within items.len() passes.
-        for _ in 0..=self.items.len() {
-            let i = usize::from(self.seq);
-            let Some(item) = self.items.get(i).copied() else {
-                return self.complete_mission(m, events);
-            };
-            if item.command == CMD_DO_CHANGE_SPEED {
-                if item.param2 > 0.0 {
-                    self.cruise_override_mps = Some(f64::from(item.param2));
-                    tracing::info!(seq = item.seq, speed_mps = item.param2, "mission DO_CHANGE_SPEED");
-                }
-                events.push(Event::ItemReached(self.seq));
-                if self.advance(events) {
-                    continue;
-                }
-                return self.complete_mission(m, events);
-            }
-            if !item.is_nav() {
-                // validated missions carry no others; skip rather than stall
-                events.push(Event::ItemReached(self.seq));
-                if self.advance(events) {
-                    continue;
-                }
-                return self.complete_mission(m, events);
-            }
-            let target = self.home.item_ned(&item);
-            let start = *self.leg_start.get_or_insert(Ned { north_m: m.north_m, east_m: m.east_m, down_m: m.depth_m });
-            let g = guidance::los(&start, &target, m.north_m, m.east_m, self.params.value(P::LOS_LOOKAHEAD));
-            let radius = if item.param2 > 0.0 { f64::from(item.param2) } else { self.params.value(P::WP_RADIUS_M) };
-            let horizontal = g.dist_to_end_m <= radius || (g.leg_length_m >= 1.0 && g.along_track_m >= g.leg_length_m);
-            let is_last = self.last_nav_index() == Some(i);
-            let depth_ok = !is_last || (m.depth_m - target.down_m).abs() <= self.params.value(P::WP_DEPTH_TOL_M);
-            if g.leg_length_m >= 1.0 {
-                self.last_path_rad = Some(g.path_rad);
-            }
-            if horizontal && depth_ok {
-                events.push(Event::ItemReached(self.seq));
-                self.leg_start = Some(target);
-                if self.advance(events) {
-                    continue;
-                }
-                return self.complete_mission(m, events);
-            }
-            return Some((g.heading_cmd_rad, target.down_m, g.cross_track_m));
-        }
-        self.complete_mission(m, events)
-    }
-
-    /// Moves to the next item; false when there is none.
-    fn advance(&mut self, events: &mut Vec<Event>) -> bool {
-        if usize::from(self.seq) + 1 < self.items.len() {
-            self.seq += 1;
-            events.push(Event::CurrentItem(self.seq));
-            true
-        } else {
-            false
-        }
-    }
-
-    fn complete_mission(&mut self, m: &Measurements, events: &mut Vec<Event>) -> Option<(f64, f64, f64)> {
-        self.complete = true;
-        let depth = self.last_nav_index().map_or(m.depth_m, |i| self.home.item_ned(&self.items[i]).down_m);
-        let heading = self.last_path_rad.unwrap_or(m.yaw_rad);
-        self.mode = Mode::Hold;
-        self.hold = Some(HoldTarget { heading_rad: heading, depth_m: depth });
-        events.push(Event::MissionComplete);
-        let text = format!("mission complete: holding heading {:.0} deg, depth {:.1} m", heading.to_degrees(), depth);
-        tracing::info!("{text}");
-        events.push(Event::Status { severity: SEVERITY_INFO, text });
-        None
-    }
-}
-
-/// The first item the sequencer flies: 1 when seq 0 is a home item in ArduPilot's convention (a
-/// NAV_WAYPOINT in frame 0, MAV_FRAME_GLOBAL, as QGC WPL files and MAVProxy carry it), else 0.
-/// MAVSDK uploads to PX4-style vehicles without a home item, its first waypoint at seq 0 in frame 6
-/// or 3: treating that as home would silently drop the user's first waypoint.
-pub fn first_flown_seq(items: &[MissionItem]) -> u16 {
-    match items.first() {
-        Some(it) if it.is_nav() && it.frame == crate::mission::FRAME_GLOBAL => 1,
-        _ => 0,
     }
 }
 

@@ -2,7 +2,7 @@
 //! authority and the sign conventions are checked directly).
 
 use super::*;
-use crate::mission::{CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_MISSION, deg_to_e7};
+use crate::mission::{CMD_DO_CHANGE_SPEED, CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_MISSION, deg_to_e7};
 use vehicle_file::VehicleFile;
 
 const HOME: Home = Home { lat_deg: 36.8, lon_deg: -121.9 };
