@@ -7,6 +7,7 @@
 //! | [`params`] | the declarative parameter table ([`param_table!`], [`ParamDef`]: name, unit, range, default, live or at the next start) and its values ([`ParamSet`]), with the same API as `auv-sitl`'s `autopilot::params` (`len, is_empty, def, index_of, get, set`) over any `&'static [ParamDef]` |
 //! | [`parm`] | ArduPilot / MAVProxy `.parm` files (`NAME VALUE`, `#` comments, Mission Planner commas); every error names the line |
 //! | [`param_proto`] | `param_id` encoding (≤ 16 chars, no NUL at exactly 16), PARAM_VALUE building and a small server for PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET |
+//! | [`servo`] | SERVO_OUTPUT_RAW scaling both ways: fins `1500 + 500·δ/30°` µs, thrust `1000 + 1000·T/2000 N` µs, clamped to 1000..2000 (the vehicle encodes, the companion decodes) |
 //! | [`signing_key`] | MAVLink 2 signing key files (`--signing-key`): 64 hex digits or 32 raw bytes |
 //! | [`ftp`] | the immediate MAVLink FTP NAK of a component without files (no 11 s MAVProxy stall) |
 //! | [`tlog`] | MAVProxy-compatible `.tlog` writer and reader (8-byte big-endian µs timestamp + raw frame; the low 2 bits carry a link number) |
@@ -18,6 +19,7 @@ pub mod ftp;
 pub mod param_proto;
 pub mod params;
 pub mod parm;
+pub mod servo;
 pub mod signing_key;
 pub mod tlog;
 

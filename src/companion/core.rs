@@ -384,7 +384,7 @@ impl Core {
                     self.note_rate(SERVO_OUTPUT_RAW_DATA::ID, t_ms);
                     self.tau = Some((s.time_usec, tau));
                 }
-                Err(why) => self.reject(&why),
+                Err(why) => self.reject(&why.to_string()),
             },
             MavMessage::COMMAND_ACK(a) => {
                 tracing::debug!("COMMAND_ACK {:?}: {:?}", a.command, a.result);

@@ -4,16 +4,13 @@
 //! - Velocity: LOCAL_POSITION_NED (vx, vy, vz) in NED, rotated into the body frame with the ATTITUDE
 //!   Euler angles (ZYX: ψ, θ, φ): v_b = R(φ, θ, ψ)ᵀ v_n.
 //! - Rates: ATTITUDE.pitchspeed = q, yawspeed = r (body rates, rad/s).
-//! - Actuators: SERVO_OUTPUT_RAW as documented by auv-sitl (`sitl/src/vehicle/mod.rs`): servo1 rudder
-//!   `1500 + 500·δr/30°`, servo2 stern plane the same, servo3 thrust `1000 + 1000·T/2000 N`.
-//!   Values outside 1000..2000 µs (0 = channel unused) are rejected naming the field.
+//! - Actuators: SERVO_OUTPUT_RAW decoded by [`auv_mavlink::servo`], the module the vehicle encodes
+//!   with: servo1 rudder `1500 + 500·δr/30°`, servo2 stern plane the same, servo3 thrust
+//!   `1000 + 1000·T/2000 N`. Values outside 1000..2000 µs (0 = channel unused) are rejected naming
+//!   the field.
 
+use auv_mavlink::servo::{ServoError, decode_actuators};
 use nalgebra::{Vector3, Vector5};
-
-/// The fin deflection at ±500 µs from neutral.
-pub const FIN_FULL_SCALE_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
-/// The thrust at servo3 = 2000 µs.
-pub const THRUST_FULL_SCALE_N: f64 = 2000.0;
 
 /// NED velocity → body frame with roll φ, pitch θ, yaw ψ (rad).
 pub fn ned_to_body(v_ned: [f64; 3], roll: f64, pitch: f64, yaw: f64) -> [f64; 3] {
@@ -35,15 +32,9 @@ pub fn measurement(v_ned: [f64; 3], roll: f64, pitch: f64, yaw: f64, q: f64, r: 
 }
 
 /// τ = [X_prop N, δr rad, δs rad] from servo1..3 (µs); the error names the field.
-pub fn servo_to_tau(servo1: u16, servo2: u16, servo3: u16) -> Result<Vector3<f64>, String> {
-    for (name, v) in [("servo1_raw", servo1), ("servo2_raw", servo2), ("servo3_raw", servo3)] {
-        if !(1000..=2000).contains(&v) {
-            return Err(format!("SERVO_OUTPUT_RAW.{name} = {v} µs (expected 1000..2000)"));
-        }
-    }
-    let fin = |us: u16| (f64::from(us) - 1500.0) / 500.0 * FIN_FULL_SCALE_RAD;
-    let thrust = (f64::from(servo3) - 1000.0) / 1000.0 * THRUST_FULL_SCALE_N;
-    Ok(Vector3::new(thrust, fin(servo1), fin(servo2)))
+pub fn servo_to_tau(servo1: u16, servo2: u16, servo3: u16) -> Result<Vector3<f64>, ServoError> {
+    let a = decode_actuators(servo1, servo2, servo3)?;
+    Ok(Vector3::new(a.thrust_n, a.rudder_rad, a.stern_plane_rad))
 }
 
 #[cfg(test)]
@@ -71,7 +62,7 @@ mod tests {
         assert!((t[0] - 1000.0).abs() < 1e-9);
         assert!((t[1] - 30f64.to_radians()).abs() < 1e-12);
         assert!((t[2] + 30f64.to_radians()).abs() < 1e-12);
-        let e = servo_to_tau(1500, 0, 1500).unwrap_err();
+        let e = servo_to_tau(1500, 0, 1500).unwrap_err().to_string();
         assert!(e.contains("servo2_raw = 0"), "{e}");
     }
 }

@@ -7,24 +7,15 @@
 //!
 //! SERVO_OUTPUT_RAW (what the companion decodes, see [`super`]): servo1 rudder and servo2 stern plane
 //! `1500 + 500·δ/30°` µs, servo3 thrust `1000 + 1000·T/2000 N`, servo4 shaft speed `1000 + n/5` µs
-//! (n in rpm), all clamped to 1000..2000.
+//! (n in rpm), all clamped to 1000..2000: [`auv_mavlink::servo`], the module the companion decodes with.
 
+use auv_mavlink::servo;
 use mavlink::MessageData;
 use mavlink::dialects::common::*;
 
 use super::core::Core;
 use super::modes::{base_mode, custom_mode};
 use crate::mission::deg_to_e7;
-
-/// Servo scaling reference: ±30° ↔ ±500 µs.
-const SERVO_FIN_FULL_RAD: f64 = std::f64::consts::PI / 6.0;
-/// Thrust at servo3 = 2000 µs [N].
-const SERVO_THRUST_FULL_N: f64 = 2000.0;
-
-/// A servo pulse [µs] within 1000..2000; neutral for a non-finite value.
-fn clamp_servo(v: f64) -> u16 {
-    if v.is_finite() { v.round().clamp(1000.0, 2000.0) as u16 } else { 1500 }
-}
 
 impl Core {
     pub(super) fn heartbeat(&self) -> MavMessage {
@@ -183,15 +174,15 @@ impl Core {
                     alt: (-m.depth_m) as f32,
                     climb: (-m.vel_down_mps) as f32,
                     heading: m.yaw_rad.to_degrees().rem_euclid(360.0).round().min(359.0) as i16,
-                    throttle: (self.thrust_n() / SERVO_THRUST_FULL_N * 100.0).round().clamp(0.0, 100.0) as u16,
+                    throttle: (self.thrust_n() / servo::THRUST_FULL_SCALE_N * 100.0).round().clamp(0.0, 100.0) as u16,
                 })
             }
             SERVO_OUTPUT_RAW_DATA::ID => MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
                 time_usec: self.now_us() as u32,
-                servo1_raw: clamp_servo(1500.0 + 500.0 * m.rudder_rad / SERVO_FIN_FULL_RAD),
-                servo2_raw: clamp_servo(1500.0 + 500.0 * m.stern_plane_rad / SERVO_FIN_FULL_RAD),
-                servo3_raw: clamp_servo(1000.0 + 1000.0 * self.thrust_n() / SERVO_THRUST_FULL_N),
-                servo4_raw: clamp_servo(1000.0 + m.shaft_rpm / 5.0),
+                servo1_raw: servo::fin_to_pulse(m.rudder_rad),
+                servo2_raw: servo::fin_to_pulse(m.stern_plane_rad),
+                servo3_raw: servo::thrust_to_pulse(self.thrust_n()),
+                servo4_raw: servo::shaft_to_pulse(m.shaft_rpm),
                 ..Default::default()
             }),
             SCALED_PRESSURE_DATA::ID => MavMessage::SCALED_PRESSURE(SCALED_PRESSURE_DATA {
@@ -221,14 +212,6 @@ impl Core {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn servo_pulses_are_clamped_and_neutral_when_undefined() {
-        assert_eq!(clamp_servo(1500.4), 1500);
-        assert_eq!(clamp_servo(2600.0), 2000);
-        assert_eq!(clamp_servo(-3.0), 1000);
-        assert_eq!(clamp_servo(f64::NAN), 1500);
-    }
 
     #[test]
     fn every_default_stream_and_requestable_message_has_a_builder() {

@@ -31,7 +31,8 @@
 //!   measured shaft speed and no current (`Plant::rpm_to_thrust`), so 1000 = 0 N, 2000 = 2000 N;
 //! - servo4 = shaft speed: `1000 + n/5` µs, n in rpm (n = 5000 rpm → 2000), for diagnostics.
 //!
-//! All clamped to 1000..2000. `time_usec` is simulated time (µs, wraps as a u32 after 71 min).
+//! All clamped to 1000..2000 (non-finite → 1500), by `auv_mavlink::servo`, which the companion decodes
+//! with. `time_usec` is simulated time (µs, wraps as a u32 after 71 min).
 //!
 //! # Streams
 //! Sent by default to every endpoint (PX4 style; MAVSDK never requests streams) on the **simulated**
