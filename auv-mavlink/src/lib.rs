@@ -4,6 +4,8 @@
 //!
 //! | module | what |
 //! |---|---|
+//! | [`link_url`] | link URLs (`udpin:` `udpout:` `tcpin:` `tcpout:` `serial:`) with typed errors naming the bad part ([`LinkUrl`], [`UrlError`]) |
+//! | [`backoff`] | reconnection back-off ([`Backoff`]: doubling from a minimum to a maximum, reset when a link is up) |
 //! | [`params`] | the declarative parameter table ([`param_table!`], [`ParamDef`]: name, unit, range, default, live or at the next start) and its values ([`ParamSet`]), with the same API as `auv-sitl`'s `autopilot::params` (`len, is_empty, def, index_of, get, set`) over any `&'static [ParamDef]` |
 //! | [`parm`] | ArduPilot / MAVProxy `.parm` files (`NAME VALUE`, `#` comments, Mission Planner commas); every error names the line |
 //! | [`param_proto`] | `param_id` encoding (≤ 16 chars, no NUL at exactly 16), PARAM_VALUE building and a small server for PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET |
@@ -15,7 +17,9 @@
 //! Everything is REAL32 on the wire (see `docs/mavlink.md` §8: integer
 //! encodings differ between MAVSDK and pymavlink; floats do not).
 
+pub mod backoff;
 pub mod ftp;
+pub mod link_url;
 pub mod param_proto;
 pub mod params;
 pub mod parm;
@@ -23,6 +27,8 @@ pub mod servo;
 pub mod signing_key;
 pub mod tlog;
 
+pub use backoff::Backoff;
+pub use link_url::{LinkUrl, Scheme, UrlError, UrlErrorKind};
 pub use param_proto::{ParamIdError, ParamReply, decode_param_id, encode_param_id, param_value, serve_param_message};
 pub use params::{ParamDef, ParamError, ParamSet, markdown_table, validate_table};
 pub use parm::{ParmEntry, ParmError, ParmErrorKind, parse_parm};

@@ -141,7 +141,7 @@ impl CompanionConfig {
 
 impl RunArgs {
     pub fn to_config(&self) -> Result<CompanionConfig, CompanionError> {
-        let url: ConnectUrl = self.connect.parse()?;
+        let url: ConnectUrl = crate::link::parse_connect_url(&self.connect)?;
         let signing_key = match &self.signing_key {
             Some(p) => Some(load_signing_key(p)?),
             None => None,

@@ -316,7 +316,7 @@ async fn run_one(
     g.mission_mode().await?;
 
     // 3. the companion
-    let url: ConnectUrl = format!("udpout:127.0.0.1:{}", comp_addr.port()).parse().map_err(DemoError::Url)?;
+    let url: ConnectUrl = crate::link::parse_connect_url(&format!("udpout:127.0.0.1:{}", comp_addr.port())).map_err(DemoError::Url)?;
     let mut ccfg = CompanionConfig::new(url);
     ccfg.core = CoreConfig { sysid: Some(1), strategy: strategy.into(), output: OutputMode::Thrust, lockstep: true };
     ccfg.params = Some(paths.params());

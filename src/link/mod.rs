@@ -2,8 +2,8 @@
 //! receive task, the `.tlog` of both directions, and reconnection with backoff.
 //!
 //! What is implemented and why (see `docs/mavlink.md` §2, §14):
-//! - `udpin:HOST:PORT`, `udpout:HOST:PORT`, `tcpout:HOST:PORT`, `serial:PATH:BAUD` ([`ConnectUrl`]),
-//!   opened with rust-mavlink's async connections (`mavlink::connect_async`, common dialect).
+//! - `udpin:HOST:PORT`, `udpout:HOST:PORT`, `tcpout:HOST:PORT`, `serial:PATH:BAUD` ([`ConnectUrl`],
+//!   parsed by `auv_mavlink::link_url`, the parser the vehicle's `--link` uses too), opened with rust-mavlink's async connections (`mavlink::connect_async`, common dialect).
 //!   `udpout` sends first (our heartbeat), so a vehicle on `udpin` learns us at once; `udpin`
 //!   cannot send before it has received (rust-mavlink returns `Ok(0)`), which is harmless.
 //! - MAVLink 2 out from the first byte, any version in (`set_allow_recv_any_version(true)`):
@@ -19,16 +19,15 @@
 //!   frame*, not by the receive call. Serial and TCP return `UnexpectedEof` on every call once the
 //!   peer is gone (a naive loop spins at 100 % CPU): the task reports [`Inbound::Lost`] once and
 //!   ends; the caller drops the connection and reopens it with exponential backoff
-//!   ([`Backoff`]: 250 ms doubling to 8 s), never busy-looping.
+//!   ([`Backoff`] from `auv_mavlink::backoff`: 250 ms doubling to 8 s), never busy-looping.
 //! - Frames whose payload does not decode (e.g. an enum value the dialect does not know) are
 //!   counted and logged with the message id; the link keeps running.
 
 use std::path::Path;
-use std::str::FromStr;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use auv_mavlink::TlogWriter;
+use auv_mavlink::{Scheme, TlogWriter, UrlError};
 use mavlink::dialects::common::MavMessage;
 use mavlink::{AsyncMavConnection, MAVLinkMessageRaw, MAVLinkV2MessageRaw, MavHeader, Message, SigningConfig, SigningData};
 use tokio::sync::mpsc;
@@ -36,8 +35,8 @@ use tokio::sync::mpsc;
 /// Errors of the link layer.
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
-    #[error("connection string `{0}`: {1}")]
-    Url(String, String),
+    #[error("connection string: {0}")]
+    Url(#[from] UrlError),
     #[error("signing key {path}: {reason}")]
     SigningKey { path: String, reason: String },
     #[error("cannot open {url}: {source}")]
@@ -56,62 +55,19 @@ pub enum LinkError {
     },
 }
 
-/// A connection string as given to `--connect`.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum ConnectUrl {
-    UdpIn(String),
-    UdpOut(String),
-    TcpOut(String),
-    Serial { path: String, baud: u32 },
-}
+/// A connection string as given to `--connect`: the shared [`auv_mavlink::LinkUrl`] (one parser for
+/// the companion and the vehicle). The companion opens the kinds in [`SCHEMES`] ([`Link::open`] refuses
+/// `tcpin`, which the vehicle listens with).
+pub use auv_mavlink::LinkUrl as ConnectUrl;
+/// Exponential backoff for reconnection: 250 ms doubling to 8 s ([`Backoff::default`]).
+pub use auv_mavlink::backoff::Backoff;
 
-impl FromStr for ConnectUrl {
-    type Err = LinkError;
-    fn from_str(s: &str) -> Result<Self, LinkError> {
-        let s = s.trim();
-        let bad = |why: &str| LinkError::Url(s.to_string(), why.to_string());
-        let (scheme, rest) = s.split_once(':').ok_or_else(|| bad("expected SCHEME:ADDRESS (udpin:, udpout:, tcpout:, serial:)"))?;
-        // MAVSDK spells udpin://host:port; accept it.
-        let rest = rest.strip_prefix("//").unwrap_or(rest);
-        let host_port = |r: &str| -> Result<String, LinkError> {
-            let (host, port) = r.rsplit_once(':').ok_or_else(|| bad("expected HOST:PORT"))?;
-            port.parse::<u16>().map_err(|_| bad(&format!("port `{port}` is not a number 0..65535")))?;
-            let host = if host.is_empty() { "0.0.0.0" } else { host };
-            Ok(format!("{host}:{port}"))
-        };
-        match scheme {
-            "udpin" => Ok(ConnectUrl::UdpIn(host_port(rest)?)),
-            "udpout" => Ok(ConnectUrl::UdpOut(host_port(rest)?)),
-            "tcpout" | "tcp" => Ok(ConnectUrl::TcpOut(host_port(rest)?)),
-            "serial" => {
-                let (path, baud) = rest.rsplit_once(':').ok_or_else(|| bad("expected serial:PATH:BAUD"))?;
-                let baud = baud.parse::<u32>().map_err(|_| bad(&format!("baud `{baud}` is not a number")))?;
-                if path.is_empty() || baud == 0 {
-                    return Err(bad("empty serial path or zero baud rate"));
-                }
-                Ok(ConnectUrl::Serial { path: path.to_string(), baud })
-            }
-            other => Err(bad(&format!("unknown scheme `{other}` (udpin, udpout, tcpout, serial)"))),
-        }
-    }
-}
+/// The link kinds the companion opens (with rust-mavlink's connections).
+pub const SCHEMES: &[Scheme] = &[Scheme::UdpIn, Scheme::UdpOut, Scheme::TcpOut, Scheme::Serial];
 
-impl std::fmt::Display for ConnectUrl {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            ConnectUrl::UdpIn(a) => write!(f, "udpin:{a}"),
-            ConnectUrl::UdpOut(a) => write!(f, "udpout:{a}"),
-            ConnectUrl::TcpOut(a) => write!(f, "tcpout:{a}"),
-            ConnectUrl::Serial { path, baud } => write!(f, "serial:{path}:{baud}"),
-        }
-    }
-}
-
-impl ConnectUrl {
-    /// TCP and serial links end on EOF and are reopened; UDP sockets live forever.
-    pub fn is_stream(&self) -> bool {
-        matches!(self, ConnectUrl::TcpOut(_) | ConnectUrl::Serial { .. })
-    }
+/// Parses a `--connect` string and checks the companion opens that kind.
+pub fn parse_connect_url(s: &str) -> Result<ConnectUrl, LinkError> {
+    Ok(ConnectUrl::parse_supported(s, SCHEMES)?)
 }
 
 /// Reads a 32-byte signing key: 64 hex digits (whitespace ignored) or exactly 32 raw bytes.
@@ -130,35 +86,6 @@ pub enum Inbound {
     Undecodable { msg_id: u32, sysid: u32, compid: u8, reason: String },
     /// The stream ended (EOF or I/O error): reconnect.
     Lost(String),
-}
-
-/// Exponential backoff for reconnection: 250 ms doubling to 8 s.
-#[derive(Debug, Clone)]
-pub struct Backoff {
-    next: Duration,
-    min: Duration,
-    max: Duration,
-}
-
-impl Default for Backoff {
-    fn default() -> Self {
-        Self::new(Duration::from_millis(250), Duration::from_secs(8))
-    }
-}
-
-impl Backoff {
-    pub fn new(min: Duration, max: Duration) -> Self {
-        Self { next: min, min, max }
-    }
-    /// The delay to wait now; the following one doubles.
-    pub fn next_delay(&mut self) -> Duration {
-        let d = self.next;
-        self.next = (self.next * 2).min(self.max);
-        d
-    }
-    pub fn reset(&mut self) {
-        self.next = self.min;
-    }
 }
 
 type Conn = mavlink::AsyncConnection<MavMessage>;
@@ -209,6 +136,7 @@ impl Link {
         tlog: Option<SharedTlog>,
         inbound: mpsc::Sender<Inbound>,
     ) -> Result<Link, LinkError> {
+        url.check_scheme(SCHEMES)?;
         let addr = url.to_string();
         let open = mavlink::connect_async::<MavMessage>(&addr);
         // TCP connect to a black-holed address can take minutes; bound it.
@@ -301,16 +229,17 @@ mod tests {
 
     #[test]
     fn parses_connection_strings() {
-        assert_eq!("udpin:127.0.0.1:14540".parse::<ConnectUrl>().unwrap(), ConnectUrl::UdpIn("127.0.0.1:14540".into()));
-        assert_eq!("udpout://127.0.0.1:14580".parse::<ConnectUrl>().unwrap(), ConnectUrl::UdpOut("127.0.0.1:14580".into()));
-        assert_eq!("tcpout:localhost:5760".parse::<ConnectUrl>().unwrap(), ConnectUrl::TcpOut("localhost:5760".into()));
+        assert_eq!(parse_connect_url("udpin:127.0.0.1:14540").unwrap(), ConnectUrl::UdpIn("127.0.0.1:14540".into()));
+        assert_eq!(parse_connect_url("udpout://127.0.0.1:14580").unwrap(), ConnectUrl::UdpOut("127.0.0.1:14580".into()));
+        assert_eq!(parse_connect_url("tcpout:localhost:5760").unwrap(), ConnectUrl::TcpOut("localhost:5760".into()));
         assert_eq!(
-            "serial:/dev/ttyUSB0:57600".parse::<ConnectUrl>().unwrap(),
+            parse_connect_url("serial:/dev/ttyUSB0:57600").unwrap(),
             ConnectUrl::Serial { path: "/dev/ttyUSB0".into(), baud: 57600 }
         );
-        assert_eq!("serial:/dev/ttyUSB0:57600".parse::<ConnectUrl>().unwrap().to_string(), "serial:/dev/ttyUSB0:57600");
-        for bad in ["udpin", "udpin:host", "ftp:a:1", "udpout:1.2.3.4:70000", "serial::9600", "serial:/dev/x:fast"] {
-            assert!(bad.parse::<ConnectUrl>().is_err(), "{bad}");
+        assert_eq!(parse_connect_url("serial:/dev/ttyUSB0:57600").unwrap().to_string(), "serial:/dev/ttyUSB0:57600");
+        for bad in ["udpin", "udpin:host", "ftp:a:1", "udpout:1.2.3.4:70000", "serial::9600", "serial:/dev/x:fast", "tcpin:0.0.0.0:5760"] {
+            let e = parse_connect_url(bad).unwrap_err();
+            assert!(e.to_string().starts_with(&format!("connection string: link `{bad}`: ")), "{bad}: {e}");
         }
         assert!("tcpout:a:1".parse::<ConnectUrl>().unwrap().is_stream());
         assert!(!"udpin:a:1".parse::<ConnectUrl>().unwrap().is_stream());
@@ -330,14 +259,5 @@ mod tests {
         std::fs::write(&bad, "abc").unwrap();
         assert!(load_signing_key(&bad).unwrap_err().to_string().contains("64 hex digits"));
         let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    #[test]
-    fn backoff_doubles_and_caps() {
-        let mut b = Backoff::new(Duration::from_millis(250), Duration::from_secs(1));
-        let d: Vec<_> = (0..4).map(|_| b.next_delay().as_millis()).collect();
-        assert_eq!(d, vec![250, 500, 1000, 1000]);
-        b.reset();
-        assert_eq!(b.next_delay().as_millis(), 250);
     }
 }

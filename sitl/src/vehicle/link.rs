@@ -7,20 +7,22 @@
 //!   that peer only, unlike rust-mavlink's `udpin`, which answers the last sender).
 //! - `tcpin:HOST:PORT` listens; every accepted client is an endpoint until it disconnects.
 //! - `serial:PATH:BAUD` opens the port; on EOF or error it is closed and reopened with a backoff
-//!   (1 s, doubling to 8 s), never spinning on a dead port.
+//!   (`auv_mavlink::Backoff`, 1 s doubling to 8 s), never spinning on a dead port.
+//!
+//! URLs are parsed by `auv_mavlink::link_url` (shared with the companion's `--connect`); `tcpout:` parses
+//! but is refused here ([`SCHEMES`]).
 //!
 //! Link tasks only move bytes and frames: UDP datagrams are scanned one by one, TCP/serial bytes as a
 //! stream ([`super::frame::FrameScanner`]). Frames go to the vehicle core over a channel.
 
 use std::collections::HashMap;
-use std::fmt;
 use std::net::SocketAddr;
-use std::str::FromStr;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
 use std::sync::mpsc::Sender;
 use std::time::Duration;
 
+use auv_mavlink::{Backoff, Scheme};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::{TcpListener, UdpSocket};
 use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
@@ -29,55 +31,12 @@ use tokio::task::JoinHandle;
 use super::VehicleError;
 use super::frame::{Frame, FrameScanner, LinkStats, bump};
 
-/// A link as given on the command line (`--link URL`).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum LinkSpec {
-    UdpOut(String),
-    UdpIn(String),
-    TcpIn(String),
-    Serial { path: String, baud: u32 },
-}
+/// A link as given on the command line (`--link URL`): the shared [`auv_mavlink::LinkUrl`] (one parser
+/// for the vehicle and the companion). The vehicle opens the kinds in [`SCHEMES`] (no `tcpout`).
+pub use auv_mavlink::LinkUrl as LinkSpec;
 
-impl fmt::Display for LinkSpec {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            LinkSpec::UdpOut(a) => write!(f, "udpout:{a}"),
-            LinkSpec::UdpIn(a) => write!(f, "udpin:{a}"),
-            LinkSpec::TcpIn(a) => write!(f, "tcpin:{a}"),
-            LinkSpec::Serial { path, baud } => write!(f, "serial:{path}:{baud}"),
-        }
-    }
-}
-
-impl FromStr for LinkSpec {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        let s = s.trim();
-        // MAVSDK spells them udpin://host:port; accept that too.
-        let (scheme, rest) = s.split_once(':').ok_or_else(|| format!("link `{s}`: expected SCHEME:ADDRESS"))?;
-        let rest = rest.strip_prefix("//").unwrap_or(rest);
-        let need_port = |r: &str| -> Result<String, String> {
-            let (host, port) = r.rsplit_once(':').ok_or_else(|| format!("link `{s}`: expected HOST:PORT"))?;
-            port.parse::<u16>().map_err(|_| format!("link `{s}`: port `{port}` is not a number 0..65535"))?;
-            let host = if host.is_empty() { "0.0.0.0" } else { host };
-            Ok(format!("{host}:{port}"))
-        };
-        match scheme {
-            "udpout" | "udp-out" => Ok(LinkSpec::UdpOut(need_port(rest)?)),
-            "udpin" | "udp" => Ok(LinkSpec::UdpIn(need_port(rest)?)),
-            "tcpin" => Ok(LinkSpec::TcpIn(need_port(rest)?)),
-            "serial" => {
-                let (path, baud) = rest.rsplit_once(':').ok_or_else(|| format!("link `{s}`: expected serial:PATH:BAUD"))?;
-                let baud = baud.parse::<u32>().map_err(|_| format!("link `{s}`: baud `{baud}` is not a number"))?;
-                if path.is_empty() {
-                    return Err(format!("link `{s}`: empty serial device path"));
-                }
-                Ok(LinkSpec::Serial { path: path.to_string(), baud })
-            }
-            other => Err(format!("link `{s}`: unknown scheme `{other}` (udpout, udpin, tcpin, serial)")),
-        }
-    }
-}
+/// The link kinds the vehicle opens.
+pub const SCHEMES: &[Scheme] = &[Scheme::UdpOut, Scheme::UdpIn, Scheme::TcpIn, Scheme::Serial];
 
 /// One peer of one link.
 pub type EndpointId = u32;
@@ -130,6 +89,7 @@ async fn resolve(addr: &str) -> Result<SocketAddr, VehicleError> {
 
 /// Binds/opens the link and spawns its tasks.
 pub(crate) async fn start(spec: &LinkSpec, ctx: LinkCtx, tasks: &mut Vec<JoinHandle<()>>) -> Result<BoundLink, VehicleError> {
+    spec.check_scheme(SCHEMES).map_err(|e| VehicleError::Config(e.to_string()))?;
     match spec {
         LinkSpec::UdpOut(addr) => {
             let peer = resolve(addr).await?;
@@ -165,6 +125,7 @@ pub(crate) async fn start(spec: &LinkSpec, ctx: LinkCtx, tasks: &mut Vec<JoinHan
             tasks.push(tokio::spawn(serial_loop(path.clone(), *baud, ctx)));
             Ok(BoundLink { spec: spec.clone(), local: None })
         }
+        LinkSpec::TcpOut(_) => Err(VehicleError::Config(format!("link `{spec}`: the vehicle listens (tcpin), it does not connect out"))),
     }
 }
 
@@ -288,12 +249,12 @@ async fn stream_reader<R: AsyncReadExt + Unpin>(mut r: R, ep: EndpointId, core: 
 }
 
 async fn serial_loop(path: String, baud: u32, ctx: LinkCtx) {
-    let mut backoff = Duration::from_secs(1);
+    let mut backoff = Backoff::new(Duration::from_secs(1), Duration::from_secs(8));
     loop {
         let port = tokio_serial::SerialStream::open(&tokio_serial::new(&path, baud));
         match port {
             Ok(port) => {
-                backoff = Duration::from_secs(1);
+                backoff.reset();
                 let ep = ctx.new_ep();
                 let (tx, rx) = unbounded_channel();
                 tracing::info!("serial {path} @ {baud} open");
@@ -304,12 +265,11 @@ async fn serial_loop(path: String, baud: u32, ctx: LinkCtx) {
                 let writer = tokio::spawn(stream_writer(w, rx, ctx.stats.clone()));
                 stream_reader(r, ep, ctx.core.clone(), ctx.stats.clone()).await;
                 writer.abort();
-                tracing::warn!("serial {path}: closed; reopening in {backoff:?}");
+                tracing::warn!("serial {path}: closed; reopening in {:?}", backoff.peek());
             }
-            Err(e) => tracing::warn!("serial {path}: {e}; retrying in {backoff:?}"),
+            Err(e) => tracing::warn!("serial {path}: {e}; retrying in {:?}", backoff.peek()),
         }
-        tokio::time::sleep(backoff).await;
-        backoff = (backoff * 2).min(Duration::from_secs(8));
+        tokio::time::sleep(backoff.next_delay()).await;
     }
 }
 
@@ -319,12 +279,14 @@ mod tests {
 
     #[test]
     fn parses_link_urls() {
-        assert_eq!("udpout:127.0.0.1:14550".parse::<LinkSpec>(), Ok(LinkSpec::UdpOut("127.0.0.1:14550".into())));
-        assert_eq!("udpin://0.0.0.0:14580".parse::<LinkSpec>(), Ok(LinkSpec::UdpIn("0.0.0.0:14580".into())));
-        assert_eq!("tcpin::5760".parse::<LinkSpec>(), Ok(LinkSpec::TcpIn("0.0.0.0:5760".into())));
-        assert_eq!("serial:/dev/ttyUSB0:57600".parse::<LinkSpec>(), Ok(LinkSpec::Serial { path: "/dev/ttyUSB0".into(), baud: 57600 }));
-        assert!("udpout:host".parse::<LinkSpec>().is_err());
-        assert!("ftp:1:2".parse::<LinkSpec>().is_err());
-        assert!("udpin:1.2.3.4:99999".parse::<LinkSpec>().is_err());
+        let p = |s: &str| LinkSpec::parse_supported(s, SCHEMES);
+        assert_eq!(p("udpout:127.0.0.1:14550"), Ok(LinkSpec::UdpOut("127.0.0.1:14550".into())));
+        assert_eq!(p("udpin://0.0.0.0:14580"), Ok(LinkSpec::UdpIn("0.0.0.0:14580".into())));
+        assert_eq!(p("tcpin::5760"), Ok(LinkSpec::TcpIn("0.0.0.0:5760".into())));
+        assert_eq!(p("serial:/dev/ttyUSB0:57600"), Ok(LinkSpec::Serial { path: "/dev/ttyUSB0".into(), baud: 57600 }));
+        for bad in ["udpout:host", "ftp:1:2", "udpin:1.2.3.4:99999", "tcpout:127.0.0.1:5760"] {
+            let e = p(bad).unwrap_err();
+            assert!(e.to_string().starts_with(&format!("link `{bad}`: ")), "{e}");
+        }
     }
 }

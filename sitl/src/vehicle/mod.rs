@@ -346,7 +346,10 @@ impl RunArgs {
     pub fn to_config(&self) -> Result<VehicleConfig, VehicleError> {
         let urls: Vec<String> =
             if self.links.is_empty() { DEFAULT_LINKS.iter().map(|s| s.to_string()).collect() } else { self.links.clone() };
-        let links = urls.iter().map(|u| u.parse::<LinkSpec>().map_err(VehicleError::Config)).collect::<Result<Vec<_>, _>>()?;
+        let links = urls
+            .iter()
+            .map(|u| LinkSpec::parse_supported(u, link::SCHEMES).map_err(|e| VehicleError::Config(e.to_string())))
+            .collect::<Result<Vec<_>, _>>()?;
         let pace: Pace = self.speedup.parse().map_err(VehicleError::Config)?;
         if !(self.current_mps.is_finite() && self.current_mps >= 0.0) {
             return Err(VehicleError::Config(format!("--current-mps {} must be finite and >= 0", self.current_mps)));
