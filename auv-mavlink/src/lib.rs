@@ -4,6 +4,8 @@
 //!
 //! | module | what |
 //! |---|---|
+//! | [`frame`] | v1/v2 frame scanner (byte-level resync, counts CRC errors, unknown ids, garbage, truncation; unknown ids pass for forwarding), the received [`frame::Frame`] with its raw bytes, and the MAVLink 2 [`frame::Encoder`] (patched payloads, optional signing) |
+//! | [`signing`] | MAVLink 2 signing on raw frames: [`signing::Signer`] (strictly increasing wall-clock timestamps) and [`signing::Verifier`] (per-stream replay check) |
 //! | [`link_url`] | link URLs (`udpin:` `udpout:` `tcpin:` `tcpout:` `serial:`) with typed errors naming the bad part ([`LinkUrl`], [`UrlError`]) |
 //! | [`backoff`] | reconnection back-off ([`Backoff`]: doubling from a minimum to a maximum, reset when a link is up) |
 //! | [`params`] | the declarative parameter table ([`param_table!`], [`ParamDef`]: name, unit, range, default, live or at the next start) and its values ([`ParamSet`]), with the same API as `auv-sitl`'s `autopilot::params` (`len, is_empty, def, index_of, get, set`) over any `&'static [ParamDef]` |
@@ -18,12 +20,14 @@
 //! encodings differ between MAVSDK and pymavlink; floats do not).
 
 pub mod backoff;
+pub mod frame;
 pub mod ftp;
 pub mod link_url;
 pub mod param_proto;
 pub mod params;
 pub mod parm;
 pub mod servo;
+pub mod signing;
 pub mod signing_key;
 pub mod tlog;
 

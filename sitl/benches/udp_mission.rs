@@ -15,10 +15,10 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
+use auv_mavlink::frame::{EncodeMissionItem, Encoder, Frame, FrameScanner, ScanStats};
 use auv_sitl::autopilot::{Event, Mode};
 use auv_sitl::mission::MissionItem;
 use auv_sitl::sim::{Sim, SimConfig};
-use auv_sitl::vehicle::frame::{Encoder, Frame, FrameScanner, LinkStats};
 use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig, spawn, wpl};
 use mavlink::dialects::common::*;
 use tokio::net::UdpSocket;
@@ -57,7 +57,7 @@ struct Gcs {
     to: Option<SocketAddr>,
     enc: Encoder,
     scan: FrameScanner,
-    stats: LinkStats,
+    stats: ScanStats,
     q: std::collections::VecDeque<Frame>,
     buf: Vec<u8>,
     frames: u64,
@@ -133,7 +133,7 @@ async fn over_udp(items: &[MissionItem]) -> Result<(f64, f64, u64), String> {
         to: None,
         enc: Encoder::new(255, 190),
         scan: FrameScanner::new(),
-        stats: LinkStats::default(),
+        stats: ScanStats::default(),
         q: Default::default(),
         buf: vec![0; 65536],
         frames: 0,
@@ -151,7 +151,7 @@ async fn over_udp(items: &[MissionItem]) -> Result<(f64, f64, u64), String> {
         let (f, m) = g.next().await?;
         if let Some(MavMessage::MISSION_REQUEST_INT(r)) = m {
             let it = items.get(usize::from(r.seq)).ok_or("bad seq requested")?;
-            let b = g.enc.mission_item_int(it, (1, 0));
+            let b = it.mission_item_int(&mut g.enc, (1, 0));
             g.send_bytes(&b).await?;
         } else if f.msgid == 47 {
             let code = f.payload_padded(3)[2];

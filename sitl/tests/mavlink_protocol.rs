@@ -558,7 +558,7 @@ async fn tlog_records_both_directions_with_link_numbers() {
 
 #[tokio::test]
 async fn tcpin_serves_several_clients() {
-    use auv_sitl::vehicle::frame::{Encoder, FrameScanner, LinkStats};
+    use auv_mavlink::frame::{Encoder, FrameScanner, ScanStats};
     use tokio::io::{AsyncReadExt, AsyncWriteExt};
     init_tracing();
     let mut cfg = config(&[]);
@@ -570,7 +570,7 @@ async fn tcpin_serves_several_clients() {
         let mut enc = Encoder::new(255, 190 + n);
         let m = Client::command_long_msg(MavCmd::MAV_CMD_REQUEST_MESSAGE, [148.0, 0., 0., 0., 0., 0., 0.]);
         s.write_all(&enc.encode(&m)).await.expect("write");
-        let (stats, mut sc, mut buf) = (LinkStats::default(), FrameScanner::new(), vec![0u8; 4096]);
+        let (stats, mut sc, mut buf) = (ScanStats::default(), FrameScanner::new(), vec![0u8; 4096]);
         let deadline = tokio::time::Instant::now() + WAIT;
         let mut got = false;
         while !got {

@@ -9,8 +9,8 @@ use std::collections::VecDeque;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
+use auv_mavlink::frame::{EncodeMissionItem, Encoder, Frame, FrameScanner, ScanStats};
 use auv_sitl::mission::MissionItem;
-use auv_sitl::vehicle::frame::{Encoder, Frame, FrameScanner, LinkStats};
 use mavlink::MessageData;
 use mavlink::dialects::common::*;
 use tokio::net::UdpSocket;
@@ -28,7 +28,7 @@ pub struct Gcs {
     peer: SocketAddr,
     enc: Encoder,
     scan: FrameScanner,
-    stats: LinkStats,
+    stats: ScanStats,
     q: VecDeque<Frame>,
     buf: Vec<u8>,
     /// Frames read so far.
@@ -43,7 +43,7 @@ impl Gcs {
             peer,
             enc: Encoder::new(255, 190),
             scan: FrameScanner::new(),
-            stats: LinkStats::default(),
+            stats: ScanStats::default(),
             q: VecDeque::new(),
             buf: vec![0; 65536],
             frames: 0,
@@ -149,7 +149,7 @@ impl Gcs {
             };
             if let Some(seq) = seq {
                 let it = items.get(usize::from(seq)).ok_or_else(|| DemoError::Gcs(format!("vehicle requested item {seq} of {count}")))?;
-                let b = self.enc.mission_item_int(it, (1, 1));
+                let b = it.mission_item_int(&mut self.enc, (1, 1));
                 self.send_bytes(&b).await?;
             } else if rx.frame.msgid == MISSION_ACK_DATA::ID {
                 let code = rx.frame.payload_padded(3)[2];

@@ -15,12 +15,12 @@ use mavlink::dialects::common::*;
 use num_traits::FromPrimitive;
 
 use super::core::{COMPANION_COMPIDS, Core};
-use super::frame::{Frame, f32_at, i32_at, u16_at};
 use super::link::EndpointId;
 use super::modes::{mode_from_base, mode_from_main_sub};
 use super::send::clip;
 use super::streams::IntervalError;
 use crate::autopilot::{Mode, SpeedSetpoint};
+use auv_mavlink::frame::{Frame, f32_at, i32_at, u16_at};
 
 /// A COMMAND_LONG or COMMAND_INT as read from its payload (the id stays a number: it may be unknown).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -271,8 +271,9 @@ impl Core {
 
 #[cfg(test)]
 mod tests {
-    use super::super::frame::{Encoder, FrameScanner, LinkStats};
+    use super::super::stats::LinkStats;
     use super::*;
+    use auv_mavlink::frame::{Encoder, FrameScanner};
 
     const GCS: (u8, u8) = (255, 190);
     const COMPANION: (u8, u8) = (1, 191);

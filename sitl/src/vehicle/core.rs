@@ -16,6 +16,7 @@
 //! | `streams.rs` | telemetry streams, per-link message intervals (§10) |
 //! | `lockstep.rs` | the lockstep protocol (§11) |
 //! | `messages.rs` | message builders: HEARTBEAT, SYS_STATUS, ATTITUDE, ... (§6, §10) |
+//! | `stats.rs` | the link counters ([`super::LinkStats`]); frames are scanned, built and signed by `auv_mavlink::frame` and `auv_mavlink::signing` |
 
 use std::ops::RangeInclusive;
 use std::sync::Arc;
@@ -26,20 +27,21 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use mavlink::dialects::common::{MISSION_ITEM_REACHED_DATA, MavMessage, MavSeverity};
 use num_traits::FromPrimitive;
 
-use super::frame::{Encoder, LinkStats};
 use super::link::Inbound;
 use super::lockstep::Lockstep;
 use super::mission_proto::MissionProto;
 use super::rejects::RejectLog;
 use super::router::Router;
 use super::send::TextOut;
-use super::signing::{Signer, Verifier};
+use super::stats::LinkStats;
 use super::streams::Streams;
 use super::tlog::Tlog;
 use super::{Pace, RunSummary, VehicleConfig, VehicleError};
 use crate::autopilot::{Event, Mode};
 use crate::mission::MissionItem;
 use crate::sim::Sim;
+use auv_mavlink::frame::Encoder;
+use auv_mavlink::signing::{Signer, Verifier};
 
 /// MAV_COMP_ID_AUTOPILOT1.
 pub(super) const COMPID: u8 = 1;

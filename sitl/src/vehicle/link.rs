@@ -13,7 +13,7 @@
 //! but is refused here ([`SCHEMES`]).
 //!
 //! Link tasks only move bytes and frames: UDP datagrams are scanned one by one, TCP/serial bytes as a
-//! stream ([`super::frame::FrameScanner`]). Frames go to the vehicle core over a channel.
+//! stream (`auv_mavlink::frame::FrameScanner`). Frames go to the vehicle core over a channel.
 
 use std::collections::HashMap;
 use std::net::SocketAddr;
@@ -29,7 +29,8 @@ use tokio::sync::mpsc::{UnboundedReceiver, UnboundedSender, unbounded_channel};
 use tokio::task::JoinHandle;
 
 use super::VehicleError;
-use super::frame::{Frame, FrameScanner, LinkStats, bump};
+use super::stats::{LinkStats, bump};
+use auv_mavlink::frame::{Frame, FrameScanner};
 
 /// A link as given on the command line (`--link URL`): the shared [`auv_mavlink::LinkUrl`] (one parser
 /// for the vehicle and the companion). The vehicle opens the kinds in [`SCHEMES`] (no `tcpout`).

@@ -11,7 +11,8 @@
 //!
 //! Items are read from the raw payload: a `frame` or `command` the dialect has no enum value for then
 //! reaches the validation, which answers with the precise MAV_MISSION_RESULT, instead of failing the
-//! decode. They go out the same way ([`super::frame::Encoder::mission_item_int`]).
+//! decode. They go out the same way (the [`EncodeMissionItem`] impl of [`MissionItem`] below, which the
+//! ground stations of the demo and the tests upload with too).
 
 use std::time::{Duration, Instant};
 
@@ -20,11 +21,12 @@ use mavlink::dialects::common::*;
 use num_traits::FromPrimitive;
 
 use super::core::Core;
-use super::frame::{Frame, bump, f32_at, i32_at, u16_at};
 use super::link::EndpointId;
 use super::send::clip;
+use super::stats::bump;
 use crate::autopilot::{MissionState as ApMissionState, Mode};
 use crate::mission::{FRAME_GLOBAL, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem, deg_to_e7};
+use auv_mavlink::frame::{EncodeMissionItem, Encoder, Frame, f32_at, i32_at, u16_at};
 
 /// Wall time before an item is requested again.
 const UPLOAD_TIMEOUT: Duration = Duration::from_millis(1000);
@@ -282,7 +284,7 @@ impl Core {
         };
         // Enum fields (frame, command) are patched into the payload so any stored value goes out as is.
         let bytes = if int {
-            self.enc.mission_item_int(&it, src)
+            it.mission_item_int(&mut self.enc, src)
         } else {
             let (x, y) = if is_global_frame(it.frame) { (it.lat_deg() as f32, it.lon_deg() as f32) } else { (it.x as f32, it.y as f32) };
             let m = MavMessage::MISSION_ITEM(MISSION_ITEM_DATA {
@@ -335,10 +337,38 @@ impl Core {
     }
 }
 
+/// MISSION_ITEM_INT of a stored item. The crate's MISSION_ITEM_INT has enum-typed `frame` and `command`
+/// fields, so the item's raw values are patched into the payload (command at bytes 30..32, frame at 34
+/// of 38): whatever was stored goes out as is.
+impl EncodeMissionItem for MissionItem {
+    fn mission_item_int(&self, enc: &mut Encoder, target: (u8, u8)) -> Vec<u8> {
+        let m = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+            param1: self.param1,
+            param2: self.param2,
+            param3: self.param3,
+            param4: self.param4,
+            x: self.x,
+            y: self.y,
+            z: self.z,
+            seq: self.seq,
+            target_system: target.0,
+            target_component: target.1,
+            current: u8::from(self.current),
+            autocontinue: u8::from(self.autocontinue),
+            ..Default::default()
+        });
+        enc.encode_patched(&m, 38, |p| {
+            p[30..32].copy_from_slice(&self.command.to_le_bytes());
+            p[34] = self.frame;
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
-    use super::super::frame::{Encoder, FrameScanner, LinkStats};
+    use super::super::stats::LinkStats;
     use super::*;
+    use auv_mavlink::frame::FrameScanner;
 
     const GCS: (u8, u8) = (255, 190);
 

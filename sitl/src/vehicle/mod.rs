@@ -61,7 +61,8 @@
 //! # Signing (`--signing-key FILE`, `--allow-unsigned`)
 //! MAVLink 2 message signing with one shared 32-byte key (the file as `auvspeed run --signing-key`
 //! reads it: 64 hex digits, whitespace ignored, or 32 raw bytes; parsed by `auv_mavlink::signing_key`).
-//! Without a key nothing is signed or checked. With a key ([`signing`]):
+//! Without a key nothing is signed or checked. With a key (`auv_mavlink::signing`, its `Signer` and
+//! `Verifier`; frames are scanned and built by `auv_mavlink::frame`):
 //! - every frame the vehicle sends is signed (incompat flag 0x01, 13-byte signature: link_id 0, a
 //!   48-bit timestamp in 10 µs since 2015-01-01 from the **wall** clock, strictly increasing, and the
 //!   first 6 bytes of SHA-256(key ‖ frame from magic byte to CRC ‖ link_id ‖ timestamp)). Forwarded
@@ -123,9 +124,8 @@
 //! second per link, behind a queue of 8 ([`statustext`]); what overflows is dropped, least important
 //! first, and counted ([`StatsSnapshot::statustext_dropped`]); the next text on that link says how many.
 
-pub mod frame;
 pub mod link;
-pub mod signing;
+pub mod stats;
 pub mod statustext;
 pub mod tlog;
 pub mod wpl;
@@ -151,8 +151,8 @@ use std::time::Duration;
 
 use tokio::task::JoinHandle;
 
-pub use frame::{LinkStats, StatsSnapshot};
 pub use link::{BoundLink, LinkSpec};
+pub use stats::{LinkStats, StatsSnapshot};
 
 use crate::mission::Home;
 use crate::plant::Current;

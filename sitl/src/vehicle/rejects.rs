@@ -12,10 +12,11 @@ use std::time::{Duration, Instant};
 use mavlink::dialects::common::MavSeverity;
 
 use super::core::Core;
-use super::frame::{Frame, bump};
 use super::link::EndpointId;
 use super::send::clip;
-use super::signing::Reject;
+use super::stats::bump;
+use auv_mavlink::frame::Frame;
+use auv_mavlink::signing::Reject;
 
 /// Shortest wall time between two reports of one (reason, source).
 const REPORT_EVERY: Duration = Duration::from_secs(2);

@@ -15,8 +15,9 @@ use tokio::sync::mpsc::UnboundedSender;
 
 use super::commands::Cmd;
 use super::core::{COMPANION_COMPIDS, COMPID, Core};
-use super::frame::{Frame, bump};
 use super::link::{EndpointId, Inbound};
+use super::stats::bump;
+use auv_mavlink::frame::Frame;
 
 /// One peer: a serial port, a TCP client, a UDP address.
 pub(super) struct Ep {
@@ -223,8 +224,9 @@ impl Core {
 
 #[cfg(test)]
 mod tests {
-    use super::super::frame::{Encoder, FrameScanner, LinkStats};
+    use super::super::stats::LinkStats;
     use super::*;
+    use auv_mavlink::frame::{Encoder, FrameScanner};
     use tokio::sync::mpsc::{UnboundedReceiver, unbounded_channel};
 
     const OWN: (u8, u8) = (1, COMPID);

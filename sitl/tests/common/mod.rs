@@ -9,8 +9,8 @@ use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use auv_mavlink::frame::{EncodeMissionItem, Encoder, Frame, FrameScanner, ScanStats, crc_accumulate};
 use auv_sitl::sim::SimConfig;
-use auv_sitl::vehicle::frame::{Encoder, Frame, FrameScanner, LinkStats, crc_accumulate};
 use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig, VehicleHandle, spawn};
 use mavlink::Message;
 use mavlink::dialects::common::*;
@@ -40,7 +40,7 @@ pub struct Client {
     pub vehicle: Option<SocketAddr>,
     pub enc: Encoder,
     scanner: FrameScanner,
-    stats: LinkStats,
+    stats: ScanStats,
     queue: std::collections::VecDeque<Frame>,
     buf: Vec<u8>,
     /// When set, every frame sent is signed with the mavlink crate's own signing (not the vehicle's code).
@@ -88,7 +88,7 @@ impl Client {
             vehicle: None,
             enc: Encoder::new(sysid, compid),
             scanner: FrameScanner::new(),
-            stats: LinkStats::default(),
+            stats: ScanStats::default(),
             queue: Default::default(),
             buf: vec![0; 65536],
             signing: None,
@@ -263,7 +263,7 @@ impl Client {
     }
 
     pub fn item_int_bytes(&mut self, it: &auv_sitl::mission::MissionItem) -> Vec<u8> {
-        self.enc.mission_item_int(it, (1, 0))
+        it.mission_item_int(&mut self.enc, (1, 0))
     }
 
     /// Downloads the mission (MISSION_REQUEST_LIST / REQUEST_INT) as raw MISSION_ITEM_INT payloads.

@@ -1,13 +1,17 @@
-//! MAVLink 2 message signing (<https://mavlink.io/en/guide/message_signing.html>) on the vehicle's own
-//! frames: a [`Signer`] for what the vehicle sends and a [`Verifier`] for what it receives.
+//! MAVLink 2 message signing (<https://mavlink.io/en/guide/message_signing.html>) on raw frames: a
+//! [`Signer`] for what a program sends (the vehicle's frames, and every frame of an
+//! [`Encoder`](crate::frame::Encoder) with a signer set, e.g. a test ground station) and a [`Verifier`]
+//! for what it receives (the vehicle's router; `auvspeed` verifies through rust-mavlink's connection).
 //!
 //! signature = link_id (1 byte) ‖ timestamp (48 bit LE, 10 µs units since 2015-01-01 00:00 UTC) ‖
 //! first 6 bytes of SHA-256(key ‖ frame from magic byte to CRC ‖ link_id ‖ timestamp), the same
 //! computation as `mavlink-core` 0.21 `signing.rs` (and pymavlink, ArduPilot). The timestamps are wall
-//! time (never simulated time: peers compare them with their own clocks); nothing here reaches the Sim.
+//! time (never simulated time: peers compare them with their own clocks).
 //!
-//! This works on bytes and knows no frame type: the encoder signs through a [`Signer`], the router
-//! hands [`Verifier::check`] the parts of a received `frame::Frame`.
+//! This works on bytes and knows no frame type: the encoder signs through a [`Signer`], a receiver
+//! hands [`Verifier::check`] the parts of a received [`Frame`](crate::frame::Frame)
+//! ([`Frame::signed_part`](crate::frame::Frame::signed_part), [`Frame::signature`](crate::frame::Frame::signature)).
+//! Key files: [`crate::signing_key`].
 
 use std::collections::HashMap;
 use std::time::{SystemTime, UNIX_EPOCH};

@@ -1,17 +1,25 @@
-//! MAVLink framing on raw bytes: a resynchronising v1/v2 frame scanner that counts what it skips, and a
-//! v2 frame encoder.
+//! MAVLink framing on raw bytes, shared by the vehicle (`auv-sitl`), the demo's and the tests' ground
+//! station ([`crate::gcs`]): a resynchronising v1/v2 frame scanner that counts what it skips, and a v2
+//! frame encoder (optionally signed, [`crate::signing`]).
 //!
 //! Why our own scanner instead of `mavlink::read_v2_raw_message`: rust-mavlink never reports CRC errors
 //! (rust-mavlink#209) and drops frames whose message id it does not know, while a router must forward
 //! them (ArduPilot does). So the scanner here
 //! - finds frames by magic byte (0xFE v1, 0xFD v2) and length, including the 13-byte v2 signature;
 //! - checks the CRC with the dialect's CRC-extra for known ids; a bad CRC advances one byte and
-//!   rescans (byte-level resync), counted in [`LinkStats::crc_errors`];
+//!   rescans (byte-level resync), counted as [`ScanEvent::CrcError`];
 //! - passes frames with ids unknown to the common dialect through unchecked (their CRC-extra is
-//!   unknown), counted in [`LinkStats::unknown_ids`], so the router can forward them;
-//! - counts bytes skipped before a frame start ([`LinkStats::garbage_bytes`]) and frames cut short at the
-//!   end of a datagram ([`LinkStats::truncated`]); on byte streams (TCP, serial) a partial frame waits for
+//!   unknown), counted as [`ScanEvent::UnknownId`], so a router can forward them;
+//! - counts bytes skipped before a frame start ([`ScanEvent::GarbageBytes`]) and frames cut short at the
+//!   end of a datagram ([`ScanEvent::Truncated`]); on byte streams (TCP, serial) a partial frame waits for
 //!   more bytes.
+//!
+//! The counts go to whatever implements [`ScanCounters`]: [`ScanStats`] here, the vehicle's `LinkStats`
+//! (which has more counters of its own). The [`Encoder`] writes MAVLink 2 only, sequence-numbered, with
+//! the trailing-zero truncation of the payload MAVLink 2 prescribes; [`Encoder::encode_patched`] writes
+//! values the dialect's enums cannot hold (an unknown command in COMMAND_LONG or COMMAND_ACK, a raw
+//! MAV_FRAME in MISSION_ITEM_INT). The `*_at` readers take little-endian fields out of a zero-padded
+//! payload ([`Frame::payload_padded`]) for messages read raw.
 
 use std::collections::HashMap;
 use std::sync::Mutex;
@@ -20,99 +28,101 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use mavlink::dialects::common::MavMessage;
 use mavlink::{MavlinkVersion, Message};
 
+use crate::signing::Signer;
+
 pub const STX_V1: u8 = 0xFE;
 pub const STX_V2: u8 = 0xFD;
-const V2_SIGNED: u8 = 0x01;
-const MAX_PAYLOAD: usize = 255;
+/// The v2 incompatibility flag of a signed frame.
+pub const V2_SIGNED: u8 = 0x01;
+/// The largest payload [bytes].
+pub const MAX_PAYLOAD: usize = 255;
 
-/// Link-level counters; shared by all links of one vehicle (atomics: link tasks update, tests read).
-#[derive(Debug, Default)]
-pub struct LinkStats {
-    /// CRC-valid frames of known message ids.
-    pub frames_ok: AtomicU64,
-    /// Frames that passed through with an id unknown to the dialect (CRC not checkable).
-    pub unknown_ids: AtomicU64,
-    /// Candidate frames rejected by their CRC.
-    pub crc_errors: AtomicU64,
+/// What the scanner counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ScanEvent {
+    /// A CRC-valid frame of a known message id.
+    FrameOk,
+    /// A frame that passed through with an id unknown to the dialect (CRC not checkable).
+    UnknownId,
+    /// A candidate frame rejected by its CRC.
+    CrcError,
     /// Bytes skipped while looking for a frame start.
-    pub garbage_bytes: AtomicU64,
-    /// Frames cut short at the end of a datagram.
-    pub truncated: AtomicU64,
-    /// v2 frames with incompatibility flags we cannot handle.
-    pub bad_flags: AtomicU64,
-    /// CRC-valid frames whose payload the dialect refused (e.g. an enum value it does not know).
-    pub decode_errors: AtomicU64,
-    /// Messages with a NaN/inf or out-of-range field refused by the vehicle (setpoints, commands, items).
-    pub rejected_inputs: AtomicU64,
-    /// Frames sent (own and forwarded), per destination.
-    pub frames_sent: AtomicU64,
-    /// Frames forwarded by the router, per destination.
-    pub frames_forwarded: AtomicU64,
-    /// With a signing key: unsigned frames (v1, or v2 without the signed flag) rejected before handling
-    /// or routing (not counted under `--allow-unsigned`).
-    pub unsigned_rejected: AtomicU64,
-    /// With a signing key: signed frames whose signature does not match the key.
-    pub bad_signature: AtomicU64,
-    /// With a signing key: correctly signed frames refused by the replay check (timestamp not increasing
-    /// per (link_id, sysid, compid), or a new stream more than 60 s old).
-    pub replay_rejected: AtomicU64,
-    /// STATUSTEXT dropped by the per-link wall-time rate limit (counted once per link).
-    pub statustext_dropped: AtomicU64,
+    GarbageBytes,
+    /// A frame cut short at the end of a datagram.
+    Truncated,
+    /// A v2 frame with incompatibility flags other than "signed".
+    BadFlags,
 }
 
-/// A copy of [`LinkStats`] at one instant.
+/// Where the scanner's counts go (`&self`: counters are atomics, shared between link tasks).
+pub trait ScanCounters {
+    fn count(&self, event: ScanEvent, n: u64);
+}
+
+impl<T: ScanCounters + ?Sized> ScanCounters for std::sync::Arc<T> {
+    fn count(&self, event: ScanEvent, n: u64) {
+        (**self).count(event, n);
+    }
+}
+
+/// The scanner's counters on their own (a ground station's link).
+#[derive(Debug, Default)]
+pub struct ScanStats {
+    pub frames_ok: AtomicU64,
+    pub unknown_ids: AtomicU64,
+    pub crc_errors: AtomicU64,
+    pub garbage_bytes: AtomicU64,
+    pub truncated: AtomicU64,
+    pub bad_flags: AtomicU64,
+}
+
+/// A copy of [`ScanStats`] at one instant.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
-pub struct StatsSnapshot {
+pub struct ScanSnapshot {
     pub frames_ok: u64,
     pub unknown_ids: u64,
     pub crc_errors: u64,
     pub garbage_bytes: u64,
     pub truncated: u64,
     pub bad_flags: u64,
-    pub decode_errors: u64,
-    pub rejected_inputs: u64,
-    pub frames_sent: u64,
-    pub frames_forwarded: u64,
-    pub unsigned_rejected: u64,
-    pub bad_signature: u64,
-    pub replay_rejected: u64,
-    pub statustext_dropped: u64,
 }
 
-impl LinkStats {
-    pub fn snapshot(&self) -> StatsSnapshot {
+impl ScanStats {
+    pub fn snapshot(&self) -> ScanSnapshot {
         let g = |a: &AtomicU64| a.load(Ordering::Relaxed);
-        StatsSnapshot {
+        ScanSnapshot {
             frames_ok: g(&self.frames_ok),
             unknown_ids: g(&self.unknown_ids),
             crc_errors: g(&self.crc_errors),
             garbage_bytes: g(&self.garbage_bytes),
             truncated: g(&self.truncated),
             bad_flags: g(&self.bad_flags),
-            decode_errors: g(&self.decode_errors),
-            rejected_inputs: g(&self.rejected_inputs),
-            frames_sent: g(&self.frames_sent),
-            frames_forwarded: g(&self.frames_forwarded),
-            unsigned_rejected: g(&self.unsigned_rejected),
-            bad_signature: g(&self.bad_signature),
-            replay_rejected: g(&self.replay_rejected),
-            statustext_dropped: g(&self.statustext_dropped),
         }
     }
 }
 
-pub(crate) fn bump(a: &AtomicU64) {
-    a.fetch_add(1, Ordering::Relaxed);
+impl ScanCounters for ScanStats {
+    fn count(&self, event: ScanEvent, n: u64) {
+        let a = match event {
+            ScanEvent::FrameOk => &self.frames_ok,
+            ScanEvent::UnknownId => &self.unknown_ids,
+            ScanEvent::CrcError => &self.crc_errors,
+            ScanEvent::GarbageBytes => &self.garbage_bytes,
+            ScanEvent::Truncated => &self.truncated,
+            ScanEvent::BadFlags => &self.bad_flags,
+        };
+        a.fetch_add(n, Ordering::Relaxed);
+    }
 }
 
 /// Little-endian fields of a (zero-padded) payload, for the messages read raw.
-pub(crate) fn f32_at(p: &[u8], o: usize) -> f32 {
+pub fn f32_at(p: &[u8], o: usize) -> f32 {
     f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
 }
-pub(crate) fn i32_at(p: &[u8], o: usize) -> i32 {
+pub fn i32_at(p: &[u8], o: usize) -> i32 {
     i32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]])
 }
-pub(crate) fn u16_at(p: &[u8], o: usize) -> u16 {
+pub fn u16_at(p: &[u8], o: usize) -> u16 {
     u16::from_le_bytes([p[o], p[o + 1]])
 }
 
@@ -244,11 +254,11 @@ impl FrameScanner {
         Self::default()
     }
 
-    pub fn push_datagram(&mut self, data: &[u8], stats: &LinkStats, out: &mut Vec<Frame>) {
+    pub fn push_datagram<S: ScanCounters + ?Sized>(&mut self, data: &[u8], stats: &S, out: &mut Vec<Frame>) {
         scan(data, true, stats, out);
     }
 
-    pub fn push_stream(&mut self, data: &[u8], stats: &LinkStats, out: &mut Vec<Frame>) {
+    pub fn push_stream<S: ScanCounters + ?Sized>(&mut self, data: &[u8], stats: &S, out: &mut Vec<Frame>) {
         self.pending.extend_from_slice(data);
         let used = scan(&self.pending, false, stats, out);
         self.pending.drain(..used);
@@ -256,7 +266,7 @@ impl FrameScanner {
         let max = 10 + MAX_PAYLOAD + 2 + 13;
         if self.pending.len() > max {
             let cut = self.pending.len() - max;
-            stats.garbage_bytes.fetch_add(cut as u64, Ordering::Relaxed);
+            stats.count(ScanEvent::GarbageBytes, cut as u64);
             self.pending.drain(..cut);
         }
     }
@@ -264,35 +274,35 @@ impl FrameScanner {
 
 /// Returns how many bytes were consumed (everything before an incomplete tail). A datagram has no
 /// continuation: a frame start without enough bytes behind it is counted as truncated and skipped.
-fn scan(data: &[u8], datagram: bool, stats: &LinkStats, out: &mut Vec<Frame>) -> usize {
+fn scan<S: ScanCounters + ?Sized>(data: &[u8], datagram: bool, stats: &S, out: &mut Vec<Frame>) -> usize {
     let mut i = 0;
     while i < data.len() {
         let b = data[i];
         if b != STX_V1 && b != STX_V2 {
-            bump(&stats.garbage_bytes);
+            stats.count(ScanEvent::GarbageBytes, 1);
             i += 1;
             continue;
         }
         match scan_at(&data[i..]) {
             Scan::Frame(f, n) => {
                 if f.known {
-                    bump(&stats.frames_ok);
+                    stats.count(ScanEvent::FrameOk, 1);
                 } else {
-                    bump(&stats.unknown_ids);
+                    stats.count(ScanEvent::UnknownId, 1);
                 }
                 out.push(f);
                 i += n;
             }
             Scan::Reject => {
                 if data[i] == STX_V2 && data.get(i + 2).is_some_and(|f| f & !V2_SIGNED != 0) {
-                    bump(&stats.bad_flags);
+                    stats.count(ScanEvent::BadFlags, 1);
                 } else {
-                    bump(&stats.crc_errors);
+                    stats.count(ScanEvent::CrcError, 1);
                 }
                 i += 1;
             }
             Scan::Incomplete if datagram => {
-                bump(&stats.truncated);
+                stats.count(ScanEvent::Truncated, 1);
                 i += 1;
             }
             Scan::Incomplete => return i,
@@ -301,14 +311,14 @@ fn scan(data: &[u8], datagram: bool, stats: &LinkStats, out: &mut Vec<Frame>) ->
     i
 }
 
-/// Builds MAVLink 2 frames from this vehicle (sysid/compid fixed, sequence counting), signed when a
-/// [`super::signing::Signer`] is set.
+/// Builds MAVLink 2 frames from one component (sysid/compid fixed, sequence counting), signed when a
+/// [`Signer`] is set.
 #[derive(Debug)]
 pub struct Encoder {
     pub sysid: u8,
     pub compid: u8,
     seq: u8,
-    signer: Option<super::signing::Signer>,
+    signer: Option<Signer>,
 }
 
 impl Encoder {
@@ -317,7 +327,7 @@ impl Encoder {
     }
 
     /// Every frame from now on is signed (incompat flag 0x01 + 13-byte signature).
-    pub fn set_signer(&mut self, signer: Option<super::signing::Signer>) {
+    pub fn set_signer(&mut self, signer: Option<Signer>) {
         self.signer = signer;
     }
 
@@ -341,32 +351,7 @@ impl Encoder {
         self.encode_payload(msg.message_id(), &payload[..n])
     }
 
-    /// A MISSION_ITEM_INT frame of `it`, addressed to `target` = (sysid, compid). The crate's
-    /// MISSION_ITEM_INT has enum-typed `frame` and `command` fields, so the item's raw values are patched
-    /// into the payload (command at bytes 30..32, frame at 34 of 38): whatever was stored goes out as is.
-    pub fn mission_item_int(&mut self, it: &crate::mission::MissionItem, target: (u8, u8)) -> Vec<u8> {
-        use mavlink::dialects::common::MISSION_ITEM_INT_DATA;
-        let m = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-            param1: it.param1,
-            param2: it.param2,
-            param3: it.param3,
-            param4: it.param4,
-            x: it.x,
-            y: it.y,
-            z: it.z,
-            seq: it.seq,
-            target_system: target.0,
-            target_component: target.1,
-            current: u8::from(it.current),
-            autocontinue: u8::from(it.autocontinue),
-            ..Default::default()
-        });
-        self.encode_patched(&m, 38, |p| {
-            p[30..32].copy_from_slice(&it.command.to_le_bytes());
-            p[34] = it.frame;
-        })
-    }
-
+    /// A v2 frame of `payload` (sent as given: no truncation) as message `msgid`.
     pub fn encode_payload(&mut self, msgid: u32, payload: &[u8]) -> Vec<u8> {
         let len = payload.len().min(MAX_PAYLOAD);
         let mut f = Vec::with_capacity(12 + len);
@@ -395,6 +380,14 @@ impl Encoder {
     }
 }
 
+/// A value that frames itself as a message the dialect's types cannot represent exactly (the vehicle's
+/// mission items: MISSION_ITEM_INT with a raw MAV_FRAME / MAV_CMD), for [`crate::gcs::Gcs::upload_mission`]
+/// and the vehicle's mission download.
+pub trait EncodeMissionItem {
+    /// The MISSION_ITEM_INT frame of this item, addressed to `target` = (sysid, compid).
+    fn mission_item_int(&self, enc: &mut Encoder, target: (u8, u8)) -> Vec<u8>;
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -406,7 +399,7 @@ mod tests {
 
     #[test]
     fn round_trip_and_resync() {
-        let stats = LinkStats::default();
+        let stats = ScanStats::default();
         let mut enc = Encoder::new(1, 1);
         let good = enc.encode(&hb());
         let mut bad = good.clone();
@@ -428,12 +421,12 @@ mod tests {
 
     #[test]
     fn signed_frames_verify_through_the_scanner() {
-        use super::super::signing::{Reject, Signer, Verifier};
+        use crate::signing::{Reject, Signer, Verifier};
         let key = [3u8; 32];
         let mut enc = Encoder::new(1, 191);
         enc.set_signer(Some(Signer::new(key, 0)));
         let mut out = Vec::new();
-        FrameScanner::new().push_datagram(&enc.encode(&hb()), &LinkStats::default(), &mut out);
+        FrameScanner::new().push_datagram(&enc.encode(&hb()), &ScanStats::default(), &mut out);
         let f = out.remove(0);
         assert_eq!(f.signature().map(<[u8]>::len), Some(13));
         let check = |v: &mut Verifier| v.check((f.sysid, f.compid), f.signed_part(), f.signature());
@@ -444,7 +437,7 @@ mod tests {
 
     #[test]
     fn stream_keeps_partial_frames() {
-        let stats = LinkStats::default();
+        let stats = ScanStats::default();
         let mut enc = Encoder::new(1, 1);
         let good = enc.encode(&hb());
         let mut sc = FrameScanner::new();
@@ -453,5 +446,42 @@ mod tests {
         assert!(out.is_empty());
         sc.push_stream(&good[4..], &stats, &mut out);
         assert_eq!(out.len(), 1);
+        assert_eq!(stats.snapshot(), ScanSnapshot { frames_ok: 1, ..Default::default() });
+    }
+
+    #[test]
+    fn unknown_ids_pass_and_bad_flags_are_counted() {
+        let stats = ScanStats::default();
+        let mut enc = Encoder::new(255, 190);
+        let unk = enc.encode_payload(0xABCD, &[1, 2, 3]);
+        let mut flagged = enc.encode(&hb());
+        flagged[2] = 0x02;
+        let mut data = unk.clone();
+        data.extend_from_slice(&flagged);
+        let mut out = Vec::new();
+        FrameScanner::new().push_datagram(&data, &stats, &mut out);
+        assert_eq!(out.len(), 1);
+        assert_eq!((out[0].msgid, out[0].known, out[0].payload()), (0xABCD, false, &[1u8, 2, 3][..]));
+        assert_eq!(out[0].raw, unk, "bytes unchanged, for forwarding");
+        let s = stats.snapshot();
+        assert_eq!((s.unknown_ids, s.bad_flags), (1, 1), "{s:?}");
+    }
+
+    #[test]
+    fn encoder_counts_sequence_and_patches_payloads() {
+        let mut enc = Encoder::new(255, 190);
+        let a = enc.encode(&hb());
+        let b = enc.encode(&hb());
+        assert_eq!((a[4], b[4]), (0, 1), "sequence");
+        assert_eq!((a[5], a[6]), (255, 190));
+        // COMMAND_LONG with a command id the dialect does not know, patched into bytes 28..30
+        let m = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA { target_system: 1, ..Default::default() });
+        let raw = enc.encode_patched(&m, 33, |p| p[28..30].copy_from_slice(&42_424u16.to_le_bytes()));
+        let mut out = Vec::new();
+        FrameScanner::new().push_datagram(&raw, &ScanStats::default(), &mut out);
+        let p = out[0].payload_padded(33);
+        assert_eq!(u16_at(&p, 28), 42_424);
+        assert_eq!(f32_at(&p, 0), 0.0);
+        assert_eq!(i32_at(&[1, 0, 0, 0], 0), 1);
     }
 }
