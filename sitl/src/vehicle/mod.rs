@@ -31,7 +31,8 @@
 //!   measured shaft speed and no current (`Plant::rpm_to_thrust`), so 1000 = 0 N, 2000 = 2000 N;
 //! - servo4 = shaft speed: `1000 + n/5` µs, n in rpm (n = 5000 rpm → 2000), for diagnostics.
 //!
-//! All clamped to 1000..2000. `time_usec` is simulated time (µs, wraps as a u32 after 71 min).
+//! All clamped to 1000..2000 (non-finite → 1500), by `auv_mavlink::servo`, which the companion decodes
+//! with. `time_usec` is simulated time (µs, wraps as a u32 after 71 min).
 //!
 //! # Streams
 //! Sent by default to every endpoint (PX4 style; MAVSDK never requests streams) on the **simulated**
@@ -60,7 +61,8 @@
 //! # Signing (`--signing-key FILE`, `--allow-unsigned`)
 //! MAVLink 2 message signing with one shared 32-byte key (the file as `auvspeed run --signing-key`
 //! reads it: 64 hex digits, whitespace ignored, or 32 raw bytes; parsed by `auv_mavlink::signing_key`).
-//! Without a key nothing is signed or checked. With a key ([`signing`]):
+//! Without a key nothing is signed or checked. With a key (`auv_mavlink::signing`, its `Signer` and
+//! `Verifier`; frames are scanned and built by `auv_mavlink::frame`):
 //! - every frame the vehicle sends is signed (incompat flag 0x01, 13-byte signature: link_id 0, a
 //!   48-bit timestamp in 10 µs since 2015-01-01 from the **wall** clock, strictly increasing, and the
 //!   first 6 bytes of SHA-256(key ‖ frame from magic byte to CRC ‖ link_id ‖ timestamp)). Forwarded
@@ -127,9 +129,8 @@
 //! second per link, behind a queue of 8 ([`statustext`]); what overflows is dropped, least important
 //! first, and counted ([`StatsSnapshot::statustext_dropped`]); the next text on that link says how many.
 
-pub mod frame;
 pub mod link;
-pub mod signing;
+pub mod stats;
 pub mod statustext;
 pub mod tlog;
 pub mod wpl;
@@ -155,8 +156,8 @@ use std::time::Duration;
 
 use tokio::task::JoinHandle;
 
-pub use frame::{LinkStats, StatsSnapshot};
 pub use link::{BoundLink, LinkSpec};
+pub use stats::{LinkStats, StatsSnapshot};
 
 use crate::mission::Home;
 use crate::plant::Current;
@@ -357,7 +358,10 @@ impl RunArgs {
     pub fn to_config(&self) -> Result<VehicleConfig, VehicleError> {
         let urls: Vec<String> =
             if self.links.is_empty() { DEFAULT_LINKS.iter().map(|s| s.to_string()).collect() } else { self.links.clone() };
-        let links = urls.iter().map(|u| u.parse::<LinkSpec>().map_err(VehicleError::Config)).collect::<Result<Vec<_>, _>>()?;
+        let links = urls
+            .iter()
+            .map(|u| LinkSpec::parse_supported(u, link::SCHEMES).map_err(|e| VehicleError::Config(e.to_string())))
+            .collect::<Result<Vec<_>, _>>()?;
         let pace: Pace = self.speedup.parse().map_err(VehicleError::Config)?;
         if !(self.current_mps.is_finite() && self.current_mps >= 0.0) {
             return Err(VehicleError::Config(format!("--current-mps {} must be finite and >= 0", self.current_mps)));
