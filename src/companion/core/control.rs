@@ -1,0 +1,262 @@
+//! The control path of [`Core`], steps 1–5 of the module docs of [`super`]: accept the ATTITUDE,
+//! advance vehicle time, build the measurement, estimate, run the speed controller, emit the
+//! setpoint and the NAMED_VALUE_FLOATs.
+
+use std::time::Instant;
+
+use mavlink::dialects::common::*;
+use mavlink::types::CharArray;
+use nalgebra::{Vector3, Vector5};
+
+use super::*;
+
+impl Core {
+    /// One control step per vehicle ATTITUDE (module docs, steps 1–5).
+    pub(super) fn on_attitude(&mut self, a: &ATTITUDE_DATA, now: Instant, out: &mut Vec<MavMessage>) {
+        let Some(t) = self.accept_attitude(a, out) else { return };
+        self.vehicle_heard(now, out);
+        let (dt, first) = self.advance_time(t);
+        let (y, tau) = self.measurement(a, t);
+        let x = self.estimate(y, tau, dt, first);
+        let snap = self.control(&x, a, dt);
+        self.emit(&snap, out);
+    }
+
+    /// Step 1: a finite ATTITUDE whose `time_boot_ms` moved forward, or None. Time going back is
+    /// rejected (five jumps of more than 1 s in a row: a vehicle restart, the time base is reset);
+    /// a repeated time is counted, and in lockstep answered with the last setpoint again.
+    fn accept_attitude(&mut self, a: &ATTITUDE_DATA, out: &mut Vec<MavMessage>) -> Option<u32> {
+        let fields = [
+            ("roll", a.roll),
+            ("pitch", a.pitch),
+            ("yaw", a.yaw),
+            ("rollspeed", a.rollspeed),
+            ("pitchspeed", a.pitchspeed),
+            ("yawspeed", a.yawspeed),
+        ];
+        if let Some((name, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
+            self.reject(&format!("ATTITUDE.{name} = {v}"));
+            return None;
+        }
+        let t = a.time_boot_ms;
+        if let Some(prev) = self.last_ctrl_ms {
+            if t < prev {
+                self.reject(&format!("ATTITUDE.time_boot_ms = {t} went back from {prev}"));
+                if prev - t > 1000 {
+                    self.backwards_run += 1;
+                    if self.backwards_run >= 5 {
+                        tracing::warn!("vehicle time restarted ({prev} ms → {t} ms): observer and time base reset");
+                        self.restart_time_base();
+                    }
+                }
+                return None;
+            }
+            if t == prev {
+                self.stats.duplicate_samples += 1;
+                if self.cfg.lockstep
+                    && self.state == LinkState::Commanding
+                    && let Some(s) = self.last
+                {
+                    out.push(self.setpoint(t, &s.out));
+                    self.stats.setpoints_sent += 1;
+                }
+                return None;
+            }
+        }
+        self.backwards_run = 0;
+        self.note_rate(ATTITUDE_DATA::ID, t);
+        Some(t)
+    }
+
+    /// The vehicle is talking (wall time, for staleness): start or resume commanding.
+    fn vehicle_heard(&mut self, now: Instant, out: &mut Vec<MavMessage>) {
+        self.last_vehicle_wall = Some(now);
+        match self.state {
+            LinkState::Waiting => {
+                tracing::info!(
+                    "telemetry from vehicle {}: commanding ({:?} output, {} observer)",
+                    self.sysid,
+                    self.cfg.output,
+                    self.observer.name()
+                );
+                self.state = LinkState::Commanding;
+            }
+            LinkState::Stale => {
+                self.state = LinkState::Commanding;
+                self.stats.resumes += 1;
+                tracing::info!("vehicle telemetry resumed: commanding again");
+                out.push(self.statustext(MavSeverity::MAV_SEVERITY_NOTICE, "auvspeed: telemetry resumed, commanding"));
+                self.restart_time_base();
+            }
+            LinkState::Commanding => {}
+        }
+    }
+
+    /// Step 3's dt = Δ`time_boot_ms` (vehicle time; 1/`SPD_CTRL_HZ` on the first step after a
+    /// (re)start, which is also returned).
+    fn advance_time(&mut self, t: u32) -> (f64, bool) {
+        let first = self.last_ctrl_ms.is_none();
+        let dt = match self.last_ctrl_ms {
+            Some(prev) => f64::from(t - prev) * 1e-3,
+            None => 1.0 / self.p(P::SPD_CTRL_HZ),
+        };
+        self.last_ctrl_ms = Some(t);
+        self.stats.control_steps += 1;
+        (dt, first)
+    }
+
+    /// Step 2: y = [u, v, w, q, r] from the latest velocity rotated with this attitude, and τ from
+    /// the latest SERVO_OUTPUT_RAW, each only if at most `SPD_MEAS_TMO_S` old on vehicle time.
+    fn measurement(&self, a: &ATTITUDE_DATA, t: u32) -> (Option<Vector5<f64>>, Option<Vector3<f64>>) {
+        let meas_tmo_ms = self.p(P::SPD_MEAS_TMO_S) * 1e3;
+        let y = self.lpn.filter(|(tl, _)| f64::from(t.abs_diff(*tl)) <= meas_tmo_ms).map(|(_, v)| {
+            telemetry::measurement(
+                v,
+                f64::from(a.roll),
+                f64::from(a.pitch),
+                f64::from(a.yaw),
+                f64::from(a.pitchspeed),
+                f64::from(a.yawspeed),
+            )
+        });
+        let tau = self
+            .tau
+            .filter(|(us, _)| f64::from((t.wrapping_mul(1000)).wrapping_sub(*us) as i32).abs() <= meas_tmo_ms * 1e3)
+            .map(|(_, tau)| tau);
+        (y, tau)
+    }
+
+    /// Step 3: the observer updates with a fresh y (τ, or the last commanded thrust with the fins
+    /// neutral if no actuator feedback arrived yet), predicts without one; returns x̂.
+    fn estimate(&mut self, y: Option<Vector5<f64>>, tau: Option<Vector3<f64>>, dt: f64, first: bool) -> Vector5<f64> {
+        if first && let Some(y) = y {
+            self.observer.reset(&y);
+        }
+        let result = match (y, tau) {
+            (Some(y), Some(tau)) => {
+                self.stats.observer_updates += 1;
+                self.observer.update(&y, &tau, dt).map(|_| ())
+            }
+            (Some(y), None) => {
+                // no actuator feedback yet: use the last thrust we commanded, fins neutral
+                let thrust = self.last.map_or(0.0, |s| s.out.thrust_n);
+                self.stats.observer_updates += 1;
+                self.observer.update(&y, &Vector3::new(thrust, 0.0, 0.0), dt).map(|_| ())
+            }
+            (None, _) => {
+                self.stats.observer_predictions += 1;
+                self.observer.predict(dt).map(|_| ())
+            }
+        };
+        if let Err(e) = result {
+            self.stats.observer_errors += 1;
+            match e {
+                ObserverError::EstimateReset { .. } | ObserverError::PredictionReset { .. } => tracing::warn!("observer: {e}"),
+                _ => tracing::debug!("observer: {e}"),
+            }
+        }
+        self.observer.estimate().x_hat
+    }
+
+    /// Step 4: the speed controller's tick on x̂ and θ from this ATTITUDE; kept as the latest
+    /// [`ControlSnapshot`].
+    fn control(&mut self, x: &Vector5<f64>, a: &ATTITUDE_DATA, dt: f64) -> ControlSnapshot {
+        let t = a.time_boot_ms;
+        let input = SpeedInput { u_mps: x[0], v_mps: x[1], w_mps: x[2], q_radps: x[3], r_radps: x[4], theta_rad: f64::from(a.pitch) };
+        let o = self.speed.tick(&input, dt);
+        if o.switched {
+            self.stats.strategy_switches += 1;
+            tracing::info!("strategy switch → σ = {} ({:?}) at t = {:.2} s", o.strategy.sigma(), o.strategy, f64::from(t) * 1e-3);
+        }
+        let snap = ControlSnapshot { time_boot_ms: t, x_hat: [x[0], x[1], x[2], x[3], x[4]], out: o };
+        self.last = Some(snap);
+        snap
+    }
+
+    /// Step 5: the setpoint (while commanding: every ATTITUDE in lockstep, else at `SPD_SP_HZ` on
+    /// vehicle time) and the NAMED_VALUE_FLOAT telemetry at `SPD_NVF_HZ`.
+    fn emit(&mut self, snap: &ControlSnapshot, out: &mut Vec<MavMessage>) {
+        let (t, x, o) = (snap.time_boot_ms, snap.x_hat, &snap.out);
+        if self.state == LinkState::Commanding {
+            let sp_ms = 1000.0 / self.p(P::SPD_SP_HZ);
+            let due = self.cfg.lockstep || self.last_sp_ms.is_none_or(|l| f64::from(t - l) >= sp_ms - 0.5);
+            if due {
+                self.last_sp_ms = Some(t);
+                self.stats.setpoints_sent += 1;
+                out.push(self.setpoint(t, o));
+            }
+        }
+        let nvf_hz = self.p(P::SPD_NVF_HZ);
+        if nvf_hz > 0.0 && self.last_nvf_ms.is_none_or(|l| f64::from(t - l) >= 1000.0 / nvf_hz - 0.5) {
+            self.last_nvf_ms = Some(t);
+            self.stats.nvf_sent += 1;
+            let named = [
+                ("SPD_U", x[0]),
+                ("SPD_V", x[1]),
+                ("SPD_W", x[2]),
+                ("SPD_Q", x[3]),
+                ("SPD_R", x[4]),
+                ("SPD_SIGMA", f64::from(o.strategy.sigma())),
+                ("SPD_UCOM", o.u_com_mps),
+                ("SPD_THR", o.thrust_n),
+            ];
+            for (name, v) in named {
+                out.push(MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA {
+                    time_boot_ms: t,
+                    value: v as f32,
+                    name: CharArray::from(name),
+                }));
+            }
+        }
+    }
+
+    pub(super) fn restart_time_base(&mut self) {
+        self.last_ctrl_ms = None;
+        self.last_sp_ms = None;
+        self.last_nvf_ms = None;
+        self.lpn = None;
+        self.tau = None;
+        self.backwards_run = 0;
+    }
+
+    /// The setpoint message for output `o` answering vehicle time `t`.
+    pub fn setpoint(&self, t_ms: u32, o: &SpeedOutput) -> MavMessage {
+        let full = self.p(P::SPD_THR_FULL);
+        let norm = (o.thrust_n / full).clamp(0.0, 1.0) as f32;
+        match self.cfg.output {
+            OutputMode::Thrust => MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+                time_boot_ms: t_ms,
+                q: [1.0, 0.0, 0.0, 0.0],
+                body_roll_rate: 0.0,
+                body_pitch_rate: 0.0,
+                body_yaw_rate: 0.0,
+                thrust: norm,
+                target_system: self.sysid,
+                target_component: AUTOPILOT_COMPID,
+                type_mask: THRUST_ONLY,
+                thrust_body: [norm, 0.0, 0.0],
+            }),
+            OutputMode::ManualControl => MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA {
+                x: (f64::from(norm) * 1000.0).round() as i16,
+                y: 0,
+                z: 500,
+                r: 0,
+                target: self.sysid,
+                ..Default::default()
+            }),
+            OutputMode::Speed => MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                param1: 1.0,
+                param2: o.u_com_mps as f32,
+                param3: -1.0,
+                param4: 0.0,
+                param5: 0.0,
+                param6: 0.0,
+                param7: 0.0,
+                command: MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+                target_system: self.sysid,
+                target_component: AUTOPILOT_COMPID,
+                confirmation: 0,
+            }),
+        }
+    }
+}
