@@ -226,30 +226,8 @@ impl Sim {
     pub fn state_hash(&self) -> u64 {
         let s = &self.state;
         let mut h = Fnv1a::new();
-        for v in [
-            s.u,
-            s.v,
-            s.w,
-            s.p,
-            s.q,
-            s.r,
-            s.x,
-            s.y,
-            s.z,
-            s.phi,
-            s.theta,
-            s.psi,
-            s.delta_r,
-            s.delta_s,
-            s.delta_bp,
-            s.delta_bs,
-            s.n_rpm,
-            self.cmd.delta_r_rad,
-            self.cmd.delta_s_rad,
-            self.cmd.delta_bp_rad,
-            self.cmd.delta_bs_rad,
-            self.cmd.n_rpm,
-        ] {
+        let cmd = &self.cmd;
+        for v in s.to_array().into_iter().chain([cmd.delta_r_rad, cmd.delta_s_rad, cmd.delta_bp_rad, cmd.delta_bs_rad, cmd.n_rpm]) {
             h.write_u64(v.to_bits());
         }
         h.write_u64(u64::from(self.autopilot.current_seq()));
@@ -332,45 +310,34 @@ impl Sim {
             SpeedSource::Cruise => 0,
             SpeedSource::Companion => 1,
         };
-        let r = writeln!(
-            w,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            self.time_us as f64 * 1e-6,
-            s.u,
-            s.v,
-            s.w,
-            s.p,
-            s.q,
-            s.r,
-            s.x,
-            s.y,
-            s.z,
-            s.phi,
-            s.theta,
-            s.psi,
-            s.delta_r,
-            s.delta_s,
-            s.delta_bp,
-            s.delta_bs,
-            s.n_rpm,
-            ap.current_seq(),
-            ap.mission_state() as u8,
-            mode,
-            u8::from(ap.armed()),
-            source,
-            sp_kind,
-            sp_value,
-            sp_time_s,
-            g.thrust_n,
-            self.cmd.delta_r_rad,
-            self.cmd.delta_s_rad,
-            self.cmd.n_rpm,
-            g.heading_cmd_rad,
-            g.depth_cmd_m,
-            g.pitch_cmd_rad,
-            g.speed_cmd_mps,
-            g.cross_track_m,
-        );
+        // time, the 17 plant states in `PlantState::NAMES` order, then the autopilot's view
+        let r = (|| {
+            write!(w, "{}", self.time_us as f64 * 1e-6)?;
+            for v in s.to_array() {
+                write!(w, ",{v}")?;
+            }
+            writeln!(
+                w,
+                ",{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                ap.current_seq(),
+                ap.mission_state() as u8,
+                mode,
+                u8::from(ap.armed()),
+                source,
+                sp_kind,
+                sp_value,
+                sp_time_s,
+                g.thrust_n,
+                self.cmd.delta_r_rad,
+                self.cmd.delta_s_rad,
+                self.cmd.n_rpm,
+                g.heading_cmd_rad,
+                g.depth_cmd_m,
+                g.pitch_cmd_rad,
+                g.speed_cmd_mps,
+                g.cross_track_m,
+            )
+        })();
         if let Err(e) = r {
             tracing::error!(error = %e, "truth log write failed; truth logging stopped");
             self.log = None;
