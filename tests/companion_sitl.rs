@@ -2,7 +2,7 @@
 //! The companion against the in-process auv-sitl over real UDP on loopback (ephemeral ports):
 //! - it holds its setpoint stream and the vehicle reports it live (STATUSTEXT "companion speed
 //!   setpoints live", the vehicle's speed authority switching to the companion);
-//! - a ground station (a plain tokio UDP socket speaking MAVLink through the mavlink crate) reads,
+//! - a ground station (`auv_mavlink::gcs`, the one the demo uses: a plain tokio UDP socket) reads,
 //!   sets and lists companion parameters THROUGH the vehicle's router; an out-of-range PARAM_SET
 //!   is refused and the current value echoed;
 //! - a companion killed mid-mission makes the vehicle fall back (STATUSTEXT "... stale");
@@ -17,10 +17,9 @@ use std::time::{Duration, Instant};
 use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig, VehicleHandle};
 use auvspeed::companion::{self, CompanionConfig, LinkState};
 use auvspeed::link::ConnectUrl;
+use mavlink::MavHeader;
 use mavlink::dialects::common::*;
 use mavlink::types::CharArray;
-use mavlink::{MavHeader, MavlinkReader};
-use tokio::net::UdpSocket;
 
 fn vehicle_file() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("params/vehicles/nps_auv.toml")
@@ -48,59 +47,26 @@ fn companion_cfg(vehicle: &VehicleHandle) -> CompanionConfig {
     c
 }
 
-/// A minimal ground station: sysid 255, compid 190.
-struct Gcs {
-    sock: UdpSocket,
-    peer: SocketAddr,
-    seq: u8,
-    buf: Vec<u8>,
-}
+/// A minimal ground station: sysid 255, compid 190; the shared `auv_mavlink::gcs::Gcs`, heartbeating
+/// every 0.5 s while it waits.
+struct Gcs(auv_mavlink::gcs::Gcs);
 
 impl Gcs {
     async fn new(peer: SocketAddr) -> Gcs {
-        let sock = UdpSocket::bind("127.0.0.1:0").await.expect("bind");
-        Gcs { sock, peer, seq: 0, buf: vec![0; 65536] }
+        let mut g = auv_mavlink::gcs::Gcs::bind_loopback(255, 190).await.expect("bind");
+        g.set_peer(peer);
+        g.set_heartbeat_interval(Some(Duration::from_millis(500)));
+        Gcs(g)
     }
     async fn send(&mut self, msg: &MavMessage) {
-        let mut v = Vec::new();
-        let h = MavHeader { system_id: 255, component_id: 190, sequence: self.seq };
-        self.seq = self.seq.wrapping_add(1);
-        mavlink::write_v2_msg(&mut v, h, msg).expect("encode");
-        self.sock.send_to(&v, self.peer).await.expect("send");
+        self.0.send(msg).await.expect("send");
     }
     async fn heartbeat(&mut self) {
-        self.send(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: MavType::MAV_TYPE_GCS,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-            base_mode: MavModeFlag::empty(),
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        }))
-        .await;
+        self.0.heartbeat().await.expect("heartbeat");
     }
     /// Receives until `f` returns Some, or `within` passes (then None). Heartbeats every 0.5 s.
     async fn until<T>(&mut self, within: Duration, mut f: impl FnMut(&MavHeader, &MavMessage) -> Option<T>) -> Option<T> {
-        let end = Instant::now() + within;
-        let mut hb = Instant::now();
-        loop {
-            let now = Instant::now();
-            if now >= end {
-                return None;
-            }
-            if now >= hb {
-                self.heartbeat().await;
-                hb = now + Duration::from_millis(500);
-            }
-            let wait = (end - now).min(Duration::from_millis(100));
-            let Ok(Ok((n, _))) = tokio::time::timeout(wait, self.sock.recv_from(&mut self.buf)).await else { continue };
-            let mut r = MavlinkReader::new(&self.buf[..n]);
-            while let Ok((h, m)) = r.read_any_message::<MavMessage>() {
-                if let Some(t) = f(&h, &m) {
-                    return Some(t);
-                }
-            }
-        }
+        self.0.wait_for(within, |rx| rx.msg.as_ref().and_then(|m| f(&rx.header(), m))).await.expect("receive")
     }
 }
 

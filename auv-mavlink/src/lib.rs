@@ -5,6 +5,7 @@
 //! | module | what |
 //! |---|---|
 //! | [`frame`] | v1/v2 frame scanner (byte-level resync, counts CRC errors, unknown ids, garbage, truncation; unknown ids pass for forwarding), the received [`frame::Frame`] with its raw bytes, and the MAVLink 2 [`frame::Encoder`] (patched payloads, optional signing) |
+//! | [`gcs`] | a small async ground station on tokio UDP (learn the vehicle's address, send/receive, mission upload, COMMAND_LONG with ACK), used by `auvspeed demo`, the integration tests and the UDP bench |
 //! | [`signing`] | MAVLink 2 signing on raw frames: [`signing::Signer`] (strictly increasing wall-clock timestamps) and [`signing::Verifier`] (per-stream replay check) |
 //! | [`link_url`] | link URLs (`udpin:` `udpout:` `tcpin:` `tcpout:` `serial:`) with typed errors naming the bad part ([`LinkUrl`], [`UrlError`]) |
 //! | [`backoff`] | reconnection back-off ([`Backoff`]: doubling from a minimum to a maximum, reset when a link is up) |
@@ -22,6 +23,7 @@
 pub mod backoff;
 pub mod frame;
 pub mod ftp;
+pub mod gcs;
 pub mod link_url;
 pub mod param_proto;
 pub mod params;

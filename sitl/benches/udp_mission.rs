@@ -3,25 +3,23 @@
 //! ratio against the same mission free-running in-process (Sim stepped directly), measured in the
 //! same run.
 //!
-//! UDP run: `auv_sitl::vehicle::spawn` at `--speedup max` with one `udpout:` link to a ground-station
-//! socket on loopback; the GCS uploads `params/missions/adcp_sss.waypoints` over the mission protocol,
+//! UDP run: `auv_sitl::vehicle::spawn` at `--speedup max` with one `udpout:` link to a ground station
+//! on loopback (`auv_mavlink::gcs`, the demo's and the tests' one); the GCS uploads `params/missions/adcp_sss.waypoints` over the mission protocol,
 //! arms, sets MISSION (DO_SET_MODE 1/4/4) and reads every frame until MISSION_ITEM_REACHED of the last
 //! item. The wall time is counted from the MISSION ACK to that message; the simulated time over the
-//! same span is taken from the SYSTEM_TIME/ATTITUDE stamps. Streams are capped at 50 Hz of wall time
+//! same span from the first SYSTEM_TIME/ATTITUDE stamp after the ACK to the vehicle's end time. Streams are capped at 50 Hz of wall time
 //! per message (the `--speedup max` default).
 //!
 //! `cargo bench -p auv-sitl --bench udp_mission` (figures only; nothing is asserted).
 
-use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use auv_mavlink::frame::{EncodeMissionItem, Encoder, Frame, FrameScanner, ScanStats};
+use auv_mavlink::frame::Frame;
 use auv_sitl::autopilot::{Event, Mode};
 use auv_sitl::mission::MissionItem;
 use auv_sitl::sim::{Sim, SimConfig};
 use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig, spawn, wpl};
 use mavlink::dialects::common::*;
-use tokio::net::UdpSocket;
 
 const RUNS: usize = 3;
 
@@ -52,123 +50,47 @@ fn in_process(items: &[MissionItem]) -> Result<(f64, f64), String> {
     Ok((sim.time_us() as f64 * 1e-6, t0.elapsed().as_secs_f64()))
 }
 
+/// The shared ground station, with the vehicle's clock as last seen.
 struct Gcs {
-    sock: UdpSocket,
-    to: Option<SocketAddr>,
-    enc: Encoder,
-    scan: FrameScanner,
-    stats: ScanStats,
-    q: std::collections::VecDeque<Frame>,
-    buf: Vec<u8>,
-    frames: u64,
+    g: auv_mavlink::gcs::Gcs,
     last_ms: u32,
 }
 
 impl Gcs {
     async fn next(&mut self) -> Result<(Frame, Option<MavMessage>), String> {
-        loop {
-            if let Some(f) = self.q.pop_front() {
-                self.frames += 1;
-                let m = f.decode().ok();
-                match &m {
-                    Some(MavMessage::ATTITUDE(a)) => self.last_ms = self.last_ms.max(a.time_boot_ms),
-                    Some(MavMessage::SYSTEM_TIME(t)) => self.last_ms = self.last_ms.max(t.time_boot_ms),
-                    _ => {}
-                }
-                return Ok((f, m));
-            }
-            let (n, from) = tokio::time::timeout(Duration::from_secs(60), self.sock.recv_from(&mut self.buf))
-                .await
-                .map_err(|_| "GCS: nothing for 60 s".to_string())?
-                .map_err(|e| e.to_string())?;
-            self.to.get_or_insert(from);
-            let mut out = Vec::new();
-            self.scan.push_datagram(&self.buf[..n], &self.stats, &mut out);
-            self.q.extend(out);
+        let rx = self.g.recv(Duration::from_secs(60)).await.map_err(|e| e.to_string())?.ok_or("GCS: nothing for 60 s")?;
+        match &rx.msg {
+            Some(MavMessage::ATTITUDE(a)) => self.last_ms = self.last_ms.max(a.time_boot_ms),
+            Some(MavMessage::SYSTEM_TIME(t)) => self.last_ms = self.last_ms.max(t.time_boot_ms),
+            _ => {}
         }
+        Ok((rx.frame, rx.msg))
     }
-    async fn send(&mut self, m: &MavMessage) -> Result<(), String> {
-        let b = self.enc.encode(m);
-        self.send_bytes(&b).await
-    }
-    async fn send_bytes(&mut self, b: &[u8]) -> Result<(), String> {
-        let to = self.to.ok_or("no vehicle address yet")?;
-        self.sock.send_to(b, to).await.map(|_| ()).map_err(|e| e.to_string())
-    }
-    async fn ack(&mut self, cmd: u16) -> Result<u8, String> {
-        loop {
-            let (f, _) = self.next().await?;
-            if f.msgid == 77 {
-                let p = f.payload_padded(3);
-                if u16::from_le_bytes([p[0], p[1]]) == cmd {
-                    return Ok(p[2]);
-                }
-            }
-        }
-    }
-}
-
-fn cmd(c: MavCmd, p: [f32; 3]) -> MavMessage {
-    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        param1: p[0],
-        param2: p[1],
-        param3: p[2],
-        command: c,
-        target_system: 1,
-        target_component: 0,
-        ..Default::default()
-    })
 }
 
 /// (simulated s, wall s, frames read by the GCS) from MISSION mode to the last MISSION_ITEM_REACHED.
 async fn over_udp(items: &[MissionItem]) -> Result<(f64, f64, u64), String> {
-    let sock = UdpSocket::bind("127.0.0.1:0").await.map_err(|e| e.to_string())?;
-    let addr = sock.local_addr().map_err(|e| e.to_string())?;
+    let mut g = Gcs { g: auv_mavlink::gcs::Gcs::bind_loopback(255, 190).await.map_err(|e| e.to_string())?, last_ms: 0 };
+    g.g.set_target((1, 0));
+    g.g.set_reply_timeout(Duration::from_secs(60));
+    let addr = g.g.local_addr().map_err(|e| e.to_string())?;
     let mut cfg = VehicleConfig::new(vec![LinkSpec::UdpOut(addr.to_string())], SimConfig::default_nps_auv());
     cfg.pace = Pace::Max;
     cfg.max_stream_wall_hz = Some(50.0);
     let v = spawn(cfg).await.map_err(|e| e.to_string())?;
-    let mut g = Gcs {
-        sock,
-        to: None,
-        enc: Encoder::new(255, 190),
-        scan: FrameScanner::new(),
-        stats: ScanStats::default(),
-        q: Default::default(),
-        buf: vec![0; 65536],
-        frames: 0,
-        last_ms: 0,
-    };
     g.next().await?; // the vehicle's greeting heartbeat; learns its address
-    let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-        count: items.len() as u16,
-        target_system: 1,
-        target_component: 0,
-        ..Default::default()
-    });
-    g.send(&count).await?;
-    loop {
-        let (f, m) = g.next().await?;
-        if let Some(MavMessage::MISSION_REQUEST_INT(r)) = m {
-            let it = items.get(usize::from(r.seq)).ok_or("bad seq requested")?;
-            let b = it.mission_item_int(&mut g.enc, (1, 0));
-            g.send_bytes(&b).await?;
-        } else if f.msgid == 47 {
-            let code = f.payload_padded(3)[2];
-            if code != 0 {
-                return Err(format!("upload refused: {code}"));
-            }
-            break;
-        }
+    let code = g.g.upload_mission(items).await.map_err(|e| e.to_string())?;
+    if code != 0 {
+        return Err(format!("upload refused: {code}"));
     }
-    g.send(&cmd(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0])).await?;
-    if g.ack(400).await? != 0 {
+    if g.g.command_long(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]).await.map_err(|e| e.to_string())? != 0 {
         return Err("arm refused".into());
     }
-    g.send(&cmd(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0, 4.0])).await?;
-    if g.ack(176).await? != 0 {
+    if g.g.command_long(MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0, 4.0, 0.0, 0.0, 0.0, 0.0]).await.map_err(|e| e.to_string())? != 0 {
         return Err("MISSION refused".into());
     }
+    // the vehicle's clock at the switch: its next ATTITUDE or SYSTEM_TIME
+    while !matches!(g.next().await?.1, Some(MavMessage::ATTITUDE(_) | MavMessage::SYSTEM_TIME(_))) {}
     let start_ms = g.last_ms;
     let t0 = Instant::now();
     let last = (items.len() - 1) as u16;
@@ -183,7 +105,7 @@ async fn over_udp(items: &[MissionItem]) -> Result<(f64, f64, u64), String> {
     let wall = t0.elapsed().as_secs_f64();
     let s = v.shutdown().await.map_err(|e| e.to_string())?;
     let sim_s = (s.sim_time_us as f64 * 1e-3 - f64::from(start_ms)) * 1e-3;
-    Ok((sim_s, wall, g.frames))
+    Ok((sim_s, wall, g.g.frames_read()))
 }
 
 fn main() {

@@ -58,8 +58,8 @@ async fn signed_setpoints_accepted_unsigned_and_wrong_key_rejected_with_fallback
     init_tracing();
     let mut gcs = Client::bind(255, 190).await;
     let mut comp = Client::bind(1, 191).await;
-    gcs.signing = Some(signing_data(KEY, 1));
-    comp.signing = Some(signing_data(KEY, 2));
+    gcs.set_signing(Some(signing_data(KEY, 1)));
+    comp.set_signing(Some(signing_data(KEY, 2)));
     let mut cfg = config(&[&gcs, &comp]);
     cfg.pace = auv_sitl::vehicle::Pace::RealTime(4.0);
     cfg.signing = Some(SigningCfg { key: KEY, allow_unsigned: false, link_id: 0 });
@@ -92,7 +92,7 @@ async fn signed_setpoints_accepted_unsigned_and_wrong_key_rejected_with_fallback
 
     // 2. Unsigned setpoints from the same ids: rejected (reported, naming the reason), counted, and the
     //    vehicle falls back to its own speed control.
-    let keep = comp.signing.take();
+    let keep = comp.take_signing();
     let rej = stream_until(&mut comp, &mut gcs, 0.6, "Rejected: unsigned", 100).await;
     assert!(rej.as_deref().is_some_and(|t| t.contains("1/191")), "{rej:?}");
     let stale = stream_until(&mut comp, &mut gcs, 0.6, "stale", 200).await;
@@ -102,13 +102,13 @@ async fn signed_setpoints_accepted_unsigned_and_wrong_key_rejected_with_fallback
     assert_eq!(s.bad_signature, 0, "{s:?}");
 
     // Signed again: live again.
-    comp.signing = keep;
+    comp.set_signing(keep);
     assert!(stream_until(&mut comp, &mut gcs, 0.6, "live", 100).await.is_some(), "resumes with signed setpoints");
     // (By now the texts have spent the GCS link's STATUSTEXT bucket: the wrong-key phase's texts wait
     // in its queue, in order, and arrive at 2 per wall second; none is dropped.)
 
     // 3. Wrong key: rejected as bad signature, counted, fallback.
-    comp.signing = Some(signing_data(WRONG, 2));
+    comp.set_signing(Some(signing_data(WRONG, 2)));
     let rej = stream_until(&mut comp, &mut gcs, 0.6, "Rejected: bad signature", 100).await;
     assert!(rej.is_some());
     let stale = stream_until(&mut comp, &mut gcs, 0.6, "stale", 200).await;

@@ -56,7 +56,9 @@ pub enum DemoError {
     #[error("companion: {0}")]
     Companion(#[from] companion::CompanionError),
     #[error("ground station: {0}")]
-    Gcs(String),
+    Gcs(#[from] auv_mavlink::gcs::GcsError),
+    #[error("ground station: {0}")]
+    GcsRefused(String),
     #[error("{strategy}: mission not complete after {sim_s:.0} s of simulated time (--timeout-s {timeout_s:.0}); last target seq {seq}")]
     Timeout { strategy: String, sim_s: f64, timeout_s: f64, seq: u16 },
     #[error("{strategy}: the vehicle went silent for {wall:?} of wall time at t = {sim_s:.1} s simulated")]
@@ -309,11 +311,7 @@ async fn run_one(
     };
 
     // 2. ground station: mission, arm, MISSION
-    let mut g = gcs::Gcs::connect(gcs_addr).await?;
-    g.wait_vehicle().await?;
-    g.upload_mission(items).await?;
-    g.arm().await?;
-    g.mission_mode().await?;
+    let mut g = gcs::start_mission(gcs_addr, items).await?;
 
     // 3. the companion
     let url: ConnectUrl = crate::link::parse_connect_url(&format!("udpout:127.0.0.1:{}", comp_addr.port())).map_err(DemoError::Url)?;
@@ -343,10 +341,10 @@ async fn run_one(
     let mut complete_at: Option<f64> = None;
     let silent = Duration::from_secs(30);
     let result: Result<(), DemoError> = loop {
-        let rx = match g.next(silent).await {
+        let rx = match g.recv(silent).await {
             Ok(Some(rx)) => rx,
             Ok(None) => break Err(DemoError::Silent { strategy: name.into(), wall: silent, sim_s: f64::from(now_ms) * 1e-3 }),
-            Err(e) => break Err(e),
+            Err(e) => break Err(e.into()),
         };
         let from_vehicle = rx.frame.sysid == 1 && rx.frame.compid == 1;
         match &rx.msg {

@@ -1,4 +1,5 @@
-//! A small MAVLink test client over real UDP on loopback, and helpers to start the vehicle in-process.
+//! The MAVLink test client (the shared `auv_mavlink::gcs::Gcs` over real UDP on loopback, with the
+//! tests' conventions), and helpers to start the vehicle in-process.
 //!
 //! Each client binds 127.0.0.1:0; the vehicle gets one `udpout:` link per client (the usual SITL layout:
 //! the vehicle sends first, so there is no "who speaks first" problem). Every wait is bounded; nothing
@@ -6,16 +7,17 @@
 #![allow(dead_code)]
 
 use std::net::SocketAddr;
+use std::ops::{Deref, DerefMut};
 use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Duration;
 
-use auv_mavlink::frame::{EncodeMissionItem, Encoder, Frame, FrameScanner, ScanStats, crc_accumulate};
+use auv_mavlink::frame::{EncodeMissionItem, Frame, crc_accumulate};
+use auv_mavlink::gcs::{Gcs, GcsError, OutgoingFilter};
 use auv_sitl::sim::SimConfig;
 use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig, VehicleHandle, spawn};
 use mavlink::Message;
 use mavlink::dialects::common::*;
-use tokio::net::UdpSocket;
-use tokio::time::{Instant, timeout_at};
 
 pub const WAIT: Duration = Duration::from_secs(10);
 
@@ -35,21 +37,31 @@ pub fn init_tracing() {
     let _ = tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::from_default_env()).with_test_writer().try_init();
 }
 
+/// The shared ground station (`auv_mavlink::gcs::Gcs`) with the tests' conventions: commands and items
+/// addressed to (1, 0), every wait [`WAIT`] at most, `None` for "nothing (suitable) came", a panic for a
+/// socket error. Derefs to the `Gcs` (`client.enc` is its encoder).
 pub struct Client {
-    pub sock: UdpSocket,
-    pub vehicle: Option<SocketAddr>,
-    pub enc: Encoder,
-    scanner: FrameScanner,
-    stats: ScanStats,
-    queue: std::collections::VecDeque<Frame>,
-    buf: Vec<u8>,
-    /// When set, every frame sent is signed with the mavlink crate's own signing (not the vehicle's code).
-    pub signing: Option<mavlink::SigningData>,
+    pub gcs: Gcs,
+    /// When set, every v2 frame sent is signed with the mavlink crate's own signing (not the vehicle's code).
+    signing: Option<Arc<mavlink::SigningData>>,
+}
+
+impl Deref for Client {
+    type Target = Gcs;
+    fn deref(&self) -> &Gcs {
+        &self.gcs
+    }
+}
+
+impl DerefMut for Client {
+    fn deref_mut(&mut self) -> &mut Gcs {
+        &mut self.gcs
+    }
 }
 
 /// Signing data as a MAVLink client would set it up (`MavConnection::setup_signing`).
-pub fn signing_data(key: [u8; 32], link_id: u8) -> mavlink::SigningData {
-    mavlink::SigningData::from_config(mavlink::SigningConfig::new(key, link_id, true, false))
+pub fn signing_data(key: [u8; 32], link_id: u8) -> Arc<mavlink::SigningData> {
+    Arc::new(mavlink::SigningData::from_config(mavlink::SigningConfig::new(key, link_id, true, false)))
 }
 
 /// Signs an unsigned v2 frame (as our `Encoder` builds it) with the mavlink crate: set the signed
@@ -82,69 +94,47 @@ pub fn mavlink_verify(sd: &mavlink::SigningData, raw_frame: &[u8]) -> bool {
 
 impl Client {
     pub async fn bind(sysid: u8, compid: u8) -> Client {
-        let sock = UdpSocket::bind("127.0.0.1:0").await.expect("bind client");
-        Client {
-            sock,
-            vehicle: None,
-            enc: Encoder::new(sysid, compid),
-            scanner: FrameScanner::new(),
-            stats: ScanStats::default(),
-            queue: Default::default(),
-            buf: vec![0; 65536],
-            signing: None,
-        }
+        let mut gcs = Gcs::bind_loopback(sysid, compid).await.expect("bind client");
+        gcs.set_target((1, 0));
+        gcs.set_reply_timeout(WAIT);
+        Client { gcs, signing: None }
     }
 
     pub fn addr(&self) -> SocketAddr {
-        self.sock.local_addr().expect("local addr")
+        self.gcs.local_addr().expect("local addr")
     }
 
-    /// Next frame from the vehicle before `deadline`.
-    pub async fn next_frame(&mut self, deadline: Instant) -> Option<Frame> {
-        loop {
-            if let Some(f) = self.queue.pop_front() {
-                return Some(f);
-            }
-            let (n, from) = timeout_at(deadline, self.sock.recv_from(&mut self.buf)).await.ok()?.ok()?;
-            self.vehicle.get_or_insert(from);
-            let mut out = Vec::new();
-            self.scanner.push_datagram(&self.buf[..n], &self.stats, &mut out);
-            self.queue.extend(out);
-        }
+    /// Signs every v2 frame sent from now on with `sd` (the mavlink crate's signing), or stops signing.
+    pub fn set_signing(&mut self, sd: Option<Arc<mavlink::SigningData>>) {
+        let filter = sd.clone().map(|sd| -> OutgoingFilter {
+            Box::new(move |bytes: &[u8]| if bytes.first() == Some(&0xFD) { mavlink_sign(&sd, bytes) } else { bytes.to_vec() })
+        });
+        self.gcs.set_outgoing_filter(filter);
+        self.signing = sd;
+    }
+
+    /// Stops signing; returns the signing data (with its timestamp state) for [`Client::set_signing`].
+    pub fn take_signing(&mut self) -> Option<Arc<mavlink::SigningData>> {
+        let sd = self.signing.take();
+        self.gcs.set_outgoing_filter(None);
+        sd
     }
 
     /// Waits (bounded) for the first frame `f` maps to `Some`.
     pub async fn wait_for<T>(&mut self, within: Duration, mut f: impl FnMut(&Frame, Option<&MavMessage>) -> Option<T>) -> Option<T> {
-        let deadline = Instant::now() + within;
-        loop {
-            let fr = self.next_frame(deadline).await?;
-            let msg = if fr.known { fr.decode().ok() } else { None };
-            if let Some(t) = f(&fr, msg.as_ref()) {
-                return Some(t);
-            }
-        }
+        self.gcs.wait_for(within, |rx| f(&rx.frame, rx.msg.as_ref())).await.ok().flatten()
     }
 
     pub async fn wait_msg<T>(&mut self, within: Duration, mut f: impl FnMut(&MavMessage) -> Option<T>) -> Option<T> {
         self.wait_for(within, |fr, m| if fr.sysid == 1 && fr.compid == 1 { m.and_then(&mut f) } else { None }).await
     }
 
-    pub async fn send_bytes(&self, bytes: &[u8]) {
-        let to = self.vehicle.expect("vehicle address known (wait for a heartbeat first)");
-        match &self.signing {
-            Some(sd) if bytes.first() == Some(&0xFD) => {
-                let signed = mavlink_sign(sd, bytes);
-                self.sock.send_to(&signed, to).await.expect("send");
-            }
-            _ => {
-                self.sock.send_to(bytes, to).await.expect("send");
-            }
-        }
+    pub async fn send_bytes(&mut self, bytes: &[u8]) {
+        self.gcs.send_bytes(bytes).await.expect("send (vehicle address known? wait for a heartbeat first)");
     }
 
     pub async fn send(&mut self, msg: &MavMessage) {
-        let b = self.enc.encode(msg);
-        self.send_bytes(&b).await;
+        self.gcs.send(msg).await.expect("send (vehicle address known? wait for a heartbeat first)");
     }
 
     /// A MAVLink 1 frame of `msg`.
@@ -160,15 +150,7 @@ impl Client {
     }
 
     pub async fn heartbeat(&mut self) {
-        let hb = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: MavType::MAV_TYPE_GCS,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-            base_mode: MavModeFlag::empty(),
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        });
-        self.send(&hb).await;
+        self.gcs.heartbeat().await.expect("heartbeat (vehicle address known?)");
     }
 
     /// Waits for the vehicle's heartbeat (learns its address) and answers with ours.
@@ -181,89 +163,46 @@ impl Client {
         hb
     }
 
+    /// COMMAND_LONG to (1, 0).
     pub fn command_long_msg(cmd: MavCmd, p: [f32; 7]) -> MavMessage {
-        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-            param1: p[0],
-            param2: p[1],
-            param3: p[2],
-            param4: p[3],
-            param5: p[4],
-            param6: p[5],
-            param7: p[6],
-            command: cmd,
-            target_system: 1,
-            target_component: 0,
-            confirmation: 0,
-        })
+        Gcs::command_long_to((1, 0), cmd, p)
+    }
+
+    /// `None` on a timeout, a panic on a socket error.
+    fn reply<T>(r: Result<T, GcsError>) -> Option<T> {
+        match r {
+            Ok(v) => Some(v),
+            Err(GcsError::Timeout { .. } | GcsError::BadItemRequest { .. }) => None,
+            Err(e) => panic!("{e}"),
+        }
     }
 
     /// Sends a COMMAND_LONG with any command id (patched into the payload) and returns the ACK result.
     pub async fn command_raw(&mut self, cmd: u16, p: [f32; 7]) -> Option<u8> {
-        let m = Self::command_long_msg(MavCmd::MAV_CMD_NAV_WAYPOINT, p);
-        let bytes = self.enc.encode_patched(&m, 33, |pl| pl[28..30].copy_from_slice(&cmd.to_le_bytes()));
-        self.send_bytes(&bytes).await;
-        self.wait_ack(cmd).await
+        Self::reply(self.gcs.command_long_raw(cmd, p).await)
     }
 
     /// Reads a COMMAND_ACK for `cmd` from raw bytes (the command may be unknown to the crate).
     pub async fn wait_ack(&mut self, cmd: u16) -> Option<u8> {
-        self.wait_for(WAIT, |fr, _| {
-            if fr.msgid == 77 && fr.compid == 1 {
-                let p = fr.payload_padded(10);
-                (u16::from_le_bytes([p[0], p[1]]) == cmd).then_some(p[2])
-            } else {
-                None
-            }
-        })
-        .await
+        Self::reply(self.gcs.wait_ack(cmd).await)
     }
 
     pub async fn command(&mut self, cmd: MavCmd, p: [f32; 7]) -> Option<u8> {
-        let m = Self::command_long_msg(cmd, p);
-        self.send(&m).await;
-        self.wait_ack(cmd as u16).await
+        Self::reply(self.gcs.command_long(cmd, p).await)
     }
 
     /// MISSION_ACK result code (raw byte) from the vehicle.
     pub async fn wait_mission_ack(&mut self) -> Option<u8> {
-        self.wait_for(WAIT, |fr, _| (fr.msgid == 47 && fr.compid == 1).then(|| fr.payload_padded(4)[2])).await
+        Self::reply(self.gcs.wait_mission_ack().await)
     }
 
     /// Uploads items (as MISSION_ITEM_INT, answering MISSION_REQUEST_INT); returns the final MISSION_ACK code.
     pub async fn upload(&mut self, items: &[auv_sitl::mission::MissionItem]) -> Option<u8> {
-        let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-            count: items.len() as u16,
-            target_system: 1,
-            target_component: 0,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-            opaque_id: 0,
-        });
-        self.send(&count).await;
-        loop {
-            enum Next {
-                Req(u16),
-                Ack(u8),
-            }
-            let next = self
-                .wait_for(WAIT, |fr, m| match (fr.msgid, m) {
-                    (51, Some(MavMessage::MISSION_REQUEST_INT(r))) => Some(Next::Req(r.seq)),
-                    (47, _) if fr.compid == 1 => Some(Next::Ack(fr.payload_padded(4)[2])),
-                    _ => None,
-                })
-                .await?;
-            match next {
-                Next::Ack(code) => return Some(code),
-                Next::Req(seq) => {
-                    let it = items.get(usize::from(seq))?;
-                    let bytes = self.item_int_bytes(it);
-                    self.send_bytes(&bytes).await;
-                }
-            }
-        }
+        Self::reply(self.gcs.upload_mission(items).await)
     }
 
     pub fn item_int_bytes(&mut self, it: &auv_sitl::mission::MissionItem) -> Vec<u8> {
-        it.mission_item_int(&mut self.enc, (1, 0))
+        it.mission_item_int(&mut self.gcs.enc, (1, 0))
     }
 
     /// Downloads the mission (MISSION_REQUEST_LIST / REQUEST_INT) as raw MISSION_ITEM_INT payloads.
