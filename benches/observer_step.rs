@@ -30,9 +30,9 @@ use std::time::Instant;
 
 use auvspeed::model::{ModelCoefficients, ObserverModel};
 use auvspeed::observer::gains::ObserverGains;
-use auvspeed::observer::rules::SplitMix64;
 use auvspeed::observer::ts_observer::BlendMode;
 use auvspeed::observer::{LuenbergerObserver, ObserverParams, PremiseRanges, RuleGains, StateObserver, TsModel, TsObserver};
+use auvspeed::rng::SplitMix64;
 use criterion::{Criterion, criterion_group};
 use nalgebra::{Matrix5, Vector3, Vector5};
 

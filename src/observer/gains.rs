@@ -33,6 +33,8 @@ use std::path::{Path, PathBuf};
 use nalgebra::{Matrix5, SymmetricEigen};
 use serde::{Deserialize, Serialize};
 
+use crate::rng::SplitMix64;
+
 #[path = "design_cli.rs"]
 pub mod cli;
 pub use cli::{DesignArgs, DesignCmdError, current_design_inputs, run_design};
@@ -435,27 +437,6 @@ impl fmt::Display for VerifyReport {
     }
 }
 
-/// xorshift64* (deterministic blends; no dependency).
-pub(crate) struct XorShift(u64);
-
-impl XorShift {
-    pub(crate) fn new(seed: u64) -> Self {
-        XorShift(seed.max(1))
-    }
-    pub(crate) fn next_u64(&mut self) -> u64 {
-        let mut x = self.0;
-        x ^= x >> 12;
-        x ^= x << 25;
-        x ^= x >> 27;
-        self.0 = x;
-        x.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-    /// Uniform in [0, 1).
-    pub(crate) fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 const EIG_EPS: f64 = 1e-14;
 const EIG_MAX_ITER: usize = 10_000;
 
@@ -557,12 +538,12 @@ pub fn verify_report(a: &[Matrix5<f64>], c: &Matrix5<f64>, gains: &ObserverGains
     // random convex blends: half product-form T-S weights (when the rule count is 2^k), half sparse
     let n = a.len();
     let bits = if n.is_power_of_two() { n.trailing_zeros() as usize } else { 0 };
-    let mut rng = XorShift::new(0x5eed_0b5e_77e5_0001);
+    let mut rng = SplitMix64::new(0x5eed_0b5e_77e5_0001);
     let mut w = vec![0.0; n];
     for b in 0..VERIFY_BLENDS {
         w.iter_mut().for_each(|x| *x = 0.0);
         if bits > 0 && b % 2 == 0 {
-            let theta: Vec<f64> = (0..bits).map(|_| rng.uniform()).collect();
+            let theta: Vec<f64> = (0..bits).map(|_| rng.next_f64()).collect();
             for (i, wi) in w.iter_mut().enumerate() {
                 *wi = (0..bits).map(|k| if (i >> k) & 1 == 1 { theta[k] } else { 1.0 - theta[k] }).product();
             }
@@ -570,7 +551,7 @@ pub fn verify_report(a: &[Matrix5<f64>], c: &Matrix5<f64>, gains: &ObserverGains
             let picks = 2 + (rng.next_u64() % 3) as usize;
             for _ in 0..picks {
                 let i = (rng.next_u64() % n as u64) as usize;
-                w[i] += rng.uniform() + 1e-3;
+                w[i] += rng.next_f64() + 1e-3;
             }
         }
         let total: f64 = w.iter().sum();
@@ -625,13 +606,13 @@ pub(crate) mod tests {
     /// A seeded synthetic AUV-like vertex set (docs/lmi.md §4): 2^bits rules, a few of
     /// them open-loop unstable (destabilising Munk moment), ±0.03 noise.
     pub(crate) fn synthetic_vertices(bits: usize, seed: u64) -> Vec<Matrix5<f64>> {
-        let mut rng = XorShift::new(seed);
+        let mut rng = SplitMix64::new(seed);
         let n = 1usize << bits;
         let lo_hi = [(0.5, 2.0), (-0.5, 0.5), (-0.3, 0.3), (0.0, 0.5), (0.0, 0.5), (0.0, 0.3), (0.0, 0.5), (0.0, 1.0)];
         let mut delta = Matrix5::zeros();
         for k in 0..6 {
             let (i, j) = ((rng.next_u64() % 5) as usize, (rng.next_u64() % 5) as usize);
-            delta[(i, j)] = 0.4 * (rng.uniform() - 0.5);
+            delta[(i, j)] = 0.4 * (rng.next_f64() - 0.5);
             let _ = k;
         }
         (0..n)
@@ -652,7 +633,7 @@ pub(crate) mod tests {
                 );
                 m += delta * rho;
                 for v in m.iter_mut() {
-                    *v += 0.06 * (rng.uniform() - 0.5);
+                    *v += 0.06 * (rng.next_f64() - 0.5);
                 }
                 m
             })

@@ -32,6 +32,7 @@ use nalgebra::{Matrix5, SMatrix, Vector3, Vector5};
 use serde::{Deserialize, Serialize};
 
 use crate::model::{ObserverModel, premise};
+use crate::rng::SplitMix64;
 
 /// Number of premises (eq. 3).
 pub const N_PREMISES: usize = premise::COUNT;
@@ -483,25 +484,6 @@ pub fn approximation_error(model: &ObserverModel, ts: &TsModel, samples: usize, 
         max_abs,
         rms: std::array::from_fn(|k| (sq[k] / n).sqrt()),
         rms_f: std::array::from_fn(|k| (sqf[k] / n).sqrt()),
-    }
-}
-
-/// SplitMix64: a small deterministic generator for sampling (no external dependency).
-#[derive(Debug, Clone)]
-pub struct SplitMix64(pub u64);
-
-impl SplitMix64 {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [0, 1).
-    pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 }
 

@@ -1,7 +1,8 @@
 use super::*;
 use crate::model::{ModelCoefficients, ObserverModel};
 use crate::observer::baseline::LuenbergerObserver;
-use crate::observer::rules::{PremiseRanges, SplitMix64, TsModel};
+use crate::observer::rules::{PremiseRanges, TsModel};
+use crate::rng::SplitMix64;
 use nalgebra::{Vector3, Vector5};
 
 fn model() -> ObserverModel {
