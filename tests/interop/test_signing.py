@@ -86,7 +86,10 @@ def test_vehicle_accepts_signed_setpoints_rejects_others_and_falls_back(procs, t
     time.sleep(0.5)
     if not v.alive():
         pytest.fail(f"auv-sitl --signing-key: exited {v.proc.returncode}: {v.tail(5)}")
-    comp = procs.companion(f"udpout:127.0.0.1:{cport}", lockstep=True, extra=["--signing-key", key])
+    # SPD_NVF_HZ low: in lockstep the companion's vehicle-time estimates would be thousands of NAMED_VALUE_FLOAT
+    # per wall second on the GCS link, more than pymavlink (verifying every signature in Python) reads
+    # before the kernel drops datagrams, this test's STATUSTEXT among them (seen once in five runs).
+    comp = procs.companion(f"udpout:127.0.0.1:{cport}", lockstep=True, extra=["--signing-key", key], params={"SPD_NVF_HZ": 0.1})
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gport}", source_system=255)
     m.setup_signing(KEY, sign_outgoing=True, link_id=1)
     assert m.wait_heartbeat(timeout=10) is not None, "want a signed vehicle heartbeat"
@@ -105,7 +108,7 @@ def test_vehicle_accepts_signed_setpoints_rejects_others_and_falls_back(procs, t
     # 3. the companion with a wrong key: its setpoints are rejected, the vehicle falls back after SP_TIMEOUT_S
     comp.stop()
     procs.companion(f"udpout:127.0.0.1:{cport}", lockstep=True, extra=["--signing-key", key_file(tmp_path, WRONG, "wrong.hex")],
-                    name="auvspeed-wrong-key")
+                    name="auvspeed-wrong-key", params={"SPD_NVF_HZ": 0.1})
     # (the vehicle splits STATUSTEXT longer than 50 chars into chunks; the first reads
     # "companion speed setpoints stale (1.0 s): own speed")
     clock.recv("STATUSTEXT", sim_timeout=10, cond=lambda s: "stale" in s.text and "own speed" in s.text,
