@@ -65,6 +65,11 @@ impl Lockstep {
     pub(super) fn released(&self) -> bool {
         self.released
     }
+
+    /// The wall-time bound of the next wait: the start bound until the companion has joined.
+    fn bound(&self, max: Duration) -> Duration {
+        if self.joined { max } else { self.start.max(max) }
+    }
 }
 
 /// Whether `link` gets the lockstep streams on every tick: the links a companion was seen on, or all
@@ -80,7 +85,7 @@ impl Core {
         let tick_ms = self.now_ms();
         self.lockstep.begin(tick_ms);
         let joining = !self.lockstep.joined;
-        let bound = if joining { self.lockstep.start.max(max) } else { max };
+        let bound = self.lockstep.bound(max);
         let deadline = Instant::now() + bound;
         let mut resend = Instant::now() + JOIN_RESEND;
         loop {
@@ -178,15 +183,15 @@ mod tests {
     #[test]
     fn the_first_tick_waits_for_the_start_bound_then_per_tick_bounds_apply() {
         let mut core = Core::for_tests(0);
-        core.lockstep = Lockstep::new(Some(Duration::from_millis(10)), Duration::from_millis(250));
+        let (tick, start) = (Duration::from_millis(10), Duration::from_millis(250));
+        core.lockstep = Lockstep::new(Some(tick), start);
+        assert_eq!(core.lockstep.bound(tick), start);
         let t = Instant::now();
-        core.lockstep_wait(Duration::from_millis(10));
-        assert!(t.elapsed() >= Duration::from_millis(250), "held t = 0 for the start bound: {:?}", t.elapsed());
-        assert!(core.lockstep.joined);
-        let t = Instant::now();
-        core.lockstep_wait(Duration::from_millis(10));
-        let second = t.elapsed();
-        assert!(second >= Duration::from_millis(10) && second < Duration::from_millis(250), "{second:?}");
+        core.lockstep_wait(tick);
+        assert!(t.elapsed() >= start, "held t = 0 for the start bound: {:?}", t.elapsed());
+        assert!(core.lockstep.joined, "the start bound is spent once");
+        assert_eq!(core.lockstep.bound(tick), tick);
+        core.lockstep_wait(tick);
         assert_eq!(core.lockstep.timeouts, 2);
     }
 }
