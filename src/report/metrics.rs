@@ -152,6 +152,53 @@ pub struct RunMetrics {
     pub strategy_switches: u64,
 }
 
+/// One scalar figure of [`RunMetrics`], as the campaign's CSV and summary name it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MetricInfo {
+    /// Stable snake_case key ending in the unit (a CSV column).
+    pub key: &'static str,
+    pub unit: &'static str,
+    pub title: &'static str,
+    /// Smaller is better (what "below the frontier" means for it).
+    pub lower_is_better: bool,
+}
+
+const fn info(key: &'static str, unit: &'static str, title: &'static str, lower_is_better: bool) -> MetricInfo {
+    MetricInfo { key, unit, title, lower_is_better }
+}
+
+/// Every scalar of [`RunMetrics`], in the order of [`RunMetrics::values`].
+pub const METRICS: &[MetricInfo] = &[
+    info("overlength_x_m", "m", "max overlength along x", true),
+    info("overlength_y_m", "m", "max overlength along y", true),
+    info("diving_overlength_m", "m", "diving overlength", true),
+    info("surfacing_overlength_m", "m", "surfacing overlength", true),
+    info("mission_time_s", "s", "mission time", true),
+    info("mean_surge_mps", "m/s", "mean surge speed", false),
+    info("energy_j", "J", "propulsive energy", true),
+    info("rms_cross_track_m", "m", "RMS cross-track error", true),
+    info("observer_rms_u_mps", "m/s", "observer RMS error of u", true),
+    info("strategy_switches", "1", "strategy switches", true),
+];
+
+impl RunMetrics {
+    /// The figures of [`METRICS`], in its order; `None` where undefined for this trajectory.
+    pub fn values(&self) -> Vec<Option<f64>> {
+        vec![
+            self.max_overlength_x_m,
+            self.max_overlength_y_m,
+            self.diving_overlength_m,
+            self.surfacing_overlength_m,
+            Some(self.mission_time_s),
+            Some(self.mean_surge_mps),
+            Some(self.propulsive_energy_j),
+            Some(self.rms_cross_track_m),
+            self.observer_rms.map(|r| r[0]),
+            Some(self.strategy_switches as f64),
+        ]
+    }
+}
+
 /// Index range `[start, end)` of the mission window.
 pub fn mission_window(truth: &[TruthSample]) -> Option<(usize, usize)> {
     let start = truth.iter().position(|s| s.mode == MODE_MISSION && s.armed)?;
@@ -320,6 +367,15 @@ pub fn compute(truth: &[TruthSample], est: &[EstimateSample], geo: &MissionGeome
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_metric_has_a_value_and_a_unique_key() {
+        assert_eq!(METRICS.len(), RunMetrics::default().values().len());
+        let mut keys: Vec<&str> = METRICS.iter().map(|m| m.key).collect();
+        keys.sort_unstable();
+        keys.dedup();
+        assert_eq!(keys.len(), METRICS.len());
+    }
 
     /// The Table 1 comb in NED (seq 0 = home at the origin, seq 1 = the first point, also the origin).
     fn table1() -> MissionGeometry {
