@@ -69,6 +69,9 @@ pub struct SimConfig {
     /// 100 Hz: a 10 Hz log). Rows are the steps whose index is a multiple of it, so t = 0 is always
     /// logged. Added for `auvspeed demo`, whose three full missions would otherwise log ~150 MB each.
     pub truth_log_every: u32,
+    /// Seeded scaling of the plant's hydrodynamic derivatives (campaigns: model error the
+    /// companion does not know about); `None`: the vehicle file as it is.
+    pub hydro_perturbation: Option<crate::plant::HydroPerturbation>,
 }
 
 /// Monterey Bay, NPS's home waters; `params/missions/adcp_sss.waypoints` uses the same home.
@@ -89,6 +92,7 @@ impl SimConfig {
             mss_limits: false,
             truth_log: None,
             truth_log_every: 1,
+            hydro_perturbation: None,
         }
     }
 
@@ -152,7 +156,10 @@ impl Sim {
         {
             return Err(SimError::Setup(format!("home {:?} is not a valid position", cfg.home)));
         }
-        let vehicle = VehicleFile::load(&cfg.vehicle_file).map_err(|e| SimError::Setup(e.to_string()))?;
+        let mut vehicle = VehicleFile::load(&cfg.vehicle_file).map_err(|e| SimError::Setup(e.to_string()))?;
+        if let Some(p) = &cfg.hydro_perturbation {
+            vehicle = p.apply(&vehicle).ok_or_else(|| SimError::Setup(format!("hydro perturbation rel {}: must be in (0, 1)", p.rel)))?;
+        }
         let plant = if cfg.mss_limits { Plant::with_mss_limits(&vehicle) } else { Plant::new(&vehicle) };
         let plant = plant.map_err(|e| SimError::Setup(e.to_string()))?;
         let state =

@@ -204,6 +204,10 @@ macro_rules! coeff_table {
             fn read(s: &Section<'_>) -> Result<Self> {
                 Ok(Self { $($field: s.prime(stringify!($field))?,)* })
             }
+            /// Every coefficient times `factor(key)`, called once per key in [`Self::KEYS`] order.
+            pub fn scaled(&self, factor: &mut dyn FnMut(&'static str) -> f64) -> Self {
+                Self { $($field: self.$field * factor(stringify!($field)),)* }
+            }
         }
     };
 }
@@ -242,6 +246,21 @@ pub struct Hydro {
     pub k: KCoeffs,
     pub m: MCoeffs,
     pub n: NCoeffs,
+}
+
+impl Hydro {
+    /// Every derivative times `factor(axis, key)`, axes in the order x, y, z, k, m, n and keys in
+    /// schema order (a fixed order, so a seeded draw per call is reproducible).
+    pub fn scaled(&self, factor: &mut dyn FnMut(&'static str, &'static str) -> f64) -> Hydro {
+        Hydro {
+            x: self.x.scaled(&mut |k| factor("x", k)),
+            y: self.y.scaled(&mut |k| factor("y", k)),
+            z: self.z.scaled(&mut |k| factor("z", k)),
+            k: self.k.scaled(&mut |k| factor("k", k)),
+            m: self.m.scaled(&mut |k| factor("m", k)),
+            n: self.n.scaled(&mut |k| factor("n", k)),
+        }
+    }
 }
 
 /// A validated vehicle file.

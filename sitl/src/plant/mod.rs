@@ -73,8 +73,11 @@
 //! u = −0.1 m/s (going astern, outside the model's range). For η_p < 0 (reversing shaft or going astern)
 //! the square root in ε is clamped at 0 instead of turning NaN.
 
+pub mod perturb;
 mod trig;
 pub mod xdot;
+
+pub use perturb::HydroPerturbation;
 
 #[cfg(test)]
 mod tests;
