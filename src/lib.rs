@@ -8,6 +8,7 @@
 //! | [`model`] | eq. (1)–(2) | the observer's 5-state model A(x), D(x) from the vehicle file |
 //! | [`observer`] | eq. (3)–(12) | premises, memberships, 256 T-S rules, LMI gains, the adaptive observer |
 //! | [`speed`] | eq. (13)–(27) | lever-plane, vertical-plane and speed-kept strategies, PID, switching law |
+//! | [`runner`] | §5 | one mission run (SITL, ground station, companion over MAVLink) as a library function |
 //! | [`rng`] | | the one seeded generator (SplitMix64) for gain-verification blends, sampling, test data |
 
 pub mod companion;
@@ -20,4 +21,6 @@ pub mod params;
 #[cfg(feature = "sim")]
 pub mod report;
 pub mod rng;
+#[cfg(feature = "sim")]
+pub mod runner;
 pub mod speed;

@@ -36,6 +36,11 @@
 //!
 //! With [`SimConfig::truth_log_every`] = N only every N-th physics step is written (a decimated log).
 //!
+//! The same rows can be kept in memory instead of (or beside) the file ([`SimConfig::truth_memory`],
+//! [`Sim::take_truth`], one [`TruthRow`] per logged step): a campaign of thousands of missions then
+//! never writes or parses a CSV. The file is these rows printed with `{}` (shortest round-trip), so
+//! both carry the same bits.
+//!
 //! The writer is buffered; it is flushed by [`Sim::finish`] (which reports any I/O error) or on drop.
 //! A write error stops the log (logged once) rather than the simulation; `finish` returns it.
 
@@ -69,6 +74,8 @@ pub struct SimConfig {
     /// 100 Hz: a 10 Hz log). Rows are the steps whose index is a multiple of it, so t = 0 is always
     /// logged. Added for `auvspeed demo`, whose three full missions would otherwise log ~150 MB each.
     pub truth_log_every: u32,
+    /// Keep the truth-log rows in memory ([`Sim::take_truth`]), at the same `truth_log_every`.
+    pub truth_memory: bool,
 }
 
 /// Monterey Bay, NPS's home waters; `params/missions/adcp_sss.waypoints` uses the same home.
@@ -89,6 +96,7 @@ impl SimConfig {
             mss_limits: false,
             truth_log: None,
             truth_log_every: 1,
+            truth_memory: false,
         }
     }
 
@@ -122,6 +130,27 @@ pub struct Sim {
     steps_per_control: u32,
     log: Option<BufWriter<File>>,
     log_error: Option<std::io::Error>,
+    /// `Some`: the rows of [`SimConfig::truth_memory`].
+    rows: Option<Vec<TruthRow>>,
+}
+
+/// Number of truth-log columns ([`LOG_HEADER`]).
+pub const TRUTH_COLUMNS: usize = 35;
+
+/// One truth-log row: the columns of [`LOG_HEADER`], in order, as numbers (integers and flags as
+/// their value: `mission_seq`, `mission_state`, `mode`, `armed`, `speed_source`, `sp_kind`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruthRow(pub [f64; TRUTH_COLUMNS]);
+
+impl TruthRow {
+    /// The value of column `name` of [`LOG_HEADER`].
+    pub fn get(&self, name: &str) -> Option<f64> {
+        LOG_HEADER.split(',').position(|c| c == name).map(|i| self.0[i])
+    }
+    /// The bits of every column: rows compare bit for bit (NaN included) through this.
+    pub fn bits(&self) -> [u64; TRUTH_COLUMNS] {
+        self.0.map(f64::to_bits)
+    }
 }
 
 impl std::fmt::Debug for Sim {
@@ -169,6 +198,7 @@ impl Sim {
             None => None,
         };
         let steps_per_control = cfg.physics_hz / cfg.control_hz;
+        let cfg_truth_memory = cfg.truth_memory;
         Ok(Sim {
             dt_s: 1.0 / f64::from(cfg.physics_hz),
             control_dt_s: f64::from(steps_per_control) / f64::from(cfg.physics_hz),
@@ -184,6 +214,7 @@ impl Sim {
             time_us: 0,
             log,
             log_error: None,
+            rows: cfg_truth_memory.then(Vec::new),
         })
     }
     /// Simulated time since boot [µs] (every time_boot_ms on the wire comes from here).
@@ -195,8 +226,8 @@ impl Sim {
         if self.steps.is_multiple_of(u64::from(self.steps_per_control)) {
             self.cmd = self.autopilot.update(&self.meas, self.time_us, self.control_dt_s, events);
         }
-        if self.log.is_some() && self.steps.is_multiple_of(u64::from(self.cfg.truth_log_every)) {
-            self.write_log_row();
+        if (self.log.is_some() || self.rows.is_some()) && self.steps.is_multiple_of(u64::from(self.cfg.truth_log_every)) {
+            self.log_row();
         }
         self.plant.step_rk4(&mut self.state, &self.cmd, &self.cfg.current, self.dt_s);
         self.steps += 1;
@@ -291,52 +322,70 @@ impl Sim {
         Ok(())
     }
 
-    fn write_log_row(&mut self) {
-        let Some(w) = self.log.as_mut() else { return };
+    /// The truth-log row of the current step (state at its start, demands applied during it).
+    pub fn truth_row(&self) -> TruthRow {
         let s = &self.state;
         let ap = &self.autopilot;
         let g = ap.guidance();
         let (sp_kind, sp_value, sp_time_s) = match ap.last_companion_setpoint() {
-            None => (0, f64::NAN, f64::NAN),
-            Some((SpeedSetpoint::ThrustN(v), t)) => (1, v, t as f64 * 1e-6),
-            Some((SpeedSetpoint::SpeedMps(v), t)) => (2, v, t as f64 * 1e-6),
+            None => (0.0, f64::NAN, f64::NAN),
+            Some((SpeedSetpoint::ThrustN(v), t)) => (1.0, v, t as f64 * 1e-6),
+            Some((SpeedSetpoint::SpeedMps(v), t)) => (2.0, v, t as f64 * 1e-6),
         };
         let mode = match ap.mode() {
-            Mode::Manual => 0,
-            Mode::Hold => 1,
-            Mode::Mission => 2,
+            Mode::Manual => 0.0,
+            Mode::Hold => 1.0,
+            Mode::Mission => 2.0,
         };
         let source = match ap.speed_source() {
-            SpeedSource::Cruise => 0,
-            SpeedSource::Companion => 1,
+            SpeedSource::Cruise => 0.0,
+            SpeedSource::Companion => 1.0,
         };
-        // time, the 17 plant states in `PlantState::NAMES` order, then the autopilot's view
+        let mut r = [0.0; TRUTH_COLUMNS];
+        r[0] = self.time_us as f64 * 1e-6;
+        // the 17 plant states in `PlantState::NAMES` order, then the autopilot's view
+        r[1..18].copy_from_slice(&s.to_array());
+        let tail = [
+            f64::from(ap.current_seq()),
+            f64::from(ap.mission_state() as u8),
+            mode,
+            f64::from(u8::from(ap.armed())),
+            source,
+            sp_kind,
+            sp_value,
+            sp_time_s,
+            g.thrust_n,
+            self.cmd.delta_r_rad,
+            self.cmd.delta_s_rad,
+            self.cmd.n_rpm,
+            g.heading_cmd_rad,
+            g.depth_cmd_m,
+            g.pitch_cmd_rad,
+            g.speed_cmd_mps,
+            g.cross_track_m,
+        ];
+        r[18..].copy_from_slice(&tail);
+        TruthRow(r)
+    }
+
+    /// The rows kept so far by [`SimConfig::truth_memory`] (empty without it); later rows start anew.
+    pub fn take_truth(&mut self) -> Vec<TruthRow> {
+        self.rows.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    fn log_row(&mut self) {
+        let row = self.truth_row();
+        if let Some(rows) = self.rows.as_mut() {
+            rows.push(row);
+        }
+        let Some(w) = self.log.as_mut() else { return };
+        // `{}` of an f64 is its shortest round-trip form, and integers print without a fraction
         let r = (|| {
-            write!(w, "{}", self.time_us as f64 * 1e-6)?;
-            for v in s.to_array() {
+            write!(w, "{}", row.0[0])?;
+            for v in &row.0[1..] {
                 write!(w, ",{v}")?;
             }
-            writeln!(
-                w,
-                ",{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                ap.current_seq(),
-                ap.mission_state() as u8,
-                mode,
-                u8::from(ap.armed()),
-                source,
-                sp_kind,
-                sp_value,
-                sp_time_s,
-                g.thrust_n,
-                self.cmd.delta_r_rad,
-                self.cmd.delta_s_rad,
-                self.cmd.n_rpm,
-                g.heading_cmd_rad,
-                g.depth_cmd_m,
-                g.pitch_cmd_rad,
-                g.speed_cmd_mps,
-                g.cross_track_m,
-            )
+            writeln!(w)
         })();
         if let Err(e) = r {
             tracing::error!(error = %e, "truth log write failed; truth logging stopped");

@@ -204,9 +204,16 @@ pub async fn spawn(cfg: CompanionConfig) -> Result<CompanionHandle, CompanionErr
         let n = set.load_parm_file(p)?;
         tracing::info!("{}: {n} parameters loaded", p.display());
     }
+    let core = build_core(&cfg, set)?;
+    spawn_core(cfg, core)
+}
+
+/// The companion's state machine for `cfg` with the parameters `set` (`cfg.params` is not read):
+/// the observer, and the switching law's A_0 from the observer model's linearisation at SPD_CRUISE
+/// (eq. 1–2). What [`spawn`] runs, and what an in-process driver steps directly.
+pub fn build_core(cfg: &CompanionConfig, set: auv_mavlink::ParamSet) -> Result<Core, CompanionError> {
     let observer = build_observer(cfg.observer, &set, &cfg.vehicle, &cfg.gains)?;
     let mut core = Core::new(cfg.core.clone(), set, observer)?;
-    // the switching law's A_0 from the observer model's linearisation at SPD_CRUISE (eq. 1–2)
     match estimator::load_model(&cfg.vehicle) {
         Ok(model) => {
             let u0 = crate::params::get_decimal(core.params(), crate::params::P::SPD_CRUISE);
@@ -215,6 +222,11 @@ pub async fn spawn(cfg: CompanionConfig) -> Result<CompanionHandle, CompanionErr
         }
         Err(e) => tracing::warn!("switching law: observer model unavailable ({e}); A_0 of the default LinearPlant"),
     }
+    Ok(core)
+}
+
+/// Starts `core` on `cfg`'s link on the current tokio runtime.
+pub fn spawn_core(cfg: CompanionConfig, core: Core) -> Result<CompanionHandle, CompanionError> {
     let tlog = match &cfg.tlog {
         Some(p) => Some(create_tlog(p)?),
         None => None,

@@ -243,6 +243,7 @@ impl Core {
             wall_s: self.started.elapsed().as_secs_f64(),
             lockstep_timeouts: self.lockstep.timeouts,
             stats: self.stats.snapshot(),
+            truth: self.sim.take_truth(),
         }
     }
 

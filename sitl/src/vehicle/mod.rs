@@ -416,6 +416,8 @@ pub struct RunSummary {
     /// Control periods in lockstep that ended by the wall-clock bound instead of a setpoint.
     pub lockstep_timeouts: u64,
     pub stats: StatsSnapshot,
+    /// The truth-log rows kept in memory ([`SimConfig::truth_memory`]; empty without it).
+    pub truth: Vec<crate::sim::TruthRow>,
 }
 
 /// A running vehicle: its bound links, counters, and the means to stop it.

@@ -1,0 +1,401 @@
+//! One mission run as a library function ([`run_mission`]): the bundled `auv-sitl` vehicle in
+//! lockstep, a ground station that uploads the mission, arms and sets MISSION, and the companion with
+//! one strategy, all speaking MAVLink 2; the run's truth (from the Sim, in memory), the companion's
+//! NAMED_VALUE_FLOAT estimates (as the ground station heard them), its Table 2 metrics and manifest.
+//! `auvspeed demo` runs it once per strategy; a campaign runs it thousands of times, so nothing is
+//! written unless [`RunSpec::out_dir`] asks for it.
+//!
+//! Two transports carry the same MAVLink bytes ([`Transport`]):
+//! - [`Transport::Udp`] ([`udp`]): the vehicle thread on two loopback `udpin` links, the shared
+//!   `auv_mavlink::gcs::Gcs` on a UDP socket and the companion task on `udpout`, on a tokio runtime of
+//!   the run's own: what a real deployment does, kernel included.
+//! - [`Transport::Memory`] (the `memory` submodule): the same vehicle core, companion state machine and ground
+//!   station joined by in-process byte queues, stepped on the calling thread (`docs/mavlink.md`,
+//!   "Memory transport").
+//!
+//! Given the same spec, both give the same trajectory bit for bit (lockstep; no wall-clock value
+//! reaches the simulation): `tests/memory_link.rs` checks it.
+
+mod memory;
+pub mod udp;
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use auv_sitl::mission::MissionItem;
+use auv_sitl::sim::TruthRow;
+use mavlink::dialects::common::NAMED_VALUE_FLOAT_DATA;
+
+use crate::companion::{self, ObserverKind, StrategyArg};
+use crate::report::ReportError;
+use crate::report::data::{RunManifest, RunPaths, write_estimates};
+use crate::report::metrics::{self, EstimateSample, MissionGeometry, RunMetrics, TruthSample};
+
+/// How the vehicle, the companion and the ground station are joined (`--link memory|udp`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Default)]
+pub enum Transport {
+    /// In-process byte queues, single-threaded: the same MAVLink 2 frames without the kernel.
+    #[default]
+    Memory,
+    /// Loopback UDP sockets (the vehicle's own thread, the companion and ground station on tokio).
+    Udp,
+}
+
+/// A perturbed plant: hydrodynamic derivatives ×(1+ε), ε ~ U(−rel, rel) drawn from `seed`; the
+/// companion keeps the nominal model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Perturbation {
+    pub seed: u64,
+    pub rel: f64,
+}
+
+/// Everything one run needs (see [`RunSpec::new`] for the defaults).
+#[derive(Debug, Clone)]
+pub struct RunSpec {
+    /// Label for progress and errors ("switching", or a campaign key).
+    pub name: String,
+    pub strategy: StrategyArg,
+    /// Companion parameters (.parm).
+    pub params_file: PathBuf,
+    /// Applied after `params_file` and `estimates_hz` (SPD_CRUISE, THR_CRUISE, SPD_NVF_HZ ...), each
+    /// validated by the parameter table.
+    pub overrides: Vec<(String, f64)>,
+    /// Vehicle coefficient file (plant and observer model).
+    pub vehicle: PathBuf,
+    /// LMI observer gains.
+    pub gains: PathBuf,
+    pub observer: ObserverKind,
+    pub mission: Vec<MissionItem>,
+    /// Where the mission came from (for the manifest).
+    pub mission_file: String,
+    /// Seed of the sensor noise.
+    pub seed: u64,
+    /// Noise-free sensors.
+    pub truth_sensors: bool,
+    pub current: auv_sitl::plant::Current,
+    pub perturbation: Option<Perturbation>,
+    pub transport: Transport,
+    /// Simulated time after which an incomplete mission fails [s].
+    pub timeout_s: f64,
+    /// Simulated time run after mission completion [s].
+    pub tail_s: f64,
+    /// Truth sampling rate [Hz] (a divisor of the 100 Hz physics rate, at most 50).
+    pub log_hz: u32,
+    /// SPD_NVF_HZ: the companion's estimate rate [Hz].
+    pub estimates_hz: f64,
+    /// Some: write truth.csv, estimates.csv, speed.parm, run.toml (+ vehicle.tlog if `tlog`) there.
+    pub out_dir: Option<PathBuf>,
+    pub tlog: bool,
+}
+
+impl RunSpec {
+    /// The demo's defaults: `params/speed.parm`, the NPS AUV, the LMI gains and the T-S observer,
+    /// seed 1, noisy sensors, 0.25 m/s current towards north, no perturbation, the memory transport,
+    /// 8000 s timeout, 30 s tail, 10 Hz truth, 5 Hz estimates, nothing written.
+    pub fn new(strategy: StrategyArg, mission: Vec<MissionItem>, mission_file: String) -> Self {
+        RunSpec {
+            name: strategy_name(strategy).to_string(),
+            strategy,
+            params_file: PathBuf::from("params/speed.parm"),
+            overrides: Vec::new(),
+            vehicle: PathBuf::from("params/vehicles/nps_auv.toml"),
+            gains: PathBuf::from("params/observer_gains.toml"),
+            observer: ObserverKind::Ts,
+            mission,
+            mission_file,
+            seed: 1,
+            truth_sensors: false,
+            current: auv_sitl::plant::Current { speed_mps: 0.25, direction_rad: 0.0, vertical_mps: 0.0 },
+            perturbation: None,
+            transport: Transport::default(),
+            timeout_s: 8000.0,
+            tail_s: 30.0,
+            log_hz: 10,
+            estimates_hz: 5.0,
+            out_dir: None,
+            tlog: true,
+        }
+    }
+}
+
+/// What one run gives.
+#[derive(Debug, Clone)]
+pub struct RunOutput {
+    pub manifest: RunManifest,
+    pub truth: Vec<TruthSample>,
+    pub estimates: Vec<EstimateSample>,
+    pub metrics: RunMetrics,
+}
+
+/// Errors that fail one run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("configuration: {0}")]
+    Config(String),
+    #[error("configuration: {0}")]
+    Params(#[from] auv_mavlink::ParmError),
+    #[error("configuration: {0}")]
+    Url(#[source] crate::link::LinkError),
+    #[error("configuration: {0}")]
+    Plant(#[from] auv_sitl::plant::PlantError),
+    #[error("vehicle: {0}")]
+    Vehicle(#[from] auv_sitl::vehicle::VehicleError),
+    #[error("companion: {0}")]
+    Companion(#[from] companion::CompanionError),
+    #[error("ground station: {0}")]
+    Gcs(#[from] auv_mavlink::gcs::GcsError),
+    #[error("ground station: {0}")]
+    GcsRefused(String),
+    #[error("{run}: mission not complete after {sim_s:.0} s of simulated time (--timeout-s {timeout_s:.0}); last target seq {seq}")]
+    Timeout { run: String, sim_s: f64, timeout_s: f64, seq: u16 },
+    #[error("{run}: the vehicle went silent for {wall:?} of wall time at t = {sim_s:.1} s simulated")]
+    Silent { run: String, wall: Duration, sim_s: f64 },
+    #[error(transparent)]
+    Report(#[from] ReportError),
+}
+
+/// Simulated seconds run beyond the logged tail (see the stop condition of the transports).
+pub(crate) const STOP_MARGIN_S: f64 = 5.0;
+
+/// `pid`, `thrust`, `switching`.
+pub fn strategy_name(s: StrategyArg) -> &'static str {
+    match s {
+        StrategyArg::Pid => "pid",
+        StrategyArg::Thrust => "thrust",
+        StrategyArg::Switching => "switching",
+    }
+}
+
+/// The mission's geometry in the SITL's local NED.
+pub fn geometry(items: &[MissionItem], home: &auv_sitl::mission::Home) -> MissionGeometry {
+    MissionGeometry {
+        waypoints_ned_m: items
+            .iter()
+            .map(|it| {
+                let n = home.item_ned(it);
+                [n.north_m, n.east_m, n.down_m]
+            })
+            .collect(),
+        first_seq: auv_sitl::autopilot::first_flown_seq(items),
+    }
+}
+
+/// Length of the flown legs [m].
+pub fn path_length_m(g: &MissionGeometry) -> f64 {
+    (usize::from(g.first_seq) + 1..g.waypoints_ned_m.len())
+        .map(|i| {
+            let (a, b) = (g.waypoints_ned_m[i - 1], g.waypoints_ned_m[i]);
+            ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt()
+        })
+        .sum()
+}
+
+/// Collects NAMED_VALUE_FLOAT estimates per control tick (keyed by the tick's `time_boot_ms`).
+#[derive(Default)]
+pub(crate) struct EstimateLog {
+    rows: std::collections::BTreeMap<u32, [Option<f64>; 8]>,
+}
+
+impl EstimateLog {
+    pub(crate) fn add(&mut self, nvf: &NAMED_VALUE_FLOAT_DATA) {
+        let name = nvf.name.to_str().unwrap_or("");
+        let k = match name {
+            "SPD_U" => 0,
+            "SPD_V" => 1,
+            "SPD_W" => 2,
+            "SPD_Q" => 3,
+            "SPD_R" => 4,
+            "SPD_SIGMA" => 5,
+            "SPD_UCOM" => 6,
+            "SPD_THR" => 7,
+            _ => return,
+        };
+        self.rows.entry(nvf.time_boot_ms).or_default()[k] = Some(f64::from(nvf.value));
+    }
+
+    /// The ticks whose eight values all arrived.
+    pub(crate) fn samples(&self) -> Vec<EstimateSample> {
+        self.rows
+            .iter()
+            .filter_map(|(t, v)| {
+                let v: Vec<f64> = v.iter().copied().collect::<Option<Vec<f64>>>()?;
+                Some(EstimateSample {
+                    t_s: f64::from(*t) * 1e-3,
+                    x_hat: [v[0], v[1], v[2], v[3], v[4]],
+                    sigma: v[5],
+                    u_com_mps: v[6],
+                    thrust_n: v[7],
+                })
+            })
+            .collect()
+    }
+}
+
+/// What the spec resolves to before a transport starts.
+pub(crate) struct Prepared {
+    /// The companion's parameters (file, SPD_NVF_HZ, overrides).
+    pub set: auv_mavlink::ParamSet,
+    pub speed: crate::speed::SpeedParams,
+    pub geo: MissionGeometry,
+    pub plant: auv_sitl::plant::Plant,
+    /// The Sim's configuration (truth kept in memory; the CSV too when writing).
+    pub sim: auv_sitl::sim::SimConfig,
+    pub paths: Option<RunPaths>,
+}
+
+impl Prepared {
+    /// When the run may stop: `tail_s` (at least the report's surfacing window) plus a margin after
+    /// completion at `complete_s`.
+    pub fn stop_after_s(&self, spec: &RunSpec, complete_s: f64) -> f64 {
+        complete_s + spec.tail_s.max(metrics::SURFACING_TAIL_S) + STOP_MARGIN_S
+    }
+}
+
+/// What a transport hands back.
+pub(crate) struct RawRun {
+    pub truth: Vec<TruthRow>,
+    pub estimates: Vec<EstimateSample>,
+    pub items_reached: Vec<(u16, f64)>,
+    pub mission_complete: bool,
+    pub sim_time_s: f64,
+    pub wall_s: f64,
+    pub lockstep_timeouts: u64,
+    pub strategy_switches: u64,
+    pub setpoints_sent: u64,
+}
+
+fn validate(spec: &RunSpec) -> Result<(), RunError> {
+    let bad = |s: String| Err(RunError::Config(format!("{}: {s}", spec.name)));
+    if let Some(p) = &spec.perturbation {
+        return bad(format!("perturbation {p:?}: perturbed plants are not wired into the runner yet"));
+    }
+    if !(spec.log_hz >= 1 && spec.log_hz <= 50 && 100 % spec.log_hz == 0) {
+        return bad(format!("log_hz {}: must divide the 100 Hz physics rate and be at most 50", spec.log_hz));
+    }
+    if !(spec.estimates_hz.is_finite() && spec.estimates_hz > 0.0 && spec.estimates_hz <= 50.0) {
+        return bad(format!("estimates_hz {}: must be in (0, 50]", spec.estimates_hz));
+    }
+    let c = &spec.current;
+    if !(c.speed_mps.is_finite() && c.speed_mps >= 0.0 && c.direction_rad.is_finite() && c.vertical_mps.is_finite()) {
+        return bad(format!("current {c:?}: must be finite with speed_mps >= 0"));
+    }
+    if !(spec.timeout_s.is_finite() && spec.timeout_s > 0.0) {
+        return bad(format!("timeout_s {}: must be > 0", spec.timeout_s));
+    }
+    if !(spec.tail_s.is_finite() && spec.tail_s >= 0.0) {
+        return bad(format!("tail_s {}: must be >= 0", spec.tail_s));
+    }
+    if spec.mission.is_empty() {
+        return bad("mission: no items".into());
+    }
+    Ok(())
+}
+
+fn prepare(spec: &RunSpec) -> Result<Prepared, RunError> {
+    validate(spec)?;
+    let mut set = crate::params::defaults();
+    set.load_parm_file(&spec.params_file)?;
+    let nvf = [("SPD_NVF_HZ".to_string(), spec.estimates_hz)];
+    for (name, v) in nvf.iter().chain(spec.overrides.iter()) {
+        set.set(name, *v as f32).map_err(|e| RunError::Config(format!("{}: {name} = {v}: {e}", spec.name)))?;
+    }
+    let speed = crate::speed::SpeedParams::from_set(&set);
+    let vf = vehicle_file::VehicleFile::load(&spec.vehicle)
+        .map_err(|e| RunError::Config(format!("{}: {}: {e}", spec.name, spec.vehicle.display())))?;
+    let plant = auv_sitl::plant::Plant::new(&vf)?;
+    let geo = geometry(&spec.mission, &auv_sitl::sim::DEFAULT_HOME);
+    let paths = spec.out_dir.as_ref().map(|d| RunPaths { dir: d.clone() });
+    if let Some(p) = &paths {
+        std::fs::create_dir_all(&p.dir).map_err(|e| ReportError::io(&p.dir, e))?;
+        let text = format!(
+            "# auvspeed: the parameters of run {} ({} with its overrides)\n{}",
+            spec.name,
+            spec.params_file.display(),
+            set.to_parm_string()
+        );
+        std::fs::write(p.params(), text).map_err(|e| ReportError::io(&p.params(), e))?;
+    }
+    let mut sim = auv_sitl::sim::SimConfig::new(spec.vehicle.clone());
+    sim.seed = spec.seed;
+    sim.truth_sensors = spec.truth_sensors;
+    sim.current = spec.current;
+    sim.truth_log = paths.as_ref().map(RunPaths::truth);
+    sim.truth_log_every = sim.physics_hz / spec.log_hz;
+    sim.truth_memory = true;
+    Ok(Prepared { set, speed, geo, plant, sim, paths })
+}
+
+/// The truth rows as the report reads them from `truth.csv` ([`crate::report::data::read_truth`]):
+/// X_prop from the plant at the logged u, v, w, ψ and shaft speed, so the metrics in memory are the
+/// ones `auvspeed report` recomputes from the files.
+pub fn truth_samples(rows: &[TruthRow], plant: &auv_sitl::plant::Plant, current: &auv_sitl::plant::Current) -> Vec<TruthSample> {
+    rows.iter()
+        .map(|r| {
+            let v = &r.0;
+            let n_rpm = v[17];
+            let st = auv_sitl::plant::PlantState { u: v[1], v: v[2], w: v[3], psi: v[12], n_rpm, ..Default::default() };
+            TruthSample {
+                t_s: v[0],
+                u_mps: v[1],
+                v_mps: v[2],
+                w_mps: v[3],
+                p_radps: v[4],
+                q_radps: v[5],
+                r_radps: v[6],
+                x_m: v[7],
+                y_m: v[8],
+                z_m: v[9],
+                phi_rad: v[10],
+                theta_rad: v[11],
+                psi_rad: v[12],
+                x_prop_n: plant.propeller_force_n(&st, current),
+                thrust_cmd_n: v[26],
+                seq: v[18] as u16,
+                mission_state: v[19] as u8,
+                mode: v[20] as u8,
+                armed: v[21] != 0.0,
+            }
+        })
+        .collect()
+}
+
+/// Runs one mission (see the module docs). Blocking: [`Transport::Memory`] runs on the calling
+/// thread, [`Transport::Udp`] builds a tokio runtime of its own (so do not call it from inside one;
+/// use `spawn_blocking`). `progress` is called with the simulated time [s] as the run goes.
+pub fn run_mission(spec: &RunSpec, progress: &dyn Fn(f64)) -> Result<RunOutput, RunError> {
+    let prep = prepare(spec)?;
+    let raw = match spec.transport {
+        Transport::Memory => memory::run(spec, &prep, progress)?,
+        Transport::Udp => udp::run(spec, &prep, progress)?,
+    };
+    let truth = truth_samples(&raw.truth, &prep.plant, &spec.current);
+    let metrics = metrics::compute(&truth, &raw.estimates, &prep.geo, raw.strategy_switches);
+    let manifest = RunManifest {
+        strategy: strategy_name(spec.strategy).into(),
+        seed: spec.seed,
+        truth_sensors: spec.truth_sensors,
+        current_mps: spec.current.speed_mps,
+        current_dir_deg: spec.current.direction_rad.to_degrees(),
+        mission_file: spec.mission_file.clone(),
+        vehicle_file: spec.vehicle.display().to_string(),
+        observer: format!("{:?}", spec.observer).to_lowercase(),
+        spd_cruise_mps: prep.speed.spd_cruise_mps,
+        thr_cruise_n: prep.speed.thr_cruise_n,
+        geometry: prep.geo.clone(),
+        items_reached: raw.items_reached,
+        mission_complete: raw.mission_complete,
+        sim_time_s: raw.sim_time_s,
+        wall_s: raw.wall_s,
+        lockstep_timeouts: raw.lockstep_timeouts,
+        strategy_switches: raw.strategy_switches,
+        setpoints_sent: raw.setpoints_sent,
+        estimate_ticks: raw.estimates.len() as u64,
+        truth_log_hz: f64::from(spec.log_hz),
+        estimates_hz: crate::params::get(&prep.set, crate::params::P::SPD_NVF_HZ),
+    };
+    if let Some(p) = &prep.paths {
+        write_estimates(&p.estimates(), &raw.estimates)?;
+        manifest.save(&p.manifest())?;
+    }
+    Ok(RunOutput { manifest, truth, estimates: raw.estimates, metrics })
+}

@@ -1,0 +1,176 @@
+//! [`super::Transport::Udp`]: one run over loopback UDP, as a deployment runs it.
+//!
+//! 1. the bundled `auv-sitl` is started in this process ([`auv_sitl::vehicle::spawn`]) on two UDP
+//!    links on loopback (companion, ground station), **in lockstep** (one control period per
+//!    companion setpoint, `Pace::Max`);
+//! 2. the ground station ([`start_mission`], the shared `auv_mavlink::gcs::Gcs` on a real UDP client
+//!    socket, sysid 255 / compid 190 as MAVProxy and QGC use) finds the vehicle, uploads the mission
+//!    (MISSION_COUNT → MISSION_REQUEST_INT → MISSION_ITEM_INT … → MISSION_ACK), arms (COMMAND_LONG 400)
+//!    and switches to MISSION (DO_SET_MODE 1/4/4, PX4 AUTO.MISSION) while the vehicle still holds
+//!    t = 0 for its first setpoint;
+//! 3. the companion ([`crate::companion::spawn_core`]) starts over `udpout` with the run's parameters;
+//!    its NAMED_VALUE_FLOAT estimates reach the ground station through the vehicle's router;
+//! 4. the ground station listens (MISSION_CURRENT, MISSION_ITEM_REACHED, STATUSTEXT, its clock from
+//!    ATTITUDE.time_boot_ms) until the tail after the last item, or the timeout, in simulated time.
+//!
+//! Everything runs on a current-thread tokio runtime built here, beside the vehicle's own thread.
+
+use std::net::SocketAddr;
+use std::time::{Duration, Instant};
+
+use auv_mavlink::gcs::Gcs;
+use auv_sitl::mission::MissionItem;
+use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig};
+use mavlink::dialects::common::*;
+
+use super::{EstimateLog, Prepared, RawRun, RunError, RunSpec};
+use crate::companion::{self, CompanionConfig, CoreConfig, OutputMode};
+use crate::link::ConnectUrl;
+
+/// Longest wall-clock silence of the vehicle before the run fails.
+const SILENT: Duration = Duration::from_secs(30);
+
+/// Binds the ground station, finds the vehicle on `peer` (its `udpin` link), uploads `items`, arms and
+/// switches to MISSION; any refusal is a [`RunError::GcsRefused`] naming the step and the code.
+pub async fn start_mission(peer: SocketAddr, items: &[MissionItem]) -> Result<Gcs, RunError> {
+    let mut g = Gcs::bind_loopback(255, 190).await?;
+    g.set_peer(peer);
+    g.wait_vehicle(20, Duration::from_millis(500)).await?;
+    let code = g.upload_mission(items).await?;
+    if code != 0 {
+        return Err(RunError::GcsRefused(format!("mission upload refused: MAV_MISSION_RESULT {code}")));
+    }
+    for (cmd, p, what) in [
+        (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0], "arm"),
+        // DO_SET_MODE custom, PX4 main mode AUTO (4), sub mode MISSION (4).
+        (MavCmd::MAV_CMD_DO_SET_MODE, [1.0, 4.0, 4.0], "MISSION mode"),
+    ] {
+        let result = g.command_long(cmd, [p[0], p[1], p[2], 0.0, 0.0, 0.0, 0.0]).await?;
+        if result != 0 {
+            return Err(RunError::GcsRefused(format!("{what} refused: MAV_RESULT {result}")));
+        }
+    }
+    Ok(g)
+}
+
+/// The vehicle's configuration of a lockstep run on `links` (both transports use it).
+pub(crate) fn vehicle_config(spec: &RunSpec, prep: &Prepared, links: Vec<LinkSpec>) -> VehicleConfig {
+    let mut cfg = VehicleConfig::new(links, prep.sim.clone());
+    cfg.pace = Pace::Max;
+    cfg.lockstep = Some(Duration::from_millis(200));
+    cfg.max_stream_wall_hz = Some(50.0);
+    cfg.tlog = if spec.tlog { prep.paths.as_ref().map(|p| p.tlog()) } else { None };
+    cfg
+}
+
+/// The companion's configuration (its link URL is only used by the UDP transport).
+pub(crate) fn companion_config(spec: &RunSpec, url: ConnectUrl) -> CompanionConfig {
+    let mut c = CompanionConfig::new(url);
+    c.core = CoreConfig { sysid: Some(1), strategy: spec.strategy.into(), output: OutputMode::Thrust, lockstep: true };
+    c.observer = spec.observer;
+    c.vehicle = spec.vehicle.clone();
+    c.gains = spec.gains.clone();
+    c
+}
+
+pub(super) fn run(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> Result<RawRun, RunError> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(|e| RunError::Config(format!("cannot start the async runtime: {e}")))?;
+    rt.block_on(run_async(spec, prep, progress))
+}
+
+async fn run_async(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> Result<RawRun, RunError> {
+    let name = spec.name.as_str();
+    // 1. the vehicle, in lockstep
+    let links = vec![LinkSpec::UdpIn("127.0.0.1:0".into()), LinkSpec::UdpIn("127.0.0.1:0".into())];
+    let vehicle = auv_sitl::vehicle::spawn(vehicle_config(spec, prep, links)).await?;
+    let (Some(comp_addr), Some(gcs_addr)) = (vehicle.local_addr(0), vehicle.local_addr(1)) else {
+        return Err(RunError::Config("the vehicle's UDP links have no local address".into()));
+    };
+
+    // 2. ground station: mission, arm, MISSION
+    let mut g = start_mission(gcs_addr, &spec.mission).await?;
+
+    // 3. the companion
+    let url: ConnectUrl = crate::link::parse_connect_url(&format!("udpout:127.0.0.1:{}", comp_addr.port())).map_err(RunError::Url)?;
+    let ccfg = companion_config(spec, url);
+    let core = companion::build_core(&ccfg, prep.set.clone())?;
+    let comp = companion::spawn_core(ccfg, core)?;
+
+    // 4. listen until the last item is reached + tail, or the timeout
+    let last_seq = prep.geo.last_seq().unwrap_or(0);
+    let wall0 = Instant::now();
+    let mut est = EstimateLog::default();
+    let mut items_reached: Vec<(u16, f64)> = Vec::new();
+    let mut now_ms: u32 = 0;
+    let mut seq: u16 = 0;
+    let mut complete_at: Option<f64> = None;
+    let mut reported_s = 0.0;
+    let result: Result<(), RunError> = loop {
+        let rx = match g.recv(SILENT).await {
+            Ok(Some(rx)) => rx,
+            Ok(None) => break Err(RunError::Silent { run: name.into(), wall: SILENT, sim_s: f64::from(now_ms) * 1e-3 }),
+            Err(e) => break Err(e.into()),
+        };
+        let from_vehicle = rx.frame.sysid == 1 && rx.frame.compid == 1;
+        match &rx.msg {
+            Some(MavMessage::ATTITUDE(a)) if from_vehicle => now_ms = now_ms.max(a.time_boot_ms),
+            Some(MavMessage::MISSION_CURRENT(m)) if from_vehicle => {
+                seq = m.seq;
+                if m.mission_state == MissionState::MISSION_STATE_COMPLETE && complete_at.is_none() {
+                    complete_at = Some(f64::from(now_ms) * 1e-3);
+                }
+            }
+            Some(MavMessage::MISSION_ITEM_REACHED(r)) if from_vehicle => {
+                let t = f64::from(now_ms) * 1e-3;
+                items_reached.push((r.seq, t));
+                if r.seq == last_seq && complete_at.is_none() {
+                    complete_at = Some(t);
+                }
+            }
+            Some(MavMessage::STATUSTEXT(s)) => {
+                if let Ok(t) = s.text.to_str() {
+                    tracing::info!("{name}: STATUSTEXT from {}/{}: {t}", rx.frame.sysid, rx.frame.compid);
+                }
+            }
+            Some(MavMessage::NAMED_VALUE_FLOAT(n)) if rx.frame.compid == companion::COMPANION_COMPID => est.add(n),
+            _ => {}
+        }
+        let t = f64::from(now_ms) * 1e-3;
+        if t >= reported_s + 1.0 {
+            reported_s = t;
+            progress(t);
+        }
+        if let Some(tc) = complete_at {
+            // The ground station's clock (the last time_boot_ms it read) lags the simulation, and
+            // MISSION_ITEM_REACHED carries no time: run a margin past the tail so the truth log always
+            // covers the report's fixed surfacing window (report::metrics::SURFACING_TAIL_S).
+            if t >= prep.stop_after_s(spec, tc) {
+                break Ok(());
+            }
+        } else if t > spec.timeout_s {
+            break Err(RunError::Timeout { run: name.into(), sim_s: t, timeout_s: spec.timeout_s, seq });
+        }
+    };
+    let stats = comp.stats();
+    let summary = vehicle.shutdown().await;
+    if let Err(e) = comp.shutdown().await {
+        tracing::warn!("{name}: companion shutdown: {e}");
+    }
+    result?;
+    let summary = summary?;
+    progress(summary.sim_time_us as f64 * 1e-6);
+    Ok(RawRun {
+        truth: summary.truth,
+        estimates: est.samples(),
+        items_reached,
+        mission_complete: summary.mission_complete,
+        sim_time_s: summary.sim_time_us as f64 * 1e-6,
+        wall_s: wall0.elapsed().as_secs_f64(),
+        lockstep_timeouts: summary.lockstep_timeouts,
+        strategy_switches: stats.strategy_switches,
+        setpoints_sent: stats.setpoints_sent,
+    })
+}
