@@ -381,8 +381,8 @@ async fn run_one(
         if let Some(tc) = complete_at {
             // The ground station's clock (the last time_boot_ms it read) lags the simulation, and
             // MISSION_ITEM_REACHED carries no time: run a margin past the tail so the truth log always
-            // covers the report's fixed surfacing window (report::metrics::SURFACING_TAIL_S).
-            if t >= tc + args.tail_s.max(crate::report::metrics::SURFACING_TAIL_S) + STOP_MARGIN_S {
+            // covers the report's surfacing window (report::metrics::SURFACING_CAP_S).
+            if t >= tc + args.tail_s.max(crate::report::metrics::SURFACING_CAP_S) + STOP_MARGIN_S {
                 break Ok(());
             }
         } else if t > args.timeout_s {
