@@ -473,6 +473,7 @@ impl Autopilot {
             i_max: self.params.value(P::HDG_I_MAX),
             out_min: -max_fin,
             out_max: max_fin,
+            i_zone: f64::INFINITY,
         };
         let delta_r = -self.pid_heading.update(&g, e_psi, -psi_dot, dt);
 
@@ -485,6 +486,12 @@ impl Autopilot {
             i_max: self.params.value(P::DEPTH_I_MAX),
             out_min: -pitch_max,
             out_max: pitch_max,
+            // integrate near the target depth only: the approach to a deep waypoint is not saturated
+            // (the KD term cancels most of KP) and would charge the integral (see `pid`)
+            i_zone: match self.params.value(P::DEPTH_I_ZONE) {
+                z if z > 0.0 => z,
+                _ => f64::INFINITY,
+            },
         };
         let pitch_cmd = -self.pid_depth.update(&g, depth_cmd - m.depth_m, -m.vel_down_mps, dt);
 
@@ -496,6 +503,7 @@ impl Autopilot {
             i_max: self.params.value(P::PITCH_I_MAX),
             out_min: -max_fin,
             out_max: max_fin,
+            i_zone: f64::INFINITY,
         };
         let delta_s = -self.pid_pitch.update(&g, pitch_cmd - m.pitch_rad, -theta_dot, dt);
 

@@ -24,7 +24,12 @@
 //!   30° rudder on a 30° error, KD 1.5 s adds damping on the measured yaw rate, a small KI trims the
 //!   asymmetry from the current and the Munk moment.
 //! - Depth → pitch: KP 0.04 rad/m reaches the 25° pitch bound for errors over ≈ 11 m, KD on the
-//!   measured vertical speed damps the approach (Table 1: 1.7 m past 170 m); pitch → stern plane:
+//!   measured vertical speed damps the approach. `DEPTH_I_ZONE_M` 1 m: the integral (KI 0.0005,
+//!   capped at 0.1 rad) only trims a bias near the target depth; without the zone it charged to its
+//!   cap on the unsaturated approach to 170 m (KD cancels most of KP there) and the vehicle crept
+//!   1.7 m past 170 m, and 1.9 m above the surface after the final ascent (Table 1, docs/metrics.md);
+//!   with it 0.2–0.3 m and 0.16 m, the depth held on the survey legs unchanged (RMS 0.04–0.06 m), the
+//!   approach to the surface slower (the mission ≈ 15 s longer). Pitch → stern plane:
 //!   KP 3, KD 3 s, KI 0.3 /s trims the metacentric restoring moment (W·z_G ≈ 3.3 kN·m/rad) at ±25°
 //!   pitch (the pitch overshoots the 25° command by ≈ 1° at the start of the final ascent).
 //! - `LOS_LOOKAHEAD_M` 25 m (≈ 5 hull lengths) and `WP_RADIUS_M` 15 m: the Table 1 comb has 90° turns
@@ -68,6 +73,7 @@ auv_mavlink::param_table! {
     WP_RADIUS_M:    "WP_RADIUS_M",     "m",         1.0, 1000.0,  15.0,   live, "Horizontal acceptance radius (a waypoint's param2 overrides it when > 0)";
     WP_DEPTH_TOL_M: "WP_DEPTH_TOL_M",  "m",         0.1, 100.0,   2.0,    live, "Depth tolerance for accepting the last waypoint (the final ascent)";
     SEA_FLOOR_M:    "SEA_FLOOR_M",     "m",         1.0, 11000.0, 200.0,  live, "Sea floor depth: deeper waypoints are refused, depth commands clamped";
+    DEPTH_I_ZONE:   "DEPTH_I_ZONE_M",  "m",         0.0, 200.0,   1.0,    live, "Depth PID integrates only while the depth error is within this (0: at any error)";
 }
 
 /// The autopilot's parameters at their defaults (the set, its checks and the parameter protocol

@@ -22,6 +22,7 @@ impl Autopilot {
             i_max: self.params.value(P::CRUISE_I_MAX),
             out_min: -max_thrust,
             out_max: max_thrust,
+            i_zone: f64::INFINITY,
         }
     }
 
