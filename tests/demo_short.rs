@@ -90,12 +90,12 @@ fn short_mission_switching_and_thrust_over_mavlink_then_report_recomputes_the_sa
         assert!(m.lockstep_timeouts < 20, "{}: {} lockstep timeouts", m.strategy, m.lockstep_timeouts);
         let x = &r.metrics;
         for (name, v) in [
-            ("diving", x.diving_overlength_m),
-            ("surfacing", x.surfacing_overlength_m),
-            ("along x", x.max_overlength_x_m),
-            ("along y", x.max_overlength_y_m),
+            ("dive", x.dive_overshoot_m),
+            ("surfacing", x.surfacing_overshoot_m),
+            ("turn along x", x.turn_overshoot_x_m),
+            ("turn along y", x.turn_overshoot_y_m),
         ] {
-            let v = v.unwrap_or_else(|| panic!("{}: {name} overlength undefined", m.strategy));
+            let v = v.unwrap_or_else(|| panic!("{}: {name} overshoot undefined", m.strategy));
             assert!(v.is_finite() && (0.0..100.0).contains(&v), "{}: {name} = {v}", m.strategy);
         }
         assert!(x.mission_time_s > 100.0 && x.mission_time_s < 900.0, "{x:?}");

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::ReportError;
-use super::metrics::{EstimateSample, MissionGeometry, TruthSample};
+use super::metrics::{Corner, EstimateSample, MissionGeometry, TruthSample};
 
 /// Header of `estimates.csv`: vehicle time of the control tick, x̂ (m/s, rad/s), σ, u_com, thrust.
 pub const ESTIMATES_HEADER: &str = "time_s,u_hat,v_hat,w_hat,q_hat,r_hat,sigma,u_com_mps,thrust_n";
@@ -187,6 +187,25 @@ pub fn write_estimates(path: &Path, est: &[EstimateSample]) -> Result<(), Report
     go().map_err(|e| ReportError::io(path, e))
 }
 
+/// Header of `corners.csv` ([`Corner`]); an empty field is undefined (no axis, or no turn in plan).
+pub const CORNERS_HEADER: &str = "seq,axis,t_switch_s,overshoot_m,t_max_s";
+
+/// Writes `corners.csv`: one row per corner of [`super::metrics::corners`].
+pub fn write_corners_csv(path: &Path, corners: &[Corner]) -> Result<(), ReportError> {
+    let f = std::fs::File::create(path).map_err(|e| ReportError::io(path, e))?;
+    let mut w = std::io::BufWriter::new(f);
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+    let mut go = || -> std::io::Result<()> {
+        writeln!(w, "{CORNERS_HEADER}")?;
+        for c in corners {
+            let axis = c.axis.map_or("", |a| a.name());
+            writeln!(w, "{},{axis},{},{},{}", c.seq, c.t_switch_s, opt(c.overshoot_m), opt(c.t_max_s))?;
+        }
+        w.flush()
+    };
+    go().map_err(|e| ReportError::io(path, e))
+}
+
 /// The files of one run inside the output folder.
 #[derive(Debug, Clone)]
 pub struct RunPaths {
@@ -211,5 +230,29 @@ impl RunPaths {
     }
     pub fn params(&self) -> PathBuf {
         self.dir.join("speed.parm")
+    }
+    pub fn corners(&self) -> PathBuf {
+        self.dir.join("corners.csv")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::report::metrics::LegAxis;
+
+    #[test]
+    fn corners_csv_rows_and_empty_fields() {
+        let path = std::env::temp_dir().join(format!("auvspeed-corners-{}.csv", std::process::id()));
+        let corners = [
+            Corner { seq: 3, axis: Some(LegAxis::X), t_switch_s: 50.0, overshoot_m: None, t_max_s: None },
+            Corner { seq: 4, axis: Some(LegAxis::Y), t_switch_s: 150.5, overshoot_m: Some(2.25), t_max_s: Some(170.0) },
+            Corner { seq: 9, axis: None, t_switch_s: 900.0, overshoot_m: Some(0.0), t_max_s: Some(901.0) },
+        ];
+        write_corners_csv(&path, &corners).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(text, format!("{CORNERS_HEADER}\n3,x,50,,\n4,y,150.5,2.25,170\n9,,900,0,901\n"));
+        assert!(write_corners_csv(Path::new("/nonexistent-dir/corners.csv"), &corners).is_err());
     }
 }

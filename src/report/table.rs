@@ -1,13 +1,15 @@
 //! Table 2 (definitions in `docs/metrics.md`) for our three runs beside the paper's values, and `report.md`.
+//! The paper's rows (diving, surfacing, along x, along y) read our overshoot metrics: the paper does
+//! not define its "overlength", and our readings of it are in [`super::metrics`].
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::metrics::RunMetrics;
+use super::metrics::{RunMetrics, WindowClose};
 use super::{DemoManifest, LoadedRun};
 
 /// The paper's Table 2 [m], per strategy in [`super::STRATEGIES`] order: diving, surfacing
-/// ("surging"), max along x, max along y.
+/// ("surging"), max along x, max along y (its "overlength" rows, beside our overshoots).
 pub const PAPER_TABLE2_M: [[f64; 4]; 3] = [[12.33, 1.50, 34.96, 20.02], [10.73, 1.50, 20.31, 12.86], [0.0, 0.72, 10.28, 7.71]];
 
 /// Column titles of the strategies.
@@ -38,14 +40,19 @@ type Row = (&'static str, fn(&RunMetrics) -> String, Option<usize>);
 
 fn rows() -> Vec<Row> {
     vec![
-        ("Diving overlength [m]", |m| opt(m.diving_overlength_m, 2), Some(0)),
-        ("Surfacing overlength [m]", |m| opt(m.surfacing_overlength_m, 2), Some(1)),
-        ("Max overlength along x [m]", |m| opt(m.max_overlength_x_m, 2), Some(2)),
-        ("Max overlength along y [m]", |m| opt(m.max_overlength_y_m, 2), Some(3)),
+        ("Dive overshoot [m]", |m| opt(m.dive_overshoot_m, 2), Some(0)),
+        ("Surfacing overshoot [m]", |m| opt(m.surfacing_overshoot_m, 2), Some(1)),
+        ("Max turn overshoot along x [m]", |m| opt(m.turn_overshoot_x_m, 2), Some(2)),
+        ("Max turn overshoot along y [m]", |m| opt(m.turn_overshoot_y_m, 2), Some(3)),
+        ("Surfacing window closed by", |m| closed_by(m.surfacing_closed_by), None),
+        ("Max heel on survey legs [deg]", |m| opt(m.max_heel_rad.map(f64::to_degrees), 2), None),
+        ("RMS heel on survey legs [deg]", |m| opt(m.rms_heel_rad.map(f64::to_degrees), 2), None),
+        ("Max sway speed [m/s]", |m| opt(m.max_sway_mps, 3), None),
         ("Mission time [s]", |m| format!("{:.1}", m.mission_time_s), None),
         ("Mean surge speed [m/s]", |m| format!("{:.3}", m.mean_surge_mps), None),
         ("Propulsive energy ∫X_prop·u dt [kJ]", |m| format!("{:.1}", m.propulsive_energy_j * 1e-3), None),
         ("RMS cross-track error [m]", |m| format!("{:.2}", m.rms_cross_track_m), None),
+        ("Max cross-track error [m]", |m| format!("{:.2}", m.max_cross_track_m), None),
         (
             "Observer RMS error û, v̂, ŵ [m/s]",
             |m| m.observer_rms.map_or("n/a".into(), |r| format!("{:.3}, {:.3}, {:.3}", r[0], r[1], r[2])),
@@ -58,6 +65,15 @@ fn rows() -> Vec<Row> {
         ),
         ("Strategy switches", |m| m.strategy_switches.to_string(), None),
     ]
+}
+
+fn closed_by(c: Option<WindowClose>) -> String {
+    match c {
+        Some(WindowClose::Settled) => "settled".into(),
+        Some(WindowClose::Cap) => "cap".into(),
+        Some(WindowClose::EndOfLog) => "end of log".into(),
+        None => "n/a".into(),
+    }
 }
 
 /// The names of the table's rows (for tests).

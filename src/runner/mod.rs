@@ -247,7 +247,7 @@ impl Prepared {
     /// When the run may stop: `tail_s` (at least the report's surfacing window) plus a margin after
     /// completion at `complete_s`.
     pub fn stop_after_s(&self, spec: &RunSpec, complete_s: f64) -> f64 {
-        complete_s + spec.tail_s.max(metrics::SURFACING_TAIL_S) + STOP_MARGIN_S
+        complete_s + spec.tail_s.max(metrics::SURFACING_CAP_S) + STOP_MARGIN_S
     }
 }
 

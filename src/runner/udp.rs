@@ -146,7 +146,7 @@ async fn run_async(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> R
         if let Some(tc) = complete_at {
             // The ground station's clock (the last time_boot_ms it read) lags the simulation, and
             // MISSION_ITEM_REACHED carries no time: run a margin past the tail so the truth log always
-            // covers the report's fixed surfacing window (report::metrics::SURFACING_TAIL_S).
+            // covers the report's surfacing window (report::metrics::SURFACING_CAP_S).
             if t >= prep.stop_after_s(spec, tc) {
                 break Ok(());
             }
