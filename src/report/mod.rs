@@ -1,4 +1,4 @@
-//! `auvspeed report DIR`: Table 2 of the paper (the overlength figures as defined in
+//! `auvspeed report DIR`: Table 2 of the paper (its overlength rows read as overshoots, defined in
 //! `docs/metrics.md`, see [`metrics`]) and the extra figures (mission time, mean surge speed,
 //! propulsive energy ∫X_prop·u dt, RMS cross-track error, observer RMS error, strategy switches) for
 //! the three strategies of a `auvspeed demo` run folder, printed beside the paper's values, and the

@@ -35,9 +35,10 @@
 //! - `LOS_LOOKAHEAD_M` 25 m (≈ 5 hull lengths) and `WP_RADIUS_M` 15 m: the Table 1 comb has 90° turns
 //!   150 m apart at ~2 m/s. A radius of the order of the turning radius starts the turn early enough
 //!   to meet the next leg; the "passed the end of the leg" rule means a missed radius never makes it
-//!   circle. Measured on Table 1 (free-running test): the overlength along x/y (docs/metrics.md §4)
-//!   is ≈ radius + 3 m (it counts from the switch, when the vehicle is still one radius from the new
-//!   leg): 13 m at 10 m, 17–18 m at 15 m, 22–23 m at 20 m, 18 m at 5 m (the turn then overshoots the
+//!   circle. Measured on Table 1 (free-running test): the first report definition of the overlength
+//!   along x/y (max distance from the new leg's line from the switch on, as
+//!   `sitl/tests/free_mission.rs` still prints it) is ≈ radius + 3 m (it counts from the switch,
+//!   when the vehicle is still one radius from the new leg): 13 m at 10 m, 17–18 m at 15 m, 22–23 m at 20 m, 18 m at 5 m (the turn then overshoots the
 //!   new leg); the peak roll in the turns falls from 22° (10 m) to 17° (20 m). The lookahead barely
 //!   changes the overshoot (15–40 m: ±0.5 m) and trades RMS cross-track (2.7 m at 15 m, 4.6 m at
 //!   40 m) against roll; 25 m is the middle.
