@@ -868,6 +868,15 @@ mod tests {
         assert!(corners(&v, &table1()).is_empty());
     }
 
+    #[test]
+    fn every_metric_has_a_value_and_a_unique_key() {
+        assert_eq!(METRICS.len(), RunMetrics::default().values().len());
+        let mut keys: Vec<&str> = METRICS.iter().map(|m| m.key).collect();
+        keys.sort_unstable();
+        keys.dedup();
+        assert_eq!(keys.len(), METRICS.len());
+    }
+
     /// METRICS and values() line up: same length, unique keys ending in their unit, and the value
     /// of each key is the field it names.
     #[test]
