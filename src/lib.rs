@@ -11,6 +11,8 @@
 //! | [`runner`] | §5 | one mission run (SITL, ground station, companion over MAVLink) as a library function |
 //! | [`rng`] | | the one seeded generator (SplitMix64) for gain-verification blends, sampling, test data |
 
+#[cfg(feature = "sim")]
+pub mod campaign;
 pub mod companion;
 #[cfg(feature = "sim")]
 pub mod demo;

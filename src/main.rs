@@ -27,6 +27,10 @@ enum Command {
     /// Recompute the table and figures of a demo run folder without re-running.
     #[cfg(feature = "sim")]
     Report(auvspeed::report::ReportArgs),
+    /// A Monte Carlo campaign (strategies and a constant-speed frontier × seeds × currents) from a
+    /// plan, judged against the frontier with 95 % intervals; `campaign merge` joins shards.
+    #[cfg(feature = "sim")]
+    Campaign(auvspeed::campaign::CampaignArgs),
 }
 
 fn init_logging(default: &str) {
@@ -68,6 +72,17 @@ fn main() -> ExitCode {
             }
             Err(e) => {
                 eprintln!("auvspeed report: {e}");
+                ExitCode::FAILURE
+            }
+        },
+        #[cfg(feature = "sim")]
+        Command::Campaign(args) => match auvspeed::campaign::main(&args) {
+            Ok(report) => {
+                print!("{report}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("auvspeed campaign: {e}");
                 ExitCode::FAILURE
             }
         },

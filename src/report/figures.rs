@@ -29,7 +29,7 @@ use super::{LoadedRun, ReportError};
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 static FONT_ONCE: Once = Once::new();
 
-fn register_font() {
+pub(crate) fn register_font() {
     FONT_ONCE.call_once(|| {
         if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
             tracing::warn!("the bundled DejaVu Sans could not be registered: figures will have no text");

@@ -266,8 +266,10 @@ pub(crate) struct RawRun {
 
 fn validate(spec: &RunSpec) -> Result<(), RunError> {
     let bad = |s: String| Err(RunError::Config(format!("{}: {s}", spec.name)));
-    if let Some(p) = &spec.perturbation {
-        return bad(format!("perturbation {p:?}: perturbed plants are not wired into the runner yet"));
+    if let Some(p) = &spec.perturbation
+        && !(p.rel.is_finite() && p.rel > 0.0 && p.rel < 1.0)
+    {
+        return bad(format!("perturbation rel {}: must be in (0, 1)", p.rel));
     }
     if !(spec.log_hz >= 1 && spec.log_hz <= 50 && 100 % spec.log_hz == 0) {
         return bad(format!("log_hz {}: must divide the 100 Hz physics rate and be at most 50", spec.log_hz));
@@ -322,6 +324,8 @@ fn prepare(spec: &RunSpec) -> Result<Prepared, RunError> {
     sim.truth_log = paths.as_ref().map(RunPaths::truth);
     sim.truth_log_every = sim.physics_hz / spec.log_hz;
     sim.truth_memory = true;
+    // the plant only: the companion loads the nominal vehicle file (spec.vehicle)
+    sim.hydro_perturbation = spec.perturbation.map(|p| auv_sitl::plant::HydroPerturbation { seed: p.seed, rel: p.rel });
     Ok(Prepared { set, speed, geo, plant, sim, paths })
 }
 

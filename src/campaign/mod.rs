@@ -1,0 +1,284 @@
+//! `auvspeed campaign PLAN.toml`: Monte Carlo campaigns — strategies and a constant-speed frontier
+//! crossed with seeds × currents (× optional plant perturbations) — judged against that frontier
+//! with confidence intervals, the way the speed laws must be judged (one run per strategy cannot
+//! separate them: across seeds the figures move more than any effect of speed or strategy).
+//!
+//! | file | concern |
+//! |---|---|
+//! | [`plan`] | `PLAN.toml`: checked in full before anything runs; configurations × conditions → jobs; `--shard K/N` |
+//! | `exec` | worker threads, one mission each ([`crate::runner`]), progress in simulated time; a failed run is a row |
+//! | [`rows`] | `runs.csv`: a row per run, appended as it ends (resumable; deterministic, so shards merge exactly) |
+//! | [`stats`] | means, Student-t intervals, interpolation on the frontier, verdicts |
+//! | [`summary`] | `summary.md`: means ± CI, paired differences against the frontier at equal mission time |
+//! | [`figures`] | each metric against mission time: the frontier as a band, each strategy a point with CI bars |
+//!
+//! Output folder (`--out`, default `out/campaign/<plan name>`): `plan.toml` (the plan as read; a
+//! resumed or merged campaign must have the same), `runs.csv`, `timing.csv` (key, wall seconds,
+//! simulated seconds at stop, per run: what depends on the machine, kept apart), `summary.md`, `figures/`. Running the same command
+//! again skips the runs already in `runs.csv` (`--retry-failed` runs the failed ones again).
+//! `auvspeed campaign merge DIR… --out DIR` joins the folders of `--shard` runs.
+
+pub mod exec;
+pub mod figures;
+pub mod plan;
+pub mod rows;
+pub mod stats;
+pub mod summary;
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use plan::{Expanded, Plan, PlanError, Shard};
+use rows::Row;
+
+use crate::runner::Transport;
+
+#[derive(Debug, thiserror::Error)]
+pub enum CampaignError {
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{0}")]
+    Data(String),
+    #[error(transparent)]
+    Report(#[from] crate::report::ReportError),
+}
+
+impl CampaignError {
+    pub fn io(path: &Path, source: std::io::Error) -> Self {
+        CampaignError::Io { path: path.to_path_buf(), source }
+    }
+}
+
+/// `auvspeed campaign` options.
+#[derive(Debug, Clone, clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct CampaignArgs {
+    #[command(subcommand)]
+    pub command: Option<CampaignCommand>,
+    /// The plan (e.g. params/campaigns/table2.toml).
+    #[arg(required = true, value_name = "PLAN.toml")]
+    pub plan: Option<PathBuf>,
+    /// Output folder (default out/campaign/<plan name>, with -shard-K-of-N for a shard).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Missions run at the same time (default: the number of cores).
+    #[arg(long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Run only share K of N (1-based) of the jobs, for a batch engine; merge the folders afterwards.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<Shard>,
+    /// Run the failed runs of an earlier invocation again.
+    #[arg(long)]
+    pub retry_failed: bool,
+    /// MAVLink transport between the vehicle, the companion and the ground station.
+    #[arg(long, value_enum, default_value_t = Transport::Memory)]
+    pub link: Transport,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Summary only (no figures).
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+#[derive(Debug, Clone, clap::Subcommand)]
+pub enum CampaignCommand {
+    /// Join the output folders of `--shard` runs of one plan into one folder, with its summary.
+    Merge(MergeArgs),
+}
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct MergeArgs {
+    /// The shards' output folders.
+    #[arg(required = true, num_args = 1.., value_name = "DIR")]
+    pub dirs: Vec<PathBuf>,
+    /// The merged folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Summary only (no figures).
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+/// Length of the flown path [m] (progress estimates).
+pub(crate) fn path_length_m(e: &Expanded) -> f64 {
+    let home = auv_sitl::sim::DEFAULT_HOME;
+    let first = usize::from(auv_sitl::autopilot::first_flown_seq(&e.mission_items));
+    let pts: Vec<[f64; 3]> = e
+        .mission_items
+        .iter()
+        .map(|it| {
+            let n = home.item_ned(it);
+            [n.north_m, n.east_m, n.down_m]
+        })
+        .collect();
+    (first + 1..pts.len())
+        .map(|i| ((pts[i][0] - pts[i - 1][0]).powi(2) + (pts[i][1] - pts[i - 1][1]).powi(2) + (pts[i][2] - pts[i - 1][2]).powi(2)).sqrt())
+        .sum()
+}
+
+/// `plan.toml` of an output folder: written when new, compared when resuming or merging.
+fn check_plan_file(dir: &Path, e: &Expanded) -> Result<(), CampaignError> {
+    let p = dir.join("plan.toml");
+    let canonical = e.plan.canonical();
+    match std::fs::read_to_string(&p) {
+        Ok(old) if old == canonical => Ok(()),
+        Ok(_) => Err(CampaignError::Data(format!(
+            "{}: the folder holds the runs of another plan (plan.toml differs); use another --out",
+            dir.display()
+        ))),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => std::fs::write(&p, canonical).map_err(|e| CampaignError::io(&p, e)),
+        Err(e) => Err(CampaignError::io(&p, e)),
+    }
+}
+
+/// The rows in plan order; refuses a row whose key the plan does not have.
+fn in_plan_order(e: &Expanded, rows: Vec<Row>, origin: &Path) -> Result<Vec<Row>, CampaignError> {
+    let order: BTreeMap<&str, usize> = e.jobs.iter().enumerate().map(|(i, j)| (j.key.as_str(), i)).collect();
+    let mut keyed = Vec::with_capacity(rows.len());
+    for r in rows {
+        let Some(i) = order.get(r.key.as_str()) else {
+            return Err(CampaignError::Data(format!("{}: run `{}` is not in the plan", origin.display(), r.key)));
+        };
+        keyed.push((*i, r));
+    }
+    keyed.sort_by_key(|(i, _)| *i);
+    Ok(keyed.into_iter().map(|(_, r)| r).collect())
+}
+
+/// summary.md and the figures of a folder's rows.
+fn write_summary(dir: &Path, e: &Expanded, rows: &[Row], title: &str, no_figures: bool) -> Result<PathBuf, CampaignError> {
+    let md = summary::markdown(e, rows, title);
+    let p = dir.join("summary.md");
+    std::fs::write(&p, &md).map_err(|err| CampaignError::io(&p, err))?;
+    if !no_figures {
+        figures::all(e, rows, &dir.join("figures"))?;
+    }
+    Ok(p)
+}
+
+/// Runs (or resumes) a campaign; returns a short report.
+pub fn run_campaign(args: &CampaignArgs) -> Result<String, CampaignError> {
+    let Some(plan_path) = &args.plan else { return Err(CampaignError::Data("no plan given".into())) };
+    let plan = Plan::load(plan_path)?;
+    let e = plan.expand()?;
+    let stem = plan_path.file_stem().map_or_else(|| "campaign".to_string(), |s| s.to_string_lossy().into_owned());
+    let out = args.out.clone().unwrap_or_else(|| {
+        let name = match args.shard {
+            Some(s) => format!("{stem}-shard-{}-of-{}", s.k, s.n),
+            None => stem.clone(),
+        };
+        PathBuf::from("out/campaign").join(name)
+    });
+    std::fs::create_dir_all(&out).map_err(|err| CampaignError::io(&out, err))?;
+    check_plan_file(&out, &e)?;
+    let runs_csv = out.join("runs.csv");
+    let mut existing = in_plan_order(&e, rows::read(&runs_csv)?, &runs_csv)?;
+    if args.retry_failed {
+        existing.retain(|r| r.ok);
+    }
+    let done: BTreeSet<String> = existing.iter().map(|r| r.key.clone()).collect();
+    let todo: Vec<&plan::Job> = e
+        .jobs
+        .iter()
+        .enumerate()
+        .filter(|(i, j)| args.shard.is_none_or(|s| s.owns(*i)) && !done.contains(&j.key))
+        .map(|(_, j)| j)
+        .collect();
+    let skipped = done.len();
+    let mut appender = rows::Appender::open(&runs_csv, &existing)?;
+    let timing_csv = out.join("timing.csv");
+    let mut timing =
+        std::fs::OpenOptions::new().create(true).append(true).open(&timing_csv).map_err(|err| CampaignError::io(&timing_csv, err))?;
+    let workers = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get())).max(1);
+    let wall0 = Instant::now();
+    let mut ran = 0usize;
+    let mut sink = |r: Row, t: exec::Timing| -> Result<(), CampaignError> {
+        use std::io::Write;
+        appender.push(&r)?;
+        writeln!(timing, "{},{:.3},{}", r.key, t.wall_s, t.sim_s).map_err(|err| CampaignError::io(&timing_csv, err))?;
+        ran += 1;
+        Ok(())
+    };
+    let result = exec::run_jobs(&e, &todo, workers, args.link, args.quiet, &mut sink);
+    let wall_s = wall0.elapsed().as_secs_f64();
+    // whatever happened, the finished rows are on disk; put them in plan order
+    let all = in_plan_order(&e, rows::read(&runs_csv)?, &runs_csv)?;
+    rows::write_all(&runs_csv, &all)?;
+    result?;
+    let title = match args.shard {
+        Some(s) => format!("{} (shard {} of {})", plan_path.display(), s.k, s.n),
+        None => plan_path.display().to_string(),
+    };
+    let summary = write_summary(&out, &e, &all, &title, args.no_figures)?;
+    let failed = all.iter().filter(|r| !r.ok).count();
+    Ok(format!(
+        "{ran} runs in {wall_s:.1} s wall on {workers} workers ({skipped} already done); {} of {} runs in {}, {failed} failed\nsummary: {}\n",
+        all.len(),
+        e.jobs.len(),
+        runs_csv.display(),
+        summary.display()
+    ))
+}
+
+/// Joins shard folders of one plan.
+pub fn merge(args: &MergeArgs) -> Result<String, CampaignError> {
+    let mut plan_text: Option<(String, &Path)> = None;
+    let mut rows_by_key: BTreeMap<String, (Row, PathBuf)> = BTreeMap::new();
+    for d in &args.dirs {
+        let p = d.join("plan.toml");
+        let text = std::fs::read_to_string(&p).map_err(|err| CampaignError::io(&p, err))?;
+        match &plan_text {
+            None => plan_text = Some((text, d)),
+            Some((t, first)) if *t != text => {
+                return Err(CampaignError::Data(format!(
+                    "{} and {}: plan.toml differs (shards of different plans)",
+                    first.display(),
+                    d.display()
+                )));
+            }
+            Some(_) => {}
+        }
+        let csv = d.join("runs.csv");
+        for r in rows::read(&csv)? {
+            match rows_by_key.get(&r.key) {
+                Some((old, from)) if *old != r => {
+                    return Err(CampaignError::Data(format!("run `{}` differs between {} and {}", r.key, from.display(), d.display())));
+                }
+                Some(_) => {}
+                None => {
+                    rows_by_key.insert(r.key.clone(), (r, d.clone()));
+                }
+            }
+        }
+    }
+    let Some((text, _)) = plan_text else { return Err(CampaignError::Data("no folders given".into())) };
+    let plan = Plan::parse(&text)?;
+    let e = plan.expand()?;
+    std::fs::create_dir_all(&args.out).map_err(|err| CampaignError::io(&args.out, err))?;
+    check_plan_file(&args.out, &e)?;
+    let all = in_plan_order(&e, rows_by_key.into_values().map(|(r, _)| r).collect(), &args.out)?;
+    let runs_csv = args.out.join("runs.csv");
+    rows::write_all(&runs_csv, &all)?;
+    let title = format!("{} (merged from {} folders)", plan.mission.display(), args.dirs.len());
+    let summary = write_summary(&args.out, &e, &all, &title, args.no_figures)?;
+    let missing = e.jobs.len() - all.len();
+    Ok(format!(
+        "{} of {} runs merged into {} ({missing} missing)\nsummary: {}\n",
+        all.len(),
+        e.jobs.len(),
+        runs_csv.display(),
+        summary.display()
+    ))
+}
+
+/// `auvspeed campaign …`.
+pub fn main(args: &CampaignArgs) -> Result<String, CampaignError> {
+    match &args.command {
+        Some(CampaignCommand::Merge(m)) => merge(m),
+        None => run_campaign(args),
+    }
+}

@@ -1,0 +1,496 @@
+//! `PLAN.toml`: what a campaign runs, checked in full before anything runs, and its expansion into
+//! jobs (one mission each).
+//!
+//! A plan crosses *configurations* (the strategies under test, and the constant-speed family that
+//! draws the frontier) with *conditions* (seed × current speed × current direction). Every
+//! configuration meets every condition, so the difference between a strategy and the frontier is
+//! taken on the same seed (same sensor noise, same perturbed plant) and the same current: a paired
+//! difference. A current of 0 m/s is run once, at the first direction (its direction means
+//! nothing).
+//!
+//! Perturbation: with `[perturbation] rel = ε`, each of the plant's hydrodynamic derivatives is
+//! scaled by (1 + e), e uniform in ±ε, drawn from the condition's seed, while the companion keeps
+//! the nominal model: the mismatch the observer's adaptation is meant to absorb.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use clap::ValueEnum;
+use serde::{Deserialize, Serialize};
+
+use crate::companion::{ObserverKind, StrategyArg};
+
+/// Errors of a plan: each names the key and the reason.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {reason}")]
+    Toml { path: PathBuf, reason: String },
+    #[error("plan key `{key}`: {reason}")]
+    Invalid { key: String, reason: String },
+}
+
+fn invalid(key: &str, reason: impl Into<String>) -> PlanError {
+    PlanError::Invalid { key: key.to_string(), reason: reason.into() }
+}
+
+/// The seeds: a list, or `{ first = 1, count = 20 }`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Seeds {
+    List(Vec<u64>),
+    Range { first: u64, count: u64 },
+}
+
+/// Speeds: a list, or `{ from = 1.8, to = 2.5, step = 0.1 }` (both ends included).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Speeds {
+    List(Vec<f64>),
+    Range { from: f64, to: f64, step: f64 },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurrentSet {
+    /// Current speeds [m/s].
+    pub speeds_mps: Vec<f64>,
+    /// Directions the current flows towards, clockwise from north (+x) [deg].
+    #[serde(default = "zero_dir")]
+    pub directions_deg: Vec<f64>,
+}
+
+fn zero_dir() -> Vec<f64> {
+    vec![0.0]
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Frontier {
+    /// SPD_CRUISE of each constant-speed run of `pid` (THR_CRUISE at the trim thrust of each).
+    pub speeds_mps: Speeds,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerturbationPlan {
+    /// ε: each hydrodynamic derivative of the plant × (1 + e), e uniform in ±ε (0 < ε < 1).
+    pub rel: f64,
+}
+
+fn default_params() -> PathBuf {
+    PathBuf::from("params/speed.parm")
+}
+fn default_vehicle() -> PathBuf {
+    PathBuf::from("params/vehicles/nps_auv.toml")
+}
+fn default_gains() -> PathBuf {
+    PathBuf::from("params/observer_gains.toml")
+}
+fn default_observer() -> String {
+    "ts".into()
+}
+fn default_timeout() -> f64 {
+    8000.0
+}
+fn default_log_hz() -> u32 {
+    10
+}
+
+/// A campaign plan as written (paths relative to the working directory, as the demo's flags).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Plan {
+    /// Mission (QGC WPL 110).
+    pub mission: PathBuf,
+    #[serde(default = "default_params")]
+    pub params: PathBuf,
+    #[serde(default = "default_vehicle")]
+    pub vehicle: PathBuf,
+    #[serde(default = "default_gains")]
+    pub gains: PathBuf,
+    #[serde(default = "default_observer")]
+    pub observer: String,
+    /// Strategies under test: `pid` (SPD_CRUISE), `thrust` (THR_CRUISE = trim thrust at
+    /// SPD_CRUISE), `switching`.
+    pub strategies: Vec<String>,
+    pub seeds: Seeds,
+    pub current: CurrentSet,
+    pub frontier: Option<Frontier>,
+    pub perturbation: Option<PerturbationPlan>,
+    /// Noise-free sensors.
+    #[serde(default)]
+    pub truth_sensors: bool,
+    /// Simulated time after which an incomplete mission is recorded as failed [s].
+    #[serde(default = "default_timeout")]
+    pub timeout_s: f64,
+    /// Truth sampling rate of the metrics [Hz] (a divisor of 100, at most 50).
+    #[serde(default = "default_log_hz")]
+    pub log_hz: u32,
+    /// Parameters set for every run, after `params` (name = value).
+    #[serde(default)]
+    pub overrides: BTreeMap<String, f64>,
+}
+
+/// One configuration of the plan: a strategy under test or one constant-speed run of the frontier.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    /// `pid`, `thrust`, `switching`, or `const-2.10` for the frontier.
+    pub label: String,
+    pub strategy: StrategyArg,
+    pub frontier: bool,
+    pub spd_cruise_mps: f64,
+    pub thr_cruise_n: f64,
+    /// The plan's overrides plus SPD_CRUISE / THR_CRUISE of this configuration.
+    pub overrides: Vec<(String, f64)>,
+}
+
+/// One condition: the same for every configuration that meets it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Condition {
+    pub seed: u64,
+    pub current_mps: f64,
+    pub current_dir_deg: f64,
+}
+
+impl Condition {
+    /// `seed001/c0.25-090`.
+    pub fn key(&self) -> String {
+        format!("seed{:03}/c{:.2}-{:03.0}", self.seed, self.current_mps, self.current_dir_deg)
+    }
+}
+
+/// One mission of the campaign.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Job {
+    /// `switching/seed001/c0.25-090`: unique in the plan, the row's key in `runs.csv`.
+    pub key: String,
+    /// Index into [`Expanded::configs`].
+    pub config: usize,
+    pub cond: Condition,
+}
+
+/// A checked plan, expanded.
+#[derive(Debug, Clone)]
+pub struct Expanded {
+    pub plan: Plan,
+    pub strategies: Vec<StrategyArg>,
+    pub observer: ObserverKind,
+    pub configs: Vec<Config>,
+    pub conditions: Vec<Condition>,
+    /// Conditions outer, configurations inner: the order of `runs.csv` and of the shards.
+    pub jobs: Vec<Job>,
+    pub mission_items: Vec<auv_sitl::mission::MissionItem>,
+}
+
+pub fn strategy_label(s: StrategyArg) -> &'static str {
+    match s {
+        StrategyArg::Pid => "pid",
+        StrategyArg::Thrust => "thrust",
+        StrategyArg::Switching => "switching",
+    }
+}
+
+fn finite_in(key: &str, v: f64, lo: f64, hi: f64) -> Result<f64, PlanError> {
+    if v.is_finite() && v >= lo && v <= hi { Ok(v) } else { Err(invalid(key, format!("{v} is not in [{lo}, {hi}]"))) }
+}
+
+/// Expands a speed set; a range includes both ends (to 1e-9 of a step).
+pub fn expand_speeds(key: &str, s: &Speeds) -> Result<Vec<f64>, PlanError> {
+    let v = match s {
+        Speeds::List(v) => v.clone(),
+        Speeds::Range { from, to, step } => {
+            if !(from.is_finite() && to.is_finite() && step.is_finite()) {
+                return Err(invalid(key, "from, to and step must be finite"));
+            }
+            if *step <= 0.0 {
+                return Err(invalid(key, format!("step {step} must be > 0")));
+            }
+            if from > to {
+                return Err(invalid(key, format!("from {from} > to {to}")));
+            }
+            let n = ((to - from) / step + 1e-9).floor() as usize + 1;
+            if n > 1000 {
+                return Err(invalid(key, format!("{n} values: at most 1000")));
+            }
+            // round to 1e-9 so 1.8 + 3 × 0.1 prints and compares as 2.1
+            (0..n).map(|i| ((from + i as f64 * step) * 1e9).round() / 1e9).collect()
+        }
+    };
+    if v.is_empty() {
+        return Err(invalid(key, "empty"));
+    }
+    let mut seen = v.clone();
+    seen.sort_by(f64::total_cmp);
+    if seen.windows(2).any(|w| w[0] == w[1]) {
+        return Err(invalid(key, "a value is repeated"));
+    }
+    Ok(v)
+}
+
+impl Plan {
+    pub fn load(path: &Path) -> Result<Plan, PlanError> {
+        let text = std::fs::read_to_string(path).map_err(|e| PlanError::Io { path: path.to_path_buf(), source: e })?;
+        Plan::parse(&text).map_err(|e| match e {
+            PlanError::Toml { reason, .. } => PlanError::Toml { path: path.to_path_buf(), reason },
+            e => e,
+        })
+    }
+
+    /// Parses (unknown keys are refused, with their name and line).
+    pub fn parse(text: &str) -> Result<Plan, PlanError> {
+        toml::from_str(text).map_err(|e| PlanError::Toml { path: PathBuf::from("<plan>"), reason: e.to_string() })
+    }
+
+    /// The plan as written back (what `plan.toml` in the output folder holds; a resumed or merged
+    /// campaign must have the same).
+    pub fn canonical(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// Checks every key and expands configurations, conditions and jobs. Reads the mission, the
+    /// parameter file and the vehicle file (for the trim thrusts), but runs nothing.
+    pub fn expand(&self) -> Result<Expanded, PlanError> {
+        let mut strategies = Vec::new();
+        if self.strategies.is_empty() {
+            return Err(invalid("strategies", "empty"));
+        }
+        for s in &self.strategies {
+            let a =
+                StrategyArg::from_str(s, false).map_err(|_| invalid("strategies", format!("`{s}`: expected pid, thrust or switching")))?;
+            if strategies.contains(&a) {
+                return Err(invalid("strategies", format!("`{s}` is repeated")));
+            }
+            strategies.push(a);
+        }
+        let observer = ObserverKind::from_str(&self.observer, false)
+            .map_err(|_| invalid("observer", format!("`{}`: expected ts, ts-pole-shift, luenberger or passthrough", self.observer)))?;
+        let seeds: Vec<u64> = match &self.seeds {
+            Seeds::List(v) => v.clone(),
+            Seeds::Range { first, count } => (0..*count).map(|i| first.saturating_add(i)).collect(),
+        };
+        if seeds.is_empty() {
+            return Err(invalid("seeds", "empty"));
+        }
+        let mut s = seeds.clone();
+        s.sort_unstable();
+        if s.windows(2).any(|w| w[0] == w[1]) {
+            return Err(invalid("seeds", "a seed is repeated"));
+        }
+        if self.current.speeds_mps.is_empty() {
+            return Err(invalid("current.speeds_mps", "empty"));
+        }
+        if self.current.directions_deg.is_empty() {
+            return Err(invalid("current.directions_deg", "empty"));
+        }
+        for v in &self.current.speeds_mps {
+            finite_in("current.speeds_mps", *v, 0.0, 3.0)?;
+        }
+        for v in &self.current.directions_deg {
+            finite_in("current.directions_deg", *v, 0.0, 359.999)?;
+        }
+        expand_speeds("current.speeds_mps", &Speeds::List(self.current.speeds_mps.clone()))?;
+        expand_speeds("current.directions_deg", &Speeds::List(self.current.directions_deg.clone()))?;
+        if !(self.timeout_s.is_finite() && self.timeout_s > 0.0) {
+            return Err(invalid("timeout_s", format!("{} must be > 0", self.timeout_s)));
+        }
+        if !(self.log_hz >= 1 && self.log_hz <= 50 && 100 % self.log_hz == 0) {
+            return Err(invalid("log_hz", format!("{}: must divide the 100 Hz physics rate and be at most 50", self.log_hz)));
+        }
+        if let Some(p) = &self.perturbation
+            && !(p.rel.is_finite() && p.rel > 0.0 && p.rel < 1.0)
+        {
+            return Err(invalid("perturbation.rel", format!("{} must be in (0, 1)", p.rel)));
+        }
+
+        // parameters: the file, then the plan's overrides, each checked against the table
+        let mut base = crate::params::defaults();
+        base.load_parm_file(&self.params).map_err(|e| invalid("params", e.to_string()))?;
+        for (name, v) in &self.overrides {
+            base.set(name, *v as f32).map_err(|e| invalid(&format!("overrides.{name}"), e.to_string()))?;
+        }
+        let sp = crate::speed::SpeedParams::from_set(&base);
+        let vf = vehicle_file::VehicleFile::load(&self.vehicle).map_err(|e| invalid("vehicle", e.to_string()))?;
+        let plant = auv_sitl::plant::Plant::new(&vf).map_err(|e| invalid("vehicle", e.to_string()))?;
+        for (key, p) in [("gains", &self.gains), ("mission", &self.mission)] {
+            if !p.is_file() {
+                return Err(invalid(key, format!("{}: no such file", p.display())));
+            }
+        }
+        let mission_items = auv_sitl::vehicle::wpl::load_wpl(&self.mission).map_err(|e| invalid("mission", e.to_string()))?;
+        let plan_overrides: Vec<(String, f64)> = self.overrides.iter().map(|(k, v)| (k.clone(), *v)).collect();
+        let with = |extra: &[(&str, f64)]| -> Result<Vec<(String, f64)>, PlanError> {
+            let mut o = plan_overrides.clone();
+            for (k, v) in extra {
+                let mut check = base.clone();
+                check.set(k, *v as f32).map_err(|e| invalid("frontier.speeds_mps", format!("{k} = {v}: {e}")))?;
+                o.push(((*k).to_string(), *v));
+            }
+            Ok(o)
+        };
+        let mut configs = Vec::new();
+        for &s in &strategies {
+            let (thr, overrides) = match s {
+                StrategyArg::Thrust => {
+                    let t = crate::demo::trim_thrust_n(&plant, sp.spd_cruise_mps);
+                    (t, with(&[("THR_CRUISE", t)])?)
+                }
+                _ => (sp.thr_cruise_n, with(&[])?),
+            };
+            configs.push(Config {
+                label: strategy_label(s).to_string(),
+                strategy: s,
+                frontier: false,
+                spd_cruise_mps: sp.spd_cruise_mps,
+                thr_cruise_n: thr,
+                overrides,
+            });
+        }
+        if let Some(f) = &self.frontier {
+            for u in expand_speeds("frontier.speeds_mps", &f.speeds_mps)? {
+                let t = crate::demo::trim_thrust_n(&plant, u);
+                configs.push(Config {
+                    label: format!("const-{u:.2}"),
+                    strategy: StrategyArg::Pid,
+                    frontier: true,
+                    spd_cruise_mps: u,
+                    thr_cruise_n: t,
+                    overrides: with(&[("SPD_CRUISE", u), ("THR_CRUISE", t)])?,
+                });
+            }
+        }
+        let mut labels: Vec<&str> = configs.iter().map(|c| c.label.as_str()).collect();
+        labels.sort_unstable();
+        if labels.windows(2).any(|w| w[0] == w[1]) {
+            return Err(invalid("frontier.speeds_mps", "two speeds round to the same label (0.01 m/s resolution)"));
+        }
+        let mut conditions = Vec::new();
+        for &seed in &seeds {
+            for &c in &self.current.speeds_mps {
+                for (k, &d) in self.current.directions_deg.iter().enumerate() {
+                    if c == 0.0 && k > 0 {
+                        continue;
+                    }
+                    conditions.push(Condition { seed, current_mps: c, current_dir_deg: if c == 0.0 { 0.0 } else { d } });
+                }
+            }
+        }
+        let jobs = conditions
+            .iter()
+            .flat_map(|cond| {
+                configs.iter().enumerate().map(move |(i, c)| Job { key: format!("{}/{}", c.label, cond.key()), config: i, cond: *cond })
+            })
+            .collect();
+        Ok(Expanded { plan: self.clone(), strategies, observer, configs, conditions, jobs, mission_items })
+    }
+}
+
+/// `--shard K/N`: job i belongs to shard (i mod N) + 1, so shards get the same mix of
+/// configurations and conditions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    pub k: usize,
+    pub n: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (k, n) = s.split_once('/').ok_or_else(|| format!("`{s}`: expected K/N, e.g. 2/8"))?;
+        let k: usize = k.trim().parse().map_err(|_| format!("`{s}`: K is not a number"))?;
+        let n: usize = n.trim().parse().map_err(|_| format!("`{s}`: N is not a number"))?;
+        if n == 0 || k == 0 || k > n {
+            return Err(format!("`{s}`: need 1 <= K <= N"));
+        }
+        Ok(Shard { k, n })
+    }
+}
+
+impl Shard {
+    pub fn owns(&self, job_index: usize) -> bool {
+        job_index % self.n + 1 == self.k
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+    fn plan(extra: &str) -> String {
+        format!(
+            "mission = \"{ROOT}/params/missions/adcp_sss.waypoints\"\nparams = \"{ROOT}/params/speed.parm\"\n\
+             vehicle = \"{ROOT}/params/vehicles/nps_auv.toml\"\ngains = \"{ROOT}/params/observer_gains.toml\"\n{extra}"
+        )
+    }
+
+    const GOOD: &str = "strategies = [\"pid\", \"switching\"]\nseeds = { first = 1, count = 3 }\n\
+                        [current]\nspeeds_mps = [0.0, 0.25]\ndirections_deg = [0, 90]\n\
+                        [frontier]\nspeeds_mps = { from = 1.8, to = 2.5, step = 0.1 }\n";
+
+    #[test]
+    fn a_plan_expands_to_configurations_times_conditions() {
+        let e = Plan::parse(&plan(GOOD)).unwrap().expand().unwrap();
+        let labels: Vec<&str> = e.configs.iter().map(|c| c.label.as_str()).collect();
+        assert_eq!(labels[..3], ["pid", "switching", "const-1.80"]);
+        assert_eq!(labels.last(), Some(&"const-2.50"));
+        assert_eq!(e.configs.len(), 2 + 8);
+        // current 0 once, 0.25 at both directions: 3 conditions per seed
+        assert_eq!(e.conditions.len(), 3 * 3);
+        assert_eq!(e.jobs.len(), 9 * 10);
+        assert_eq!(e.jobs[1].key, "switching/seed001/c0.00-000");
+        assert_eq!(e.jobs[10 + 2].key, "const-1.80/seed001/c0.25-000");
+        let c = &e.configs[2 + 3];
+        assert_eq!(c.spd_cruise_mps, 2.1);
+        assert!(c.overrides.iter().any(|(k, v)| k == "SPD_CRUISE" && *v == 2.1));
+        // the trim thrust grows with the speed
+        assert!(e.configs[3].thr_cruise_n > e.configs[2].thr_cruise_n);
+        let mut keys: Vec<&str> = e.jobs.iter().map(|j| j.key.as_str()).collect();
+        keys.sort_unstable();
+        keys.dedup();
+        assert_eq!(keys.len(), e.jobs.len());
+    }
+
+    fn refused(extra: &str) -> String {
+        match Plan::parse(&plan(extra)).and_then(|p| p.expand()) {
+            Ok(_) => panic!("accepted: {extra}"),
+            Err(e) => e.to_string(),
+        }
+    }
+
+    #[test]
+    fn bad_plans_are_refused_with_the_key_and_the_reason() {
+        let e = refused(&format!("{GOOD}colour = \"red\"\n"));
+        assert!(e.contains("unknown field `colour`"), "{e}");
+        let e = refused(&GOOD.replace("\"pid\", ", "\"pid\", \"fast\", "));
+        assert!(e.contains("strategies") && e.contains("`fast`"), "{e}");
+        let e = refused(&GOOD.replace("[\"pid\", \"switching\"]", "[]"));
+        assert!(e.contains("`strategies`: empty"), "{e}");
+        let e = refused(&GOOD.replace("count = 3", "count = 0"));
+        assert!(e.contains("`seeds`: empty"), "{e}");
+        let e = refused(&GOOD.replace("from = 1.8, to = 2.5", "from = 2.5, to = 1.8"));
+        assert!(e.contains("frontier.speeds_mps") && e.contains("from 2.5 > to 1.8"), "{e}");
+        let e = refused(&GOOD.replace("step = 0.1", "step = 0"));
+        assert!(e.contains("step 0 must be > 0"), "{e}");
+        let e = refused(&GOOD.replace("from = 1.8", "from = 0.1"));
+        assert!(e.contains("SPD_CRUISE = 0.1"), "{e}");
+        let e = refused(&GOOD.replace("[0.0, 0.25]", "[-1.0]"));
+        assert!(e.contains("current.speeds_mps") && e.contains("-1"), "{e}");
+        let e = refused(&format!("{GOOD}[perturbation]\nrel = 1.5\n"));
+        assert!(e.contains("perturbation.rel"), "{e}");
+        let e = refused(&format!("{GOOD}[overrides]\nSPD_NOPE = 1.0\n"));
+        assert!(e.contains("overrides.SPD_NOPE"), "{e}");
+    }
+
+    #[test]
+    fn shards_partition_the_jobs() {
+        let s: Shard = "2/3".parse().unwrap();
+        let owned: Vec<usize> = (0..9).filter(|i| s.owns(*i)).collect();
+        assert_eq!(owned, [1, 4, 7]);
+        assert!("0/3".parse::<Shard>().is_err());
+        assert!("4/3".parse::<Shard>().is_err());
+        assert!("x".parse::<Shard>().is_err());
+    }
+}

@@ -1,0 +1,247 @@
+//! `runs.csv`: one row per finished run (plan key, configuration, condition, status, every metric of
+//! [`METRICS`]), appended and flushed as each run ends, so an interrupted campaign loses no finished
+//! run. The rows are a pure function of the plan (the metrics depend on simulated time only; the
+//! wall time of a run, and the simulated time at which the runner stopped it — decided on its ground
+//! station's receipt of telemetry — go to `timing.csv`), so a sharded campaign merges into the same file, byte for byte, as an unsharded
+//! one. Numbers are written in Rust's shortest round-trip form, so a row reads back bit-exact.
+
+use std::io::Write;
+use std::path::Path;
+
+use super::CampaignError;
+use crate::report::metrics::METRICS;
+
+/// The columns before the metrics.
+const FIXED: [&str; 11] = [
+    "key",
+    "config",
+    "strategy",
+    "seed",
+    "current_mps",
+    "current_dir_deg",
+    "spd_cruise_mps",
+    "thr_cruise_n",
+    "perturbation_rel",
+    "status",
+    "reason",
+];
+
+/// The header line of `runs.csv`.
+pub fn header() -> String {
+    FIXED.iter().copied().chain(METRICS.iter().map(|m| m.key)).collect::<Vec<_>>().join(",")
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    pub key: String,
+    /// Configuration label (`switching`, `const-2.10`, ...).
+    pub config: String,
+    pub strategy: String,
+    pub seed: u64,
+    pub current_mps: f64,
+    pub current_dir_deg: f64,
+    pub spd_cruise_mps: f64,
+    pub thr_cruise_n: f64,
+    /// 0 when the plant is nominal.
+    pub perturbation_rel: f64,
+    pub ok: bool,
+    /// Why a run failed (empty when it did not).
+    pub reason: String,
+    /// In [`METRICS`] order; `None` where undefined or failed.
+    pub values: Vec<Option<f64>>,
+}
+
+impl Row {
+    /// The value of metric `key`.
+    pub fn metric(&self, key: &str) -> Option<f64> {
+        let i = METRICS.iter().position(|m| m.key == key)?;
+        self.values.get(i).copied().flatten()
+    }
+
+    pub fn to_line(&self) -> String {
+        // the reason is the only free text: quoted, with quotes and line breaks replaced
+        let reason = self.reason.replace('"', "'").replace(['\n', '\r'], " ");
+        let mut f: Vec<String> = vec![
+            self.key.clone(),
+            self.config.clone(),
+            self.strategy.clone(),
+            self.seed.to_string(),
+            self.current_mps.to_string(),
+            self.current_dir_deg.to_string(),
+            self.spd_cruise_mps.to_string(),
+            self.thr_cruise_n.to_string(),
+            self.perturbation_rel.to_string(),
+            if self.ok { "ok".into() } else { "failed".into() },
+            format!("\"{reason}\""),
+        ];
+        f.extend(self.values.iter().map(|v| v.map_or(String::new(), |x| x.to_string())));
+        f.join(",")
+    }
+
+    pub fn parse(line: &str) -> Result<Row, String> {
+        let f = split(line)?;
+        let want = FIXED.len() + METRICS.len();
+        if f.len() != want {
+            return Err(format!("{} fields, expected {want}", f.len()));
+        }
+        let num = |i: usize| -> Result<f64, String> { f[i].parse::<f64>().map_err(|_| format!("{} `{}` is not a number", FIXED[i], f[i])) };
+        let ok = match f[9].as_str() {
+            "ok" => true,
+            "failed" => false,
+            s => return Err(format!("status `{s}`: expected ok or failed")),
+        };
+        let mut values = Vec::with_capacity(METRICS.len());
+        for (k, m) in METRICS.iter().enumerate() {
+            let s = &f[FIXED.len() + k];
+            values.push(if s.is_empty() { None } else { Some(s.parse::<f64>().map_err(|_| format!("{} `{s}` is not a number", m.key))?) });
+        }
+        Ok(Row {
+            key: f[0].clone(),
+            config: f[1].clone(),
+            strategy: f[2].clone(),
+            seed: f[3].parse().map_err(|_| format!("seed `{}` is not a number", f[3]))?,
+            current_mps: num(4)?,
+            current_dir_deg: num(5)?,
+            spd_cruise_mps: num(6)?,
+            thr_cruise_n: num(7)?,
+            perturbation_rel: num(8)?,
+            ok,
+            reason: f[10].clone(),
+            values,
+        })
+    }
+}
+
+/// Splits a line at the commas outside double quotes (the only quoting `to_line` writes).
+fn split(line: &str) -> Result<Vec<String>, String> {
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    for c in line.chars() {
+        match c {
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut cur)),
+            c => cur.push(c),
+        }
+    }
+    if quoted {
+        return Err("unterminated quote".into());
+    }
+    out.push(cur);
+    Ok(out)
+}
+
+/// The rows of `runs.csv`. A last line that does not parse (a run cut off while being written) is
+/// dropped with a warning, so an interrupted campaign resumes; a bad line elsewhere, or a header of
+/// other columns, is an error naming the file and line. No file: no rows.
+pub fn read(path: &Path) -> Result<Vec<Row>, CampaignError> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(CampaignError::io(path, e)),
+    };
+    let lines: Vec<&str> = text.lines().collect();
+    let Some(first) = lines.first() else { return Ok(Vec::new()) };
+    if *first != header() {
+        return Err(CampaignError::Data(format!("{}: written with other columns (an older auvspeed?); use a new --out", path.display())));
+    }
+    // rows are written whole with their line end: a last line without one was cut off while being
+    // written, even when what remains happens to parse (a number cut short still is one)
+    let complete = text.ends_with('\n');
+    let mut rows = Vec::new();
+    for (i, l) in lines.iter().enumerate().skip(1) {
+        if i + 1 == lines.len() && !complete {
+            tracing::warn!("{}:{}: an unfinished last row is dropped and its run done again", path.display(), i + 1);
+            break;
+        }
+        rows.push(Row::parse(l).map_err(|e| CampaignError::Data(format!("{}:{}: {e}", path.display(), i + 1)))?);
+    }
+    Ok(rows)
+}
+
+/// Writes `rows` as a whole file (header first), through a temporary file renamed into place.
+pub fn write_all(path: &Path, rows: &[Row]) -> Result<(), CampaignError> {
+    let tmp = path.with_extension("csv.tmp");
+    let mut text = header();
+    text.push('\n');
+    for r in rows {
+        text.push_str(&r.to_line());
+        text.push('\n');
+    }
+    std::fs::write(&tmp, text).map_err(|e| CampaignError::io(&tmp, e))?;
+    std::fs::rename(&tmp, path).map_err(|e| CampaignError::io(path, e))
+}
+
+/// Appends rows one at a time, flushed each, to a file that starts with the header.
+pub struct Appender {
+    file: std::fs::File,
+    path: std::path::PathBuf,
+}
+
+impl Appender {
+    /// Opens `path` for appending (rewriting it first from `existing`, which drops an unfinished
+    /// last row).
+    pub fn open(path: &Path, existing: &[Row]) -> Result<Appender, CampaignError> {
+        write_all(path, existing)?;
+        let file = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| CampaignError::io(path, e))?;
+        Ok(Appender { file, path: path.to_path_buf() })
+    }
+
+    pub fn push(&mut self, row: &Row) -> Result<(), CampaignError> {
+        let line = format!("{}\n", row.to_line());
+        self.file.write_all(line.as_bytes()).and_then(|_| self.file.flush()).map_err(|e| CampaignError::io(&self.path, e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(key: &str) -> Row {
+        Row {
+            key: key.into(),
+            config: "switching".into(),
+            strategy: "switching".into(),
+            seed: 7,
+            current_mps: 0.25,
+            current_dir_deg: 90.0,
+            spd_cruise_mps: 2.0,
+            thr_cruise_n: 221.93456789012345,
+            perturbation_rel: 0.0,
+            ok: true,
+            reason: String::new(),
+            values: (0..METRICS.len()).map(|i| if i == 1 { None } else { Some(0.1 + i as f64 / 3.0) }).collect(),
+        }
+    }
+
+    #[test]
+    fn rows_read_back_bit_exact() {
+        let r = row("switching/seed007/c0.25-090");
+        assert_eq!(Row::parse(&r.to_line()).unwrap(), r);
+        let mut f = row("x");
+        f.ok = false;
+        f.reason = "timeout, \"seq\" 4\nafter 8000 s".into();
+        f.values = vec![None; METRICS.len()];
+        let back = Row::parse(&f.to_line()).unwrap();
+        assert!(!back.ok);
+        assert_eq!(back.reason, "timeout, 'seq' 4 after 8000 s");
+    }
+
+    #[test]
+    fn an_unfinished_last_row_is_dropped_and_a_bad_middle_row_is_an_error() {
+        let dir = std::env::temp_dir().join(format!("auvspeed-rows-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("runs.csv");
+        let (a, b) = (row("a"), row("b"));
+        let full = format!("{}\n{}\n{}\n", header(), a.to_line(), b.to_line());
+        std::fs::write(&p, &full[..full.len() - 10]).unwrap();
+        assert_eq!(read(&p).unwrap(), vec![a.clone()]);
+        std::fs::write(&p, format!("{}\nnot,a,row\n{}\n", header(), b.to_line())).unwrap();
+        let e = read(&p).unwrap_err().to_string();
+        assert!(e.contains("runs.csv:2"), "{e}");
+        let mut app = Appender::open(&p, std::slice::from_ref(&a)).unwrap();
+        app.push(&b).unwrap();
+        assert_eq!(read(&p).unwrap(), vec![a, b]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

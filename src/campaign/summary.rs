@@ -1,0 +1,257 @@
+//! `summary.md`: per configuration and metric the mean and its 95 % interval, and per strategy the
+//! verdict against the constant-speed frontier **at equal mission time**.
+//!
+//! The frontier of one condition (seed, current) is the polyline through its constant-speed runs in
+//! the (mission time, metric) plane. A strategy's run on that condition is compared with the
+//! frontier's value at the run's own mission time (linear between the two constant-speed runs that
+//! bracket it): d = metric − frontier(T). A run faster or slower than every constant-speed run has no
+//! frontier value and is counted as out of range, not guessed. The mean of d over the conditions,
+//! with its t interval, gives the verdict: **below** (better than going at a constant speed that
+//! takes as long) when the whole interval is on the good side of 0, above when on the bad side, on
+//! the frontier when it contains 0. The same polyline through (mission time, speed) gives each run's
+//! *equivalent constant speed*.
+
+use std::collections::BTreeMap;
+use std::fmt::Write;
+
+use super::plan::Expanded;
+use super::rows::Row;
+use super::stats::{Ci, Verdict, ci, interpolate};
+use crate::report::metrics::{METRICS, MetricInfo};
+
+/// The abscissa of the frontier.
+pub const TIME_KEY: &str = "mission_time_s";
+
+/// Metrics without a verdict against the frontier: the abscissa itself, the mean speed (at equal
+/// mission time it is equal by construction, up to the time spent off the path) and the switch
+/// count (the constant-speed runs have none).
+pub const NOT_JUDGED: [&str; 3] = [TIME_KEY, "mean_surge_mps", "strategy_switches"];
+
+/// One strategy's comparison with the frontier for one metric.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Paired {
+    pub metric: &'static MetricInfo,
+    /// d = strategy − frontier at equal mission time, over the conditions in range.
+    pub diff: Option<Ci>,
+    /// Conditions where the run's mission time lies outside the frontier's.
+    pub out_of_range: usize,
+    pub verdict: Verdict,
+}
+
+/// The frontier of one condition for metric `key`: (mission time, metric) of its constant-speed runs.
+fn frontier_points(rows: &[&Row], key: &str) -> Vec<(f64, f64)> {
+    rows.iter().filter_map(|r| Some((r.metric(TIME_KEY)?, r.metric(key)?))).collect()
+}
+
+/// Rows by condition key (the part of the run key after the configuration label).
+fn by_condition(rows: &[Row], pick: impl Fn(&Row) -> bool) -> BTreeMap<String, Vec<&Row>> {
+    let mut m: BTreeMap<String, Vec<&Row>> = BTreeMap::new();
+    for r in rows.iter().filter(|r| r.ok && pick(r)) {
+        let cond = r.key.split_once('/').map_or(r.key.as_str(), |(_, c)| c).to_string();
+        m.entry(cond).or_default().push(r);
+    }
+    m
+}
+
+/// Paired differences of configuration `label` against the frontier, per metric (all but the
+/// mission time), and its equivalent constant speed.
+pub fn against_frontier(rows: &[Row], label: &str) -> (Vec<Paired>, Option<Ci>) {
+    let frontier = by_condition(rows, |r| r.config.starts_with("const-"));
+    let runs = by_condition(rows, |r| r.config == label);
+    let mut speeds = Vec::new();
+    for (cond, rs) in &runs {
+        let (Some(run), Some(f)) = (rs.first(), frontier.get(cond)) else { continue };
+        let pts: Vec<(f64, f64)> = f.iter().filter_map(|r| Some((r.metric(TIME_KEY)?, r.spd_cruise_mps))).collect();
+        if let Some(u) = run.metric(TIME_KEY).and_then(|t| interpolate(&pts, t)) {
+            speeds.push(u);
+        }
+    }
+    let paired = METRICS
+        .iter()
+        .filter(|m| !NOT_JUDGED.contains(&m.key))
+        .map(|m| {
+            let mut d = Vec::new();
+            let mut out = 0;
+            for (cond, rs) in &runs {
+                let (Some(run), Some(f)) = (rs.first(), frontier.get(cond)) else { continue };
+                let (Some(t), Some(v)) = (run.metric(TIME_KEY), run.metric(m.key)) else { continue };
+                match interpolate(&frontier_points(f, m.key), t) {
+                    Some(fv) => d.push(v - fv),
+                    None => out += 1,
+                }
+            }
+            let diff = ci(&d);
+            let verdict = diff.as_ref().map_or(Verdict::Undecided, |c| Verdict::of(c, m.lower_is_better));
+            Paired { metric: m, diff, out_of_range: out, verdict }
+        })
+        .collect();
+    (paired, ci(&speeds))
+}
+
+/// Mean and interval of metric `key` over the ok runs of configuration `label`.
+pub fn config_ci(rows: &[Row], label: &str, key: &str) -> Option<Ci> {
+    let v: Vec<f64> = rows.iter().filter(|r| r.ok && r.config == label).filter_map(|r| r.metric(key)).collect();
+    ci(&v)
+}
+
+fn fmt_ci(c: Option<Ci>) -> String {
+    match c {
+        None => "—".into(),
+        Some(c) if !c.half.is_finite() => format!("{} (n = 1)", sig(c.mean)),
+        Some(c) => format!("{} ± {}", sig(c.mean), sig(c.half)),
+    }
+}
+
+/// Four significant digits, plain notation.
+fn sig(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let digits = (3 - x.abs().log10().floor() as i32).clamp(0, 6) as usize;
+    format!("{x:.digits$}")
+}
+
+/// The Markdown summary.
+pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
+    let mut s = String::new();
+    let ok = rows.iter().filter(|r| r.ok).count();
+    let failed: Vec<&Row> = rows.iter().filter(|r| !r.ok).collect();
+    let _ = writeln!(s, "# Campaign: {title}\n");
+    let currents: Vec<String> = e.plan.current.speeds_mps.iter().map(|c| format!("{c}")).collect();
+    let dirs: Vec<String> = e.plan.current.directions_deg.iter().map(|d| format!("{d}°")).collect();
+    let _ = writeln!(
+        s,
+        "{} runs of {} planned ({ok} ok, {} failed): {} configurations × {} conditions ({} seeds × currents {{{}}} m/s × directions {{{}}}; a 0 m/s current once). Mission `{}`, {} sensors, plant {}.\n",
+        rows.len(),
+        e.jobs.len(),
+        failed.len(),
+        e.configs.len(),
+        e.conditions.len(),
+        e.conditions.iter().map(|c| c.seed).collect::<std::collections::BTreeSet<_>>().len(),
+        currents.join(", "),
+        dirs.join(", "),
+        e.plan.mission.display(),
+        if e.plan.truth_sensors { "noise-free" } else { "noisy" },
+        match &e.plan.perturbation {
+            Some(p) => format!(
+                "perturbed (each hydrodynamic derivative × (1 + e), e uniform in ±{}; the companion keeps the nominal model)",
+                p.rel
+            ),
+            None => "nominal".into(),
+        }
+    );
+    let _ = writeln!(s, "Every cell is the mean over the conditions ± the half-width of its 95 % confidence interval (Student's t).\n");
+
+    let strategies: Vec<&str> = e.configs.iter().filter(|c| !c.frontier).map(|c| c.label.as_str()).collect();
+    let frontier: Vec<&super::plan::Config> = e.configs.iter().filter(|c| c.frontier).collect();
+    let _ = writeln!(s, "## Strategies\n");
+    let _ = writeln!(s, "| metric | {} |", strategies.join(" | "));
+    let _ = writeln!(s, "|---|{}", "---|".repeat(strategies.len()));
+    for m in METRICS {
+        let cells: Vec<String> = strategies.iter().map(|l| fmt_ci(config_ci(rows, l, m.key))).collect();
+        let _ = writeln!(s, "| {} [{}] | {} |", m.title, m.unit, cells.join(" | "));
+    }
+
+    if !frontier.is_empty() {
+        let _ = writeln!(s, "\n## The constant-speed frontier (`pid` at SPD_CRUISE, THR_CRUISE at its trim thrust)\n");
+        let _ =
+            writeln!(s, "| metric | {} |", frontier.iter().map(|c| format!("{:.2} m/s", c.spd_cruise_mps)).collect::<Vec<_>>().join(" | "));
+        let _ = writeln!(s, "|---|{}", "---|".repeat(frontier.len()));
+        for m in METRICS {
+            let cells: Vec<String> = frontier.iter().map(|c| fmt_ci(config_ci(rows, &c.label, m.key))).collect();
+            let _ = writeln!(s, "| {} [{}] | {} |", m.title, m.unit, cells.join(" | "));
+        }
+        let _ = writeln!(s, "\n## Against the frontier at equal mission time\n");
+        let _ = writeln!(
+            s,
+            "d = strategy − frontier at the strategy's own mission time, paired on the condition (same seed, same current); mean ± 95 % interval over the pairs. *Below* means better than a constant speed that takes as long.\n"
+        );
+        for l in &strategies {
+            let (paired, u_eq) = against_frontier(rows, l);
+            let _ = writeln!(s, "### {l}\n");
+            let _ = writeln!(s, "Equivalent constant speed (the frontier's speed at the same mission time): {} m/s.\n", fmt_ci(u_eq));
+            let _ = writeln!(s, "| metric | d = {l} − frontier | pairs | out of range | verdict |");
+            let _ = writeln!(s, "|---|---|---|---|---|");
+            for p in paired {
+                let _ = writeln!(
+                    s,
+                    "| {} [{}] | {} | {} | {} | {} |",
+                    p.metric.title,
+                    p.metric.unit,
+                    fmt_ci(p.diff),
+                    p.diff.map_or(0, |d| d.n),
+                    p.out_of_range,
+                    p.verdict.text()
+                );
+            }
+            let _ = writeln!(s);
+        }
+    }
+    if !failed.is_empty() {
+        let _ = writeln!(s, "## Failed runs\n");
+        for r in failed {
+            let _ = writeln!(s, "- `{}`: {}", r.key, r.reason);
+        }
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(config: &str, cond: &str, u: f64, time_s: f64, x_m: f64) -> Row {
+        let mut values = vec![None; METRICS.len()];
+        for (i, m) in METRICS.iter().enumerate() {
+            if m.key == TIME_KEY {
+                values[i] = Some(time_s);
+            } else if i == 0 {
+                values[i] = Some(x_m);
+            }
+        }
+        Row {
+            key: format!("{config}/{cond}"),
+            config: config.into(),
+            strategy: "pid".into(),
+            seed: 1,
+            current_mps: 0.0,
+            current_dir_deg: 0.0,
+            spd_cruise_mps: u,
+            thr_cruise_n: 0.0,
+            perturbation_rel: 0.0,
+            ok: true,
+            reason: String::new(),
+            values,
+        }
+    }
+
+    #[test]
+    fn a_strategy_below_the_frontier_is_found_below_and_one_on_it_on() {
+        // frontier per condition: time 100 → metric 10, time 200 → metric 5 (faster = worse)
+        let mut rows = Vec::new();
+        for (k, noise) in [0.0, 0.3, -0.2, 0.1].iter().enumerate() {
+            let c = format!("seed{k:03}/c0.00-000");
+            rows.push(row("const-2.00", &c, 2.0, 100.0, 10.0 + noise));
+            rows.push(row("const-1.00", &c, 1.0, 200.0, 5.0 + noise));
+            // at time 150 the frontier gives 7.5 (+ noise): "better" is 1 m below it, "same" on it
+            rows.push(row("better", &c, 0.0, 150.0, 6.5 + noise + 0.01 * k as f64));
+            rows.push(row("same", &c, 0.0, 150.0, 7.5 + noise + [0.05, -0.05, 0.02, -0.02][k]));
+            // outside the frontier's time range: not compared
+            rows.push(row("fast", &c, 0.0, 90.0, 1.0));
+        }
+        let first = METRICS[0].key;
+        let (p, u) = against_frontier(&rows, "better");
+        let x = p.iter().find(|p| p.metric.key == first).unwrap();
+        assert_eq!(x.verdict, Verdict::Below);
+        let d = x.diff.unwrap();
+        assert_eq!(d.n, 4);
+        assert!((d.mean - (-1.0 + 0.015)).abs() < 1e-12, "{d:?}");
+        assert!((u.unwrap().mean - 1.5).abs() < 1e-12);
+        let (p, _) = against_frontier(&rows, "same");
+        assert_eq!(p.iter().find(|p| p.metric.key == first).unwrap().verdict, Verdict::On);
+        let (p, u) = against_frontier(&rows, "fast");
+        let x = p.iter().find(|p| p.metric.key == first).unwrap();
+        assert_eq!((x.out_of_range, x.verdict), (4, Verdict::Undecided));
+        assert!(u.is_none());
+    }
+}
