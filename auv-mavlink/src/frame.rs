@@ -21,8 +21,6 @@
 //! MAV_FRAME in MISSION_ITEM_INT). The `*_at` readers take little-endian fields out of a zero-padded
 //! payload ([`Frame::payload_padded`]) for messages read raw.
 
-use std::collections::HashMap;
-use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use mavlink::dialects::common::MavMessage;
@@ -174,25 +172,52 @@ impl Frame {
     }
 }
 
-/// Whether the common dialect knows `msgid` (cached: `default_message_from_id` builds a message).
+/// Whether the common dialect knows `msgid`. Ids below 2^16 (all of the common dialect's) are looked
+/// up in a bit set built once (`default_message_from_id` builds a whole message; this runs on every
+/// frame scanned); larger ids are asked directly.
 pub fn is_known(msgid: u32) -> bool {
-    static CACHE: Mutex<Option<HashMap<u32, bool>>> = Mutex::new(None);
-    let Ok(mut guard) = CACHE.lock() else {
+    static KNOWN: std::sync::OnceLock<Vec<u64>> = std::sync::OnceLock::new();
+    let Ok(id) = u16::try_from(msgid) else {
         return MavMessage::default_message_from_id(msgid).is_some();
     };
-    let map = guard.get_or_insert_with(HashMap::new);
-    *map.entry(msgid).or_insert_with(|| MavMessage::default_message_from_id(msgid).is_some())
+    let bits = KNOWN.get_or_init(|| {
+        let mut b = vec![0u64; 1 << 10];
+        for id in 0..=u32::from(u16::MAX) {
+            if MavMessage::default_message_from_id(id).is_some() {
+                b[(id >> 6) as usize] |= 1 << (id & 63);
+            }
+        }
+        b
+    });
+    bits[usize::from(id >> 6)] & (1 << (id & 63)) != 0
 }
 
-/// X.25 / MCRF4XX CRC as MAVLink uses it.
+/// X.25 / MCRF4XX CRC as MAVLink uses it, a table lookup per byte (the bitwise form, kept in the
+/// tests as the reference, costs several times more on every frame sent and scanned).
 pub fn crc_accumulate(mut crc: u16, data: &[u8]) -> u16 {
     for &b in data {
-        let mut tmp = b ^ (crc & 0xff) as u8;
-        tmp ^= tmp << 4;
-        crc = (crc >> 8) ^ (u16::from(tmp) << 8) ^ (u16::from(tmp) << 3) ^ (u16::from(tmp) >> 4);
+        crc = (crc >> 8) ^ CRC_TABLE[usize::from((crc as u8) ^ b)];
     }
     crc
 }
+
+/// One byte of [`crc_accumulate`] as MAVLink's C library writes it.
+const fn crc_byte(crc: u16, b: u8) -> u16 {
+    let mut tmp = b ^ (crc & 0xff) as u8;
+    tmp ^= tmp << 4;
+    (crc >> 8) ^ ((tmp as u16) << 8) ^ ((tmp as u16) << 3) ^ ((tmp as u16) >> 4)
+}
+
+/// CRC_TABLE[i] = the update of a zero CRC by byte i: crc(c, b) = (c >> 8) ^ T[(c ^ b) & 0xff].
+const CRC_TABLE: [u16; 256] = {
+    let mut t = [0u16; 256];
+    let mut i = 0;
+    while i < 256 {
+        t[i] = crc_byte(0, i as u8);
+        i += 1;
+    }
+    t
+};
 
 enum Scan {
     Frame(Frame, usize),
@@ -395,6 +420,16 @@ mod tests {
 
     fn hb() -> MavMessage {
         MavMessage::HEARTBEAT(HEARTBEAT_DATA { custom_mode: 5, mavlink_version: 3, ..Default::default() })
+    }
+
+    #[test]
+    fn table_crc_matches_the_bitwise_reference() {
+        let data: Vec<u8> = (0..=255u8).chain([0xFD, 9, 0, 0, 7, 1, 1, 0, 0, 0]).collect();
+        for start in [0xffffu16, 0, 0x1234] {
+            let want = data.iter().fold(start, |c, &b| crc_byte(c, b));
+            assert_eq!(crc_accumulate(start, &data), want);
+        }
+        assert!(is_known(0) && is_known(30) && !is_known(60_000) && !is_known(1 << 20));
     }
 
     #[test]

@@ -1,9 +1,12 @@
-//! A small ground station on a tokio UDP socket, the one used by `auvspeed demo`, by the companion's
-//! and the vehicle's integration tests and by the vehicle's UDP bench: bind, learn the vehicle's address,
-//! send and receive MAVLink 2 ([`crate::frame`]), upload a mission, command with COMMAND_ACK.
+//! A small ground station, the one used by `auvspeed demo`, by the companion's and the vehicle's
+//! integration tests and by the vehicle's UDP bench: learn the vehicle's address, send and receive
+//! MAVLink 2 ([`crate::frame`]), upload a mission, command with COMMAND_ACK.
 //!
+//! - **Transport**: any [`GcsLink`] (datagrams in, datagrams out). [`UdpLink`], a tokio UDP socket,
+//!   is the default ([`Gcs::bind`]); an in-process link (the demo's memory transport) implements the
+//!   trait on byte queues, so the protocol code here is the same for both.
 //! - **Identity**: the `sysid`/`compid` given to [`Gcs::bind`] (255/190 as MAVProxy and QGC use).
-//! - **Peer**: set with [`Gcs::set_peer`] (the vehicle listens: a `udpin` link), or learned from the
+//! - **Peer** (UDP): set with [`Gcs::set_peer`] (the vehicle listens: a `udpin` link), or learned from the
 //!   first datagram received (the vehicle sends first: a `udpout` link to us); the first one sticks.
 //! - **The vehicle**: [`Gcs::target`] is what commands, MISSION_COUNT and the items are addressed to
 //!   (default (1, 1); tests address component 0, "any"); replies count only from [`Gcs::vehicle`] =
@@ -54,6 +57,52 @@ pub enum GcsError {
     MissionTooLong(usize),
     #[error("vehicle requested item {seq} of {count}")]
     BadItemRequest { seq: u16, count: u16 },
+    #[error("in-process link idle while waiting: nothing more can arrive")]
+    Idle,
+}
+
+/// What a ground station sends and receives datagrams through (one or more whole frames each).
+#[allow(async_fn_in_trait)] // driven by one task at a time: no Send bound wanted on the futures
+pub trait GcsLink {
+    /// Sends one datagram to the vehicle.
+    async fn send(&mut self, bytes: &[u8]) -> Result<(), GcsError>;
+    /// The next datagram into `buf` (its length), waiting until `until` at most (`Ok(None)` then).
+    async fn recv(&mut self, buf: &mut [u8], until: Instant) -> Result<Option<usize>, GcsError>;
+    /// Whether [`GcsLink::send`] has somewhere to send to (the waiting heartbeat is skipped if not).
+    fn can_send(&self) -> bool;
+}
+
+/// A tokio UDP socket and the vehicle's address (set, or learned from the first datagram).
+#[derive(Debug)]
+pub struct UdpLink {
+    sock: UdpSocket,
+    peer: Option<SocketAddr>,
+}
+
+impl GcsLink for UdpLink {
+    async fn send(&mut self, bytes: &[u8]) -> Result<(), GcsError> {
+        let to = self.peer.ok_or(GcsError::NoPeer)?;
+        self.sock.send_to(bytes, to).await.map(|_| ()).map_err(|source| GcsError::Io { what: "send", source })
+    }
+
+    /// Receive errors (ICMP port unreachable after a send to a closed port, on some systems) are not
+    /// fatal on UDP: skipped.
+    async fn recv(&mut self, buf: &mut [u8], until: Instant) -> Result<Option<usize>, GcsError> {
+        loop {
+            match tokio::time::timeout_at(until, self.sock.recv_from(buf)).await {
+                Err(_) => return Ok(None),
+                Ok(Err(e)) => tracing::debug!("GCS receive: {e}"),
+                Ok(Ok((n, from))) => {
+                    self.peer.get_or_insert(from);
+                    return Ok(Some(n));
+                }
+            }
+        }
+    }
+
+    fn can_send(&self) -> bool {
+        self.peer.is_some()
+    }
 }
 
 /// A received frame with its decoded message (None: not in the dialect, or not decodable).
@@ -78,10 +127,9 @@ impl Rx {
 /// Rewrites every outgoing frame (see [`Gcs::set_outgoing_filter`]).
 pub type OutgoingFilter = Box<dyn FnMut(&[u8]) -> Vec<u8> + Send>;
 
-/// The ground station (see the module docs).
-pub struct Gcs {
-    sock: UdpSocket,
-    peer: Option<SocketAddr>,
+/// The ground station (see the module docs), on the link `L`.
+pub struct Gcs<L = UdpLink> {
+    link: L,
     /// Frames sent through [`Gcs::send`] are encoded here (sysid, compid, sequence, optional signer);
     /// public so that a caller can build raw or patched frames for [`Gcs::send_bytes`].
     pub enc: Encoder,
@@ -98,23 +146,75 @@ pub struct Gcs {
     outgoing: Option<OutgoingFilter>,
 }
 
-impl std::fmt::Debug for Gcs {
+impl<L> std::fmt::Debug for Gcs<L> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Gcs")
-            .field("local", &self.sock.local_addr().ok())
-            .field("peer", &self.peer)
-            .field("enc", &self.enc)
-            .finish_non_exhaustive()
+        f.debug_struct("Gcs").field("enc", &self.enc).field("target", &self.target).finish_non_exhaustive()
     }
 }
 
-impl Gcs {
+impl Gcs<UdpLink> {
     /// Binds `local` (port 0: an ephemeral port) as component (`sysid`, `compid`).
     pub async fn bind(local: SocketAddr, sysid: u8, compid: u8) -> Result<Gcs, GcsError> {
         let sock = UdpSocket::bind(local).await.map_err(|source| GcsError::Io { what: "bind", source })?;
-        Ok(Gcs {
-            sock,
-            peer: None,
+        Ok(Gcs::on(UdpLink { sock, peer: None }, sysid, compid))
+    }
+
+    /// Binds an ephemeral port on 127.0.0.1.
+    pub async fn bind_loopback(sysid: u8, compid: u8) -> Result<Gcs, GcsError> {
+        Self::bind(SocketAddr::from(([127, 0, 0, 1], 0)), sysid, compid).await
+    }
+
+    pub fn local_addr(&self) -> Result<SocketAddr, GcsError> {
+        self.link.sock.local_addr().map_err(|source| GcsError::Io { what: "local address", source })
+    }
+
+    /// Sends to `peer` from now on (and no longer learns it from what arrives).
+    pub fn set_peer(&mut self, peer: SocketAddr) {
+        self.link.peer = Some(peer);
+    }
+
+    /// The vehicle's address, once set or learned.
+    pub fn peer(&self) -> Option<SocketAddr> {
+        self.link.peer
+    }
+
+    // Message builders, here (not in the generic impl) so that `Gcs::heartbeat_msg()` needs no link type.
+
+    /// The GCS heartbeat (type GCS, autopilot INVALID, ACTIVE).
+    pub fn heartbeat_msg() -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_GCS,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::empty(),
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        })
+    }
+
+    /// COMMAND_LONG of `cmd` with params 1..7 to `target` = (sysid, compid), confirmation 0.
+    pub fn command_long_to(target: (u8, u8), cmd: MavCmd, p: [f32; 7]) -> MavMessage {
+        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            param1: p[0],
+            param2: p[1],
+            param3: p[2],
+            param4: p[3],
+            param5: p[4],
+            param6: p[5],
+            param7: p[6],
+            command: cmd,
+            target_system: target.0,
+            target_component: target.1,
+            confirmation: 0,
+        })
+    }
+}
+
+impl<L: GcsLink> Gcs<L> {
+    /// A ground station on `link` as component (`sysid`, `compid`).
+    pub fn on(link: L, sysid: u8, compid: u8) -> Gcs<L> {
+        Gcs {
+            link,
             enc: Encoder::new(sysid, compid),
             scanner: FrameScanner::new(),
             stats: ScanStats::default(),
@@ -126,26 +226,17 @@ impl Gcs {
             heartbeat_every: None,
             heartbeat_due: None,
             outgoing: None,
-        })
+        }
     }
 
-    /// Binds an ephemeral port on 127.0.0.1.
-    pub async fn bind_loopback(sysid: u8, compid: u8) -> Result<Gcs, GcsError> {
-        Self::bind(SocketAddr::from(([127, 0, 0, 1], 0)), sysid, compid).await
+    /// The link (e.g. to hand an in-process link back after the mission start).
+    pub fn link_mut(&mut self) -> &mut L {
+        &mut self.link
     }
 
-    pub fn local_addr(&self) -> Result<SocketAddr, GcsError> {
-        self.sock.local_addr().map_err(|source| GcsError::Io { what: "local address", source })
-    }
-
-    /// Sends to `peer` from now on (and no longer learns it from what arrives).
-    pub fn set_peer(&mut self, peer: SocketAddr) {
-        self.peer = Some(peer);
-    }
-
-    /// The vehicle's address, once set or learned.
-    pub fn peer(&self) -> Option<SocketAddr> {
-        self.peer
+    /// Ends the ground station, returning its link.
+    pub fn into_link(self) -> L {
+        self.link
     }
 
     /// Addresses commands, MISSION_COUNT and items to `target` = (sysid, compid); default (1, 1).
@@ -189,10 +280,9 @@ impl Gcs {
 
     /// Sends `bytes` (one or more frames) to the vehicle, through the outgoing filter.
     pub async fn send_bytes(&mut self, bytes: &[u8]) -> Result<(), GcsError> {
-        let to = self.peer.ok_or(GcsError::NoPeer)?;
         let filtered = self.outgoing.as_mut().map(|f| f(bytes));
         let out = filtered.as_deref().unwrap_or(bytes);
-        self.sock.send_to(out, to).await.map(|_| ()).map_err(|source| GcsError::Io { what: "send", source })
+        self.link.send(out).await
     }
 
     /// Encodes `msg` as MAVLink 2 and sends it.
@@ -201,24 +291,11 @@ impl Gcs {
         self.send_bytes(&b).await
     }
 
-    /// The GCS heartbeat (type GCS, autopilot INVALID, ACTIVE).
-    pub fn heartbeat_msg() -> MavMessage {
-        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: MavType::MAV_TYPE_GCS,
-            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
-            base_mode: MavModeFlag::empty(),
-            system_status: MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        })
-    }
-
     pub async fn heartbeat(&mut self) -> Result<(), GcsError> {
-        self.send(&Self::heartbeat_msg()).await
+        self.send(&Gcs::heartbeat_msg()).await
     }
 
-    /// The next frame, waiting until `deadline` at most (`Ok(None)` then). Receive errors (ICMP port
-    /// unreachable after a send to a closed port, on some systems) are not fatal on UDP: skipped.
+    /// The next frame, waiting until `deadline` at most (`Ok(None)` then).
     pub async fn recv_until(&mut self, deadline: Instant) -> Result<Option<Rx>, GcsError> {
         loop {
             if let Some(f) = self.queue.pop_front() {
@@ -233,7 +310,7 @@ impl Gcs {
             if let Some(every) = self.heartbeat_every
                 && self.heartbeat_due.is_none_or(|at| now >= at)
             {
-                if self.peer.is_some() {
+                if self.link.can_send() {
                     self.heartbeat().await?;
                 }
                 self.heartbeat_due = Some(now + every);
@@ -242,15 +319,7 @@ impl Gcs {
                 (Some(_), Some(at)) => at.min(deadline),
                 _ => deadline,
             };
-            let (n, from) = match tokio::time::timeout_at(until, self.sock.recv_from(&mut self.buf)).await {
-                Err(_) => continue,
-                Ok(Err(e)) => {
-                    tracing::debug!("GCS receive: {e}");
-                    continue;
-                }
-                Ok(Ok(v)) => v,
-            };
-            self.peer.get_or_insert(from);
+            let Some(n) = self.link.recv(&mut self.buf, until).await? else { continue };
             let mut out = Vec::new();
             self.scanner.push_datagram(&self.buf[..n], &self.stats, &mut out);
             self.queue.extend(out);
@@ -294,24 +363,7 @@ impl Gcs {
 
     /// COMMAND_LONG of `cmd` with params 1..7 to [`Gcs::target`].
     pub fn command_long_msg(&self, cmd: MavCmd, p: [f32; 7]) -> MavMessage {
-        Self::command_long_to(self.target, cmd, p)
-    }
-
-    /// COMMAND_LONG of `cmd` with params 1..7 to `target` = (sysid, compid), confirmation 0.
-    pub fn command_long_to(target: (u8, u8), cmd: MavCmd, p: [f32; 7]) -> MavMessage {
-        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-            param1: p[0],
-            param2: p[1],
-            param3: p[2],
-            param4: p[3],
-            param5: p[4],
-            param6: p[5],
-            param7: p[6],
-            command: cmd,
-            target_system: target.0,
-            target_component: target.1,
-            confirmation: 0,
-        })
+        Gcs::command_long_to(self.target, cmd, p)
     }
 
     /// The MAV_RESULT of the vehicle's COMMAND_ACK for command id `cmd`, read raw (the command may be

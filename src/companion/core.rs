@@ -310,7 +310,9 @@ impl Core {
     pub fn on_frame(&mut self, header: &MavHeader, msg: &MavMessage, now: Instant, out: &mut Vec<MavMessage>) {
         self.stats.frames_in += 1;
         // Parameter protocol: anyone may ask (a GCS through the vehicle's router).
-        let before = self.params.clone();
+        // Only a PARAM_SET changes the set; the copy to revert to is taken for it alone (this runs on
+        // every frame, three or more per control period).
+        let before = matches!(msg, MavMessage::PARAM_SET(_)).then(|| self.params.clone());
         if let Some(reply) = serve_param_message(&mut self.params, (self.sysid, COMPANION_COMPID), msg) {
             self.stats.param_requests += 1;
             let mut values = reply.values;
@@ -321,7 +323,9 @@ impl Core {
             if let Some(i) = reply.changed
                 && let Err(why) = self.apply_param_change(i)
             {
-                self.params = before;
+                if let Some(b) = before {
+                    self.params = b;
+                }
                 self.stats.param_sets_refused += 1;
                 tracing::warn!("PARAM_SET {} refused: {why}", self.params.def(i).map_or("?", |d| d.name));
                 values = param_value(&self.params, i).into_iter().collect();

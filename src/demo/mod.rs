@@ -141,7 +141,7 @@ pub struct DemoArgs {
     pub no_figures: bool,
     /// How the vehicle, companion and ground station are joined: in-process byte queues (memory)
     /// or loopback UDP sockets; the same MAVLink bytes and the same trajectory either way.
-    #[arg(long = "link", value_enum, default_value_t = Transport::Udp, value_name = "memory|udp")]
+    #[arg(long = "link", value_enum, default_value_t = Transport::Memory, value_name = "memory|udp")]
     pub link: Transport,
 }
 

@@ -108,13 +108,42 @@ fn tlog_write(tlog: &Option<SharedTlog>, link: u8, bytes: &[u8]) {
     }
 }
 
+/// The companion's framing of what it sends: MAVLink 2 from (sysid, compid), sequence-numbered,
+/// signed when a key is set. [`Link::send`] writes these bytes; an in-process transport uses the same
+/// writer so its bytes are the ones a socket would carry.
+pub struct FrameWriter {
+    signer: Option<SigningData>,
+    seq: u8,
+    pub sysid: u8,
+    pub compid: u8,
+}
+
+impl FrameWriter {
+    pub fn new(sysid: u8, compid: u8, signing_key: Option<[u8; 32]>) -> Self {
+        let signer = signing_key.map(|k| SigningData::from_config(SigningConfig::new(k, 0, true, false)));
+        FrameWriter { signer, seq: 0, sysid, compid }
+    }
+
+    /// The frame of `msg` (and the next sequence number).
+    pub fn frame(&mut self, msg: &MavMessage) -> MAVLinkV2MessageRaw {
+        let header = MavHeader { system_id: u32::from(self.sysid), component_id: self.compid, sequence: self.seq };
+        self.seq = self.seq.wrapping_add(1);
+        let mut raw = MAVLinkV2MessageRaw::new();
+        match &self.signer {
+            Some(s) => {
+                raw.serialize_message_for_signing(header, msg);
+                s.sign_message(&mut raw);
+            }
+            None => raw.serialize_message(header, msg),
+        }
+        raw
+    }
+}
+
 /// One open connection: the sending half (here) and a receive task feeding a channel.
 pub struct Link {
     conn: Arc<Conn>,
-    signer: Option<SigningData>,
-    seq: u8,
-    sysid: u8,
-    compid: u8,
+    writer: FrameWriter,
     tlog: Option<SharedTlog>,
     reader: tokio::task::JoinHandle<()>,
     pub url: ConnectUrl,
@@ -152,35 +181,25 @@ impl Link {
         };
         conn.set_protocol_version(mavlink::MavlinkVersion::V2);
         conn.set_allow_recv_any_version(true);
-        let signer = signing_key.map(|k| {
+        if let Some(k) = signing_key {
             conn.setup_signing(Some(SigningConfig::new(k, 0, true, false)));
-            SigningData::from_config(SigningConfig::new(k, 0, true, false))
-        });
+        }
         let conn = Arc::new(conn);
         let reader = tokio::spawn(receive_task(conn.clone(), inbound, tlog.clone()));
-        Ok(Link { conn, signer, seq: 0, sysid, compid, tlog, reader, url: url.clone() })
+        Ok(Link { conn, writer: FrameWriter::new(sysid, compid, signing_key), tlog, reader, url: url.clone() })
     }
 
     /// Serialises (and signs) `msg` as MAVLink 2 from (sysid, compid), sends it and logs it.
     /// Returns the bytes sent (0 on a `udpin` link before the first datagram arrived).
     pub async fn send(&mut self, msg: &MavMessage) -> Result<usize, LinkError> {
-        let header = MavHeader { system_id: u32::from(self.sysid), component_id: self.compid, sequence: self.seq };
-        self.seq = self.seq.wrapping_add(1);
-        let mut raw = MAVLinkV2MessageRaw::new();
-        match &self.signer {
-            Some(s) => {
-                raw.serialize_message_for_signing(header, msg);
-                s.sign_message(&mut raw);
-            }
-            None => raw.serialize_message(header, msg),
-        }
+        let raw = self.writer.frame(msg);
         tlog_write(&self.tlog, auv_mavlink::tlog::LINK_OUTGOING, raw.raw_bytes());
         self.conn.send_raw(&MAVLinkMessageRaw::V2(raw)).await.map_err(LinkError::Send)
     }
 
     /// The sysid put into frames from now on (the vehicle's, once learned).
     pub fn set_sysid(&mut self, sysid: u8) {
-        self.sysid = sysid;
+        self.writer.sysid = sysid;
     }
 
     /// Whether the receive task is still running (false after [`Inbound::Lost`]).

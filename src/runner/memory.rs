@@ -1,7 +1,289 @@
-//! [`super::Transport::Memory`]: not wired yet.
+//! [`super::Transport::Memory`]: one run with the vehicle, the companion and the ground station in
+//! this thread, joined by in-process byte queues that carry the same MAVLink 2 bytes as UDP would.
+//!
+//! - the vehicle is an `auv_sitl::vehicle::MemoryVehicle` (its core, router and protocols, stepped by
+//!   [`auv_sitl::vehicle::MemoryVehicle::poll`]) with a companion link and a ground-station link;
+//! - the companion is its sans-I/O [`crate::companion::Core`], fed the frames scanned from the bytes the
+//!   vehicle sent to its port (decoded as its link decodes them), its messages framed by the link's own
+//!   [`crate::link::FrameWriter`] and pushed back as bytes; its wall-clock timer runs every
+//!   `CompanionConfig::timer` as in the async runner;
+//! - the ground station is the shared `auv_mavlink::gcs::Gcs` on an in-process [`GcsLink`] whose
+//!   receive steps the world until a frame for it appears: the same mission upload, arming and MISSION
+//!   as over UDP, then the run reads its port (MISSION_CURRENT, MISSION_ITEM_REACHED, STATUSTEXT, the
+//!   companion's NAMED_VALUE_FLOAT routed by the vehicle).
+//!
+//! One thread, no runtime: a control period costs the computation plus the framing, not two thread
+//! wake-ups and four system calls. The ground station's clock is the vehicle's simulated time
+//! (read directly, as the process owns it), so the stop time is exact.
 
-use super::{Prepared, RawRun, RunError, RunSpec};
+use std::future::Future;
+use std::task::{Context, Poll as TaskPoll, Waker};
+use std::time::{Duration, Instant};
 
-pub(super) fn run(spec: &RunSpec, _prep: &Prepared, _progress: &dyn Fn(f64)) -> Result<RawRun, RunError> {
-    Err(RunError::Config(format!("{}: transport: the memory link is not implemented yet (use udp)", spec.name)))
+use auv_mavlink::frame::{Frame, FrameScanner, ScanStats};
+use auv_mavlink::gcs::{Gcs, GcsError, GcsLink};
+use auv_sitl::vehicle::{MemoryVehicle, Poll};
+use mavlink::dialects::common::*;
+use mavlink::{MavHeader, MessageData};
+
+use super::udp::{companion_config, start_on, vehicle_config};
+use super::{EstimateLog, Prepared, RawRun, RunError, RunSpec};
+use crate::companion::{self, COMPANION_COMPID};
+use crate::link::FrameWriter;
+
+/// The vehicle's links: the companion's, the ground station's (stream intervals are per link).
+const COMPANION_LINK: usize = 0;
+const GCS_LINK: usize = 1;
+
+/// The companion's state machine on a memory port.
+struct Companion {
+    core: companion::Core,
+    writer: FrameWriter,
+    port: usize,
+    frames: Vec<Frame>,
+    scan: ScanStats,
+    out: Vec<MavMessage>,
+    timer: Duration,
+    next_timer: Instant,
+}
+
+impl Companion {
+    fn attach(core: companion::Core, timer: Duration, v: &mut MemoryVehicle) -> Self {
+        let port = v.add_port(COMPANION_LINK);
+        let writer = FrameWriter::new(core.sysid(), COMPANION_COMPID, None);
+        let now = Instant::now();
+        let mut c = Companion {
+            core,
+            writer,
+            port,
+            frames: Vec::new(),
+            scan: ScanStats::default(),
+            out: Vec::new(),
+            timer,
+            next_timer: now + timer,
+        };
+        c.core.on_link_up(now, &mut c.out);
+        c.flush(v);
+        c
+    }
+
+    /// What the companion said, framed as its link frames it, to the vehicle.
+    fn flush(&mut self, v: &mut MemoryVehicle) {
+        self.writer.sysid = self.core.sysid();
+        for m in self.out.drain(..) {
+            let raw = self.writer.frame(&m);
+            v.push(self.port, raw.raw_bytes());
+        }
+    }
+
+    /// The frames the vehicle sent to the companion, one at a time, each answer sent back at once
+    /// (as the async runner does); then the wall-clock timer if due. Returns the frames delivered.
+    fn exchange(&mut self, v: &mut MemoryVehicle) -> usize {
+        let now = Instant::now();
+        let mut n = 0;
+        while let Some(bytes) = v.recv(self.port) {
+            FrameScanner::new().push_datagram(&bytes, &self.scan, &mut self.frames);
+            for f in std::mem::take(&mut self.frames) {
+                // rust-mavlink, the companion's link, drops ids the dialect does not know
+                if !f.known {
+                    continue;
+                }
+                n += 1;
+                match f.decode() {
+                    Ok(msg) => {
+                        let header = MavHeader { system_id: u32::from(f.sysid), component_id: f.compid, sequence: f.seq };
+                        self.core.on_frame(&header, &msg, now, &mut self.out);
+                    }
+                    Err(_) => self.core.stats_mut().undecodable += 1,
+                }
+                if !self.out.is_empty() {
+                    self.flush(v);
+                }
+            }
+        }
+        if now >= self.next_timer {
+            self.next_timer = now + self.timer;
+            self.core.on_timer(now, &mut self.out);
+            self.flush(v);
+        }
+        n
+    }
+}
+
+/// The vehicle and, once attached, the companion.
+struct World {
+    vehicle: MemoryVehicle,
+    companion: Option<Companion>,
+}
+
+impl World {
+    /// One vehicle poll and one companion exchange; false when nothing moved.
+    fn pump(&mut self) -> bool {
+        let p = self.vehicle.poll();
+        let moved = self.companion.as_mut().map_or(0, |c| c.exchange(&mut self.vehicle));
+        match p {
+            Poll::Stepped => true,
+            Poll::Waiting { handled } => handled > 0 || moved > 0,
+            Poll::Done => false,
+        }
+    }
+}
+
+/// The ground station's in-process link: its receive steps the world until a frame for it appears.
+struct MemoryGcsLink<'w> {
+    world: &'w mut World,
+    port: usize,
+}
+
+impl GcsLink for MemoryGcsLink<'_> {
+    async fn send(&mut self, bytes: &[u8]) -> Result<(), GcsError> {
+        self.world.vehicle.push(self.port, bytes);
+        Ok(())
+    }
+
+    /// In lockstep nothing happens by itself: a world that does not move has nothing more to say.
+    async fn recv(&mut self, buf: &mut [u8], _until: tokio::time::Instant) -> Result<Option<usize>, GcsError> {
+        loop {
+            if let Some(b) = self.world.vehicle.recv(self.port) {
+                let n = b.len().min(buf.len());
+                buf[..n].copy_from_slice(&b[..n]);
+                return Ok(Some(n));
+            }
+            if !self.world.pump() {
+                return Err(GcsError::Idle);
+            }
+        }
+    }
+
+    fn can_send(&self) -> bool {
+        true
+    }
+}
+
+/// Runs a future that never waits on real I/O (the ground station on [`MemoryGcsLink`]) to its end.
+fn block_on_ready<F: Future>(f: F) -> Result<F::Output, RunError> {
+    let mut f = std::pin::pin!(f);
+    let mut cx = Context::from_waker(Waker::noop());
+    match f.as_mut().poll(&mut cx) {
+        TaskPoll::Ready(v) => Ok(v),
+        TaskPoll::Pending => Err(RunError::Config("memory transport: the ground station waited on real I/O".into())),
+    }
+}
+
+/// What the ground station heard during the run.
+#[derive(Default)]
+struct Listener {
+    est: EstimateLog,
+    items_reached: Vec<(u16, f64)>,
+    seq: u16,
+    complete_at: Option<f64>,
+    frames: Vec<Frame>,
+    scan: ScanStats,
+}
+
+impl Listener {
+    /// Reads the ground station's port; `t_s` is the vehicle's simulated time.
+    fn read(&mut self, v: &mut MemoryVehicle, port: usize, last_seq: u16, name: &str) {
+        let t = v.sim_time_us() as f64 * 1e-6;
+        while let Some(bytes) = v.recv(port) {
+            FrameScanner::new().push_datagram(&bytes, &self.scan, &mut self.frames);
+            for f in std::mem::take(&mut self.frames) {
+                // every frame is scanned (CRC checked); only what the run uses is decoded
+                let wanted = matches!(
+                    f.msgid,
+                    MISSION_CURRENT_DATA::ID | MISSION_ITEM_REACHED_DATA::ID | STATUSTEXT_DATA::ID | NAMED_VALUE_FLOAT_DATA::ID
+                );
+                if !wanted || !f.known {
+                    continue;
+                }
+                let from_vehicle = f.sysid == 1 && f.compid == 1;
+                match f.decode() {
+                    Ok(MavMessage::MISSION_CURRENT(m)) if from_vehicle => {
+                        self.seq = m.seq;
+                        if m.mission_state == MissionState::MISSION_STATE_COMPLETE && self.complete_at.is_none() {
+                            self.complete_at = Some(t);
+                        }
+                    }
+                    Ok(MavMessage::MISSION_ITEM_REACHED(r)) if from_vehicle => {
+                        self.items_reached.push((r.seq, t));
+                        if r.seq == last_seq && self.complete_at.is_none() {
+                            self.complete_at = Some(t);
+                        }
+                    }
+                    Ok(MavMessage::STATUSTEXT(s)) => {
+                        if let Ok(text) = s.text.to_str() {
+                            tracing::info!("{name}: STATUSTEXT from {}/{}: {text}", f.sysid, f.compid);
+                        }
+                    }
+                    Ok(MavMessage::NAMED_VALUE_FLOAT(n)) if f.compid == COMPANION_COMPID => self.est.add(&n),
+                    _ => {}
+                }
+            }
+        }
+    }
+}
+
+pub(super) fn run(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> Result<RawRun, RunError> {
+    let name = spec.name.as_str();
+    let vehicle = MemoryVehicle::new(vehicle_config(spec, prep, Vec::new()), 2)?;
+    let mut world = World { vehicle, companion: None };
+
+    // the ground station: mission, arm, MISSION, while the vehicle holds t = 0
+    let gcs_port = world.vehicle.add_port(GCS_LINK);
+    {
+        let mut g = Gcs::on(MemoryGcsLink { world: &mut world, port: gcs_port }, 255, 190);
+        block_on_ready(start_on(&mut g, &spec.mission))??;
+    }
+
+    // the companion
+    // (the URL is never opened: the companion's core is driven here)
+    let ccfg = companion_config(spec, crate::link::ConnectUrl::UdpOut("in-process".into()));
+    let core = companion::build_core(&ccfg, prep.set.clone())?;
+    let World { mut vehicle, .. } = world;
+    let mut comp = Companion::attach(core, ccfg.timer, &mut vehicle);
+
+    let last_seq = prep.geo.last_seq().unwrap_or(0);
+    let wall0 = Instant::now();
+    let mut gcs = Listener::default();
+    let mut reported_s = 0.0;
+    let result: Result<(), RunError> = loop {
+        let p = vehicle.poll();
+        if p == Poll::Done {
+            break Ok(());
+        }
+        let moved = comp.exchange(&mut vehicle);
+        gcs.read(&mut vehicle, gcs_port, last_seq, name);
+        let t = vehicle.sim_time_us() as f64 * 1e-6;
+        if t >= reported_s + 1.0 {
+            reported_s = t;
+            progress(t);
+        }
+        if let Some(tc) = gcs.complete_at {
+            if t >= prep.stop_after_s(spec, tc) {
+                break Ok(());
+            }
+        } else if t > spec.timeout_s {
+            break Err(RunError::Timeout { run: name.into(), sim_s: t, timeout_s: spec.timeout_s, seq: gcs.seq });
+        }
+        if p == (Poll::Waiting { handled: 0 }) && moved == 0 {
+            // nobody answered this tick (a companion that stopped commanding): the vehicle advances
+            // at its wall-clock bound, as it would over UDP
+            std::thread::yield_now();
+        }
+    };
+    let stats = comp.core.stats();
+    let summary = vehicle.finish();
+    result?;
+    progress(summary.sim_time_us as f64 * 1e-6);
+    Ok(RawRun {
+        truth: summary.truth,
+        estimates: gcs.est.samples(),
+        items_reached: gcs.items_reached,
+        mission_complete: summary.mission_complete,
+        sim_time_s: summary.sim_time_us as f64 * 1e-6,
+        wall_s: wall0.elapsed().as_secs_f64(),
+        lockstep_timeouts: summary.lockstep_timeouts,
+        strategy_switches: stats.strategy_switches,
+        setpoints_sent: stats.setpoints_sent,
+    })
 }

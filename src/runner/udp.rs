@@ -18,7 +18,7 @@
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
-use auv_mavlink::gcs::Gcs;
+use auv_mavlink::gcs::{Gcs, GcsLink};
 use auv_sitl::mission::MissionItem;
 use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig};
 use mavlink::dialects::common::*;
@@ -30,11 +30,17 @@ use crate::link::ConnectUrl;
 /// Longest wall-clock silence of the vehicle before the run fails.
 const SILENT: Duration = Duration::from_secs(30);
 
-/// Binds the ground station, finds the vehicle on `peer` (its `udpin` link), uploads `items`, arms and
-/// switches to MISSION; any refusal is a [`RunError::GcsRefused`] naming the step and the code.
+/// Binds the ground station and finds the vehicle on `peer` (its `udpin` link), then [`start_on`].
 pub async fn start_mission(peer: SocketAddr, items: &[MissionItem]) -> Result<Gcs, RunError> {
     let mut g = Gcs::bind_loopback(255, 190).await?;
     g.set_peer(peer);
+    start_on(&mut g, items).await?;
+    Ok(g)
+}
+
+/// On any link: heartbeats until the vehicle answers, the mission upload, arming and MISSION mode;
+/// any refusal is a [`RunError::GcsRefused`] naming the step and the code.
+pub async fn start_on<L: GcsLink>(g: &mut Gcs<L>, items: &[MissionItem]) -> Result<(), RunError> {
     g.wait_vehicle(20, Duration::from_millis(500)).await?;
     let code = g.upload_mission(items).await?;
     if code != 0 {
@@ -50,7 +56,7 @@ pub async fn start_mission(peer: SocketAddr, items: &[MissionItem]) -> Result<Gc
             return Err(RunError::GcsRefused(format!("{what} refused: MAV_RESULT {result}")));
         }
     }
-    Ok(g)
+    Ok(())
 }
 
 /// The vehicle's configuration of a lockstep run on `links` (both transports use it).

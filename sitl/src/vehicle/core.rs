@@ -56,7 +56,8 @@ pub(crate) fn run_thread(
     ready: tokio::sync::oneshot::Sender<Result<(), VehicleError>>,
     done: tokio::sync::oneshot::Sender<RunSummary>,
 ) {
-    let mut core = match Core::new(cfg, rx, stats, stop) {
+    let links = cfg.links.len();
+    let mut core = match Core::new(cfg, links, rx, stats, stop) {
         Ok(c) => c,
         Err(e) => {
             let _ = ready.send(Err(e));
@@ -91,7 +92,7 @@ pub(super) struct Core {
     started: Instant,
     /// Unix time at start [µs]: SYSTEM_TIME is this plus simulated time.
     pub(super) epoch_us: u64,
-    pace: Pace,
+    pub(super) pace: Pace,
     period_us: u64,
     pub(super) mission_complete: bool,
     exit_on_complete: bool,
@@ -103,7 +104,14 @@ pub(super) struct Core {
 }
 
 impl Core {
-    fn new(cfg: VehicleConfig, rx: Receiver<Inbound>, stats: Arc<LinkStats>, stop: Arc<AtomicBool>) -> Result<Self, VehicleError> {
+    /// A vehicle with `links` links (stream intervals are per link) reading `rx`.
+    pub(super) fn new(
+        cfg: VehicleConfig,
+        links: usize,
+        rx: Receiver<Inbound>,
+        stats: Arc<LinkStats>,
+        stop: Arc<AtomicBool>,
+    ) -> Result<Self, VehicleError> {
         let physics_hz = cfg.sim.physics_hz.max(1);
         let sim = Sim::new(cfg.sim.clone()).map_err(|e| VehicleError::Sim(e.to_string()))?;
         let period_us = (1e6 * f64::from(sim.steps_per_control().max(1)) / f64::from(physics_hz)).round() as u64;
@@ -135,7 +143,7 @@ impl Core {
             verifier,
             rejects: RejectLog::default(),
             texts: TextOut::default(),
-            streams: Streams::new(cfg.links.len(), wall_cap),
+            streams: Streams::new(links, wall_cap),
             mission: MissionProto::default(),
             lockstep: Lockstep::new(cfg.lockstep, cfg.lockstep_start),
             cmd_link: None,
@@ -163,18 +171,73 @@ impl Core {
         (self.sim.time_us() / 1000) as u32
     }
 
-    fn run(&mut self) -> RunSummary {
+    /// Before the first control period: `--mission`, the initial state, what is queued, the t = 0
+    /// heartbeat and streams.
+    pub(super) fn begin(&mut self) {
         self.startup();
         let ap = self.sim.autopilot();
         self.last_state = (ap.mode(), ap.armed());
         self.drain();
         self.heartbeat_if_due();
         self.emit_streams();
+    }
+
+    /// One control period: housekeeping, the physics steps, the Sim's events, the streams then due.
+    /// False when the run is over (`--duration-s`, `--exit-on-complete`).
+    pub(super) fn advance(&mut self) -> bool {
+        self.housekeeping();
+        let n = self.sim.steps_per_control().max(1);
+        for _ in 0..n {
+            self.sim.step(&mut self.events);
+        }
+        self.handle_events();
+        self.report_state_changes();
+        self.emit_streams();
+        if self.duration_us.is_some_and(|d| self.now_us() >= d) {
+            tracing::info!("--duration-s reached at t = {:.3} s", self.now_us() as f64 * 1e-6);
+            return false;
+        }
+        if self.exit_on_complete && self.mission_complete {
+            tracing::info!("mission complete: exiting (--exit-on-complete)");
+            return false;
+        }
+        true
+    }
+
+    /// After the last control period: what is still queued, the logs flushed; the summary.
+    pub(super) fn end(&mut self) -> RunSummary {
+        self.drain();
+        if let Some(t) = self.tlog.as_mut() {
+            t.flush();
+        }
+        if let Err(e) = self.sim.finish() {
+            tracing::error!("truth log: {e}");
+        }
+        RunSummary {
+            sim_time_us: self.now_us(),
+            state_hash: self.sim.state_hash(),
+            mission_complete: self.mission_complete,
+            wall_s: self.started.elapsed().as_secs_f64(),
+            lockstep_timeouts: self.lockstep.timeouts,
+            stats: self.stats.snapshot(),
+            truth: self.sim.take_truth(),
+        }
+    }
+
+    pub(super) fn stopped(&self) -> bool {
+        self.stop.load(Ordering::SeqCst)
+    }
+
+    /// The blocking main loop of the vehicle thread: [`Core::begin`], then per control period the
+    /// pacing (a lockstep wait, nothing, or real time) and [`Core::advance`], then [`Core::end`].
+    /// [`super::memory`] drives the same steps without blocking ([`Core::poll`]).
+    fn run(&mut self) -> RunSummary {
+        self.begin();
         let mut sim_origin_us = self.now_us();
         let mut wall_origin = Instant::now();
         let mut lag_warned = false;
         loop {
-            if self.stop.load(Ordering::SeqCst) {
+            if self.stopped() {
                 break;
             }
             match (self.lockstep.wait, self.pace) {
@@ -182,7 +245,7 @@ impl Core {
                 (None, Pace::Max) => self.drain(),
                 (None, Pace::RealTime(factor)) => loop {
                     self.drain();
-                    if self.stop.load(Ordering::SeqCst) {
+                    if self.stopped() {
                         break;
                     }
                     let next_sim = self.now_us() + self.period_us;
@@ -209,42 +272,11 @@ impl Core {
                     }
                 },
             }
-            if self.stop.load(Ordering::SeqCst) {
-                break;
-            }
-            self.housekeeping();
-            let n = self.sim.steps_per_control().max(1);
-            for _ in 0..n {
-                self.sim.step(&mut self.events);
-            }
-            self.handle_events();
-            self.report_state_changes();
-            self.emit_streams();
-            if self.duration_us.is_some_and(|d| self.now_us() >= d) {
-                tracing::info!("--duration-s reached at t = {:.3} s", self.now_us() as f64 * 1e-6);
-                break;
-            }
-            if self.exit_on_complete && self.mission_complete {
-                tracing::info!("mission complete: exiting (--exit-on-complete)");
+            if self.stopped() || !self.advance() {
                 break;
             }
         }
-        self.drain();
-        if let Some(t) = self.tlog.as_mut() {
-            t.flush();
-        }
-        if let Err(e) = self.sim.finish() {
-            tracing::error!("truth log: {e}");
-        }
-        RunSummary {
-            sim_time_us: self.now_us(),
-            state_hash: self.sim.state_hash(),
-            mission_complete: self.mission_complete,
-            wall_s: self.started.elapsed().as_secs_f64(),
-            lockstep_timeouts: self.lockstep.timeouts,
-            stats: self.stats.snapshot(),
-            truth: self.sim.take_truth(),
-        }
+        self.end()
     }
 
     /// `--mission` and `--start-mission`: before the first step, with no network input.
@@ -341,6 +373,6 @@ impl Core {
         let specs = (0..links).map(|_| super::LinkSpec::UdpOut("127.0.0.1:9".into())).collect();
         let cfg = VehicleConfig::new(specs, crate::sim::SimConfig::default_nps_auv());
         let (_tx, rx) = std::sync::mpsc::channel();
-        Core::new(cfg, rx, Arc::default(), Arc::default()).expect("the test vehicle")
+        Core::new(cfg, links, rx, Arc::default(), Arc::default()).expect("the test vehicle")
     }
 }

@@ -4,10 +4,12 @@
 //! `--lockstep-wait-ms` of wall time, for a setpoint that answers that tick. Messages are handled in
 //! arrival order up to and including that setpoint; later ones wait for the next tick. Until the
 //! first setpoint of the run it holds t = 0 longer (`--lockstep-start-s`), repeating the t = 0
-//! telemetry, so that when the companion starts does not change the trajectory.
+//! telemetry (and sending it at once to every endpoint that comes up meanwhile), so that when the
+//! companion starts does not change the trajectory. The wait is split into start / feed / idle steps
+//! so that the blocking loop of the vehicle thread and the non-blocking [`Core::poll`] of
+//! [`super::memory`] share them.
 
 use std::collections::BTreeSet;
-use std::sync::atomic::Ordering;
 use std::sync::mpsc::RecvTimeoutError;
 use std::time::{Duration, Instant};
 
@@ -34,11 +36,13 @@ pub(super) struct Lockstep {
     start: Duration,
     /// A setpoint has released a tick, or the start bound has passed: per-tick bounds from now on.
     joined: bool,
+    /// The first tick's wait has begun (the t = 0 streams went out before it).
+    waiting: bool,
 }
 
 impl Lockstep {
     pub(super) fn new(wait: Option<Duration>, start: Duration) -> Self {
-        Lockstep { wait, tick_ms: 0, released: false, timeouts: 0, start, joined: false }
+        Lockstep { wait, tick_ms: 0, released: false, timeouts: 0, start, joined: false, waiting: false }
     }
 
     pub(super) fn enabled(&self) -> bool {
@@ -78,52 +82,100 @@ pub(super) fn gets_tick_streams(link: usize, companion_links: &BTreeSet<usize>) 
     companion_links.is_empty() || companion_links.contains(&link)
 }
 
+/// One tick's wait (wall-clock bounds; nothing of it reaches the simulation).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct TickWait {
+    max: Duration,
+    bound: Duration,
+    deadline: Instant,
+    resend: Instant,
+    joining: bool,
+}
+
 impl Core {
+    /// Starts waiting for the setpoint that answers the current tick.
+    pub(super) fn lockstep_start(&mut self, max: Duration) -> TickWait {
+        let tick_ms = self.now_ms();
+        self.lockstep.begin(tick_ms);
+        self.lockstep.waiting = true;
+        let joining = !self.lockstep.joined;
+        let bound = self.lockstep.bound(max);
+        let now = Instant::now();
+        TickWait { max, bound, deadline: now + bound, resend: now + JOIN_RESEND, joining }
+    }
+
+    /// Handles one inbound message of the wait; true when it released the tick.
+    pub(super) fn lockstep_feed(&mut self, m: super::link::Inbound) -> bool {
+        self.handle_inbound(m);
+        if self.lockstep.released() {
+            self.lockstep.joined = true;
+            return true;
+        }
+        false
+    }
+
+    /// With nothing to read: `None` when the wait is over (its bound has passed: counted and
+    /// logged), else the wall time to wait until (deadline, heartbeat, or the next t = 0 resend).
+    pub(super) fn lockstep_idle(&mut self, w: &mut TickWait) -> Option<Instant> {
+        let now = Instant::now();
+        if now >= w.deadline {
+            let ls = &mut self.lockstep;
+            ls.timeouts += 1;
+            if w.joining {
+                ls.joined = true;
+                tracing::info!("lockstep: no companion setpoint within {:?} of the start; advancing without one", w.bound);
+            } else if ls.timeouts == 1 || ls.timeouts.is_power_of_two() {
+                tracing::info!(
+                    "lockstep: no setpoint for t = {} ms within {:?}; advancing ({} such ticks so far)",
+                    ls.tick_ms,
+                    w.max,
+                    ls.timeouts
+                );
+            }
+            return None;
+        }
+        if w.joining && now >= w.resend {
+            self.resend_tick_telemetry();
+            w.resend = now + JOIN_RESEND;
+        }
+        // Heartbeats go on while waiting.
+        Some(w.deadline.min(self.next_heartbeat).min(if w.joining { w.resend } else { w.deadline }))
+    }
+
     /// Handles inbound messages until one releases the tick or `max` of wall time has passed (before
     /// the first release of the run: the start bound, repeating the tick's telemetry meanwhile).
     pub(super) fn lockstep_wait(&mut self, max: Duration) {
-        let tick_ms = self.now_ms();
-        self.lockstep.begin(tick_ms);
-        let joining = !self.lockstep.joined;
-        let bound = self.lockstep.bound(max);
-        let deadline = Instant::now() + bound;
-        let mut resend = Instant::now() + JOIN_RESEND;
+        let mut w = self.lockstep_start(max);
         loop {
-            if self.stop.load(Ordering::SeqCst) {
+            if self.stopped() {
                 return;
             }
-            let now = Instant::now();
-            if now >= deadline {
-                let ls = &mut self.lockstep;
-                ls.timeouts += 1;
-                if joining {
-                    ls.joined = true;
-                    tracing::info!("lockstep: no companion setpoint within {bound:?} of the start; advancing without one");
-                } else if ls.timeouts == 1 || ls.timeouts.is_power_of_two() {
-                    tracing::info!(
-                        "lockstep: no setpoint for t = {} ms within {max:?}; advancing ({} such ticks so far)",
-                        ls.tick_ms,
-                        ls.timeouts
-                    );
-                }
-                return;
-            }
-            if joining && now >= resend {
-                self.resend_tick_telemetry();
-                resend = now + JOIN_RESEND;
-            }
-            // Heartbeats go on while waiting.
-            let until = deadline.min(self.next_heartbeat).min(if joining { resend } else { deadline });
-            match self.rx.recv_timeout(until.saturating_duration_since(now)) {
+            let Some(until) = self.lockstep_idle(&mut w) else { return };
+            let wait = until.saturating_duration_since(Instant::now());
+            match self.rx.recv_timeout(wait) {
                 Ok(m) => {
-                    self.handle_inbound(m);
-                    if self.lockstep.released() {
-                        self.lockstep.joined = true;
+                    if self.lockstep_feed(m) {
                         return;
                     }
                 }
                 Err(RecvTimeoutError::Timeout) => self.housekeeping(),
-                Err(RecvTimeoutError::Disconnected) => std::thread::sleep(until.saturating_duration_since(now)),
+                Err(RecvTimeoutError::Disconnected) => std::thread::sleep(wait),
+            }
+        }
+    }
+
+    /// While the vehicle holds t = 0 for the companion: whether an endpoint that comes up gets the
+    /// t = 0 telemetry at once (so a companion joins without waiting for the next resend). Not for
+    /// endpoints up before the hold began: they got the t = 0 streams with everyone.
+    pub(super) fn joining(&self) -> bool {
+        self.lockstep.enabled() && self.lockstep.waiting && !self.lockstep.joined
+    }
+
+    /// ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW of the current tick to endpoint `ep`.
+    pub(super) fn tick_telemetry_to(&mut self, ep: super::link::EndpointId) {
+        for mid in [ATTITUDE_DATA::ID, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID] {
+            if let Some(m) = self.build(mid) {
+                self.reply(ep, &m);
             }
         }
     }

@@ -115,12 +115,18 @@
 //!    down but never freezes it. Heartbeats go on meanwhile.
 //! 4. Until the first setpoint of the run, the vehicle holds t_0 = 0 for up to `--lockstep-start-s` of
 //!    wall time (10 s default), sending the three t_0 messages again every 100 ms: a companion that
-//!    starts after the vehicle joins at t_0 however long its start-up takes, so the same seed gives the
+//!    starts after the vehicle joins at t_0 however long its start-up takes (an endpoint that comes up
+//!    meanwhile is sent them at once, after its greeting heartbeat), so the same seed gives the
 //!    same trajectory (without this, a companion slower to start than one `--lockstep-wait-ms` joined a
 //!    tick or more later, and the run differed). Without a companion the vehicle then advances as in 3.
 //!
 //! A companion answering each ATTITUDE at once with `SET_ATTITUDE_TARGET{time_boot_ms: ATTITUDE.time_boot_ms}`
 //! therefore gets one control period per setpoint, deterministically.
+//!
+//! # In-process use
+//! [`spawn`] runs the core on its own thread behind real links; [`MemoryVehicle`] runs the same core
+//! on the caller's thread, its endpoints byte queues the caller pushes frames into and reads frames
+//! from ([`memory`]), for runs where the kernel's round trips would cost more than the simulation.
 //!
 //! # Logs
 //! `--truth-log` is written by the Sim ([`SimConfig::truth_log`]); `--tlog` by [`tlog`]. Mode and arm
@@ -130,6 +136,7 @@
 //! first, and counted ([`StatsSnapshot::statustext_dropped`]); the next text on that link says how many.
 
 pub mod link;
+pub mod memory;
 pub mod stats;
 pub mod statustext;
 pub mod tlog;
@@ -157,6 +164,7 @@ use std::time::Duration;
 use tokio::task::JoinHandle;
 
 pub use link::{BoundLink, LinkSpec};
+pub use memory::{MemoryVehicle, Poll};
 pub use stats::{LinkStats, StatsSnapshot};
 
 use crate::mission::Home;

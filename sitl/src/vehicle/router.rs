@@ -116,6 +116,11 @@ impl Core {
                 // Greet it at once so udpout peers learn about us without waiting a second.
                 let hb = self.heartbeat();
                 self.reply(ep, &hb);
+                // Holding t = 0 for a companion: a newcomer gets the t = 0 telemetry now, not at the
+                // next resend (up to 100 ms of wall time later); what it is sent does not change.
+                if self.joining() {
+                    self.tick_telemetry_to(ep);
+                }
             }
             Inbound::Down { ep } => {
                 if let Some(e) = self.router.down(ep) {

@@ -114,6 +114,10 @@ impl Core {
 
     /// Sends what each link's STATUSTEXT bucket lets out now (also on every housekeeping pass).
     pub(super) fn flush_texts(&mut self) {
+        // every control period: no clock read, no allocation while nothing is queued
+        if self.texts.limits.values().all(TextLimiter::is_idle) {
+            return;
+        }
         let now = Instant::now();
         let links: Vec<usize> = self.texts.limits.iter().filter(|(_, l)| !l.is_idle()).map(|(k, _)| *k).collect();
         for link in links {
