@@ -358,9 +358,16 @@ impl Encoder {
 
     /// A v2 frame of `msg`.
     pub fn encode(&mut self, msg: &MavMessage) -> Vec<u8> {
+        let mut f = Vec::new();
+        self.encode_into(msg, &mut f);
+        f
+    }
+
+    /// [`Encoder::encode`] into `out` (cleared first): no allocation once `out` has grown to a frame.
+    pub fn encode_into(&mut self, msg: &MavMessage, out: &mut Vec<u8>) {
         let mut payload = [0u8; MAX_PAYLOAD];
         let n = msg.ser(MavlinkVersion::V2, &mut payload);
-        self.encode_payload(msg.message_id(), &payload[..n])
+        self.encode_payload_into(msg.message_id(), &payload[..n], out);
     }
 
     /// A v2 frame of `msg` whose payload bytes are patched by `patch` before framing (used to put values
@@ -378,8 +385,15 @@ impl Encoder {
 
     /// A v2 frame of `payload` (sent as given: no truncation) as message `msgid`.
     pub fn encode_payload(&mut self, msgid: u32, payload: &[u8]) -> Vec<u8> {
+        let mut f = Vec::with_capacity(12 + payload.len().min(MAX_PAYLOAD));
+        self.encode_payload_into(msgid, payload, &mut f);
+        f
+    }
+
+    /// [`Encoder::encode_payload`] into `f` (cleared first).
+    pub fn encode_payload_into(&mut self, msgid: u32, payload: &[u8], f: &mut Vec<u8>) {
         let len = payload.len().min(MAX_PAYLOAD);
-        let mut f = Vec::with_capacity(12 + len);
+        f.clear();
         let incompat = if self.signer.is_some() { V2_SIGNED } else { 0 };
         f.extend_from_slice(&[
             STX_V2,
@@ -398,10 +412,9 @@ impl Encoder {
         crc = crc_accumulate(crc, &[MavMessage::extra_crc(msgid)]);
         f.extend_from_slice(&crc.to_le_bytes());
         if let Some(s) = self.signer.as_mut() {
-            s.sign(&mut f);
+            s.sign(f);
         }
         self.seq = self.seq.wrapping_add(1);
-        f
     }
 }
 

@@ -42,6 +42,8 @@ struct Companion {
     port: usize,
     frames: Vec<Frame>,
     scan: ScanStats,
+    /// The frame being read from the port.
+    bytes: Vec<u8>,
     out: Vec<MavMessage>,
     timer: Duration,
     next_timer: Instant,
@@ -58,6 +60,7 @@ impl Companion {
             port,
             frames: Vec::new(),
             scan: ScanStats::default(),
+            bytes: Vec::new(),
             out: Vec::new(),
             timer,
             next_timer: now + timer,
@@ -81,9 +84,10 @@ impl Companion {
     fn exchange(&mut self, v: &mut MemoryVehicle) -> usize {
         let now = Instant::now();
         let mut n = 0;
-        while let Some(bytes) = v.recv(self.port) {
-            FrameScanner::new().push_datagram(&bytes, &self.scan, &mut self.frames);
-            for f in std::mem::take(&mut self.frames) {
+        let mut frames = std::mem::take(&mut self.frames);
+        while v.recv_into(self.port, &mut self.bytes) {
+            FrameScanner::new().push_datagram(&self.bytes, &self.scan, &mut frames);
+            for f in frames.drain(..) {
                 // rust-mavlink, the companion's link, drops ids the dialect does not know
                 if !f.known {
                     continue;
@@ -101,6 +105,7 @@ impl Companion {
                 }
             }
         }
+        self.frames = frames;
         if now >= self.next_timer {
             self.next_timer = now + self.timer;
             self.core.on_timer(now, &mut self.out);
@@ -143,8 +148,9 @@ impl GcsLink for MemoryGcsLink<'_> {
 
     /// In lockstep nothing happens by itself: a world that does not move has nothing more to say.
     async fn recv(&mut self, buf: &mut [u8], _until: tokio::time::Instant) -> Result<Option<usize>, GcsError> {
+        let mut b = Vec::new();
         loop {
-            if let Some(b) = self.world.vehicle.recv(self.port) {
+            if self.world.vehicle.recv_into(self.port, &mut b) {
                 let n = b.len().min(buf.len());
                 buf[..n].copy_from_slice(&b[..n]);
                 return Ok(Some(n));
@@ -179,15 +185,18 @@ struct Listener {
     complete_at: Option<f64>,
     frames: Vec<Frame>,
     scan: ScanStats,
+    /// The frame being read from the port.
+    bytes: Vec<u8>,
 }
 
 impl Listener {
     /// Reads the ground station's port; `t_s` is the vehicle's simulated time.
     fn read(&mut self, v: &mut MemoryVehicle, port: usize, last_seq: u16, name: &str) {
         let t = v.sim_time_us() as f64 * 1e-6;
-        while let Some(bytes) = v.recv(port) {
-            FrameScanner::new().push_datagram(&bytes, &self.scan, &mut self.frames);
-            for f in std::mem::take(&mut self.frames) {
+        let mut frames = std::mem::take(&mut self.frames);
+        while v.recv_into(port, &mut self.bytes) {
+            FrameScanner::new().push_datagram(&self.bytes, &self.scan, &mut frames);
+            for f in frames.drain(..) {
                 // every frame is scanned (CRC checked); only what the run uses is decoded
                 let wanted = matches!(
                     f.msgid,
@@ -220,6 +229,7 @@ impl Listener {
                 }
             }
         }
+        self.frames = frames;
     }
 }
 

@@ -18,6 +18,7 @@
 //! | `messages.rs` | message builders: HEARTBEAT, SYS_STATUS, ATTITUDE, ... (§6, §10) |
 //! | `stats.rs` | the link counters ([`super::LinkStats`]); frames are scanned, built and signed by `auv_mavlink::frame` and `auv_mavlink::signing` |
 
+use std::collections::VecDeque;
 use std::ops::RangeInclusive;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -75,6 +76,10 @@ pub(super) struct Core {
     pub(super) enc: Encoder,
     pub(super) stats: Arc<LinkStats>,
     pub(super) rx: Receiver<Inbound>,
+    /// Inbound messages from the core's own thread ([`super::MemoryVehicle`]), handled before `rx`.
+    pub(super) inbox: VecDeque<Inbound>,
+    /// The frame being sent (encoded once per message, reused).
+    pub(super) out_buf: Vec<u8>,
     pub(super) stop: Arc<AtomicBool>,
     pub(super) router: Router,
     /// `None`: no signing key, nothing checked.
@@ -138,6 +143,8 @@ impl Core {
             enc,
             stats,
             rx,
+            inbox: VecDeque::new(),
+            out_buf: Vec::new(),
             stop,
             router: Router::default(),
             verifier,
@@ -319,11 +326,19 @@ impl Core {
     }
 
     pub(super) fn drain(&mut self) {
-        loop {
-            match self.rx.try_recv() {
-                Ok(m) => self.handle_inbound(m),
-                Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => return,
-            }
+        while let Some(m) = self.next_inbound() {
+            self.handle_inbound(m);
+        }
+    }
+
+    /// The next queued inbound message without waiting: the own thread's first, then the links'.
+    pub(super) fn next_inbound(&mut self) -> Option<Inbound> {
+        if let Some(m) = self.inbox.pop_front() {
+            return Some(m);
+        }
+        match self.rx.try_recv() {
+            Ok(m) => Some(m),
+            Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => None,
         }
     }
 

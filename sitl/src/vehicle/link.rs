@@ -42,13 +42,70 @@ pub const SCHEMES: &[Scheme] = &[Scheme::UdpOut, Scheme::UdpIn, Scheme::TcpIn, S
 /// One peer of one link.
 pub type EndpointId = u32;
 
+/// Where the frames for one endpoint go.
+#[derive(Debug)]
+pub(crate) enum EpTx {
+    /// A link task's channel (the bytes of one message are shared by every endpoint it goes to).
+    Task(UnboundedSender<Arc<Vec<u8>>>),
+    /// A memory port's queue, read on the core's own thread ([`super::MemoryVehicle::recv_into`]).
+    Memory(MemQueue),
+}
+
+impl EpTx {
+    /// Sends `bytes`; `shared` is the `Arc` of these bytes, made on the first task endpoint.
+    pub(crate) fn send(&mut self, bytes: &[u8], shared: &mut Option<Arc<Vec<u8>>>) {
+        match self {
+            EpTx::Task(tx) => {
+                let b = shared.get_or_insert_with(|| Arc::new(bytes.to_vec()));
+                // The receiver is gone only when the link task ended: nothing to deliver to.
+                let _ = tx.send(b.clone());
+            }
+            EpTx::Memory(q) => q.push(bytes),
+        }
+    }
+}
+
+/// The frames queued for a memory port, back to back in one buffer (no allocation per frame).
+#[derive(Debug, Default)]
+pub(crate) struct MemQueue {
+    data: Vec<u8>,
+    /// Offset of the first unread frame in `data`.
+    head: usize,
+    /// Lengths of the unread frames, oldest first.
+    lens: std::collections::VecDeque<usize>,
+}
+
+impl MemQueue {
+    pub(crate) fn push(&mut self, bytes: &[u8]) {
+        self.data.extend_from_slice(bytes);
+        self.lens.push_back(bytes.len());
+    }
+
+    /// The oldest frame into `out` (replacing its contents); false if none is queued.
+    pub(crate) fn pop_into(&mut self, out: &mut Vec<u8>) -> bool {
+        let Some(n) = self.lens.pop_front() else { return false };
+        out.clear();
+        out.extend_from_slice(&self.data[self.head..self.head + n]);
+        self.head += n;
+        if self.lens.is_empty() {
+            self.data.clear();
+            self.head = 0;
+        } else if self.head >= 1 << 16 && self.head * 2 >= self.data.len() {
+            // a port read less often than written to: drop what was read
+            self.data.drain(..self.head);
+            self.head = 0;
+        }
+        true
+    }
+}
+
 /// What link tasks tell the vehicle core.
 #[derive(Debug)]
 pub(crate) enum Inbound {
     Up {
         ep: EndpointId,
         link: usize,
-        tx: UnboundedSender<Arc<Vec<u8>>>,
+        tx: EpTx,
         desc: String,
     },
     Down {
@@ -103,7 +160,7 @@ pub(crate) async fn start(spec: &LinkSpec, ctx: LinkCtx, tasks: &mut Vec<JoinHan
             let local = sock.local_addr().ok();
             let ep = ctx.new_ep();
             let (tx, rx) = unbounded_channel();
-            let _ = ctx.core.send(Inbound::Up { ep, link: ctx.link, tx, desc: format!("udpout:{peer}") });
+            let _ = ctx.core.send(Inbound::Up { ep, link: ctx.link, tx: EpTx::Task(tx), desc: format!("udpout:{peer}") });
             tasks.push(tokio::spawn(udp_writer(sock.clone(), peer, rx, ctx.stats.clone())));
             tasks.push(tokio::spawn(udp_reader(sock, ctx, Some(ep))));
             Ok(BoundLink { spec: spec.clone(), local })
@@ -172,7 +229,7 @@ async fn udp_reader(sock: Arc<UdpSocket>, ctx: LinkCtx, fixed: Option<EndpointId
                     let (tx, rx) = unbounded_channel();
                     tokio::spawn(udp_writer(sock.clone(), from, rx, ctx.stats.clone()));
                     tracing::info!("link {}: new peer {from}", ctx.link);
-                    if ctx.core.send(Inbound::Up { ep, link: ctx.link, tx, desc: format!("udpin peer {from}") }).is_err() {
+                    if ctx.core.send(Inbound::Up { ep, link: ctx.link, tx: EpTx::Task(tx), desc: format!("udpin peer {from}") }).is_err() {
                         return;
                     }
                     peers.insert(from, ep);
@@ -204,7 +261,7 @@ async fn tcp_acceptor(l: TcpListener, ctx: LinkCtx) {
         let ep = ctx.new_ep();
         let (tx, rx) = unbounded_channel();
         tracing::info!("link {}: TCP client {from}", ctx.link);
-        if ctx.core.send(Inbound::Up { ep, link: ctx.link, tx, desc: format!("tcpin client {from}") }).is_err() {
+        if ctx.core.send(Inbound::Up { ep, link: ctx.link, tx: EpTx::Task(tx), desc: format!("tcpin client {from}") }).is_err() {
             return;
         }
         let (r, w) = stream.into_split();
@@ -259,7 +316,7 @@ async fn serial_loop(path: String, baud: u32, ctx: LinkCtx) {
                 let ep = ctx.new_ep();
                 let (tx, rx) = unbounded_channel();
                 tracing::info!("serial {path} @ {baud} open");
-                if ctx.core.send(Inbound::Up { ep, link: ctx.link, tx, desc: format!("serial {path}") }).is_err() {
+                if ctx.core.send(Inbound::Up { ep, link: ctx.link, tx: EpTx::Task(tx), desc: format!("serial {path}") }).is_err() {
                     return;
                 }
                 let (r, w) = tokio::io::split(port);

@@ -183,7 +183,7 @@ impl Core {
     /// ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW of the current tick again, to the links that
     /// get the tick streams (a companion that has just started answers the ATTITUDE).
     fn resend_tick_telemetry(&mut self) {
-        let links: BTreeSet<usize> =
+        let links: Vec<usize> =
             self.router.eps.values().map(|e| e.link).filter(|l| gets_tick_streams(*l, &self.router.companion_links)).collect();
         for mid in [ATTITUDE_DATA::ID, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID] {
             if let Some(m) = self.build(mid) {

@@ -16,12 +16,9 @@
 
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
-use std::sync::mpsc::{Sender, TryRecvError};
-
-use tokio::sync::mpsc::{UnboundedReceiver, unbounded_channel};
 
 use super::core::Core;
-use super::link::{EndpointId, Inbound};
+use super::link::{EndpointId, EpTx, Inbound, MemQueue};
 use super::lockstep::TickWait;
 use super::stats::{LinkStats, bump};
 use super::{Pace, RunSummary, StatsSnapshot, VehicleConfig, VehicleError};
@@ -38,17 +35,13 @@ pub enum Poll {
     Done,
 }
 
-/// One memory endpoint.
-struct Port {
-    ep: EndpointId,
-    rx: UnboundedReceiver<Arc<Vec<u8>>>,
-}
-
-/// A vehicle whose endpoints are in-process byte queues (see the module docs).
+/// A vehicle whose endpoints are in-process byte queues (see the module docs). What the peers push
+/// goes to the core's own inbox and what the core sends to a port waits in that endpoint's
+/// [`MemQueue`]: no channel, no allocation per frame on the way out.
 pub struct MemoryVehicle {
     core: Core,
-    tx: Sender<Inbound>,
-    ports: Vec<Port>,
+    /// The endpoint of each port.
+    ports: Vec<EndpointId>,
     stats: Arc<LinkStats>,
     frames: Vec<Frame>,
     /// The lockstep wait in progress.
@@ -74,9 +67,10 @@ impl MemoryVehicle {
             return Err(VehicleError::Config("a memory vehicle runs in lockstep or at Pace::Max, not in real time".into()));
         }
         let stats = Arc::new(LinkStats::default());
-        let (tx, rx) = std::sync::mpsc::channel();
+        // nothing sends on the channel: everything comes through the core's inbox
+        let (_, rx) = std::sync::mpsc::channel();
         let core = Core::new(cfg, links, rx, stats.clone(), Arc::new(AtomicBool::new(false)))?;
-        let mut v = MemoryVehicle { core, tx, ports: Vec::new(), stats, frames: Vec::new(), wait: None, done: false };
+        let mut v = MemoryVehicle { core, ports: Vec::new(), stats, frames: Vec::new(), wait: None, done: false };
         v.core.begin();
         Ok(v)
     }
@@ -85,29 +79,30 @@ impl MemoryVehicle {
     /// with a heartbeat (and, while lockstep holds t = 0, the t = 0 telemetry) on the next poll.
     pub fn add_port(&mut self, link: usize) -> usize {
         let ep = 1 + self.ports.len() as EndpointId;
-        let (tx, rx) = unbounded_channel();
-        // The receiver lives in self.core: the send cannot fail while we exist.
-        let _ = self.tx.send(Inbound::Up { ep, link, tx, desc: format!("memory port {} on link {link}", self.ports.len()) });
-        self.ports.push(Port { ep, rx });
+        let desc = format!("memory port {} on link {link}", self.ports.len());
+        self.core.inbox.push_back(Inbound::Up { ep, link, tx: EpTx::Memory(MemQueue::default()), desc });
+        self.ports.push(ep);
         self.ports.len() - 1
     }
 
     /// Bytes from the peer of `port`: one or more whole frames (scanned as a datagram).
     pub fn push(&mut self, port: usize, bytes: &[u8]) {
-        let Some(p) = self.ports.get(port) else { return };
-        let mut frames = std::mem::take(&mut self.frames);
-        FrameScanner::new().push_datagram(bytes, &self.stats, &mut frames);
-        for frame in frames.drain(..) {
-            let _ = self.tx.send(Inbound::Frame { ep: p.ep, frame });
-        }
-        self.frames = frames;
+        let Some(&ep) = self.ports.get(port) else { return };
+        FrameScanner::new().push_datagram(bytes, &*self.stats, &mut self.frames);
+        self.core.inbox.extend(self.frames.drain(..).map(|frame| Inbound::Frame { ep, frame }));
     }
 
-    /// The next frame the vehicle sent to `port`, bytes as they would go on the wire.
-    pub fn recv(&mut self, port: usize) -> Option<Arc<Vec<u8>>> {
-        let b = self.ports.get_mut(port)?.rx.try_recv().ok()?;
+    /// The next frame the vehicle sent to `port` into `out` (its bytes as they would go on the wire,
+    /// replacing what `out` held); false if there is none.
+    pub fn recv_into(&mut self, port: usize, out: &mut Vec<u8>) -> bool {
+        let Some(ep) = self.ports.get(port) else { return false };
+        let Some(e) = self.core.router.eps.get_mut(ep) else { return false };
+        let EpTx::Memory(q) = &mut e.tx else { return false };
+        if !q.pop_into(out) {
+            return false;
+        }
         bump(&self.stats.frames_sent);
-        Some(b)
+        true
     }
 
     /// One non-blocking pass (see [`Poll`]).
@@ -123,14 +118,14 @@ impl MemoryVehicle {
                 None => self.core.lockstep_start(max),
             };
             loop {
-                match self.core.rx.try_recv() {
-                    Ok(m) => {
+                match self.core.next_inbound() {
+                    Some(m) => {
                         handled += 1;
                         if self.core.lockstep_feed(m) {
                             break;
                         }
                     }
-                    Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => match self.core.lockstep_idle(&mut w) {
+                    None => match self.core.lockstep_idle(&mut w) {
                         None => break,
                         Some(until) => {
                             if std::time::Instant::now() >= until {

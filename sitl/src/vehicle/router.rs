@@ -7,22 +7,20 @@
 //! does not know are forwarded too. What is for this vehicle goes on to the protocol handlers.
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::sync::Arc;
 
 use mavlink::MessageData;
 use mavlink::dialects::common::*;
-use tokio::sync::mpsc::UnboundedSender;
 
 use super::commands::Cmd;
 use super::core::{COMPANION_COMPIDS, COMPID, Core};
-use super::link::{EndpointId, Inbound};
+use super::link::{EndpointId, EpTx, Inbound};
 use super::stats::bump;
 use auv_mavlink::frame::Frame;
 
 /// One peer: a serial port, a TCP client, a UDP address.
 pub(super) struct Ep {
     pub(super) link: usize,
-    pub(super) tx: UnboundedSender<Arc<Vec<u8>>>,
+    pub(super) tx: EpTx,
     pub(super) desc: String,
 }
 
@@ -168,11 +166,11 @@ impl Core {
             None
         };
         let route = self.router.route(frame_target(&frame, msg.as_ref()), (self.sysid, COMPID), ep);
-        if !route.forward.is_empty() {
-            let b = Arc::new(frame.raw.clone());
-            for d in route.forward {
-                bump(&self.stats.frames_forwarded);
-                self.send_raw_to(d, &b);
+        let mut shared = None;
+        for d in route.forward {
+            bump(&self.stats.frames_forwarded);
+            if let Some(e) = self.router.eps.get_mut(&d) {
+                e.tx.send(&frame.raw, &mut shared);
             }
         }
         if route.local {
@@ -232,6 +230,7 @@ mod tests {
     use super::super::stats::LinkStats;
     use super::*;
     use auv_mavlink::frame::{Encoder, FrameScanner};
+    use std::sync::Arc;
     use tokio::sync::mpsc::{UnboundedReceiver, unbounded_channel};
 
     const OWN: (u8, u8) = (1, COMPID);
@@ -240,7 +239,7 @@ mod tests {
         let mut r = Router::default();
         for &(ep, link) in eps {
             let (tx, _rx) = unbounded_channel();
-            r.eps.insert(ep, Ep { link, tx, desc: format!("ep {ep}") });
+            r.eps.insert(ep, Ep { link, tx: EpTx::Task(tx), desc: format!("ep {ep}") });
         }
         r
     }
@@ -291,7 +290,7 @@ mod tests {
 
     fn connect(core: &mut Core, ep: EndpointId, link: usize) -> UnboundedReceiver<Arc<Vec<u8>>> {
         let (tx, mut rx) = unbounded_channel();
-        core.handle_inbound(Inbound::Up { ep, link, tx, desc: format!("ep {ep}") });
+        core.handle_inbound(Inbound::Up { ep, link, tx: EpTx::Task(tx), desc: format!("ep {ep}") });
         assert!(rx.try_recv().is_ok(), "greeted with a heartbeat");
         rx
     }

@@ -12,6 +12,7 @@ use mavlink::types::CharArray;
 
 use super::core::Core;
 use super::link::EndpointId;
+use super::router::Ep;
 use super::statustext::{Out, TextLimiter};
 
 /// STATUSTEXT.text capacity [bytes].
@@ -49,9 +50,13 @@ fn statustext_chunks(sev: MavSeverity, text: &str, id: impl FnOnce() -> u16) -> 
 }
 
 impl Core {
-    pub(super) fn send_raw_to(&mut self, ep: EndpointId, bytes: &Arc<Vec<u8>>) {
-        if let Some(e) = self.router.eps.get(&ep) {
-            let _ = e.tx.send(bytes.clone());
+    /// `bytes` to the endpoints `to` selects (in endpoint order).
+    fn deliver(&mut self, bytes: &[u8], to: impl Fn(EndpointId, &Ep) -> bool) {
+        let mut shared = None;
+        for (id, e) in self.router.eps.iter_mut() {
+            if to(*id, e) {
+                e.tx.send(bytes, &mut shared);
+            }
         }
     }
 
@@ -63,37 +68,31 @@ impl Core {
         }
     }
 
-    pub(super) fn broadcast(&mut self, msg: &MavMessage) {
-        let bytes = self.enc.encode(msg);
-        self.broadcast_bytes(bytes);
+    /// `msg` encoded into the core's reusable frame buffer, logged, then to the endpoints `to` selects.
+    fn encode_and_deliver(&mut self, msg: &MavMessage, to: impl Fn(EndpointId, &Ep) -> bool) {
+        let mut buf = std::mem::take(&mut self.out_buf);
+        self.enc.encode_into(msg, &mut buf);
+        self.log_out(&buf);
+        self.deliver(&buf, to);
+        self.out_buf = buf;
     }
 
-    pub(super) fn broadcast_bytes(&mut self, bytes: Vec<u8>) {
-        self.log_out(&bytes);
-        let b = Arc::new(bytes);
-        for e in self.router.eps.values() {
-            let _ = e.tx.send(b.clone());
-        }
+    pub(super) fn broadcast(&mut self, msg: &MavMessage) {
+        self.encode_and_deliver(msg, |_, _| true);
     }
 
     pub(super) fn reply(&mut self, ep: EndpointId, msg: &MavMessage) {
-        let bytes = self.enc.encode(msg);
-        self.reply_bytes(ep, bytes);
+        self.encode_and_deliver(msg, |id, _| id == ep);
     }
 
     pub(super) fn reply_bytes(&mut self, ep: EndpointId, bytes: Vec<u8>) {
         self.log_out(&bytes);
-        self.send_raw_to(ep, &Arc::new(bytes));
+        self.deliver(&bytes, |id, _| id == ep);
     }
 
     /// To every endpoint of the links in `links`, logged once.
-    pub(super) fn send_to_links(&mut self, links: &BTreeSet<usize>, msg: &MavMessage) {
-        let bytes = self.enc.encode(msg);
-        self.log_out(&bytes);
-        let b = Arc::new(bytes);
-        for e in self.router.eps.values().filter(|e| links.contains(&e.link)) {
-            let _ = e.tx.send(b.clone());
-        }
+    pub(super) fn send_to_links(&mut self, links: &[usize], msg: &MavMessage) {
+        self.encode_and_deliver(msg, |_, e| links.contains(&e.link));
     }
 
     /// A STATUSTEXT to every link, through each link's wall-time rate limit ([`TextLimiter`]): sent
@@ -145,9 +144,10 @@ impl Core {
     }
 
     fn send_frames_to_link(&mut self, link: usize, frames: &[Arc<Vec<u8>>]) {
-        for e in self.router.eps.values().filter(|e| e.link == link) {
+        for e in self.router.eps.values_mut().filter(|e| e.link == link) {
             for f in frames {
-                let _ = e.tx.send(f.clone());
+                let mut shared = Some(f.clone());
+                e.tx.send(f, &mut shared);
             }
         }
     }

@@ -5,7 +5,6 @@
 //! Under `--speedup max` each stream is also capped per wall second; in lockstep the companion links
 //! get ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW on every control tick (`lockstep.rs`).
 
-use std::collections::BTreeSet;
 use std::time::{Duration, Instant};
 
 use mavlink::MessageData;
@@ -47,8 +46,11 @@ struct Stream {
 }
 
 pub(super) struct Streams {
-    /// Per link (index of `VehicleConfig::links`).
+    /// Per link (index of `VehicleConfig::links`); each in [`DEFAULT_STREAMS`] order.
     links: Vec<Vec<Stream>>,
+    /// What [`Streams::due`] found, per [`DEFAULT_STREAMS`] entry: the links it is due on (kept
+    /// between ticks so that a tick allocates nothing).
+    due: Vec<(u32, Vec<usize>)>,
     /// Least wall time between two sends of one stream (`--speedup max`).
     wall_cap: Option<Duration>,
 }
@@ -73,28 +75,28 @@ impl Streams {
                 })
                 .collect()
         };
-        Streams { links: (0..links).map(|_| defaults()).collect(), wall_cap }
+        let due = DEFAULT_STREAMS.iter().map(|&(m, _)| (m, Vec::with_capacity(links))).collect();
+        Streams { links: (0..links).map(|_| defaults()).collect(), due, wall_cap }
     }
 
     fn find(&self, link: Option<usize>, msgid: i64) -> Option<&Stream> {
         self.links.get(link?)?.iter().find(|s| i64::from(s.msgid) == msgid)
     }
 
-    /// The streams due at simulated `now_us` (and `wall`), each with the links it is due on, in
-    /// [`DEFAULT_STREAMS`] order; advances their due times. `forced(link)`: that link gets the lockstep
-    /// streams on this tick whatever their interval (a forced send restarts the interval).
-    fn due(&mut self, now_us: u64, wall: Instant, forced: impl Fn(usize) -> bool) -> Vec<(u32, BTreeSet<usize>)> {
-        let mut due: Vec<(u32, BTreeSet<usize>)> = DEFAULT_STREAMS.iter().map(|&(m, _)| (m, BTreeSet::new())).collect();
-        let mut mark = |mid: u32, link: usize| {
-            if let Some((_, l)) = due.iter_mut().find(|(m, _)| *m == mid) {
-                l.insert(link);
-            }
-        };
+    /// The streams due at simulated `now_us` (and `wall`), each with the links it is due on (in link
+    /// order), in [`DEFAULT_STREAMS`] order, as (message id, links) with the links empty when it is
+    /// not due; advances their due times. `forced(link)`: that link gets the lockstep streams on this
+    /// tick whatever their interval (a forced send restarts the interval). The answer lives in
+    /// `self` (no allocation per tick): [`Core::emit_streams`] takes it and puts it back.
+    fn due(&mut self, now_us: u64, wall: Instant, forced: impl Fn(usize) -> bool) -> &mut Vec<(u32, Vec<usize>)> {
+        for (_, l) in self.due.iter_mut() {
+            l.clear();
+        }
         for (link, streams) in self.links.iter_mut().enumerate() {
             let forced_here = forced(link);
-            for s in streams.iter_mut() {
+            for (i, s) in streams.iter_mut().enumerate() {
                 if forced_here && LOCKSTEP_STREAMS.contains(&s.msgid) {
-                    mark(s.msgid, link);
+                    self.due[i].1.push(link);
                     s.next_us = now_us + s.interval_us.unwrap_or(s.default_us);
                     continue;
                 }
@@ -110,11 +112,10 @@ impl Streams {
                     continue;
                 }
                 s.last_wall = Some(wall);
-                mark(s.msgid, link);
+                self.due[i].1.push(link);
             }
         }
-        due.retain(|(_, links)| !links.is_empty());
-        due
+        &mut self.due
     }
 
     /// SET_MESSAGE_INTERVAL param2 on `link`: −1 off, 0 the default, otherwise µs (at least 1 ms).
@@ -153,11 +154,16 @@ impl Core {
         let lockstep = self.lockstep.enabled();
         let companion_links = &self.router.companion_links;
         let due = self.streams.due(self.sim.time_us(), Instant::now(), |link| lockstep && gets_tick_streams(link, companion_links));
-        for (mid, links) in due {
-            if let Some(m) = self.build(mid) {
-                self.send_to_links(&links, &m);
+        let due = std::mem::take(due);
+        for (mid, links) in &due {
+            if links.is_empty() {
+                continue;
+            }
+            if let Some(m) = self.build(*mid) {
+                self.send_to_links(links, &m);
             }
         }
+        self.streams.due = due;
     }
 }
 
@@ -168,42 +174,51 @@ mod tests {
     const ATT: u32 = ATTITUDE_DATA::ID;
     const HOME: u32 = HOME_POSITION_DATA::ID;
 
-    fn ids(due: &[(u32, BTreeSet<usize>)]) -> Vec<u32> {
+    /// What is due, without the streams that are not.
+    type Due = Vec<(u32, Vec<usize>)>;
+
+    impl Streams {
+        fn due_now(&mut self, now_us: u64, wall: Instant, forced: impl Fn(usize) -> bool) -> Due {
+            self.due(now_us, wall, forced).iter().filter(|(_, l)| !l.is_empty()).cloned().collect()
+        }
+    }
+
+    fn ids(due: &[(u32, Vec<usize>)]) -> Vec<u32> {
         due.iter().map(|(m, _)| *m).collect()
     }
 
-    fn links_of(due: &[(u32, BTreeSet<usize>)], mid: u32) -> Vec<usize> {
-        due.iter().find(|(m, _)| *m == mid).map(|(_, l)| l.iter().copied().collect()).unwrap_or_default()
+    fn links_of(due: &[(u32, Vec<usize>)], mid: u32) -> Vec<usize> {
+        due.iter().find(|(m, _)| *m == mid).map(|(_, l)| l.clone()).unwrap_or_default()
     }
 
     #[test]
     fn everything_at_start_then_each_at_its_rate() {
         let mut s = Streams::new(2, None);
         let w = Instant::now();
-        let all = s.due(0, w, |_| false);
+        let all = s.due_now(0, w, |_| false);
         assert_eq!(ids(&all), DEFAULT_STREAMS.map(|(m, _)| m).to_vec(), "all of them, in the documented order");
         assert_eq!(links_of(&all, HOME), vec![0, 1]);
-        assert!(s.due(0, w, |_| false).is_empty());
-        assert!(links_of(&s.due(99_999, w, |_| false), ATT).is_empty());
-        let at_100ms = s.due(100_000, w, |_| false);
+        assert!(s.due_now(0, w, |_| false).is_empty());
+        assert!(links_of(&s.due_now(99_999, w, |_| false), ATT).is_empty());
+        let at_100ms = s.due_now(100_000, w, |_| false);
         assert_eq!(ids(&at_100ms), vec![ATT, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID]);
         // 10 s late (the Sim stood still): sent once, then on the new phase, no catch-up burst
-        assert_eq!(links_of(&s.due(10_000_000, w, |_| false), ATT), vec![0, 1]);
-        assert!(links_of(&s.due(10_050_000, w, |_| false), ATT).is_empty());
-        assert_eq!(links_of(&s.due(10_100_000, w, |_| false), ATT), vec![0, 1]);
+        assert_eq!(links_of(&s.due_now(10_000_000, w, |_| false), ATT), vec![0, 1]);
+        assert!(links_of(&s.due_now(10_050_000, w, |_| false), ATT).is_empty());
+        assert_eq!(links_of(&s.due_now(10_100_000, w, |_| false), ATT), vec![0, 1]);
     }
 
     #[test]
     fn intervals_are_per_link() {
         let mut s = Streams::new(2, None);
         let w = Instant::now();
-        s.due(0, w, |_| false);
+        s.due_now(0, w, |_| false);
         assert_eq!(s.set_interval(Some(1), i64::from(ATT), 20_000.0, 0), Ok(Some(20_000)));
-        assert_eq!(links_of(&s.due(0, w, |_| false), ATT), vec![1], "due at once, on that link only");
-        assert_eq!(links_of(&s.due(20_000, w, |_| false), ATT), vec![1]);
+        assert_eq!(links_of(&s.due_now(0, w, |_| false), ATT), vec![1], "due at once, on that link only");
+        assert_eq!(links_of(&s.due_now(20_000, w, |_| false), ATT), vec![1]);
         assert_eq!((s.interval(Some(0), i64::from(ATT)), s.interval(Some(1), i64::from(ATT))), (100_000, 20_000));
         assert_eq!(s.set_interval(Some(1), i64::from(ATT), -1.0, 20_000), Ok(None));
-        assert!(links_of(&s.due(1_000_000, w, |_| false), ATT) == vec![0]);
+        assert!(links_of(&s.due_now(1_000_000, w, |_| false), ATT) == vec![0]);
         assert_eq!(s.interval(Some(1), i64::from(ATT)), -1);
         assert_eq!(s.set_interval(Some(1), i64::from(ATT), 0.0, 0), Ok(Some(100_000)), "0: back to the default");
         assert_eq!(s.set_interval(Some(0), i64::from(ATT), 10.0, 0), Ok(Some(1000)), "at most 1 kHz");
@@ -217,21 +232,21 @@ mod tests {
     fn lockstep_forces_its_three_streams_on_the_forced_links() {
         let mut s = Streams::new(2, None);
         let w = Instant::now();
-        s.due(0, w, |_| false);
-        let tick = s.due(20_000, w, |link| link == 1);
+        s.due_now(0, w, |_| false);
+        let tick = s.due_now(20_000, w, |link| link == 1);
         assert_eq!(ids(&tick), LOCKSTEP_STREAMS.to_vec());
         assert!(tick.iter().all(|(_, l)| l.iter().eq([1].iter())));
         // a forced send restarts the interval of that link only
-        assert_eq!(links_of(&s.due(100_000, w, |_| false), ATT), vec![0]);
+        assert_eq!(links_of(&s.due_now(100_000, w, |_| false), ATT), vec![0]);
     }
 
     #[test]
     fn wall_cap_skips_sends_that_come_too_fast() {
         let mut s = Streams::new(1, Some(Duration::from_millis(20)));
         let w = Instant::now();
-        assert_eq!(links_of(&s.due(0, w, |_| false), ATT), vec![0]);
+        assert_eq!(links_of(&s.due_now(0, w, |_| false), ATT), vec![0]);
         // 1 s of simulated time within 1 ms of wall time: skipped, and not owed later
-        assert!(links_of(&s.due(1_000_000, w + Duration::from_millis(1), |_| false), ATT).is_empty());
-        assert_eq!(links_of(&s.due(1_100_000, w + Duration::from_millis(25), |_| false), ATT), vec![0]);
+        assert!(links_of(&s.due_now(1_000_000, w + Duration::from_millis(1), |_| false), ATT).is_empty());
+        assert_eq!(links_of(&s.due_now(1_100_000, w + Duration::from_millis(25), |_| false), ATT), vec![0]);
     }
 }
