@@ -172,6 +172,40 @@ impl Frame {
     }
 }
 
+/// A frame scanned in place: the bytes stay in the caller's buffer ([`FrameScanner::scan_datagram_with`]).
+#[derive(Debug, Clone, Copy)]
+pub struct FrameView<'a> {
+    pub version: MavlinkVersion,
+    pub seq: u8,
+    pub sysid: u8,
+    pub compid: u8,
+    pub msgid: u32,
+    /// The id is in the common dialect and the CRC was checked.
+    pub known: bool,
+    /// The whole frame (magic byte to CRC, plus signature if any).
+    pub raw: &'a [u8],
+    payload_start: usize,
+    payload_len: usize,
+}
+
+impl FrameView<'_> {
+    /// The payload as sent (v2: trailing zeros may be truncated).
+    pub fn payload(&self) -> &[u8] {
+        &self.raw[self.payload_start..self.payload_start + self.payload_len]
+    }
+
+    /// Decode with the common dialect.
+    pub fn decode(&self) -> Result<MavMessage, mavlink::error::ParserError> {
+        MavMessage::parse(self.version, self.msgid, self.payload())
+    }
+
+    /// The owned [`Frame`] (its bytes copied).
+    pub fn to_frame(&self) -> Frame {
+        let FrameView { version, seq, sysid, compid, msgid, known, raw, payload_start, payload_len } = *self;
+        Frame { version, seq, sysid, compid, msgid, known, raw: raw.to_vec(), payload_start, payload_len }
+    }
+}
+
 /// Whether the common dialect knows `msgid`. Ids below 2^16 (all of the common dialect's) are looked
 /// up in a bit set built once (`default_message_from_id` builds a whole message; this runs on every
 /// frame scanned); larger ids are asked directly.
@@ -219,15 +253,15 @@ const CRC_TABLE: [u16; 256] = {
     t
 };
 
-enum Scan {
-    Frame(Frame, usize),
+enum Scan<'a> {
+    Frame(FrameView<'a>, usize),
     /// Not a frame at offset 0 (bad CRC or flags): skip one byte.
     Reject,
     /// Need more bytes.
     Incomplete,
 }
 
-fn scan_at(buf: &[u8]) -> Scan {
+fn scan_at(buf: &[u8]) -> Scan<'_> {
     let stx = buf[0];
     let (hdr, version) = match stx {
         STX_V1 => (6usize, MavlinkVersion::V1),
@@ -261,10 +295,7 @@ fn scan_at(buf: &[u8]) -> Scan {
             return Scan::Reject;
         }
     }
-    Scan::Frame(
-        Frame { version, seq, sysid, compid, msgid, known, raw: buf[..total].to_vec(), payload_start: hdr, payload_len: len },
-        total,
-    )
+    Scan::Frame(FrameView { version, seq, sysid, compid, msgid, known, raw: &buf[..total], payload_start: hdr, payload_len: len }, total)
 }
 
 /// Scans a byte buffer for frames. For datagrams call [`FrameScanner::push_datagram`] (a partial frame
@@ -280,12 +311,17 @@ impl FrameScanner {
     }
 
     pub fn push_datagram<S: ScanCounters + ?Sized>(&mut self, data: &[u8], stats: &S, out: &mut Vec<Frame>) {
-        scan(data, true, stats, out);
+        scan(data, true, stats, |f| out.push(f.to_frame()));
+    }
+
+    /// [`FrameScanner::push_datagram`] without copying: `each` sees every frame in `data`, in order.
+    pub fn scan_datagram_with<S: ScanCounters + ?Sized>(data: &[u8], stats: &S, each: impl FnMut(FrameView<'_>)) {
+        scan(data, true, stats, each);
     }
 
     pub fn push_stream<S: ScanCounters + ?Sized>(&mut self, data: &[u8], stats: &S, out: &mut Vec<Frame>) {
         self.pending.extend_from_slice(data);
-        let used = scan(&self.pending, false, stats, out);
+        let used = scan(&self.pending, false, stats, |f| out.push(f.to_frame()));
         self.pending.drain(..used);
         // A stream never needs more than one maximal frame of look-ahead.
         let max = 10 + MAX_PAYLOAD + 2 + 13;
@@ -299,7 +335,7 @@ impl FrameScanner {
 
 /// Returns how many bytes were consumed (everything before an incomplete tail). A datagram has no
 /// continuation: a frame start without enough bytes behind it is counted as truncated and skipped.
-fn scan<S: ScanCounters + ?Sized>(data: &[u8], datagram: bool, stats: &S, out: &mut Vec<Frame>) -> usize {
+fn scan<'a, S: ScanCounters + ?Sized>(data: &'a [u8], datagram: bool, stats: &S, mut out: impl FnMut(FrameView<'a>)) -> usize {
     let mut i = 0;
     while i < data.len() {
         let b = data[i];
@@ -315,7 +351,7 @@ fn scan<S: ScanCounters + ?Sized>(data: &[u8], datagram: bool, stats: &S, out: &
                 } else {
                     stats.count(ScanEvent::UnknownId, 1);
                 }
-                out.push(f);
+                out(f);
                 i += n;
             }
             Scan::Reject => {
@@ -392,30 +428,43 @@ impl Encoder {
 
     /// [`Encoder::encode_payload`] into `f` (cleared first).
     pub fn encode_payload_into(&mut self, msgid: u32, payload: &[u8], f: &mut Vec<u8>) {
-        let len = payload.len().min(MAX_PAYLOAD);
-        f.clear();
         let incompat = if self.signer.is_some() { V2_SIGNED } else { 0 };
-        f.extend_from_slice(&[
-            STX_V2,
-            len as u8,
-            incompat,
-            0,
-            self.seq,
-            self.sysid,
-            self.compid,
-            (msgid & 0xff) as u8,
-            (msgid >> 8 & 0xff) as u8,
-            (msgid >> 16 & 0xff) as u8,
-        ]);
-        f.extend_from_slice(&payload[..len]);
-        let mut crc = crc_accumulate(0xffff, &f[1..]);
-        crc = crc_accumulate(crc, &[MavMessage::extra_crc(msgid)]);
-        f.extend_from_slice(&crc.to_le_bytes());
+        write_v2(f, incompat, (self.seq, self.sysid, self.compid), msgid, payload);
         if let Some(s) = self.signer.as_mut() {
             s.sign(f);
         }
         self.seq = self.seq.wrapping_add(1);
     }
+}
+
+/// An unsigned v2 frame of `msg` from (`seq`, `sysid`, `compid`) into `out` (cleared first): the bytes
+/// rust-mavlink's `MAVLinkV2MessageRaw::serialize_message` gives, with the table CRC.
+pub fn encode_v2_unsigned_into(msg: &MavMessage, seq: u8, sysid: u8, compid: u8, out: &mut Vec<u8>) {
+    let mut payload = [0u8; MAX_PAYLOAD];
+    let n = msg.ser(MavlinkVersion::V2, &mut payload);
+    write_v2(out, 0, (seq, sysid, compid), msg.message_id(), &payload[..n]);
+}
+
+/// Header, `payload` (sent as given) and CRC of a v2 frame into `f` (cleared first); no signature.
+fn write_v2(f: &mut Vec<u8>, incompat: u8, (seq, sysid, compid): (u8, u8, u8), msgid: u32, payload: &[u8]) {
+    let len = payload.len().min(MAX_PAYLOAD);
+    f.clear();
+    f.extend_from_slice(&[
+        STX_V2,
+        len as u8,
+        incompat,
+        0,
+        seq,
+        sysid,
+        compid,
+        (msgid & 0xff) as u8,
+        (msgid >> 8 & 0xff) as u8,
+        (msgid >> 16 & 0xff) as u8,
+    ]);
+    f.extend_from_slice(&payload[..len]);
+    let mut crc = crc_accumulate(0xffff, &f[1..]);
+    crc = crc_accumulate(crc, &[MavMessage::extra_crc(msgid)]);
+    f.extend_from_slice(&crc.to_le_bytes());
 }
 
 /// A value that frames itself as a message the dialect's types cannot represent exactly (the vehicle's

@@ -138,6 +138,19 @@ impl FrameWriter {
         }
         raw
     }
+
+    /// The bytes of [`FrameWriter::frame`] into `out` (replacing its contents); unsigned frames are
+    /// built in place (`auv_mavlink::frame::encode_v2_unsigned_into`, same bytes, table CRC).
+    pub fn frame_into(&mut self, msg: &MavMessage, out: &mut Vec<u8>) {
+        if self.signer.is_some() {
+            let raw = self.frame(msg);
+            out.clear();
+            out.extend_from_slice(raw.raw_bytes());
+            return;
+        }
+        auv_mavlink::frame::encode_v2_unsigned_into(msg, self.seq, self.sysid, self.compid, out);
+        self.seq = self.seq.wrapping_add(1);
+    }
 }
 
 /// One open connection: the sending half (here) and a receive task feeding a channel.
@@ -245,6 +258,38 @@ async fn receive_task(conn: Arc<Conn>, tx: mpsc::Sender<Inbound>, tlog: Option<S
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn frame_into_gives_the_bytes_of_frame() {
+        use mavlink::dialects::common::*;
+        let msgs = [
+            MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA { time_boot_ms: 7, value: -1.25, name: "SPD_U".into() }),
+            MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+                time_boot_ms: 20,
+                thrust: 0.5,
+                target_system: 1,
+                ..Default::default()
+            }),
+            MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()),
+        ];
+        for key in [None, Some([3u8; 32])] {
+            let (mut a, mut b) = (FrameWriter::new(1, 191, key), FrameWriter::new(1, 191, key));
+            let mut out = Vec::new();
+            for _ in 0..300 {
+                for m in &msgs {
+                    b.frame_into(m, &mut out);
+                    let raw = a.frame(m);
+                    if key.is_none() {
+                        assert_eq!(out, raw.raw_bytes());
+                    } else {
+                        // signed: same frame up to the signature's timestamp and value
+                        assert_eq!(out.len(), raw.raw_bytes().len());
+                        assert_eq!(out[..out.len() - 12], raw.raw_bytes()[..out.len() - 12]);
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn parses_connection_strings() {

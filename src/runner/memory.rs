@@ -20,7 +20,7 @@ use std::future::Future;
 use std::task::{Context, Poll as TaskPoll, Waker};
 use std::time::{Duration, Instant};
 
-use auv_mavlink::frame::{Frame, FrameScanner, ScanStats};
+use auv_mavlink::frame::{FrameScanner, ScanStats};
 use auv_mavlink::gcs::{Gcs, GcsError, GcsLink};
 use auv_sitl::vehicle::{MemoryVehicle, Poll};
 use mavlink::dialects::common::*;
@@ -40,10 +40,10 @@ struct Companion {
     core: companion::Core,
     writer: FrameWriter,
     port: usize,
-    frames: Vec<Frame>,
     scan: ScanStats,
-    /// The frame being read from the port.
+    /// The frame being read from the port, and the one being sent to it.
     bytes: Vec<u8>,
+    sent: Vec<u8>,
     out: Vec<MavMessage>,
     timer: Duration,
     next_timer: Instant,
@@ -58,9 +58,9 @@ impl Companion {
             core,
             writer,
             port,
-            frames: Vec::new(),
             scan: ScanStats::default(),
             bytes: Vec::new(),
+            sent: Vec::new(),
             out: Vec::new(),
             timer,
             next_timer: now + timer,
@@ -72,11 +72,7 @@ impl Companion {
 
     /// What the companion said, framed as its link frames it, to the vehicle.
     fn flush(&mut self, v: &mut MemoryVehicle) {
-        self.writer.sysid = self.core.sysid();
-        for m in self.out.drain(..) {
-            let raw = self.writer.frame(&m);
-            v.push(self.port, raw.raw_bytes());
-        }
+        send_out(&self.core, &mut self.writer, &mut self.out, &mut self.sent, self.port, v);
     }
 
     /// The frames the vehicle sent to the companion, one at a time, each answer sent back at once
@@ -84,34 +80,49 @@ impl Companion {
     fn exchange(&mut self, v: &mut MemoryVehicle) -> usize {
         let now = Instant::now();
         let mut n = 0;
-        let mut frames = std::mem::take(&mut self.frames);
-        while v.recv_into(self.port, &mut self.bytes) {
-            FrameScanner::new().push_datagram(&self.bytes, &self.scan, &mut frames);
-            for f in frames.drain(..) {
+        let Companion { core, writer, port, scan, bytes, sent, out, .. } = self;
+        while v.recv_into(*port, bytes) {
+            // scanned in place (CRC checked), as its link scans them
+            FrameScanner::scan_datagram_with(bytes, scan, |f| {
                 // rust-mavlink, the companion's link, drops ids the dialect does not know
                 if !f.known {
-                    continue;
+                    return;
                 }
                 n += 1;
                 match f.decode() {
                     Ok(msg) => {
                         let header = MavHeader { system_id: u32::from(f.sysid), component_id: f.compid, sequence: f.seq };
-                        self.core.on_frame(&header, &msg, now, &mut self.out);
+                        core.on_frame(&header, &msg, now, out);
                     }
-                    Err(_) => self.core.stats_mut().undecodable += 1,
+                    Err(_) => core.stats_mut().undecodable += 1,
                 }
-                if !self.out.is_empty() {
-                    self.flush(v);
+                if !out.is_empty() {
+                    send_out(core, writer, out, sent, *port, v);
                 }
-            }
+            });
         }
-        self.frames = frames;
         if now >= self.next_timer {
             self.next_timer = now + self.timer;
             self.core.on_timer(now, &mut self.out);
             self.flush(v);
         }
         n
+    }
+}
+
+/// `out`, framed by `writer` one message at a time into `sent`, pushed to `port`.
+fn send_out(
+    core: &companion::Core,
+    writer: &mut FrameWriter,
+    out: &mut Vec<MavMessage>,
+    sent: &mut Vec<u8>,
+    port: usize,
+    v: &mut MemoryVehicle,
+) {
+    writer.sysid = core.sysid();
+    for m in out.drain(..) {
+        writer.frame_into(&m, sent);
+        v.push(port, sent);
     }
 }
 
@@ -183,7 +194,6 @@ struct Listener {
     items_reached: Vec<(u16, f64)>,
     seq: u16,
     complete_at: Option<f64>,
-    frames: Vec<Frame>,
     scan: ScanStats,
     /// The frame being read from the port.
     bytes: Vec<u8>,
@@ -193,30 +203,29 @@ impl Listener {
     /// Reads the ground station's port; `t_s` is the vehicle's simulated time.
     fn read(&mut self, v: &mut MemoryVehicle, port: usize, last_seq: u16, name: &str) {
         let t = v.sim_time_us() as f64 * 1e-6;
-        let mut frames = std::mem::take(&mut self.frames);
         while v.recv_into(port, &mut self.bytes) {
-            FrameScanner::new().push_datagram(&self.bytes, &self.scan, &mut frames);
-            for f in frames.drain(..) {
-                // every frame is scanned (CRC checked); only what the run uses is decoded
+            let Listener { est, items_reached, seq, complete_at, scan, bytes } = self;
+            // every frame is scanned in place (CRC checked); only what the run uses is decoded
+            FrameScanner::scan_datagram_with(bytes, scan, |f| {
                 let wanted = matches!(
                     f.msgid,
                     MISSION_CURRENT_DATA::ID | MISSION_ITEM_REACHED_DATA::ID | STATUSTEXT_DATA::ID | NAMED_VALUE_FLOAT_DATA::ID
                 );
                 if !wanted || !f.known {
-                    continue;
+                    return;
                 }
                 let from_vehicle = f.sysid == 1 && f.compid == 1;
                 match f.decode() {
                     Ok(MavMessage::MISSION_CURRENT(m)) if from_vehicle => {
-                        self.seq = m.seq;
-                        if m.mission_state == MissionState::MISSION_STATE_COMPLETE && self.complete_at.is_none() {
-                            self.complete_at = Some(t);
+                        *seq = m.seq;
+                        if m.mission_state == MissionState::MISSION_STATE_COMPLETE && complete_at.is_none() {
+                            *complete_at = Some(t);
                         }
                     }
                     Ok(MavMessage::MISSION_ITEM_REACHED(r)) if from_vehicle => {
-                        self.items_reached.push((r.seq, t));
-                        if r.seq == last_seq && self.complete_at.is_none() {
-                            self.complete_at = Some(t);
+                        items_reached.push((r.seq, t));
+                        if r.seq == last_seq && complete_at.is_none() {
+                            *complete_at = Some(t);
                         }
                     }
                     Ok(MavMessage::STATUSTEXT(s)) => {
@@ -224,12 +233,11 @@ impl Listener {
                             tracing::info!("{name}: STATUSTEXT from {}/{}: {text}", f.sysid, f.compid);
                         }
                     }
-                    Ok(MavMessage::NAMED_VALUE_FLOAT(n)) if f.compid == COMPANION_COMPID => self.est.add(&n),
+                    Ok(MavMessage::NAMED_VALUE_FLOAT(n)) if f.compid == COMPANION_COMPID => est.add(&n),
                     _ => {}
                 }
-            }
+            });
         }
-        self.frames = frames;
     }
 }
 
