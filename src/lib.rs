@@ -10,6 +10,10 @@
 //! | [`speed`] | eq. (13)–(27) | lever-plane, vertical-plane and speed-kept strategies, PID, switching law |
 //! | [`runner`] | §5 | one mission run (SITL, ground station, companion over MAVLink) as a library function |
 //! | [`rng`] | | the one seeded generator (SplitMix64) for gain-verification blends, sampling, test data |
+//! | `companion`, `link`, `params` | | `auvspeed run`: telemetry → observer → speed controller → setpoints over MAVLink |
+//! | `runner` (feature `sim`) | §5 | one mission on the bundled SITL, over the in-memory link or loopback UDP |
+//! | `demo`, `report` (feature `sim`) | §5, Table 2 | the three strategies once, Table 2 and Figures 3–10 |
+//! | `campaign` (feature `sim`) | Table 2 | seeds × currents against the constant-speed frontier, with confidence intervals |
 
 #[cfg(feature = "sim")]
 pub mod campaign;

@@ -61,7 +61,7 @@ const BODY: &str = "strategies = [\"switching\", \"thrust\"]\nseeds = [1, 2]\n\
                     [frontier]\nspeeds_mps = [1.8, 2.4]\n";
 
 /// The transport of the campaigns below.
-const LINK: &str = "udp";
+const LINK: &str = "memory";
 
 fn args(v: &[&str]) -> CampaignArgs {
     let link: &[&str] = if v.first() == Some(&"merge") { &[] } else { &["--link", LINK] };

@@ -7,8 +7,8 @@
 //! NAMED_VALUE_FLOAT estimates reach the ground station through the vehicle's router; they are the
 //! run's `estimates.csv`). `--link memory` (the default) joins the three by in-process byte queues on
 //! one thread per run, `--link udp` by loopback UDP sockets; the trajectory is the same bit for bit.
-//! A run ends `--tail-s` of simulated time after the last item is reached (the surfacing overshoot
-//! happens after the last waypoint is accepted), or fails loudly when `--timeout-s` of simulated
+//! A run ends `max(--tail-s, SURFACING_CAP_S)` + 5 s of simulated time after the last item is reached
+//! (the surfacing overshoot happens after the last waypoint is accepted), or fails loudly when `--timeout-s` of simulated
 //! time passes first.
 //!
 //! Fair baselines: the same autopilot, gains, mission and observer for all three. `thrust` holds, by
@@ -129,8 +129,9 @@ pub struct DemoArgs {
     /// Simulated time after which an incomplete mission fails the run [s].
     #[arg(long, default_value_t = 8000.0, value_name = "S")]
     pub timeout_s: f64,
-    /// Simulated time logged after the last item is reached [s] (at least the 30 s the surfacing
-    /// overlength counts, plus a 5 s margin).
+    /// Simulated time logged after the last item is reached [s]; the run always goes on for at least
+    /// the surfacing window's cap (`SURFACING_CAP_S`, 180 s) plus a 5 s margin, so this only matters
+    /// when larger.
     #[arg(long, default_value_t = 30.0, value_name = "S")]
     pub tail_s: f64,
     /// Do not write the .tlog files.
@@ -342,6 +343,10 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
         wall_s,
         sim_s,
         thrust_baseline: thrust_note,
+        link: match args.link {
+            Transport::Memory => "memory".into(),
+            Transport::Udp => "udp".into(),
+        },
     };
     demo.save(&args.out.join("demo.toml"))?;
     Ok(report::report(&args.out, args.no_figures)?)

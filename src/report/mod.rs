@@ -76,6 +76,9 @@ pub struct DemoManifest {
     pub sim_s: f64,
     /// Why THR_CRUISE has the value it has.
     pub thrust_baseline: String,
+    /// How vehicle, companion and ground station were joined (`memory` or `udp`).
+    #[serde(default)]
+    pub link: String,
 }
 
 impl DemoManifest {

@@ -125,8 +125,14 @@ pub fn report_markdown(runs: &[LoadedRun], demo: Option<&DemoManifest>, figures:
             let rt = if d.wall_s > 0.0 { d.sim_s / d.wall_s } else { 0.0 };
             let _ = writeln!(
                 s,
-                "- wall time of the runs {:.1} s for {:.0} s simulated ({rt:.0}× real time), lockstep over UDP on loopback",
-                d.wall_s, d.sim_s
+                "- wall time of the runs {:.1} s for {:.0} s simulated ({rt:.0}× real time), lockstep, {}",
+                d.wall_s,
+                d.sim_s,
+                match d.link.as_str() {
+                    "memory" => "MAVLink 2 bytes over the in-memory link (one thread per run)",
+                    "udp" => "MAVLink 2 over UDP on loopback",
+                    _ => "link not recorded",
+                }
             );
             let _ = writeln!(s, "- thrust baseline: {}", d.thrust_baseline);
         }
