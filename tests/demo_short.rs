@@ -129,7 +129,7 @@ trait FilesOk {
 impl FilesOk for auvspeed::report::data::RunManifest {
     fn dir_files_ok(&self, out: &Path) -> bool {
         let p = auvspeed::report::data::RunPaths::new(out, &self.strategy);
-        [p.truth(), p.estimates(), p.tlog(), p.params(), p.manifest()].iter().all(|f| f.metadata().is_ok_and(|m| m.len() > 0))
+        [p.truth(), p.estimates(), p.tlog(), p.params(), p.manifest(), p.corners()].iter().all(|f| f.metadata().is_ok_and(|m| m.len() > 0))
     }
 }
 

@@ -399,6 +399,8 @@ pub fn run_mission(spec: &RunSpec, progress: &dyn Fn(f64)) -> Result<RunOutput, 
     };
     if let Some(p) = &prep.paths {
         write_estimates(&p.estimates(), &raw.estimates)?;
+        // the per-corner turn overshoots behind Table 2's x and y rows
+        crate::report::data::write_corners_csv(&p.corners(), &crate::report::metrics::corners(&truth, &prep.geo))?;
         manifest.save(&p.manifest())?;
     }
     Ok(RunOutput { manifest, truth, estimates: raw.estimates, metrics })
