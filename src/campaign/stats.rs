@@ -97,11 +97,16 @@ pub enum Verdict {
 }
 
 impl Verdict {
-    pub fn of(d: &Ci, lower_is_better: bool) -> Verdict {
+    /// The verdict on a paired difference d (strategy − frontier). A side is taken when the interval
+    /// excludes 0 **and** the mean difference is at least `resolution` (the smallest difference that
+    /// matters for the metric): a strategy that *is* a point of the frontier (pid at SPD_CRUISE)
+    /// differs from it by rounding, 1e-6 m with an interval as tight, which is no verdict.
+    pub fn of(d: &Ci, lower_is_better: bool, resolution: f64) -> Verdict {
         if d.n < 2 || !d.half.is_finite() {
             return Verdict::Undecided;
         }
-        let (better, worse) = if lower_is_better { (d.hi() < 0.0, d.lo() > 0.0) } else { (d.lo() > 0.0, d.hi() < 0.0) };
+        let (lower, higher) = (d.hi() < 0.0 && d.mean <= -resolution, d.lo() > 0.0 && d.mean >= resolution);
+        let (better, worse) = if lower_is_better { (lower, higher) } else { (higher, lower) };
         if better {
             Verdict::Below
         } else if worse {
@@ -161,9 +166,13 @@ mod tests {
     #[test]
     fn verdicts() {
         let d = Ci { n: 10, mean: -1.0, half: 0.5 };
-        assert_eq!(Verdict::of(&d, true), Verdict::Below);
-        assert_eq!(Verdict::of(&d, false), Verdict::Above);
-        assert_eq!(Verdict::of(&Ci { n: 10, mean: -1.0, half: 2.0 }, true), Verdict::On);
-        assert_eq!(Verdict::of(&Ci { n: 1, mean: -1.0, half: f64::NAN }, true), Verdict::Undecided);
+        assert_eq!(Verdict::of(&d, true, 0.0), Verdict::Below);
+        assert_eq!(Verdict::of(&d, false, 0.0), Verdict::Above);
+        assert_eq!(Verdict::of(&d, true, 0.9), Verdict::Below);
+        // significant but smaller than what matters
+        assert_eq!(Verdict::of(&d, true, 1.1), Verdict::On);
+        assert_eq!(Verdict::of(&Ci { n: 33, mean: 3e-6, half: 1e-6 }, true, 0.01), Verdict::On);
+        assert_eq!(Verdict::of(&Ci { n: 10, mean: -1.0, half: 2.0 }, true, 0.0), Verdict::On);
+        assert_eq!(Verdict::of(&Ci { n: 1, mean: -1.0, half: f64::NAN }, true, 0.0), Verdict::Undecided);
     }
 }

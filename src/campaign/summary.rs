@@ -38,6 +38,21 @@ pub struct Paired {
     pub verdict: Verdict,
 }
 
+/// The smallest difference that matters, by unit: 1 cm, 0.1°, 1 mm/s, 1e-4 rad/s (0.006 °/s),
+/// 1 kJ (0.05 % of a Table 1 mission), 1 s. A verdict needs the mean difference to reach it (see
+/// [`Verdict::of`]); it is printed in the summary.
+pub fn resolution(unit: &str) -> f64 {
+    match unit {
+        "m" => 0.01,
+        "deg" => 0.1,
+        "m/s" => 0.001,
+        "rad/s" => 1e-4,
+        "J" => 1000.0,
+        "s" => 1.0,
+        _ => 0.5,
+    }
+}
+
 /// The frontier of one condition for metric `key`: (mission time, metric) of its constant-speed runs.
 fn frontier_points(rows: &[&Row], key: &str) -> Vec<(f64, f64)> {
     rows.iter().filter_map(|r| Some((r.metric(TIME_KEY)?, r.metric(key)?))).collect()
@@ -81,7 +96,7 @@ pub fn against_frontier(rows: &[Row], label: &str) -> (Vec<Paired>, Option<Ci>) 
                 }
             }
             let diff = ci(&d);
-            let verdict = diff.as_ref().map_or(Verdict::Undecided, |c| Verdict::of(c, m.lower_is_better));
+            let verdict = diff.as_ref().map_or(Verdict::Undecided, |c| Verdict::of(c, m.lower_is_better, resolution(m.unit)));
             Paired { metric: m, diff, out_of_range: out, verdict }
         })
         .collect();
@@ -164,23 +179,24 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
         let _ = writeln!(s, "\n## Against the frontier at equal mission time\n");
         let _ = writeln!(
             s,
-            "d = strategy − frontier at the strategy's own mission time, paired on the condition (same seed, same current); mean ± 95 % interval over the pairs. *Below* means better than a constant speed that takes as long.\n"
+            "d = strategy − frontier at the strategy's own mission time, paired on the condition (same seed, same current); mean ± 95 % interval over the pairs. *Below* means better than a constant speed that takes as long: the interval excludes 0 and the mean difference reaches the metric's resolution (the smallest difference that matters).\n"
         );
         for l in &strategies {
             let (paired, u_eq) = against_frontier(rows, l);
             let _ = writeln!(s, "### {l}\n");
             let _ = writeln!(s, "Equivalent constant speed (the frontier's speed at the same mission time): {} m/s.\n", fmt_ci(u_eq));
-            let _ = writeln!(s, "| metric | d = {l} − frontier | pairs | out of range | verdict |");
-            let _ = writeln!(s, "|---|---|---|---|---|");
+            let _ = writeln!(s, "| metric | d = {l} − frontier | pairs | out of range | resolution | verdict |");
+            let _ = writeln!(s, "|---|---|---|---|---|---|");
             for p in paired {
                 let _ = writeln!(
                     s,
-                    "| {} [{}] | {} | {} | {} | {} |",
+                    "| {} [{}] | {} | {} | {} | {} | {} |",
                     p.metric.title,
                     p.metric.unit,
                     fmt_ci(p.diff),
                     p.diff.map_or(0, |d| d.n),
                     p.out_of_range,
+                    resolution(p.metric.unit),
                     p.verdict.text()
                 );
             }
