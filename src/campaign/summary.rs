@@ -103,6 +103,30 @@ pub fn against_frontier(rows: &[Row], label: &str) -> (Vec<Paired>, Option<Ci>) 
     (paired, ci(&speeds))
 }
 
+/// Least-squares slope of y on x; `None` with fewer than two distinct x.
+pub fn slope(points: &[(f64, f64)]) -> Option<f64> {
+    let n = points.len() as f64;
+    if points.len() < 2 {
+        return None;
+    }
+    let (mx, my) = (points.iter().map(|p| p.0).sum::<f64>() / n, points.iter().map(|p| p.1).sum::<f64>() / n);
+    let sxx: f64 = points.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = points.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    (sxx > 0.0).then(|| sxy / sxx)
+}
+
+/// How metric `key` depends on speed along the frontier: the least-squares slope against SPD_CRUISE
+/// within each condition (so the seed's and the current's own level cancels), then the mean and
+/// interval of those slopes over the conditions [metric unit per m/s].
+pub fn frontier_slope(rows: &[Row], key: &str) -> Option<Ci> {
+    let frontier = by_condition(rows, |r| r.config.starts_with("const-"));
+    let slopes: Vec<f64> = frontier
+        .values()
+        .filter_map(|rs| slope(&rs.iter().filter_map(|r| Some((r.spd_cruise_mps, r.metric(key)?))).collect::<Vec<_>>()))
+        .collect();
+    ci(&slopes)
+}
+
 /// Mean and interval of metric `key` over the ok runs of configuration `label`.
 pub fn config_ci(rows: &[Row], label: &str, key: &str) -> Option<Ci> {
     let v: Vec<f64> = rows.iter().filter(|r| r.ok && r.config == label).filter_map(|r| r.metric(key)).collect();
@@ -176,6 +200,24 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
             let cells: Vec<String> = frontier.iter().map(|c| fmt_ci(config_ci(rows, &c.label, m.key))).collect();
             let _ = writeln!(s, "| {} [{}] | {} |", m.title, m.unit, cells.join(" | "));
         }
+        let _ = writeln!(s, "\n## How each metric depends on speed\n");
+        let _ = writeln!(
+            s,
+            "The least-squares slope of the metric against the constant speed, within each condition, then mean ± 95 % interval over the conditions. An interval that contains 0 means no dependence on speed was found at this resolution: a speed law cannot move that row in this plant.\n"
+        );
+        let _ = writeln!(
+            s,
+            "| metric | slope [unit per m/s] | conditions | over {:.2}…{:.2} m/s |",
+            frontier.first().map_or(0.0, |c| c.spd_cruise_mps),
+            frontier.last().map_or(0.0, |c| c.spd_cruise_mps)
+        );
+        let _ = writeln!(s, "|---|---|---|---|");
+        for m in METRICS.iter().filter(|m| m.key != "strategy_switches") {
+            let c = frontier_slope(rows, m.key);
+            let span = frontier.last().map_or(0.0, |l| l.spd_cruise_mps) - frontier.first().map_or(0.0, |f| f.spd_cruise_mps);
+            let whole = c.map_or("—".to_string(), |c| format!("{} {}", sig(c.mean * span), m.unit));
+            let _ = writeln!(s, "| {} [{}] | {} | {} | {whole} |", m.title, m.unit, fmt_ci(c), c.map_or(0, |c| c.n));
+        }
         let _ = writeln!(s, "\n## Against the frontier at equal mission time\n");
         let _ = writeln!(
             s,
@@ -239,6 +281,23 @@ mod tests {
             reason: String::new(),
             values,
         }
+    }
+
+    #[test]
+    fn the_slope_of_a_line_is_found_per_condition() {
+        assert_eq!(slope(&[(1.0, 3.0), (2.0, 5.0), (3.0, 7.0)]), Some(2.0));
+        assert_eq!(slope(&[(1.0, 3.0), (1.0, 5.0)]), None);
+        let mut rows = Vec::new();
+        // metric = 10 + 4 u + a per-condition offset: the slope is 4 whatever the offsets
+        for (k, off) in [0.0, 5.0, -3.0].iter().enumerate() {
+            let c = format!("seed{k:03}/c0.00-000");
+            for u in [1.8, 2.0, 2.4] {
+                rows.push(row(&format!("const-{u:.2}"), &c, u, 100.0 / u, 10.0 + 4.0 * u + off));
+            }
+        }
+        let s = frontier_slope(&rows, METRICS[0].key).unwrap();
+        assert_eq!(s.n, 3);
+        assert!((s.mean - 4.0).abs() < 1e-9 && s.half < 1e-9, "{s:?}");
     }
 
     #[test]
