@@ -263,7 +263,8 @@ pub fn merge(args: &MergeArgs) -> Result<String, CampaignError> {
     let all = in_plan_order(&e, rows_by_key.into_values().map(|(r, _)| r).collect(), &args.out)?;
     let runs_csv = args.out.join("runs.csv");
     rows::write_all(&runs_csv, &all)?;
-    let title = format!("{} (merged from {} folders)", plan.mission.display(), args.dirs.len());
+    let dirs: Vec<String> = args.dirs.iter().map(|d| d.display().to_string()).collect();
+    let title = format!("{} merged ({})", args.out.display(), dirs.join(", "));
     let summary = write_summary(&args.out, &e, &all, &title, args.no_figures)?;
     let missing = e.jobs.len() - all.len();
     Ok(format!(
