@@ -146,3 +146,22 @@ fn a_bad_plan_is_refused_before_anything_runs() {
     let e = campaign::main(&args(&[&good.display().to_string(), "--quiet", "--out", &o])).unwrap_err().to_string();
     assert!(e.contains("another plan"), "{e}");
 }
+
+#[test]
+fn a_run_that_times_out_is_a_failed_row_and_the_campaign_goes_on() {
+    let d = dir("campaign-timeout");
+    // 60 s of simulated time cannot fly the 380 m mission: every run times out
+    let plan = write_plan(&d, &BODY.replace("seeds = [1, 2]", "seeds = [3]").replace("[frontier]\nspeeds_mps = [1.8, 2.4]\n", ""));
+    let text = std::fs::read_to_string(&plan).unwrap().replace("timeout_s = 1500", "timeout_s = 60");
+    std::fs::write(&plan, text).unwrap();
+    let out = d.join("out");
+    let report =
+        campaign::main(&args(&[&plan.display().to_string(), "--quiet", "--no-figures", "--out", &out.display().to_string()])).unwrap();
+    assert!(report.contains("4 of 4 runs") && report.contains("4 failed"), "{report}");
+    let rows = csv(&out);
+    let failed: Vec<&str> = rows.lines().skip(1).filter(|l| l.contains(",failed,")).collect();
+    assert_eq!(failed.len(), rows.lines().count() - 1, "{rows}");
+    assert!(failed.iter().all(|l| l.contains("not complete after")), "{rows}");
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(summary.contains("## Failed runs") && summary.contains("switching/seed003/c0.00-000"), "{summary}");
+}
