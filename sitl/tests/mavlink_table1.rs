@@ -30,12 +30,14 @@ async fn table1_mission_completes_over_udp_at_max_speed() {
     let mut reached = Vec::new();
     let mut complete = false;
     let mut t_last_ms = 0;
+    let mut nav: Vec<NAV_CONTROLLER_OUTPUT_DATA> = Vec::new();
     while !(complete && reached.last() == Some(&last)) {
         let got = gcs
             .wait_msg(Duration::from_secs(300), |m| match m {
-                MavMessage::MISSION_ITEM_REACHED(r) => Some((Some(r.seq), false, 0)),
-                MavMessage::MISSION_CURRENT(c) => Some((None, c.mission_state == MissionState::MISSION_STATE_COMPLETE, 0)),
-                MavMessage::SYSTEM_TIME(t) => Some((None, false, t.time_boot_ms)),
+                MavMessage::MISSION_ITEM_REACHED(r) => Some((Some(r.seq), false, 0, None)),
+                MavMessage::MISSION_CURRENT(c) => Some((None, c.mission_state == MissionState::MISSION_STATE_COMPLETE, 0, None)),
+                MavMessage::SYSTEM_TIME(t) => Some((None, false, t.time_boot_ms, None)),
+                MavMessage::NAV_CONTROLLER_OUTPUT(n) if !complete => Some((None, false, 0, Some(n.clone()))),
                 _ => None,
             })
             .await
@@ -45,7 +47,15 @@ async fn table1_mission_completes_over_udp_at_max_speed() {
         }
         complete |= got.1;
         t_last_ms = t_last_ms.max(got.2);
+        nav.extend(got.3);
     }
+    // NAV_CONTROLLER_OUTPUT while the mission flies: the waypoint ahead (the longest Table 1 leg is
+    // 1 000 m), the LOS cross-track, the depth error, finite bearings in degrees
+    assert!(nav.len() >= 10, "{} NAV_CONTROLLER_OUTPUT", nav.len());
+    assert!(nav.iter().all(|n| n.wp_dist <= 1100), "{nav:?}");
+    assert!(nav.iter().any(|n| n.wp_dist > 300), "a long leg's distance is reported");
+    assert!(nav.iter().all(|n| n.xtrack_error.is_finite() && n.xtrack_error.abs() < 60.0 && n.alt_error.is_finite()));
+    assert!(nav.iter().all(|n| (-180..=180).contains(&n.nav_bearing) && (-180..=180).contains(&n.target_bearing)));
     let wall = t0.elapsed().as_secs_f64();
     let expected: Vec<u16> = (1..=last).collect();
     assert_eq!(reached, expected, "every item reached once, in order");

@@ -139,6 +139,14 @@ pub struct GuidanceOutput {
     pub thrust_n: f64,
     /// LOS cross-track error of the current leg [m] (NaN outside a mission leg).
     pub cross_track_m: f64,
+    /// Horizontal distance to the target waypoint [m], from the autopilot's own position estimate
+    /// (NaN outside a mission leg): NAV_CONTROLLER_OUTPUT.wp_dist.
+    pub wp_dist_m: f64,
+    /// Bearing to the target waypoint [rad] (NaN outside a mission leg): NAV_CONTROLLER_OUTPUT.target_bearing.
+    pub target_bearing_rad: f64,
+    /// Depth error, measured − commanded [m] (positive: too deep; NaN when not controlled):
+    /// NAV_CONTROLLER_OUTPUT.alt_error (target altitude − altitude, altitude = −depth).
+    pub depth_error_m: f64,
 }
 
 impl GuidanceOutput {
@@ -149,6 +157,9 @@ impl GuidanceOutput {
         speed_cmd_mps: f64::NAN,
         thrust_n: 0.0,
         cross_track_m: f64::NAN,
+        wp_dist_m: f64::NAN,
+        target_bearing_rad: f64::NAN,
+        depth_error_m: f64::NAN,
     };
 }
 
@@ -194,6 +205,8 @@ pub struct Autopilot {
     pid_pitch: Pid,
     last_u_mps: Option<f64>,
     out: GuidanceOutput,
+    /// (distance [m], bearing [rad]) to the waypoint of the leg flown this control period.
+    nav_wp: Option<(f64, f64)>,
     active: bool,
 }
 
@@ -227,6 +240,7 @@ impl Autopilot {
             pid_pitch: Pid::default(),
             last_u_mps: None,
             out: GuidanceOutput::IDLE,
+            nav_wp: None,
             active: false,
         }
     }
@@ -412,8 +426,10 @@ impl Autopilot {
             self.last_u_mps = None;
         }
 
-        // Target: heading and depth (and the cross-track for the log).
+        // Target: heading and depth (and the cross-track for the log; the distance and bearing to
+        // the waypoint for NAV_CONTROLLER_OUTPUT, set by `sequence`).
         let mut cross_track = f64::NAN;
+        self.nav_wp = None;
         let (heading_cmd, depth_cmd) = loop {
             match self.mode {
                 Mode::Mission => match self.sequence(m, events) {
@@ -514,6 +530,9 @@ impl Autopilot {
             speed_cmd_mps: speed_cmd,
             thrust_n: thrust,
             cross_track_m: cross_track,
+            wp_dist_m: self.nav_wp.map_or(f64::NAN, |w| w.0),
+            target_bearing_rad: self.nav_wp.map_or(f64::NAN, |w| w.1),
+            depth_error_m: m.depth_m - depth_cmd,
         };
         ActuatorCmd {
             delta_r_rad: delta_r,

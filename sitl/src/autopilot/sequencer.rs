@@ -75,6 +75,7 @@ impl Autopilot {
                 }
                 return self.complete_mission(m, events);
             }
+            self.nav_wp = Some((g.dist_to_end_m, (target.east_m - m.east_m).atan2(target.north_m - m.north_m)));
             return Some((g.heading_cmd_rad, target.down_m, g.cross_track_m));
         }
         self.complete_mission(m, events)

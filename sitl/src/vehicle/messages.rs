@@ -200,6 +200,23 @@ impl Core {
                     MavLandedState::MAV_LANDED_STATE_ON_GROUND
                 },
             }),
+            NAV_CONTROLLER_OUTPUT_DATA::ID => {
+                // as ArduPilot fills it: degrees as integers, 0 where the autopilot does not
+                // control (disarmed, MANUAL, no leg); alt_error = target altitude − altitude
+                let g = self.sim.autopilot().guidance();
+                let or0 = |v: f64| if v.is_finite() { v } else { 0.0 };
+                let deg = |rad: f64| or0(rad).to_degrees().round().clamp(-180.0, 180.0) as i16;
+                MavMessage::NAV_CONTROLLER_OUTPUT(NAV_CONTROLLER_OUTPUT_DATA {
+                    nav_roll: 0.0,
+                    nav_pitch: or0(g.pitch_cmd_rad).to_degrees() as f32,
+                    nav_bearing: deg(crate::autopilot::guidance::wrap_pi(or0(g.heading_cmd_rad))),
+                    target_bearing: deg(or0(g.target_bearing_rad)),
+                    wp_dist: or0(g.wp_dist_m).round().clamp(0.0, 65535.0) as u16,
+                    alt_error: or0(g.depth_error_m) as f32,
+                    aspd_error: or0(g.speed_cmd_mps - m.vel_north_mps.hypot(m.vel_east_mps)) as f32,
+                    xtrack_error: or0(g.cross_track_m) as f32,
+                })
+            }
             MISSION_CURRENT_DATA::ID => self.mission_current(),
             HOME_POSITION_DATA::ID => self.home_position(),
             AUTOPILOT_VERSION_DATA::ID => self.autopilot_version(),

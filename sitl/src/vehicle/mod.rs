@@ -41,7 +41,8 @@
 //! position presented as a 3-D fix, so GCS maps and MAVSDK health work), SCALED_PRESSURE 2 Hz,
 //! SYS_STATUS 1 Hz (gyro, accel, mag, pressure, GPS, motor, PREARM present/enabled/healthy),
 //! EXTENDED_SYS_STATE 1 Hz, SYSTEM_TIME 1 Hz, MISSION_CURRENT 1 Hz (and on every change) with `total`
-//! and `mission_state`, HOME_POSITION 0.2 Hz. Intervals are **per link** (ArduPilot: per channel; every
+//! and `mission_state`, HOME_POSITION 0.2 Hz, NAV_CONTROLLER_OUTPUT 2 Hz (distance and bearing to the
+//! waypoint, cross-track and depth errors, `docs/mavlink.md` §10). Intervals are **per link** (ArduPilot: per channel; every
 //! peer of a `udpin`/`tcpin` link shares its link's streams): `SET_MESSAGE_INTERVAL` (511) changes a
 //! stream (−1 off, 0 default, µs otherwise) on the link the command arrived on only, and
 //! `GET_MESSAGE_INTERVAL` (510) answers that link's interval, so a companion's 50 Hz requests do not

@@ -14,7 +14,7 @@ use super::core::Core;
 use super::lockstep::gets_tick_streams;
 
 /// Default streams: (message id, rate [Hz] of simulated time), in the order they go out in a tick.
-const DEFAULT_STREAMS: [(u32, f64); 12] = [
+const DEFAULT_STREAMS: [(u32, f64); 13] = [
     (ATTITUDE_DATA::ID, 10.0),
     (LOCAL_POSITION_NED_DATA::ID, 10.0),
     (GLOBAL_POSITION_INT_DATA::ID, 5.0),
@@ -27,6 +27,9 @@ const DEFAULT_STREAMS: [(u32, f64); 12] = [
     (SYSTEM_TIME_DATA::ID, 1.0),
     (MISSION_CURRENT_DATA::ID, 1.0),
     (HOME_POSITION_DATA::ID, 0.2),
+    // what a GCS shows as the navigation target (QGC's "Distance to WP"), and what a companion
+    // can preview the next turn from
+    (NAV_CONTROLLER_OUTPUT_DATA::ID, 2.0),
 ];
 
 /// Sent on every control tick in lockstep (the companion's clock).
