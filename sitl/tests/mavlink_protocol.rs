@@ -489,6 +489,30 @@ async fn companion_setpoints_take_authority_and_go_stale() {
     }
     assert!(live, "STATUSTEXT says the companion stream is live");
     assert!(servo3 > 1550, "servo3 {servo3} reflects ~1200 N");
+    // A GCS streaming full thrust meanwhile has no speed authority: refused, counted, told once per
+    // 2 s (not per frame), and the companion's 1200 N stays.
+    let refused0 = v.stats().setpoints_refused;
+    let (mut told, mut servo3_max) = (0, 0u16);
+    for _ in 0..15 {
+        gcs.send(&thrust_sp(0, 1.0)).await;
+        comp.send(&thrust_sp(0, 0.6)).await;
+        let _ = gcs
+            .wait_msg(Duration::from_millis(60), |m| match m {
+                MavMessage::STATUSTEXT(t) if t.text.to_str().is_ok_and(|s| s.contains("Refused thrust from 255/190: not a companion")) => {
+                    told += 1;
+                    None::<()>
+                }
+                MavMessage::SERVO_OUTPUT_RAW(s) => {
+                    servo3_max = servo3_max.max(s.servo3_raw);
+                    None
+                }
+                _ => None,
+            })
+            .await;
+    }
+    assert_eq!(v.stats().setpoints_refused - refused0, 15);
+    assert_eq!(told, 1, "one STATUSTEXT for 15 refused setpoints within 2 s");
+    assert!(servo3_max < 1700, "servo3 {servo3_max}: the GCS's full thrust was not applied");
     // Stop the stream: after SP_TIMEOUT_S of simulated time the vehicle falls back and says so.
     let stale = gcs
         .wait_msg(WAIT, |m| match m {

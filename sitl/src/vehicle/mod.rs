@@ -94,6 +94,12 @@
 //! NaN, inf or out-of-range values are rejected, counted in [`StatsSnapshot::rejected_inputs`] and logged
 //! with the field name; the previous setpoint stays.
 //!
+//! SET_ATTITUDE_TARGET and MANUAL_CONTROL are taken only from a companion component (191..=194) of
+//! this vehicle's system; from anyone else they are refused, counted in
+//! [`StatsSnapshot::setpoints_refused`] and told at most every 2 s per source ("Refused thrust from
+//! 255/190: not a companion"). A MAVLink 1 SET_ATTITUDE_TARGET with THRUST_BODY_SET is rejected: v1 has
+//! no `thrust_body` field.
+//!
 //! # Time and lockstep protocol
 //! The simulation advances in control periods (`Sim::steps_per_control()` physics steps,
 //! [`SimConfig::control_hz`], 50 Hz by default). Inputs are applied between control periods, in arrival

@@ -200,8 +200,8 @@ impl Core {
             MavMessage::PARAM_REQUEST_LIST(_) | MavMessage::PARAM_REQUEST_READ(_) | MavMessage::PARAM_SET(_) => {
                 self.handle_param(ep, src, &msg)
             }
-            MavMessage::SET_ATTITUDE_TARGET(d) => self.handle_attitude_target(&d),
-            MavMessage::MANUAL_CONTROL(d) => self.handle_manual_control(&d),
+            MavMessage::SET_ATTITUDE_TARGET(d) => self.handle_attitude_target(src, frame.version, &d),
+            MavMessage::MANUAL_CONTROL(d) => self.handle_manual_control(src, &d),
             MavMessage::TIMESYNC(d) if d.tc1 == 0 => {
                 let m = MavMessage::TIMESYNC(TIMESYNC_DATA {
                     tc1: (self.now_us() as i64).saturating_mul(1000),

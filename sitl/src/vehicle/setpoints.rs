@@ -3,10 +3,18 @@
 //! THROTTLE_IGNORE), and MANUAL_CONTROL.x in the ArduSub convention, both normalised −1…1, negative
 //! clamped to 0, × the plant's full thrust. Attitude fields are ignored. DO_CHANGE_SPEED, the third
 //! form, is a command (`commands.rs`). Invalid values are rejected; the previous setpoint stays.
+//!
+//! Authority: only a companion component (compid 191..=194) of this vehicle's own system sets the
+//! speed, as DO_CHANGE_SPEED from a companion already did. A setpoint from anyone else (a GCS at
+//! 255/190 streaming `thrust_body[0] = 1` took the vehicle to full thrust) is refused, counted in
+//! `setpoints_refused` and reported at most every 2 s per source (`rejects.rs`). A MAVLink 1
+//! SET_ATTITUDE_TARGET with THRUST_BODY_SET is refused too: v1 frames carry no extension fields, so
+//! `thrust_body` is absent, not 0 N (pymavlink 2.4.50's v1 dialect sends such frames).
 
+use mavlink::MavlinkVersion;
 use mavlink::dialects::common::{AttitudeTargetTypemask, MANUAL_CONTROL_DATA, SET_ATTITUDE_TARGET_DATA};
 
-use super::core::Core;
+use super::core::{COMPANION_COMPIDS, Core};
 use crate::autopilot::SpeedSetpoint;
 
 /// The normalised thrust a SET_ATTITUDE_TARGET carries and the name of its field, if any.
@@ -33,7 +41,18 @@ impl Core {
         true
     }
 
-    pub(super) fn handle_attitude_target(&mut self, d: &SET_ATTITUDE_TARGET_DATA) {
+    /// Whether `src` may set the speed: a companion component of this system.
+    fn has_speed_authority(&self, src: (u8, u8)) -> bool {
+        src.0 == self.sysid && COMPANION_COMPIDS.contains(&src.1)
+    }
+
+    pub(super) fn handle_attitude_target(&mut self, src: (u8, u8), version: MavlinkVersion, d: &SET_ATTITUDE_TARGET_DATA) {
+        if !self.has_speed_authority(src) {
+            return self.setpoint_refused("SET_ATTITUDE_TARGET", src);
+        }
+        if version == MavlinkVersion::V1 && d.type_mask.contains(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET) {
+            return self.reject("SET_ATTITUDE_TARGET.thrust_body in a MAVLink 1 frame (absent in v1: send MAVLink 2)");
+        }
         let ok = match attitude_target_thrust(d) {
             Some((thrust, field)) => self.apply_thrust(thrust, field),
             None => {
@@ -46,7 +65,10 @@ impl Core {
         }
     }
 
-    pub(super) fn handle_manual_control(&mut self, d: &MANUAL_CONTROL_DATA) {
+    pub(super) fn handle_manual_control(&mut self, src: (u8, u8), d: &MANUAL_CONTROL_DATA) {
+        if !self.has_speed_authority(src) {
+            return self.setpoint_refused("MANUAL_CONTROL", src);
+        }
         if d.x == i16::MAX {
             return; // axis unused
         }
@@ -79,21 +101,46 @@ mod tests {
         assert_eq!(attitude_target_thrust(&target(body | ignore, 0.1, 0.6)).map(|t| t.0), Some(0.6), "THRUST_BODY_SET wins");
     }
 
+    const COMPANION: (u8, u8) = (1, 191);
+    const V2: MavlinkVersion = MavlinkVersion::V2;
+
     #[test]
     fn thrust_setpoints_are_checked_clamped_and_release_the_tick() {
         let mut core = Core::for_tests(0);
         let full = core.sim.plant().max_thrust_n();
-        core.handle_manual_control(&MANUAL_CONTROL_DATA { x: i16::MAX, ..Default::default() });
-        core.handle_manual_control(&MANUAL_CONTROL_DATA { x: 1001, ..Default::default() });
+        core.handle_manual_control(COMPANION, &MANUAL_CONTROL_DATA { x: i16::MAX, ..Default::default() });
+        core.handle_manual_control(COMPANION, &MANUAL_CONTROL_DATA { x: 1001, ..Default::default() });
         assert!(core.sim.autopilot().last_companion_setpoint().is_none() && !core.lockstep.released());
         assert_eq!(core.stats.snapshot().rejected_inputs, 1, "only the out-of-range x");
-        core.handle_manual_control(&MANUAL_CONTROL_DATA { x: -300, ..Default::default() });
+        core.handle_manual_control(COMPANION, &MANUAL_CONTROL_DATA { x: -300, ..Default::default() });
         assert_eq!(core.sim.autopilot().last_companion_setpoint().map(|s| s.0), Some(SpeedSetpoint::ThrustN(0.0)), "reverse clamped to 0");
         assert!(core.lockstep.released());
         let body = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET;
-        core.handle_attitude_target(&target(body, 0.0, f32::NAN));
+        core.handle_attitude_target(COMPANION, V2, &target(body, 0.0, f32::NAN));
         assert_eq!(core.stats.snapshot().rejected_inputs, 2);
-        core.handle_attitude_target(&target(body, 0.0, 0.5));
+        core.handle_attitude_target(COMPANION, V2, &target(body, 0.0, 0.5));
         assert_eq!(core.sim.autopilot().last_companion_setpoint().map(|s| s.0), Some(SpeedSetpoint::ThrustN(0.5 * full)));
+    }
+
+    #[test]
+    fn only_a_companion_of_this_system_sets_the_speed() {
+        let mut core = Core::for_tests(0);
+        let body = AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET;
+        // a GCS, a companion id of another system, the autopilot's neighbour compid 2: refused
+        for src in [(255, 190), (2, 191), (1, 2), (1, 195)] {
+            core.handle_attitude_target(src, V2, &target(body, 0.0, 1.0));
+            core.handle_manual_control(src, &MANUAL_CONTROL_DATA { x: 1000, ..Default::default() });
+        }
+        assert!(core.sim.autopilot().last_companion_setpoint().is_none() && !core.lockstep.released());
+        let s = core.stats.snapshot();
+        assert_eq!((s.setpoints_refused, s.rejected_inputs), (8, 0), "{s:?}");
+        // v1 with THRUST_BODY_SET: thrust_body is absent, not 0 N
+        core.handle_attitude_target(COMPANION, MavlinkVersion::V1, &target(body, 0.0, 0.0));
+        assert!(core.sim.autopilot().last_companion_setpoint().is_none());
+        assert_eq!(core.stats.snapshot().rejected_inputs, 1);
+        // v1 with the plain thrust field is fine; every companion compid of this system is
+        core.handle_attitude_target((1, 194), MavlinkVersion::V1, &target(AttitudeTargetTypemask::empty(), 0.25, 0.0));
+        let full = core.sim.plant().max_thrust_n();
+        assert_eq!(core.sim.autopilot().last_companion_setpoint().map(|s| s.0), Some(SpeedSetpoint::ThrustN(0.25 * full)));
     }
 }

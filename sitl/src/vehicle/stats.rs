@@ -40,6 +40,9 @@ pub struct LinkStats {
     pub replay_rejected: AtomicU64,
     /// STATUSTEXT dropped by the per-link wall-time rate limit (counted once per link).
     pub statustext_dropped: AtomicU64,
+    /// Speed setpoints (SET_ATTITUDE_TARGET, MANUAL_CONTROL) refused because they did not come from a
+    /// companion component of this vehicle's system.
+    pub setpoints_refused: AtomicU64,
 }
 
 /// A copy of [`LinkStats`] at one instant.
@@ -59,6 +62,7 @@ pub struct StatsSnapshot {
     pub bad_signature: u64,
     pub replay_rejected: u64,
     pub statustext_dropped: u64,
+    pub setpoints_refused: u64,
 }
 
 impl LinkStats {
@@ -79,6 +83,7 @@ impl LinkStats {
             bad_signature: g(&self.bad_signature),
             replay_rejected: g(&self.replay_rejected),
             statustext_dropped: g(&self.statustext_dropped),
+            setpoints_refused: g(&self.setpoints_refused),
         }
     }
 }
