@@ -649,3 +649,16 @@ async fn statustext_flood_is_rate_limited_per_link_and_counted() {
     assert_eq!(s.statustext_dropped as usize, 2 * dropped, "{s:?}");
     v.shutdown().await.expect("stops");
 }
+
+#[tokio::test]
+async fn a_mission_that_cannot_be_flown_stops_the_start() {
+    init_tracing();
+    let mut cfg = config(&[]);
+    let mut items = table1_items();
+    items[3].z = -250.0; // below the 200 m sea floor
+    cfg.mission = Some(items);
+    let Err(auv_sitl::vehicle::VehicleError::Mission(m)) = auv_sitl::vehicle::spawn(cfg).await else {
+        panic!("the vehicle started with a mission it cannot fly")
+    };
+    assert!(m.contains("mission item 3") && m.contains("z (altitude) = -250") && m.contains("sea floor"), "{m}");
+}

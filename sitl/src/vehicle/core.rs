@@ -119,6 +119,14 @@ impl Core {
     ) -> Result<Self, VehicleError> {
         let physics_hz = cfg.sim.physics_hz.max(1);
         let sim = Sim::new(cfg.sim.clone()).map_err(|e| VehicleError::Sim(e.to_string()))?;
+        // `--mission` that cannot be flown is a start-up error naming the item and field, not a
+        // vehicle that runs without its mission and exits 0
+        if let Some(items) = &cfg.mission {
+            let limits = sim.autopilot().mission_limits();
+            if let Some(e) = items.iter().find_map(|it| it.validate(&limits).err()) {
+                return Err(VehicleError::Mission(e.to_string()));
+            }
+        }
         let period_us = (1e6 * f64::from(sim.steps_per_control().max(1)) / f64::from(physics_hz)).round() as u64;
         let epoch_us = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_micros() as u64).unwrap_or(0);
         let tlog = match &cfg.tlog {
@@ -289,12 +297,7 @@ impl Core {
     /// `--mission` and `--start-mission`: before the first step, with no network input.
     fn startup(&mut self) {
         if let Some(items) = self.initial_mission.take() {
-            for it in &items {
-                if let Err(e) = it.validate(&self.sim.autopilot().mission_limits()) {
-                    tracing::error!("--mission: {e}; mission not loaded");
-                    return;
-                }
-            }
+            // validated in `new`
             tracing::info!("--mission: {} items loaded", items.len());
             self.sim.autopilot_mut().set_mission(items);
             if self.start_mission {

@@ -271,7 +271,8 @@ pub struct RunArgs {
     /// Exit once the mission is complete (last MISSION_ITEM_REACHED).
     #[arg(long)]
     pub exit_on_complete: bool,
-    /// Load this QGC WPL 110 mission at start.
+    /// Load this QGC WPL 110 mission at start (a file that does not parse, or an item the vehicle
+    /// cannot fly, stops the start with the file, the item and the field).
     #[arg(long, value_name = "PATH")]
     pub mission: Option<PathBuf>,
     /// Arm and enter MISSION mode at t = 0 (needs --mission): a run with no network input at all.
@@ -396,7 +397,7 @@ impl RunArgs {
         sim.current = Current { speed_mps: self.current_mps, direction_rad: self.current_dir_deg.to_radians(), vertical_mps: 0.0 };
         sim.home = parse_home(&self.home)?;
         let mission = match &self.mission {
-            Some(p) => Some(wpl::load_wpl(p).map_err(|e| VehicleError::Mission(e.to_string()))?),
+            Some(p) => Some(wpl::load_wpl(p).map_err(|e| VehicleError::Mission(format!("{}: {e}", p.display())))?),
             None => None,
         };
         let mut cfg = VehicleConfig::new(links, sim);
@@ -550,7 +551,10 @@ pub async fn spawn(cfg: VehicleConfig) -> Result<VehicleHandle, VehicleError> {
 /// `--exit-on-complete`.
 pub async fn run(args: RunArgs) -> Result<(), VehicleError> {
     let cfg = args.to_config()?;
-    let handle = spawn(cfg).await?;
+    let handle = spawn(cfg).await.map_err(|e| match (e, &args.mission) {
+        (VehicleError::Mission(m), Some(p)) => VehicleError::Mission(format!("{}: {m}", p.display())),
+        (e, _) => e,
+    })?;
     for (i, l) in handle.links.iter().enumerate() {
         match l.local {
             Some(a) => tracing::info!("link {i}: {} (local {a})", l.spec),
