@@ -110,54 +110,68 @@ fn rows(path: &Path, wanted: &[&str], mut f: impl FnMut(&[f64])) -> Result<(), R
     Ok(())
 }
 
-/// Reads a truth log; `x_prop` computes the propeller force [N] of each sample (from the plant).
-pub fn read_truth(path: &Path, mut x_prop: impl FnMut(&TruthSample, f64) -> f64) -> Result<Vec<TruthSample>, ReportError> {
-    const COLS: [&str; 19] = [
-        "time_s",
-        "u",
-        "v",
-        "w",
-        "p",
-        "q",
-        "r",
-        "x",
-        "y",
-        "z",
-        "phi",
-        "theta",
-        "psi",
-        "n_rpm",
-        "mission_seq",
-        "mission_state",
-        "mode",
-        "armed",
-        "thrust_cmd_n",
-    ];
+/// The truth-log columns a [`TruthSample`] is made of, in the order [`truth_sample`] takes them.
+pub const TRUTH_COLUMNS: [&str; 19] = [
+    "time_s",
+    "u",
+    "v",
+    "w",
+    "p",
+    "q",
+    "r",
+    "x",
+    "y",
+    "z",
+    "phi",
+    "theta",
+    "psi",
+    "n_rpm",
+    "mission_seq",
+    "mission_state",
+    "mode",
+    "armed",
+    "thrust_cmd_n",
+];
+
+/// One sample from the values of [`TRUTH_COLUMNS`], in that order: the one reading of a truth-log row,
+/// for `truth.csv` ([`read_truth`]) and for the rows a run keeps in memory (`runner`). X_prop is the
+/// plant's propeller force at the logged u, v, w, ψ and shaft speed.
+pub fn truth_sample(v: &[f64; 19], plant: &auv_sitl::plant::Plant, current: &auv_sitl::plant::Current) -> TruthSample {
+    let st = auv_sitl::plant::PlantState { u: v[1], v: v[2], w: v[3], psi: v[12], n_rpm: v[13], ..Default::default() };
+    TruthSample {
+        t_s: v[0],
+        u_mps: v[1],
+        v_mps: v[2],
+        w_mps: v[3],
+        p_radps: v[4],
+        q_radps: v[5],
+        r_radps: v[6],
+        x_m: v[7],
+        y_m: v[8],
+        z_m: v[9],
+        phi_rad: v[10],
+        theta_rad: v[11],
+        psi_rad: v[12],
+        x_prop_n: plant.propeller_force_n(&st, current),
+        thrust_cmd_n: v[18],
+        seq: v[14] as u16,
+        mission_state: v[15] as u8,
+        mode: v[16] as u8,
+        armed: v[17] != 0.0,
+    }
+}
+
+/// Reads a truth log (the columns of [`TRUTH_COLUMNS`], found by name).
+pub fn read_truth(
+    path: &Path,
+    plant: &auv_sitl::plant::Plant,
+    current: &auv_sitl::plant::Current,
+) -> Result<Vec<TruthSample>, ReportError> {
     let mut out = Vec::new();
-    rows(path, &COLS, |v| {
-        let mut s = TruthSample {
-            t_s: v[0],
-            u_mps: v[1],
-            v_mps: v[2],
-            w_mps: v[3],
-            p_radps: v[4],
-            q_radps: v[5],
-            r_radps: v[6],
-            x_m: v[7],
-            y_m: v[8],
-            z_m: v[9],
-            phi_rad: v[10],
-            theta_rad: v[11],
-            psi_rad: v[12],
-            x_prop_n: 0.0,
-            thrust_cmd_n: v[18],
-            seq: v[14] as u16,
-            mission_state: v[15] as u8,
-            mode: v[16] as u8,
-            armed: v[17] != 0.0,
-        };
-        s.x_prop_n = x_prop(&s, v[13]);
-        out.push(s);
+    rows(path, &TRUTH_COLUMNS, |v| {
+        let mut a = [0.0; 19];
+        a.copy_from_slice(&v[..19]);
+        out.push(truth_sample(&a, plant, current));
     })?;
     Ok(out)
 }

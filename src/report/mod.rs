@@ -115,10 +115,7 @@ pub fn load_run(paths: &RunPaths) -> Result<LoadedRun, ReportError> {
         direction_rad: manifest.current_dir_deg.to_radians(),
         vertical_mps: 0.0,
     };
-    let truth = data::read_truth(&paths.truth(), |s, n_rpm| {
-        let st = auv_sitl::plant::PlantState { u: s.u_mps, v: s.v_mps, w: s.w_mps, psi: s.psi_rad, n_rpm, ..Default::default() };
-        plant.propeller_force_n(&st, &current)
-    })?;
+    let truth = data::read_truth(&paths.truth(), &plant, &current)?;
     let estimates = data::read_estimates(&paths.estimates())?;
     let metrics = metrics::compute(&truth, &estimates, &manifest.geometry, manifest.strategy_switches);
     Ok(LoadedRun { manifest, truth, estimates, metrics })

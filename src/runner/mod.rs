@@ -330,37 +330,27 @@ fn prepare(spec: &RunSpec) -> Result<Prepared, RunError> {
 }
 
 /// The truth rows as the report reads them from `truth.csv` ([`crate::report::data::read_truth`]):
-/// X_prop from the plant at the logged u, v, w, ψ and shaft speed, so the metrics in memory are the
-/// ones `auvspeed report` recomputes from the files.
-pub fn truth_samples(rows: &[TruthRow], plant: &auv_sitl::plant::Plant, current: &auv_sitl::plant::Current) -> Vec<TruthSample> {
-    rows.iter()
+/// the same columns, found by name in `auv_sitl::sim::LOG_HEADER`, through the same
+/// [`crate::report::data::truth_sample`], so the metrics in memory are the ones `auvspeed report`
+/// recomputes from the files.
+pub fn truth_samples(
+    rows: &[TruthRow],
+    plant: &auv_sitl::plant::Plant,
+    current: &auv_sitl::plant::Current,
+) -> Result<Vec<TruthSample>, RunError> {
+    use crate::report::data::{TRUTH_COLUMNS, truth_sample};
+    let header: Vec<&str> = auv_sitl::sim::LOG_HEADER.split(',').collect();
+    let mut idx = [0usize; 19];
+    for (i, c) in TRUTH_COLUMNS.iter().enumerate() {
+        idx[i] = header.iter().position(|h| h == c).ok_or_else(|| RunError::Config(format!("the truth log has no column `{c}`")))?;
+    }
+    Ok(rows
+        .iter()
         .map(|r| {
-            let v = &r.0;
-            let n_rpm = v[17];
-            let st = auv_sitl::plant::PlantState { u: v[1], v: v[2], w: v[3], psi: v[12], n_rpm, ..Default::default() };
-            TruthSample {
-                t_s: v[0],
-                u_mps: v[1],
-                v_mps: v[2],
-                w_mps: v[3],
-                p_radps: v[4],
-                q_radps: v[5],
-                r_radps: v[6],
-                x_m: v[7],
-                y_m: v[8],
-                z_m: v[9],
-                phi_rad: v[10],
-                theta_rad: v[11],
-                psi_rad: v[12],
-                x_prop_n: plant.propeller_force_n(&st, current),
-                thrust_cmd_n: v[26],
-                seq: v[18] as u16,
-                mission_state: v[19] as u8,
-                mode: v[20] as u8,
-                armed: v[21] != 0.0,
-            }
+            let v = idx.map(|k| r.0.get(k).copied().unwrap_or(f64::NAN));
+            truth_sample(&v, plant, current)
         })
-        .collect()
+        .collect())
 }
 
 /// Runs one mission (see the module docs). Blocking: [`Transport::Memory`] runs on the calling
@@ -372,7 +362,7 @@ pub fn run_mission(spec: &RunSpec, progress: &dyn Fn(f64)) -> Result<RunOutput, 
         Transport::Memory => memory::run(spec, &prep, progress)?,
         Transport::Udp => udp::run(spec, &prep, progress)?,
     };
-    let truth = truth_samples(&raw.truth, &prep.plant, &spec.current);
+    let truth = truth_samples(&raw.truth, &prep.plant, &spec.current)?;
     let metrics = metrics::compute(&truth, &raw.estimates, &prep.geo, raw.strategy_switches);
     let manifest = RunManifest {
         strategy: strategy_name(spec.strategy).into(),
