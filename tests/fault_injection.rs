@@ -95,6 +95,7 @@ async fn free_run_through_30_percent_loss_duplication_and_50_ms_jitter() {
 async fn lockstep_recovers_lost_frames_by_resending_the_tick() {
     let sim_s = 10.0;
     let mut walls = Vec::new();
+    let mut hashes = Vec::new();
     for loss in [0.0, 0.05, 0.30] {
         let vehicle = start_vehicle(Pace::Max, Some(Duration::from_millis(200)), sim_s).await;
         let (p, comp) = through(&vehicle, Faults { loss, ..Default::default() }, 11, true).await;
@@ -103,12 +104,14 @@ async fn lockstep_recovers_lost_frames_by_resending_the_tick() {
         let wall = t0.elapsed();
         let s = comp.stats();
         println!(
-            "lockstep, {:.0} % loss: {sim_s} s simulated in {wall:?}; {} ticks ended by the 200 ms bound; {} + {} datagrams dropped; companion answered {} repeated ATTITUDEs",
+            "lockstep, {:.0} % loss: {sim_s} s simulated in {wall:?}; {} ticks ended by the 200 ms bound; {} + {} datagrams dropped; companion answered {} repeated ATTITUDEs, {} ticks completed by a resend; {} resends",
             loss * 100.0,
             summary.lockstep_timeouts,
             p.stats[0].dropped.load(Ordering::Relaxed),
             p.stats[1].dropped.load(Ordering::Relaxed),
-            s.duplicate_samples
+            s.duplicate_samples,
+            s.setpoints_held,
+            summary.lockstep_resends
         );
         assert!(summary.sim_time_us >= 9_900_000, "{summary:?}");
         // a lost ATTITUDE or setpoint is resent within the retransmission timeout (doubling), not
@@ -118,9 +121,17 @@ async fn lockstep_recovers_lost_frames_by_resending_the_tick() {
             assert!(s.duplicate_samples > 0, "the companion saw no resent tick: {s:?}");
         }
         walls.push(wall.as_secs_f64());
+        hashes.push((summary.lockstep_timeouts, summary.state_hash));
         comp.shutdown().await.expect("shutdown");
     }
     println!("lockstep wall time against no loss: 5 % {:.1}×, 30 % {:.1}×", walls[1] / walls[0], walls[2] / walls[0]);
+    // every lost ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW or setpoint recovered: the
+    // trajectory is the lossless one, bit for bit (a tick that waited out its bound would change it)
+    for (k, loss) in [(1, "5 %"), (2, "30 %")] {
+        if hashes[k].0 == 0 {
+            assert_eq!(hashes[k].1, hashes[0].1, "{loss} loss: the final state differs from the lossless run's");
+        }
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -102,6 +102,11 @@ pub struct CompanionStats {
     pub observer_predictions: u64,
     pub observer_errors: u64,
     pub setpoints_sent: u64,
+    /// Lockstep: ticks the vehicle sent again while their setpoint waited for the rest of the tick
+    /// (a lost LOCAL_POSITION_NED or SERVO_OUTPUT_RAW).
+    pub setpoints_held: u64,
+    /// Lockstep: held setpoints given up because the vehicle moved on to the next tick.
+    pub setpoints_abandoned: u64,
     pub nvf_sent: u64,
     pub heartbeats_sent: u64,
     pub interval_requests: u64,
@@ -160,7 +165,13 @@ pub struct Core {
     /// A timeline jump being confirmed: (last time on it, samples so far).
     time_jump: Option<(u32, u32)>,
     lpn: Option<(u32, [f64; 3])>,
+    /// The LOCAL_POSITION_NED sample before `lpn` (lockstep: a tick's own velocity may arrive
+    /// before its ATTITUDE when datagrams are reordered; the step uses the one before it).
+    lpn_prev: Option<(u32, [f64; 3])>,
     tau: Option<(u32, Vector3<f64>)>,
+    tau_prev: Option<(u32, Vector3<f64>)>,
+    /// Lockstep: which parts of the current tick have arrived, and the setpoint waiting for them.
+    tick: control::TickHold,
     last_sp_ms: Option<u32>,
     last_nvf_ms: Option<u32>,
     last: Option<ControlSnapshot>,
@@ -194,7 +205,10 @@ impl Core {
             last_ctrl_ms: None,
             time_jump: None,
             lpn: None,
+            lpn_prev: None,
             tau: None,
+            tau_prev: None,
+            tick: control::TickHold::default(),
             last_sp_ms: None,
             last_nvf_ms: None,
             last: None,
@@ -402,36 +416,54 @@ impl Core {
         match msg {
             MavMessage::ATTITUDE(a) => self.on_attitude(a, now, out),
             MavMessage::LOCAL_POSITION_NED(l) => {
-                let f = [("vx", l.vx), ("vy", l.vy), ("vz", l.vz)];
-                if let Some((name, v)) = f.iter().find(|(_, v)| !v.is_finite()) {
-                    self.reject(&format!("LOCAL_POSITION_NED.{name} = {v}"));
-                    return;
-                }
-                if let Some((t, _)) = self.lpn
-                    && l.time_boot_ms < t
-                {
-                    self.reject(&format!("LOCAL_POSITION_NED.time_boot_ms = {} went back from {t}", l.time_boot_ms));
-                    return;
-                }
-                self.note_rate(LOCAL_POSITION_NED_DATA::ID, l.time_boot_ms);
-                self.lpn = Some((l.time_boot_ms, [f64::from(l.vx), f64::from(l.vy), f64::from(l.vz)]));
-                // the preview's position: only a sample the control path accepted
-                if let Some(p) = self.preview.as_mut() {
-                    p.on_message(msg, self.last_ctrl_ms.unwrap_or(0), out);
-                }
+                self.on_local_position(l, msg, out);
+                self.tick.lpn_ms = Some(l.time_boot_ms);
+                self.release_held(out);
             }
-            MavMessage::SERVO_OUTPUT_RAW(s) => match telemetry::servo_to_tau(s.servo1_raw, s.servo2_raw, s.servo3_raw) {
-                Ok(tau) => {
-                    let t_ms = s.time_usec / 1000;
-                    self.note_rate(SERVO_OUTPUT_RAW_DATA::ID, t_ms);
-                    self.tau = Some((s.time_usec, tau));
+            MavMessage::SERVO_OUTPUT_RAW(s) => {
+                match telemetry::servo_to_tau(s.servo1_raw, s.servo2_raw, s.servo3_raw) {
+                    Ok(tau) => {
+                        let t_ms = s.time_usec / 1000;
+                        self.note_rate(SERVO_OUTPUT_RAW_DATA::ID, t_ms);
+                        match self.tau {
+                            Some((us, _)) if us == s.time_usec => {}
+                            _ => self.tau_prev = self.tau,
+                        }
+                        self.tau = Some((s.time_usec, tau));
+                    }
+                    Err(why) => self.reject(&why.to_string()),
                 }
-                Err(why) => self.reject(&why.to_string()),
-            },
+                self.tick.servo_us = Some(s.time_usec);
+                self.release_held(out);
+            }
             MavMessage::COMMAND_ACK(a) => {
                 tracing::debug!("COMMAND_ACK {:?}: {:?}", a.command, a.result);
             }
             _ => {}
+        }
+    }
+
+    /// A LOCAL_POSITION_NED from the vehicle: a finite velocity whose time does not go back.
+    fn on_local_position(&mut self, l: &LOCAL_POSITION_NED_DATA, msg: &MavMessage, out: &mut Vec<MavMessage>) {
+        let f = [("vx", l.vx), ("vy", l.vy), ("vz", l.vz)];
+        if let Some((name, v)) = f.iter().find(|(_, v)| !v.is_finite()) {
+            self.reject(&format!("LOCAL_POSITION_NED.{name} = {v}"));
+            return;
+        }
+        if let Some((t, _)) = self.lpn
+            && l.time_boot_ms < t
+        {
+            self.reject(&format!("LOCAL_POSITION_NED.time_boot_ms = {} went back from {t}", l.time_boot_ms));
+            return;
+        }
+        self.note_rate(LOCAL_POSITION_NED_DATA::ID, l.time_boot_ms);
+        if self.lpn.is_none_or(|(t, _)| t != l.time_boot_ms) {
+            self.lpn_prev = self.lpn;
+        }
+        self.lpn = Some((l.time_boot_ms, [f64::from(l.vx), f64::from(l.vy), f64::from(l.vz)]));
+        // the preview's position: only a sample the control path accepted
+        if let Some(p) = self.preview.as_mut() {
+            p.on_message(msg, self.last_ctrl_ms.unwrap_or(0), out);
         }
     }
 

@@ -303,3 +303,91 @@ fn the_resume_text_says_how_long_telemetry_was_gone() {
         .collect();
     assert_eq!(texts, ["auvspeed: telemetry resumed after 16.2 s gap"]);
 }
+
+fn servo(t_ms: u32) -> MavMessage {
+    MavMessage::SERVO_OUTPUT_RAW(SERVO_OUTPUT_RAW_DATA {
+        time_usec: t_ms.wrapping_mul(1000),
+        servo1_raw: 1500,
+        servo2_raw: 1500,
+        servo3_raw: 1400,
+        ..Default::default()
+    })
+}
+
+/// Lockstep under loss (control.rs module docs): once the vehicle has sent a whole tick, a setpoint
+/// waits for its tick's LOCAL_POSITION_NED and SERVO_OUTPUT_RAW; a lost one is recovered from the
+/// vehicle's resend of the whole tick, and the steps see what they would have seen without loss.
+#[test]
+fn lockstep_setpoints_wait_for_the_whole_tick_and_a_resent_tick_completes_it() {
+    let now = Instant::now();
+    let v = hdr(1, 1);
+    // lossless: ATT, LPN, SRV per tick
+    let run = |lose_lpn_of: Option<u32>| {
+        let mut c = core(OutputMode::Thrust, true);
+        let mut sent = Vec::new();
+        for k in 0..6u32 {
+            let t = 1000 + 20 * k;
+            let mut out = Vec::new();
+            c.on_frame(&v, &att(t, 0.0), now, &mut out);
+            if lose_lpn_of != Some(t) {
+                c.on_frame(&v, &lpn(t, 1.0 + 0.1 * k as f32), now, &mut out);
+            }
+            c.on_frame(&v, &servo(t), now, &mut out);
+            if lose_lpn_of == Some(t) {
+                assert!(setpoints(&out).is_empty() || k == 0, "tick {t}: the setpoint waits for the lost LOCAL_POSITION_NED");
+                // the vehicle's resend of the tick: ATT (a repeat), LPN, SRV
+                c.on_frame(&v, &att(t, 0.0), now, &mut out);
+                c.on_frame(&v, &lpn(t, 1.0 + 0.1 * k as f32), now, &mut out);
+                c.on_frame(&v, &servo(t), now, &mut out);
+            }
+            let sp = setpoints(&out);
+            assert_eq!(sp.len(), 1, "tick {t}: one answer ({out:?})");
+            sent.push((sp[0].clone(), c.last_control().unwrap().x_hat));
+        }
+        (sent, c.stats())
+    };
+    let (clean, s0) = run(None);
+    assert_eq!((s0.setpoints_held, s0.setpoints_abandoned), (0, 0));
+    let (lossy, s1) = run(Some(1060));
+    assert_eq!(clean, lossy, "the recovered tick leaves every step and setpoint as without loss");
+    assert_eq!((s1.setpoints_held, s1.setpoints_abandoned, s1.duplicate_samples), (1, 0, 1));
+}
+
+#[test]
+fn lockstep_steps_use_samples_older_than_their_attitude_even_when_reordered() {
+    let now = Instant::now();
+    let v = hdr(1, 1);
+    let mut c = core(OutputMode::Thrust, true);
+    let mut out = Vec::new();
+    for (t, u) in [(1000, 1.0), (1020, 2.0)] {
+        c.on_frame(&v, &att(t, 0.0), now, &mut out);
+        c.on_frame(&v, &lpn(t, u), now, &mut out);
+        c.on_frame(&v, &servo(t), now, &mut out);
+    }
+    // tick 1040's velocity overtakes its ATTITUDE: the step still uses tick 1020's (2 m/s)
+    c.on_frame(&v, &lpn(1040, 3.0), now, &mut out);
+    c.on_frame(&v, &att(1040, 0.0), now, &mut out);
+    assert!((c.last_control().unwrap().x_hat[0] - 2.0).abs() < 1e-6);
+    c.on_frame(&v, &servo(1040), now, &mut out);
+    assert_eq!(setpoints(&out).len(), 3, "the tick is whole: answered");
+}
+
+#[test]
+fn a_vehicle_that_stops_sending_whole_ticks_is_not_waited_for_forever() {
+    let now = Instant::now();
+    let v = hdr(1, 1);
+    let mut c = core(OutputMode::Thrust, true);
+    let mut out = Vec::new();
+    c.on_frame(&v, &att(1000, 0.0), now, &mut out);
+    c.on_frame(&v, &lpn(1000, 1.0), now, &mut out);
+    c.on_frame(&v, &servo(1000), now, &mut out); // whole: holding armed
+    let mut n = 0;
+    for k in 1..=(control::HOLD_GIVE_UP + 2) {
+        c.on_frame(&v, &att(1000 + 20 * k, 0.0), now, &mut out); // ATTITUDE only
+        n += 1;
+    }
+    let s = c.stats();
+    assert_eq!(s.setpoints_abandoned, u64::from(control::HOLD_GIVE_UP));
+    // tick 1000 (before holding), then, after giving up, every ATTITUDE at once again
+    assert_eq!(setpoints(&out).len(), 1 + n - control::HOLD_GIVE_UP as usize);
+}

@@ -238,6 +238,7 @@ impl Core {
             mission_complete: self.mission_complete,
             wall_s: self.started.elapsed().as_secs_f64(),
             lockstep_timeouts: self.lockstep.timeouts,
+            lockstep_resends: self.lockstep.resends,
             stats: self.stats.snapshot(),
             truth: self.sim.take_truth(),
         }

@@ -11,13 +11,17 @@
 //!
 //! **Loss** (a lost ATTITUDE or setpoint used to cost the whole `--lockstep-wait-ms`, 200 ms, per
 //! frame): once the companion has joined, a tick not answered within the retransmission timeout is
-//! sent again (its ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW), and again after twice that, up
-//! to the wait's bound. The timeout adapts as TCP's does: 3 × the smoothed answer time of ticks
-//! answered without a resend (Karn's rule), at least [`RTO_MIN`]. The companion answers a repeated ATTITUDE (same `time_boot_ms`) with its last
-//! setpoint again, and a lost ATTITUDE's copy as the original: a recovered ATTITUDE or setpoint
-//! leaves the trajectory as it was. (A lost LOCAL_POSITION_NED of a tick that was answered is not
-//! recovered: the companion uses the velocity before it, which it counts as one control period
-//! older.) After [`ABSENT_AFTER`] ticks in a row end by the bound, the companion is declared absent:
+//! sent again (its ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW), up to the wait's bound. The
+//! timeout adapts to the answer time as TCP's does (RFC 6298's smoothed mean and mean deviation,
+//! over ticks answered without a resend: Karn's rule), but tighter ([`Lockstep::rto`]), within
+//! [`RTO_MIN`] and a quarter of the bound. The first [`RESENDS_BEFORE_BACKOFF`] resends of a tick keep that timeout (a lost
+//! frame is the likely cause on a lossy link), later ones double it up to [`BACKOFF_MAX`] times
+//! (a slow companion, not a lossy link, should not get a copy every timeout; but a lossy link
+//! must not leave a tick unsent for most of its bound). The companion answers a repeated ATTITUDE (same
+//! `time_boot_ms`) with its last setpoint again, a lost ATTITUDE's copy as the original, and holds
+//! its setpoint until the tick's LOCAL_POSITION_NED and SERVO_OUTPUT_RAW have arrived too
+//! (`src/companion/core/control.rs` of auvspeed): whatever of a tick is lost and recovered, the
+//! trajectory is the one without loss. After [`ABSENT_AFTER`] ticks in a row end by the bound, the companion is declared absent:
 //! the vehicle stops waiting and runs at full speed on its own speed control (its stale-setpoint
 //! fallback) until any setpoint arrives, then waits again. The in-memory vehicle does not resend:
 //! nothing is lost there, and its wall-clock timers must not reach the simulation.
@@ -36,6 +40,12 @@ const JOIN_RESEND: Duration = Duration::from_millis(100);
 /// The shortest retransmission timeout of a joined tick (a few times the scheduler's wake-up
 /// granularity; an answer on loopback takes ~0.1 ms).
 pub(super) const RTO_MIN: Duration = Duration::from_micros(200);
+/// Resends of one tick at the base retransmission timeout before it doubles per resend.
+pub(super) const RESENDS_BEFORE_BACKOFF: u32 = 4;
+/// The longest interval between resends of one tick, in base retransmission timeouts: a tick is
+/// sent again at least every 8 RTOs until its bound (with 30 % loss each way, about half of all
+/// rounds fail: unbounded doubling let a few ticks in a thousand wait out the whole bound).
+pub(super) const BACKOFF_MAX: u32 = 8;
 /// Ticks in a row ended by the wall-clock bound after which the companion is declared absent.
 pub(super) const ABSENT_AFTER: u32 = 25;
 
@@ -58,8 +68,9 @@ pub(super) struct Lockstep {
     waiting: bool,
     /// Whether a tick not answered within the retransmission timeout is sent again.
     pub(super) resend: bool,
-    /// Smoothed time from a tick's telemetry to its setpoint (wall).
+    /// Smoothed time from a tick's telemetry to its setpoint (wall), and its mean deviation.
     srtt: Option<Duration>,
+    rttvar: Duration,
     /// Ticks in a row that ended by the bound.
     missed_in_row: u32,
     /// No setpoint for [`ABSENT_AFTER`] ticks: not waiting until one arrives.
@@ -82,6 +93,7 @@ impl Lockstep {
             waiting: false,
             resend: true,
             srtt: None,
+            rttvar: Duration::ZERO,
             missed_in_row: 0,
             absent: false,
             heard: false,
@@ -112,18 +124,29 @@ impl Lockstep {
         }
     }
 
-    /// The retransmission timeout: 3 × the smoothed answer time, within [`RTO_MIN`, max / 4].
+    /// The retransmission timeout: srtt + max(srtt, rttvar), within [`RTO_MIN`, max / 4];
+    /// 4 · [`RTO_MIN`] before any answer. Not RFC 6298's srtt + 4 · rttvar: there a spurious
+    /// resend costs a congested network, here three datagrams on loopback, while a late one costs
+    /// the whole wait; and the answer times of a shared machine have a long tail (a descheduled
+    /// companion answers in milliseconds) that kept 4 · rttvar near 2 ms when answers took 0.1 ms.
     fn rto(&self, max: Duration) -> Duration {
-        let r = self.srtt.map_or(RTO_MIN * 4, |s| s * 3);
+        let r = self.srtt.map_or(RTO_MIN * 4, |s| s + s.max(self.rttvar));
         r.clamp(RTO_MIN, (max / 4).max(RTO_MIN))
     }
 
-    /// A tick answered after `took`: the smoothed answer time (gain 1/8, as TCP's).
+    /// A tick answered after `took`: RFC 6298 §2.2–2.3 (gains 1/8 and 1/4).
     fn answered(&mut self, took: Duration) {
-        self.srtt = Some(match self.srtt {
-            Some(s) => (s * 7 + took) / 8,
-            None => took,
-        });
+        match self.srtt {
+            Some(s) => {
+                let dev = took.abs_diff(s);
+                self.rttvar = (self.rttvar * 3 + dev) / 4;
+                self.srtt = Some((s * 7 + took) / 8);
+            }
+            None => {
+                self.srtt = Some(took);
+                self.rttvar = took / 2;
+            }
+        }
         self.missed_in_row = 0;
     }
 
@@ -157,6 +180,10 @@ pub(super) struct TickWait {
     absent: bool,
     /// The tick was sent again: its answer time says nothing of the link (Karn's rule).
     resent: bool,
+    /// Times this tick was sent again.
+    resends: u32,
+    /// The retransmission timeout the tick began with.
+    base_rto: Duration,
 }
 
 impl Core {
@@ -171,7 +198,7 @@ impl Core {
         let now = Instant::now();
         let rto = self.lockstep.rto(max);
         let resend = now + if joining { JOIN_RESEND } else { rto };
-        TickWait { max, bound, started: now, deadline: now + bound, resend, rto, joining, absent, resent: false }
+        TickWait { max, bound, started: now, deadline: now + bound, resend, rto, joining, absent, resent: false, resends: 0, base_rto: rto }
     }
 
     /// Handles one inbound message of the wait; true when it released the tick.
@@ -233,12 +260,15 @@ impl Core {
         } else if !w.joining && self.lockstep.resend && !self.router.companion_links.is_empty() && now >= w.resend {
             // not answered within the retransmission timeout: the frame or its answer was lost
             self.resend_tick_telemetry();
-            // Doubling: a companion that is slow rather than lossy (a loaded machine) gets at most
-            // ~log2(wait / RTO_MIN) copies of a tick, not one every 0.2 ms (its slow answers teach
-            // the smoothed answer time nothing: they come after a resend, Karn's rule).
+            // Doubling after the first resends, to 8 RTOs: a companion that is slow rather than
+            // lossy (a loaded machine) gets a copy every 8 RTOs, not one every 0.2 ms (its slow
+            // answers teach the smoothed answer time nothing: they come after a resend, Karn's rule).
             self.lockstep.resends += 1;
             w.resent = true;
-            w.rto *= 2;
+            w.resends += 1;
+            if w.resends > RESENDS_BEFORE_BACKOFF {
+                w.rto = (w.rto * 2).min(w.base_rto * BACKOFF_MAX);
+            }
             w.resend = now + w.rto;
         }
         let resends = w.joining || self.lockstep.resend;
@@ -331,15 +361,19 @@ mod tests {
         let max = Duration::from_millis(200);
         let mut ls = Lockstep::new(Some(max), Duration::ZERO);
         assert_eq!(ls.rto(max), RTO_MIN * 4, "before any answer");
-        for _ in 0..50 {
-            ls.answered(Duration::from_micros(100));
+        ls.answered(Duration::from_micros(400));
+        assert_eq!(ls.rto(max), Duration::from_micros(800), "first answer: 2 · srtt");
+        for _ in 0..80 {
+            ls.answered(Duration::from_micros(400));
         }
-        assert_eq!(ls.rto(max), Duration::from_micros(300), "3 × 0.1 ms");
-        for _ in 0..50 {
-            ls.answered(Duration::from_millis(5));
+        assert_eq!(ls.rto(max), Duration::from_micros(800), "steady answers: 2 · srtt");
+        for _ in 0..80 {
+            ls.answered(Duration::from_micros(100));
+            ls.answered(Duration::from_micros(1300));
         }
         let r = ls.rto(max);
-        assert!(r > Duration::from_millis(14) && r <= Duration::from_millis(15), "{r:?}");
+        // srtt ≈ 0.7 ms, mean deviation ≈ 0.6 ms
+        assert!(r > Duration::from_micros(1200) && r < Duration::from_micros(1500), "jittery answers: srtt + max(srtt, rttvar) ({r:?})");
         for _ in 0..50 {
             ls.answered(Duration::from_micros(10));
         }

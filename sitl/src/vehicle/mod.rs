@@ -482,6 +482,9 @@ pub struct RunSummary {
     pub wall_s: f64,
     /// Control periods in lockstep that ended by the wall-clock bound instead of a setpoint.
     pub lockstep_timeouts: u64,
+    /// Lockstep ticks sent again because their answer did not come within the retransmission
+    /// timeout.
+    pub lockstep_resends: u64,
     pub stats: StatsSnapshot,
     /// The truth-log rows kept in memory ([`SimConfig::truth_memory`]; empty without it).
     pub truth: Vec<crate::sim::TruthRow>,

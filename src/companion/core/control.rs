@@ -1,6 +1,19 @@
 //! The control path of [`Core`], steps 1–5 of the module docs of [`super`]: accept the ATTITUDE,
 //! advance vehicle time, build the measurement, estimate, run the speed controller, emit the
 //! setpoint and the NAMED_VALUE_FLOATs.
+//!
+//! **Lockstep under loss.** The step on tick k's ATTITUDE uses tick k−1's LOCAL_POSITION_NED and
+//! SERVO_OUTPUT_RAW (the vehicle sends ATTITUDE first). A lost copy of either used to go unnoticed:
+//! the tick was answered, and step k+1 ran on older data, so the trajectory depended on the loss.
+//! Once the vehicle has shown that it sends whole ticks (ATTITUDE, LOCAL_POSITION_NED and
+//! SERVO_OUTPUT_RAW with one timestamp), the setpoint answering tick k is **held** until tick k's
+//! LOCAL_POSITION_NED and SERVO_OUTPUT_RAW have arrived too: a lost one leaves the tick unanswered,
+//! the vehicle sends the whole tick again after its retransmission timeout, and the held setpoint
+//! goes out when the missing part arrives. Every step then sees exactly what it would have without
+//! loss. In lockstep the step also takes the newest samples strictly older than its ATTITUDE, so a
+//! tick's own velocity that overtakes its ATTITUDE is not used one step early. A held setpoint that
+//! the vehicle stopped waiting for (the next tick's ATTITUDE arrives) is dropped and counted; after
+//! [`HOLD_GIVE_UP`] of them in a row holding stops (a vehicle that does not send whole ticks).
 
 use std::time::Instant;
 
@@ -14,11 +27,49 @@ use super::*;
 pub const TIME_JUMP_MS: u32 = 1000;
 /// Samples that must continue a jumped timeline before it is believed.
 pub const TIME_JUMP_CONFIRM: u32 = 3;
+/// Held setpoints in a row that the vehicle moved on from before holding is given up.
+pub const HOLD_GIVE_UP: u32 = 3;
+
+/// Lockstep: the parts of the current tick that have arrived and the setpoint waiting for them.
+#[derive(Debug, Default)]
+pub(super) struct TickHold {
+    /// `time_boot_ms` of the last LOCAL_POSITION_NED from the vehicle (accepted or not).
+    pub(super) lpn_ms: Option<u32>,
+    /// `time_usec` of the last SERVO_OUTPUT_RAW from the vehicle (accepted or not).
+    pub(super) servo_us: Option<u32>,
+    /// The vehicle sends whole ticks: setpoints wait for theirs.
+    armed: bool,
+    held: Option<MavMessage>,
+    abandoned_in_row: u32,
+}
+
+impl TickHold {
+    /// Whether tick `t_ms` has all three parts (SERVO_OUTPUT_RAW's `time_usec` is the tick's time
+    /// in µs as a wrapping u32).
+    fn whole(&self, t_ms: u32) -> bool {
+        let tick_us = (u64::from(t_ms) * 1000) as u32;
+        self.lpn_ms == Some(t_ms) && self.servo_us.is_some_and(|us| us.wrapping_sub(tick_us) < 1000)
+    }
+}
+
+/// Whether a SERVO_OUTPUT_RAW of `us` (wrapping µs) is older than an ATTITUDE of `t_ms`.
+fn servo_before(us: u32, t_ms: u32) -> bool {
+    ((u64::from(t_ms) * 1000) as u32).wrapping_sub(us) as i32 > 0
+}
 
 impl Core {
     /// One control step per vehicle ATTITUDE (module docs, steps 1–5).
     pub(super) fn on_attitude(&mut self, a: &ATTITUDE_DATA, now: Instant, out: &mut Vec<MavMessage>) {
         let Some(t) = self.accept_attitude(a, out) else { return };
+        if self.tick.held.take().is_some() {
+            // the vehicle advanced without our answer to the previous tick (its bound passed)
+            self.stats.setpoints_abandoned += 1;
+            self.tick.abandoned_in_row += 1;
+            if self.tick.abandoned_in_row >= HOLD_GIVE_UP {
+                self.tick.armed = false;
+                tracing::warn!("lockstep: {HOLD_GIVE_UP} held setpoints in a row went unanswered: no longer waiting for whole ticks");
+            }
+        }
         self.vehicle_heard(now, out);
         let (dt, first) = self.advance_time(t);
         let (y, tau) = self.measurement(a, t);
@@ -57,7 +108,10 @@ impl Core {
         if let Some(prev) = self.last_ctrl_ms {
             if t == prev {
                 self.stats.duplicate_samples += 1;
-                if self.cfg.lockstep
+                // (a held setpoint goes out when the rest of its tick arrives)
+                if self.tick.held.is_some() {
+                    self.stats.setpoints_held += 1;
+                } else if self.cfg.lockstep
                     && self.state == LinkState::Commanding
                     && let Some(s) = self.last
                 {
@@ -141,7 +195,16 @@ impl Core {
     /// the latest SERVO_OUTPUT_RAW, each only if at most `SPD_MEAS_TMO_S` old on vehicle time.
     fn measurement(&self, a: &ATTITUDE_DATA, t: u32) -> (Option<Vector5<f64>>, Option<Vector3<f64>>) {
         let meas_tmo_ms = self.p(P::SPD_MEAS_TMO_S) * 1e3;
-        let y = self.lpn.filter(|(tl, _)| f64::from(t.abs_diff(*tl)) <= meas_tmo_ms).map(|(_, v)| {
+        // lockstep: the newest samples older than this tick (module docs); else the newest
+        let (lpn, tau) = if self.cfg.lockstep {
+            (
+                [self.lpn, self.lpn_prev].into_iter().flatten().find(|(tl, _)| *tl < t),
+                [self.tau, self.tau_prev].into_iter().flatten().find(|(us, _)| servo_before(*us, t)),
+            )
+        } else {
+            (self.lpn, self.tau)
+        };
+        let y = lpn.filter(|(tl, _)| f64::from(t.abs_diff(*tl)) <= meas_tmo_ms).map(|(_, v)| {
             telemetry::measurement(
                 v,
                 f64::from(a.roll),
@@ -151,10 +214,8 @@ impl Core {
                 f64::from(a.yawspeed),
             )
         });
-        let tau = self
-            .tau
-            .filter(|(us, _)| f64::from((t.wrapping_mul(1000)).wrapping_sub(*us) as i32).abs() <= meas_tmo_ms * 1e3)
-            .map(|(_, tau)| tau);
+        let tau =
+            tau.filter(|(us, _)| f64::from((t.wrapping_mul(1000)).wrapping_sub(*us) as i32).abs() <= meas_tmo_ms * 1e3).map(|(_, tau)| tau);
         (y, tau)
     }
 
@@ -214,8 +275,13 @@ impl Core {
             let due = self.cfg.lockstep || self.last_sp_ms.is_none_or(|l| f64::from(t - l) >= sp_ms - 0.5);
             if due {
                 self.last_sp_ms = Some(t);
-                self.stats.setpoints_sent += 1;
-                out.push(self.setpoint(t, o));
+                let sp = self.setpoint(t, o);
+                if self.cfg.lockstep && self.tick.armed && !self.tick.whole(t) {
+                    self.tick.held = Some(sp);
+                } else {
+                    self.stats.setpoints_sent += 1;
+                    out.push(sp);
+                }
             }
         }
         let nvf_hz = self.p(P::SPD_NVF_HZ);
@@ -242,12 +308,33 @@ impl Core {
         }
     }
 
+    /// Lockstep: after a LOCAL_POSITION_NED or SERVO_OUTPUT_RAW, whether the current tick is
+    /// whole: the vehicle sends whole ticks (hold from now on), and a held setpoint goes out.
+    pub(super) fn release_held(&mut self, out: &mut Vec<MavMessage>) {
+        let Some(t) = self.last_ctrl_ms else { return };
+        if !self.cfg.lockstep || !self.tick.whole(t) {
+            return;
+        }
+        if !self.tick.armed {
+            self.tick.armed = true;
+            tracing::debug!("lockstep: the vehicle sends whole ticks; setpoints wait for theirs");
+        }
+        if let Some(sp) = self.tick.held.take() {
+            self.tick.abandoned_in_row = 0;
+            self.stats.setpoints_sent += 1;
+            out.push(sp);
+        }
+    }
+
     pub(super) fn restart_time_base(&mut self) {
         self.last_ctrl_ms = None;
         self.last_sp_ms = None;
         self.last_nvf_ms = None;
         self.lpn = None;
+        self.lpn_prev = None;
         self.tau = None;
+        self.tau_prev = None;
+        self.tick.held = None;
         self.time_jump = None;
     }
 
