@@ -101,10 +101,13 @@ async fn lockstep_recovers_lost_frames_by_resending_the_tick() {
         let (p, comp) = through(&vehicle, Faults { loss, ..Default::default() }, 11, true).await;
         let t0 = Instant::now();
         let summary = tokio::time::timeout(Duration::from_secs(120), vehicle.wait()).await.expect("bounded").expect("summary");
-        let wall = t0.elapsed();
+        let wall_all = t0.elapsed();
+        // the steady cost of loss, without the t = 0 hold (the companion's start-up, and at 30 %
+        // a lost first answer: one JOIN_RESEND of 100 ms)
+        let wall = Duration::from_secs_f64(summary.lockstep_wall_after_join_s.expect("the companion joined"));
         let s = comp.stats();
         println!(
-            "lockstep, {:.0} % loss: {sim_s} s simulated in {wall:?}; {} ticks ended by the 200 ms bound; {} + {} datagrams dropped; companion answered {} repeated ATTITUDEs, {} ticks completed by a resend; {} resends",
+            "lockstep, {:.0} % loss: {sim_s} s simulated in {wall:?} after the join ({wall_all:?} in all); {} ticks ended by the 200 ms bound; {} + {} datagrams dropped; companion answered {} repeated ATTITUDEs, {} ticks completed by a resend; {} resends",
             loss * 100.0,
             summary.lockstep_timeouts,
             p.stats[0].dropped.load(Ordering::Relaxed),

@@ -80,6 +80,8 @@ pub(super) struct Core {
     pub(super) inbox: VecDeque<Inbound>,
     /// The frame being sent (encoded once per message, reused).
     pub(super) out_buf: Vec<u8>,
+    /// Lockstep: a tick's frames to the companion links as one write (`send.rs`).
+    pub(super) cork: super::send::Cork,
     pub(super) stop: Arc<AtomicBool>,
     pub(super) router: Router,
     /// `None`: no signing key, nothing checked.
@@ -156,6 +158,7 @@ impl Core {
             rx,
             inbox: VecDeque::new(),
             out_buf: Vec::new(),
+            cork: Default::default(),
             stop,
             router: Router::default(),
             verifier,
@@ -239,6 +242,7 @@ impl Core {
             wall_s: self.started.elapsed().as_secs_f64(),
             lockstep_timeouts: self.lockstep.timeouts,
             lockstep_resends: self.lockstep.resends,
+            lockstep_wall_after_join_s: self.lockstep.joined_at.map(|t| t.elapsed().as_secs_f64()),
             stats: self.stats.snapshot(),
             truth: self.sim.take_truth(),
         }

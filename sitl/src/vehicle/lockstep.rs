@@ -35,7 +35,8 @@ use mavlink::dialects::common::{ATTITUDE_DATA, LOCAL_POSITION_NED_DATA, SERVO_OU
 
 use super::core::Core;
 
-/// While holding t = 0 for the companion, the t = 0 telemetry goes out again this often.
+/// While holding t = 0 for the companion, the t = 0 telemetry goes out again this often (until
+/// a companion link is known: then every retransmission timeout).
 const JOIN_RESEND: Duration = Duration::from_millis(100);
 /// The shortest retransmission timeout of a joined tick (a few times the scheduler's wake-up
 /// granularity; an answer on loopback takes ~0.1 ms).
@@ -79,6 +80,8 @@ pub(super) struct Lockstep {
     heard: bool,
     /// Ticks sent again.
     pub(super) resends: u64,
+    /// When the first setpoint released the held t = 0 (wall).
+    pub(super) joined_at: Option<Instant>,
 }
 
 impl Lockstep {
@@ -98,6 +101,7 @@ impl Lockstep {
             absent: false,
             heard: false,
             resends: 0,
+            joined_at: None,
         }
     }
 
@@ -211,6 +215,9 @@ impl Core {
             tracing::info!("lockstep: the companion answers again at t = {} ms: waiting for its setpoints again", ls.tick_ms);
         }
         if ls.released() {
+            if w.joining {
+                ls.joined_at = Some(Instant::now());
+            }
             if !w.joining && !w.absent && !w.resent {
                 ls.answered(w.started.elapsed());
             } else {
@@ -256,7 +263,9 @@ impl Core {
         }
         if w.joining && now >= w.resend {
             self.resend_tick_telemetry();
-            w.resend = now + JOIN_RESEND;
+            // a companion link known (its heartbeat came): it is starting; resend at the
+            // retransmission timeout, not every 100 ms (at 30 % loss the join took ~0.4 s)
+            w.resend = now + if self.router.companion_links.is_empty() { JOIN_RESEND } else { w.rto };
         } else if !w.joining && self.lockstep.resend && !self.router.companion_links.is_empty() && now >= w.resend {
             // not answered within the retransmission timeout: the frame or its answer was lost
             self.resend_tick_telemetry();
@@ -328,11 +337,13 @@ impl Core {
     fn resend_tick_telemetry(&mut self) {
         let links: Vec<usize> =
             self.router.eps.values().map(|e| e.link).filter(|l| gets_tick_streams(*l, &self.router.companion_links)).collect();
+        self.cork(links.clone());
         for mid in [ATTITUDE_DATA::ID, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID] {
             if let Some(m) = self.build(mid) {
                 self.send_to_links(&links, &m);
             }
         }
+        self.uncork();
     }
 }
 

@@ -485,6 +485,9 @@ pub struct RunSummary {
     /// Lockstep ticks sent again because their answer did not come within the retransmission
     /// timeout.
     pub lockstep_resends: u64,
+    /// Lockstep: the wall time from the companion's first setpoint (the end of the t = 0 hold) to
+    /// the end of the run; `None` if no setpoint came.
+    pub lockstep_wall_after_join_s: Option<f64>,
     pub stats: StatsSnapshot,
     /// The truth-log rows kept in memory ([`SimConfig::truth_memory`]; empty without it).
     pub truth: Vec<crate::sim::TruthRow>,

@@ -1,6 +1,13 @@
 //! Frames out of the vehicle: each message is encoded once (signed when a key is set), logged once in
 //! the tlog, and the same bytes go to every endpoint it is for. STATUSTEXT is cut into 50-byte chunks
 //! (MAVLink 2 `id` / `chunk_seq`) and passes each link's wall-time rate limit and queue ([`TextLimiter`]).
+//!
+//! **Corking** (lockstep): while a tick's telemetry is emitted, the frames for the task endpoints of
+//! the companion links are gathered per endpoint and handed to the link as one write, so over UDP
+//! a tick is one datagram of a few frames (as ArduPilot packs its UDP output), lost or delivered
+//! whole. Each frame is still a complete MAVLink frame: any parser reads them back to back. Without
+//! it, a tick at 30 % loss reached the companion whole (ATTITUDE, LOCAL_POSITION_NED,
+//! SERVO_OUTPUT_RAW) only 0.7³ of the time.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::sync::Arc;
@@ -11,12 +18,23 @@ use mavlink::dialects::common::{MavMessage, MavSeverity, STATUSTEXT_DATA};
 use mavlink::types::CharArray;
 
 use super::core::Core;
-use super::link::EndpointId;
+use super::link::{EndpointId, EpTx};
 use super::router::Ep;
 use super::statustext::{Out, TextLimiter};
 
 /// STATUSTEXT.text capacity [bytes].
 const TEXT_LEN: usize = 50;
+
+/// The largest write a cork gathers (bytes): below any loopback or Ethernet MTU.
+const CORK_MAX: usize = 1200;
+
+/// Frames gathered per endpoint while corked (module docs).
+#[derive(Default)]
+pub(super) struct Cork {
+    /// The links whose task endpoints are corked; empty: not corked.
+    links: Vec<usize>,
+    bufs: BTreeMap<EndpointId, Vec<u8>>,
+}
 
 /// STATUSTEXT state: the rate limit of each link and the id of the last chunked text.
 #[derive(Default)]
@@ -55,7 +73,33 @@ impl Core {
         let mut shared = None;
         for (id, e) in self.router.eps.iter_mut() {
             if to(*id, e) {
-                e.tx.send(bytes, &mut shared);
+                if matches!(e.tx, EpTx::Task(_)) && self.cork.links.contains(&e.link) {
+                    let buf = self.cork.bufs.entry(*id).or_default();
+                    if buf.len() + bytes.len() > CORK_MAX {
+                        e.tx.send(buf, &mut None);
+                        buf.clear();
+                    }
+                    buf.extend_from_slice(bytes);
+                } else {
+                    e.tx.send(bytes, &mut shared);
+                }
+            }
+        }
+    }
+
+    /// From now until [`Self::uncork`], frames to the task endpoints of `links` are gathered.
+    pub(super) fn cork(&mut self, links: Vec<usize>) {
+        self.cork.links = links;
+    }
+
+    /// Each corked endpoint's gathered frames as one write.
+    pub(super) fn uncork(&mut self) {
+        self.cork.links.clear();
+        for (id, buf) in std::mem::take(&mut self.cork.bufs) {
+            if let Some(e) = self.router.eps.get_mut(&id)
+                && !buf.is_empty()
+            {
+                e.tx.send(&buf, &mut None);
             }
         }
     }

@@ -182,8 +182,13 @@ impl Streams {
 impl Core {
     /// After each control period: MISSION_CURRENT if it changed, then every stream that is due.
     pub(super) fn emit_streams(&mut self) {
-        self.mission_current_on_change();
         let lockstep = self.lockstep.enabled();
+        if lockstep {
+            // the tick as one datagram per companion endpoint (`send.rs`)
+            let links = self.router.eps.values().map(|e| e.link).filter(|l| gets_tick_streams(*l, &self.router.companion_links)).collect();
+            self.cork(links);
+        }
+        self.mission_current_on_change();
         let companion_links = &self.router.companion_links;
         let due = self.streams.due(self.sim.time_us(), Instant::now(), |link| lockstep && gets_tick_streams(link, companion_links));
         let due = std::mem::take(due);
@@ -196,6 +201,7 @@ impl Core {
             }
         }
         self.streams.due = due;
+        self.uncork();
     }
 }
 
