@@ -11,7 +11,8 @@
 //!
 //! **Loss** (a lost ATTITUDE or setpoint used to cost the whole `--lockstep-wait-ms`, 200 ms, per
 //! frame): once the companion has joined, a tick not answered within the retransmission timeout is
-//! sent again (its ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW), up to the wait's bound. The
+//! sent again (its ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW; a tick's frames to a companion
+//! link go out as one write, one UDP datagram: `send.rs`), up to the wait's bound. The
 //! timeout adapts to the answer time as TCP's does (RFC 6298's smoothed mean and mean deviation,
 //! over ticks answered without a resend: Karn's rule), but tighter ([`Lockstep::rto`]), within
 //! [`RTO_MIN`] and a quarter of the bound. The first [`RESENDS_BEFORE_BACKOFF`] resends of a tick keep that timeout (a lost
