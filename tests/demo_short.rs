@@ -67,12 +67,12 @@ fn short_mission_switching_and_thrust_over_mavlink_then_report_recomputes_the_sa
         let m = &r.manifest;
         assert!(m.mission_complete, "{}: mission not complete: {m:?}", m.strategy);
         // every item reached, in order (from the truth log: exact), and what the ground station
-        // heard over UDP (MISSION_ITEM_REACHED) is a subsequence of it, ending with the last item
+        // heard (MISSION_ITEM_REACHED) is all of it: one-shot messages are never rate-capped
         let truth_items = report::metrics::items_reached(&r.truth, m.geometry.first_seq);
         let seqs: Vec<u16> = truth_items.iter().map(|(s, _)| *s).collect();
         assert_eq!(seqs, (1..=common::POINTS.len() as u16).collect::<Vec<_>>(), "{}: items reached in order", m.strategy);
         let wire: Vec<u16> = m.items_reached.iter().map(|(s, _)| *s).collect();
-        assert!(wire.windows(2).all(|w| w[0] < w[1]) && wire.iter().all(|s| seqs.contains(s)), "{}: {wire:?}", m.strategy);
+        assert_eq!(wire, seqs, "{}: every MISSION_ITEM_REACHED reaches the ground station", m.strategy);
         assert!(!wire.is_empty(), "{}: no MISSION_ITEM_REACHED heard", m.strategy);
         assert!(m.estimate_ticks > 100, "{}: only {} estimate ticks", m.strategy, m.estimate_ticks);
         assert!(m.lockstep_timeouts < 20, "{}: {} lockstep timeouts", m.strategy, m.lockstep_timeouts);
