@@ -34,7 +34,7 @@ use std::path::PathBuf;
 
 use vehicle_file::{VehicleFile, VehicleFileError};
 
-use crate::plant::{ActuatorCmd, Current, LimitSet, Plant, PlantError, PlantState};
+use crate::plant::{ActuatorCmd, Current, LimitSet, Plant, PlantError, PlantForm, PlantState};
 
 /// Which manoeuvre.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -79,6 +79,9 @@ pub struct ManeuverArgs {
     /// Published MSS limits (fins ±20°, |n| <= 1500 rpm) instead of the paper's (±30°, 0…2000 N).
     #[arg(long)]
     pub mss_limits: bool,
+    /// The plant's equations: `published` or `physics` (`auv-sitl --plant-form`).
+    #[arg(long, value_enum, default_value_t = PlantForm::Published)]
+    pub plant_form: PlantForm,
     /// Keep the stern planes at 0 (bare plant) instead of the depth-keeping law.
     #[arg(long)]
     pub no_depth_hold: bool,
@@ -409,7 +412,7 @@ fn finite(name: &'static str, x: f64) -> Result<f64, ManeuverError> {
 pub fn run_maneuver(args: &ManeuverArgs) -> Result<String, ManeuverError> {
     let vehicle = VehicleFile::load(&args.vehicle)?;
     let set = if args.mss_limits { LimitSet::Mss } else { LimitSet::Paper };
-    let plant = Plant::with_limits(&vehicle, set)?;
+    let plant = Plant::with_limits(&vehicle, set)?.with_form(args.plant_form);
     let lim = *plant.limits();
 
     let max_deg = lim.rudder_max_rad.to_degrees();

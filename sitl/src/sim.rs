@@ -69,6 +69,8 @@ pub struct SimConfig {
     pub control_hz: u32,
     /// Published ±20° / 1500 rpm actuator limits instead of the paper's.
     pub mss_limits: bool,
+    /// Which equations the plant evaluates (`auv-sitl --plant-form`).
+    pub plant_form: crate::plant::PlantForm,
     pub truth_log: Option<PathBuf>,
     /// Write one truth-log row every this many physics steps (1: every step, the default; 10 at
     /// 100 Hz: a 10 Hz log). Rows are the steps whose index is a multiple of it, so t = 0 is always
@@ -97,6 +99,7 @@ impl SimConfig {
             physics_hz: 100,
             control_hz: 50,
             mss_limits: false,
+            plant_form: crate::plant::PlantForm::Published,
             truth_log: None,
             truth_log_every: 1,
             hydro_perturbation: None,
@@ -190,7 +193,7 @@ impl Sim {
             vehicle = p.apply(&vehicle).ok_or_else(|| SimError::Setup(format!("hydro perturbation rel {}: must be in (0, 1)", p.rel)))?;
         }
         let plant = if cfg.mss_limits { Plant::with_mss_limits(&vehicle) } else { Plant::new(&vehicle) };
-        let plant = plant.map_err(|e| SimError::Setup(e.to_string()))?;
+        let plant = plant.map_err(|e| SimError::Setup(e.to_string()))?.with_form(cfg.plant_form);
         let state =
             initial_state(&plant, f64::from(crate::autopilot::params::TABLE[crate::autopilot::params::P::CRUISE_SPEED as usize].default));
         let mut sensors = Sensors::new(SensorNoise::default(), cfg.seed, cfg.truth_sensors, &state);

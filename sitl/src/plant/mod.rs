@@ -31,7 +31,7 @@
 //!      **Note**: MSS `npsauv.m` (rev. 2024–2025) has the opposite sign on the heave group
 //!      `m(v p − u q + …)` and on the pitch term `(I_z − I_x) p r`; its 1994 version and Newton–Euler
 //!      agree with what is written here, so `auv-sitl xdot` differs from that MSS revision in ẇ and q̇
-//!      whenever p, q or r ≠ 0.
+//!      whenever p, q or r ≠ 0 (`xdot --mss-compat` reproduces it).
 //!    * τ_hyd: the Gertler–Hagen hydrodynamic derivatives of Healey & Lienard (sway/heave forces
 //!      `½ρL²(Y'v u v + …) + ½ρL³(Y'r u r + …) + ½ρL⁴(Y'pq p q + …)`, moments one power of L more).
 //!    * τ_ctrl: fin lift and drag terms (`½ρL² Y'δr u_r² δr`, `½ρL³ M'δs u_r² δs`, …), the terms marked
@@ -43,12 +43,21 @@
 //!      `N = −ρ/2 Σ Δx D_i (v_r + x_i r) x_i/U_i`, and **the published pitch-moment quirk**
 //!      `M = −ρ/2 Σ Δx D_i (w_r + x_i q) x_i / U_i` with `+ x_i q` where the other integrals (and the
 //!      physics, M = −Σ x_i dZ_i) have `− x_i q`. The q-part is the same either way (pitch damping); only
-//!      the w–x cross-coupling differs. Kept as Healey & Lienard / MSS publish it. A station with
+//!      the w–x cross-coupling differs. Kept as Healey & Lienard / MSS publish it in
+//!      [`PlantForm::Published`] (the default); [`PlantForm::Physics`] integrates `(x_i q − w_r)`,
+//!      the r × F moment (`docs/vehicle.md` §4.1). A station with
 //!      U_i = 0 contributes 0 (its drag is O(U_i²)); MSS adds 1e-6 to U_i instead.
 //!    * g(η): restoring forces of a submerged body (Fossen ch. 4), W and B at r_G and r_B.
 //!    * ν̇_c = [r v_c, −r u_c, 0, 0, 0, 0] with ν_c = [V_c cos(β_c − ψ), V_c sin(β_c − ψ), w_c]: the
 //!      current is taken in the horizontal body axes (roll and pitch neglected in its projection), as in
-//!      MSS (kept as published, `docs/vehicle.md` §4).
+//!      MSS (kept as published, `docs/vehicle.md` §4). [`PlantForm::Physics`]: ν_c = Rᵀ(φ, θ, ψ) v_c^n
+//!      and ν̇_c = −ω × ν_c (§4.2).
+//!
+//! # Forms
+//! [`PlantForm`] selects where the published model and the physics differ: `Published` (default),
+//! `Physics`, and `MssCompat`, the published file term for term (its two rigid-body sign errors,
+//! 1e-6 / 1e-10 epsilons, no u guard, state saturation), checked against the published equations in
+//! `sitl/tests/mss_compat.rs`.
 //! 2. Kinematics: `η̇ = J(η) ν` with ZYX Euler angles (Fossen ch. 2), earth-relative ν;
 //!    singular at θ = ±90° (the autopilot keeps |θ| ≤ 25°). ψ is integrated unwrapped.
 //! 3. Actuators: `δ̇ = (sat(δ_cmd) − δ)/T`, T = 0.1 s, no rate limit; the forces use sat(δ). MSS
@@ -239,6 +248,25 @@ pub enum LimitSet {
     Mss,
 }
 
+/// Which equations the plant evaluates where the published model and the physics differ
+/// (module doc, "Forms").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum PlantForm {
+    /// The published model as this plant has always run it: the cross-flow pitch-moment quirk
+    /// `(w_r + x q)` and the current projected through yaw only, with ν̇_c = [r v_c, −r u_c, 0];
+    /// Newton–Euler rigid-body signs, no regularisation epsilons, the u → 0 guard.
+    #[default]
+    Published,
+    /// The physics: the cross-flow pitch moment of r × F, `(x q − w_r)`, and the current in body
+    /// axes through the whole rotation, ν_c = Rᵀ(φ, θ, ψ) v_c^n, ν̇_c = −ω × ν_c.
+    Physics,
+    /// The published file term for term (`auv-sitl xdot --mss-compat`): [`PlantForm::Published`]
+    /// plus its two rigid-body sign errors (heave group, pitch (I_z − I_x) p r), its 1e-6 in the
+    /// cross-flow U_i and 1e-10 in the propeller law (no u → 0 guard), and actuators that chase
+    /// the unsaturated command. For cross-checking against Fossen's code, not for flying.
+    MssCompat,
+}
+
 /// Actuator limits in the units the plant uses (rad, rpm), with the thrust equivalents.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ActuatorLimits {
@@ -414,6 +442,7 @@ pub struct Plant {
     inv_ct1_den: f64,
     time_constant_s: f64,
     limits: ActuatorLimits,
+    form: PlantForm,
 }
 
 impl Plant {
@@ -479,6 +508,7 @@ impl Plant {
                 thrust_min_n: 0.0,
                 thrust_max_n: 0.0,
             },
+            form: PlantForm::Published,
         };
         let fl = match set {
             LimitSet::Paper => &vehicle.actuators.paper,
@@ -502,6 +532,17 @@ impl Plant {
             thrust_max_n: plant.rpm_to_thrust(n_max_rpm),
         };
         Ok(plant)
+    }
+
+    /// The same plant evaluating `form`'s equations.
+    pub fn with_form(mut self, form: PlantForm) -> Self {
+        self.form = form;
+        self
+    }
+
+    /// The equations the plant evaluates.
+    pub fn form(&self) -> PlantForm {
+        self.form
     }
 
     /// The actuator limits in force.
@@ -597,7 +638,11 @@ impl Plant {
     /// u → 0 guard of the module doc. Equals [`Plant::rpm_to_thrust`] of the (saturated) shaft speed
     /// when there is no current.
     pub fn propeller_force_n(&self, s: &PlantState, current: &Current) -> f64 {
-        let (uc, _, _) = current.body_components(s.psi);
+        let (uc, _, _) = if self.form == PlantForm::Physics {
+            CurrentDir::new(current).body(true, s.phi.sin_cos(), s.theta.sin_cos(), s.psi.sin_cos())
+        } else {
+            current.body_components(s.psi)
+        };
         let n = sat(s.n_rpm, self.limits.n_min_rpm, self.limits.n_max_rpm) * RPM_TO_RAD_S;
         let (thrust, _) = self.propeller(s.u, s.u - uc, n);
         thrust
@@ -637,6 +682,17 @@ impl Plant {
     /// `n_radps` (already saturated). Returns (thrust [N], ε).
     #[inline]
     fn propeller(&self, u: f64, ur: f64, n_radps: f64) -> (f64, f64) {
+        if self.form == PlantForm::MssCompat {
+            // the file's 1e-10 instead of the guard: u + 1e-10 in η and sgn(u), and in the divisor
+            const EPS_PROP: f64 = 1e-10;
+            let ue = u + EPS_PROP;
+            let eta = self.eta_gain * n_radps / ue;
+            let eta2 = eta.abs() * eta;
+            let ct = self.ct_k * eta2;
+            let den = 1.0 / self.inv_ct1_den + EPS_PROP;
+            let eps = -1.0 + sgn0(n_radps) * sgn0(ue) * ((ct + 1.0).max(0.0).sqrt() - 1.0) / den;
+            return (self.cd0_r2 * ur * ur * eta2, eps);
+        }
         // The u → 0 guard (module doc): exact published law for |u| >= U_GUARD_MPS.
         let ug = if u.abs() >= U_GUARD_MPS { u } else { U_GUARD_MPS };
         let urg = ur + (ug - u);
@@ -668,15 +724,20 @@ impl Plant {
                 vl[i] = vr + chunk[i] * r;
                 wl[i] = wr - chunk[i] * q;
             }
+            // the file adds 1e-6 to U_i (MssCompat); the plant bounds it below instead
+            let u_eps = if self.form == PlantForm::MssCompat { 1e-6 } else { 0.0 };
             for i in 0..STACK {
                 let (a, b) = (vl[i], wl[i]);
-                f[i] = (ky * a * a + kz * b * b) / (a * a + b * b).sqrt().max(f64::MIN_POSITIVE);
+                f[i] = (ky * a * a + kz * b * b) / ((a * a + b * b).sqrt() + u_eps).max(f64::MIN_POSITIVE);
             }
+            // pitch moment: −x_i dZ_i (r × F) has the local heave (w_r − x q) with a minus; the
+            // published integral has (w_r + x q) (module doc)
+            let physics = self.form == PlantForm::Physics;
             for i in 0..n {
                 let x = chunk[i];
                 cy += f[i] * vl[i];
                 cz += f[i] * wl[i];
-                cm += f[i] * (wr + x * q) * x;
+                cm += if physics { -f[i] * wl[i] * x } else { f[i] * (wr + x * q) * x };
                 cn += f[i] * vl[i] * x;
             }
         }
@@ -704,20 +765,25 @@ impl Plant {
         let n = n_rpm * RPM_TO_RAD_S;
         let db = dbp + dbs;
         let inv_t = 1.0 / self.time_constant_s;
+        let mss = self.form == PlantForm::MssCompat;
+        let physics = self.form == PlantForm::Physics;
+        // MssCompat: the lag runs from the saturated state to the unsaturated command (the file
+        // saturates only the state); otherwise from the state to the saturated command
+        let cmd_sat = |c: f64, lo: f64, hi: f64| if mss { if c.is_nan() { 0.0 } else { c } } else { sat(c, lo, hi) };
+        let pos = |i: usize, saturated: f64| if mss { saturated } else { x[i] };
         let act = [
-            (sat(cmd.delta_r_rad, -lim.rudder_max_rad, lim.rudder_max_rad) - x[12]) * inv_t,
-            (sat(cmd.delta_s_rad, -lim.stern_plane_max_rad, lim.stern_plane_max_rad) - x[13]) * inv_t,
-            (sat(cmd.delta_bp_rad, -lim.bow_plane_max_rad, lim.bow_plane_max_rad) - x[14]) * inv_t,
-            (sat(cmd.delta_bs_rad, -lim.bow_plane_max_rad, lim.bow_plane_max_rad) - x[15]) * inv_t,
-            (sat(cmd.n_rpm, lim.n_min_rpm, lim.n_max_rpm) - x[16]) * inv_t,
+            (cmd_sat(cmd.delta_r_rad, -lim.rudder_max_rad, lim.rudder_max_rad) - pos(12, dr)) * inv_t,
+            (cmd_sat(cmd.delta_s_rad, -lim.stern_plane_max_rad, lim.stern_plane_max_rad) - pos(13, ds)) * inv_t,
+            (cmd_sat(cmd.delta_bp_rad, -lim.bow_plane_max_rad, lim.bow_plane_max_rad) - pos(14, dbp)) * inv_t,
+            (cmd_sat(cmd.delta_bs_rad, -lim.bow_plane_max_rad, lim.bow_plane_max_rad) - pos(15, dbs)) * inv_t,
+            (cmd_sat(cmd.n_rpm, lim.n_min_rpm, lim.n_max_rpm) - pos(16, n_rpm)) * inv_t,
         ];
 
-        // Water-relative velocity (current constant in NED, projected on the horizontal body axes).
+        // Water-relative velocity (current constant in NED).
         let (sphi, cphi) = trig::sin_cos(phi);
         let (sth, cth) = trig::sin_cos(theta);
         let (spsi, cpsi) = trig::sin_cos(psi);
-        // cos(β − ψ), sin(β − ψ) from the sin/cos of ψ and of β (computed once per step).
-        let (uc, vc, wc) = (current.vn * cpsi + current.ve * spsi, current.ve * cpsi - current.vn * spsi, current.wc);
+        let (uc, vc, wc) = current.body(physics, (sphi, cphi), (sth, cth), (spsi, cpsi));
         let (ur, vr, wr) = (u - uc, v - vc, w - wc);
 
         let d = &self.d;
@@ -781,10 +847,12 @@ impl Plant {
             - hr * cy
             + g_y;
 
-        // --- Heave (Newton–Euler sign of the rigid-body group; see module doc on MSS 2024).
+        // --- Heave (Newton–Euler sign of the rigid-body group; see module doc on MSS 2024, whose
+        // sign MssCompat reproduces).
+        let m_heave = if mss { -m } else { m };
         let c = &d.z;
         let fz = c.w * ur * wr + c.vv * vr * vr + c.q * ur * q + c.vp * vr * p + c.vr * vr * r + c.pp * pp + c.pr * p * r + c.rr * rr
-            - m * (vr * p - ur * q + xg * p * r + yg * q * r - zg * (pp + qq))
+            - m_heave * (vr * p - ur * q + xg * p * r + yg * q * r - zg * (pp + qq))
             + ur * ur * (c.ds * ds + c.db2 * db)
             + eps * (c.qn * ur * q + c.wn * ur * wr + c.dsn * ur * ur * ds)
             - hr * cz
@@ -811,7 +879,8 @@ impl Plant {
             + c.db2 * ur * ur * db
             + g_k;
 
-        // --- Pitch.
+        // --- Pitch ((I_z − I_x) p r of Newton–Euler; MssCompat: the file's opposite sign).
+        let izx = if mss { ix - iz } else { iz - ix };
         let c = &d.m;
         let mm = c.uw * ur * wr
             + c.vv * vr * vr
@@ -821,7 +890,7 @@ impl Plant {
             + c.pp * pp
             + c.pr * p * r
             + c.rr * rr
-            + (iz - ix) * p * r
+            + izx * p * r
             + ixy * q * r
             - iyz * p * q
             - ixz * (pp - rr)
@@ -858,9 +927,15 @@ impl Plant {
         for (i, row) in mi.iter().enumerate() {
             nudot[i] = row[0] * tau[0] + row[1] * tau[1] + row[2] * tau[2] + row[3] * tau[3] + row[4] * tau[4] + row[5] * tau[5];
         }
-        // Current rotation: ν̇ = ν̇_c + ν̇_r, ν̇_c = [r v_c, −r u_c, 0, …].
+        // Current rotation: ν̇ = ν̇_c + ν̇_r. Physics: ν̇_c = −ω × ν_c (v_c^n constant); the
+        // published form keeps the yaw part [r v_c, −r u_c, 0].
         nudot[0] += r * vc;
         nudot[1] -= r * uc;
+        if physics {
+            nudot[0] -= q * wc;
+            nudot[1] += p * wc;
+            nudot[2] += q * uc - p * vc;
+        }
 
         // --- Kinematics η̇ = J(η) ν (ZYX Euler angles).
         let xdot = cpsi * cth * u + (cpsi * sth * sphi - spsi * cphi) * v + (spsi * sphi + cpsi * cphi * sth) * w;
@@ -888,6 +963,21 @@ struct CurrentDir {
 }
 
 impl CurrentDir {
+    /// The current in body axes from the sin/cos of φ, θ, ψ: `full`, Rᵀ(φ, θ, ψ)·[v_n, v_e, w_c]
+    /// (w_c down); else through yaw only, (V cos(β − ψ), V sin(β − ψ), w_c) (the published form).
+    #[inline]
+    fn body(&self, full: bool, (sphi, cphi): (f64, f64), (sth, cth): (f64, f64), (spsi, cpsi): (f64, f64)) -> (f64, f64, f64) {
+        let (n, e, d) = (self.vn, self.ve, self.wc);
+        if !full {
+            return (n * cpsi + e * spsi, e * cpsi - n * spsi, d);
+        }
+        (
+            cpsi * cth * n + spsi * cth * e - sth * d,
+            (cpsi * sth * sphi - spsi * cphi) * n + (spsi * sth * sphi + cpsi * cphi) * e + cth * sphi * d,
+            (cpsi * sth * cphi + spsi * sphi) * n + (spsi * sth * cphi - cpsi * sphi) * e + cth * cphi * d,
+        )
+    }
+
     #[inline]
     fn new(c: &Current) -> Self {
         if c.speed_mps == 0.0 {

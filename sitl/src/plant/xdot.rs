@@ -19,7 +19,7 @@ use std::path::PathBuf;
 
 use vehicle_file::{VehicleFile, VehicleFileError};
 
-use super::{ActuatorCmd, Current, LimitSet, Plant, PlantError, PlantState};
+use super::{ActuatorCmd, Current, LimitSet, Plant, PlantError, PlantForm, PlantState};
 
 /// Column documentation of `auv-sitl xdot` (shown by `--help`).
 pub const XDOT_COLUMNS_HELP: &str = "\
@@ -94,6 +94,15 @@ pub struct XdotArgs {
     /// (+-30 deg, 0..2000 N thrust, bow planes at 0).
     #[arg(long)]
     pub mss_limits: bool,
+    /// The published file term for term (implies --mss-limits): its two rigid-body sign errors,
+    /// the yaw-only current, its 1e-6 / 1e-10 epsilons, no u -> 0 guard, actuators chasing the
+    /// unsaturated command; for cross-checking against Fossen's npsauv.m.
+    #[arg(long, conflicts_with = "physics")]
+    pub mss_compat: bool,
+    /// The physics form: the cross-flow pitch moment of r x F and the current through the whole
+    /// rotation with its -omega x nu_c (docs/vehicle.md).
+    #[arg(long)]
+    pub physics: bool,
     /// On a bad row write a row of NaN, warn and continue (exit status still non-zero at the end);
     /// without it, stop at the first bad row.
     #[arg(long)]
@@ -120,8 +129,15 @@ pub enum XdotError {
 /// `output` (module doc for the format and the error policy).
 pub fn run_xdot(args: &XdotArgs, input: impl BufRead, mut output: impl Write) -> Result<(), XdotError> {
     let vehicle = VehicleFile::load(&args.vehicle)?;
-    let set = if args.mss_limits { LimitSet::Mss } else { LimitSet::Paper };
-    let plant = Plant::with_limits(&vehicle, set)?;
+    let set = if args.mss_limits || args.mss_compat { LimitSet::Mss } else { LimitSet::Paper };
+    let form = if args.mss_compat {
+        PlantForm::MssCompat
+    } else if args.physics {
+        PlantForm::Physics
+    } else {
+        PlantForm::Published
+    };
+    let plant = Plant::with_limits(&vehicle, set)?.with_form(form);
     let mut first_data = true;
     let mut bad: Option<(usize, XdotError)> = None;
     for (idx, line) in input.lines().enumerate() {
@@ -229,6 +245,8 @@ mod tests {
         XdotArgs {
             vehicle: PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../params/vehicles/nps_auv.toml")),
             mss_limits: mss,
+            mss_compat: false,
+            physics: false,
             keep_going,
         }
     }

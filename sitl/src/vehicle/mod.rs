@@ -302,6 +302,10 @@ pub struct RunArgs {
     /// Direction the current flows towards [deg from north].
     #[arg(long, default_value_t = 0.0)]
     pub current_dir_deg: f64,
+    /// The plant's equations where the published model and the physics differ: `published` (the
+    /// cross-flow pitch-moment quirk, the current through yaw only) or `physics` (docs/vehicle.md).
+    #[arg(long, value_enum, default_value_t = crate::plant::PlantForm::Published)]
+    pub plant_form: crate::plant::PlantForm,
     /// Home position (origin of local NED) as LAT,LON [deg].
     #[arg(long, default_value = "36.8,-121.9", value_name = "LAT,LON")]
     pub home: String,
@@ -445,6 +449,10 @@ impl RunArgs {
         sim.seed = self.seed;
         sim.truth_sensors = self.truth;
         sim.truth_log = self.truth_log.clone();
+        if self.plant_form == crate::plant::PlantForm::MssCompat {
+            return Err(VehicleError::Config("--plant-form mss-compat is for `auv-sitl xdot` (cross-checking), not for flying".into()));
+        }
+        sim.plant_form = self.plant_form;
         sim.current = Current { speed_mps: self.current_mps, direction_rad: self.current_dir_deg.to_radians(), vertical_mps: 0.0 };
         sim.home = parse_home(&self.home)?;
         let mission = match &self.mission {
