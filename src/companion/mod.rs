@@ -15,7 +15,8 @@
 //!
 //! Connection loop: open the link ([`crate::link::Link`]); on TCP/serial EOF or I/O error, or a
 //! failed open, wait with exponential backoff (250 ms → 8 s, reset after a link that delivered
-//! frames) and reopen. UDP links are opened once (their receive never fails), and a UDP link that
+//! frames) and reopen; meanwhile the core's wall-clock housekeeping goes on (staleness after
+//! `SPD_NAV_TMO_S`, with or without a link), what it would send dropped. UDP links are opened once (their receive never fails), and a UDP link that
 //! cannot be opened stops the companion with the error naming the address: a port in use or an
 //! address not on this machine does not come right by retrying, where a serial device plugged in
 //! late or a vehicle's TCP port that comes up later does.
@@ -28,6 +29,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use mavlink::dialects::common::MavMessage;
 use tokio::sync::{mpsc, oneshot};
 
 use crate::link::{Backoff, ConnectUrl, Inbound, Link, LinkError, SharedTlog, create_tlog, load_signing_key};
@@ -341,10 +343,10 @@ async fn connection_loop_inner(
                 core.stats_mut().reconnects += 1;
                 publish(&shared, &core);
                 let d = backoff.next_delay();
-                tokio::select! {
-                    _ = &mut stop => return Ok(()),
-                    _ = tokio::time::sleep(d) => continue,
+                if idle(&mut core, &shared, d, cfg.timer, &mut stop).await {
+                    return Ok(());
                 }
+                continue;
             }
         };
         let mut ticker = tokio::time::interval(cfg.timer);
@@ -410,11 +412,39 @@ async fn connection_loop_inner(
             backoff.reset();
         }
         let d = backoff.next_delay();
-        tokio::select! {
-            _ = &mut stop => return Ok(()),
-            _ = tokio::time::sleep(d) => {}
+        if idle(&mut core, &shared, d, cfg.timer, &mut stop).await {
+            return Ok(());
         }
         core.stats_mut().reconnects += 1;
+    }
+}
+
+/// Waits out a reconnection backoff of `d` with no link (true: stopped meanwhile). The core's
+/// wall-clock housekeeping goes on every `every`, so the vehicle goes stale after `SPD_NAV_TMO_S`
+/// whether or not a link is open (a TCP vehicle that died used to stay `Commanding` until a
+/// reconnection succeeded); what it would send has nowhere to go, is dropped and not counted as sent.
+async fn idle(core: &mut Core, shared: &Arc<Mutex<Shared>>, d: Duration, every: Duration, stop: &mut oneshot::Receiver<()>) -> bool {
+    let end = tokio::time::Instant::now() + d;
+    let mut out = Vec::new();
+    loop {
+        core.on_timer(Instant::now(), &mut out);
+        for m in out.drain(..) {
+            let s = core.stats_mut();
+            match m {
+                MavMessage::HEARTBEAT(_) => s.heartbeats_sent = s.heartbeats_sent.saturating_sub(1),
+                MavMessage::COMMAND_LONG(_) => s.interval_requests = s.interval_requests.saturating_sub(1),
+                _ => {}
+            }
+        }
+        publish(shared, core);
+        let now = tokio::time::Instant::now();
+        if now >= end {
+            return false;
+        }
+        tokio::select! {
+            _ = &mut *stop => return true,
+            _ = tokio::time::sleep((end - now).min(every.max(Duration::from_millis(1)))) => {}
+        }
     }
 }
 
