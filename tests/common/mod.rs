@@ -30,3 +30,16 @@ pub fn short_mission(name: &str) -> Vec<MissionItem> {
     write_mission(&path);
     auv_sitl::vehicle::wpl::load_wpl(&path).unwrap()
 }
+
+/// This process's resident set size, kB (`/proc/self/status`; vehicle and companion run in-process).
+pub fn vm_rss_kb() -> u64 {
+    let status = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
+    let line = status.lines().find(|l| l.starts_with("VmRSS:")).expect("VmRSS line");
+    line.split_whitespace().nth(1).and_then(|v| v.parse().ok()).expect("VmRSS in kB")
+}
+
+/// Column `name` of the vehicle's truth rows (`auv_sitl::sim::LOG_HEADER`).
+pub fn truth_col(rows: &[auv_sitl::sim::TruthRow], name: &str) -> Vec<f64> {
+    let i = auv_sitl::sim::LOG_HEADER.split(',').position(|c| c == name).expect("truth column");
+    rows.iter().map(|r| r.0[i]).collect()
+}
