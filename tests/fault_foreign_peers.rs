@@ -1,0 +1,131 @@
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+//! Part of the fault-injection suite (issue 10), in a test binary of its own so that the resident
+//! set measured (`/proc/self/status`) is this run's and no other test's: the companion flies Table 1
+//! through the seeded proxy (5 % loss) while 1 000 foreign peers (one socket each, ground-station
+//! ids 2…251 / 190) send a HEARTBEAT every second to the same `udpin` port of the vehicle. The
+//! vehicle keeps [`UDPIN_MAX_PEERS`] peers and refuses the rest; the companion keeps the speed
+//! authority throughout (no fallback), the mission progresses, the process does not grow.
+
+mod common;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use auv_mavlink::frame::Encoder;
+use auv_sitl::vehicle::peers::UDPIN_MAX_PEERS;
+use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig};
+use auvspeed::companion::{self, CompanionConfig};
+use common::proxy::{self, Faults};
+use mavlink::dialects::common::*;
+
+const PEERS: usize = 1000;
+
+fn vehicle_file() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("params/vehicles/nps_auv.toml")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_thousand_foreign_peers_neither_take_the_speed_nor_grow_the_process() {
+    let sim_s = 50.0;
+    let mut sim = VehicleConfig::default_sim(vehicle_file());
+    sim.truth_memory = true;
+    sim.truth_log_every = 2;
+    let home = sim.home;
+    let mut cfg = VehicleConfig::new(vec![LinkSpec::UdpIn("127.0.0.1:0".into())], sim);
+    cfg.pace = Pace::RealTime(10.0);
+    cfg.duration_s = Some(sim_s);
+    cfg.mission = Some(auv_sitl::sim::table1_mission(&home).expect("Table 1"));
+    cfg.start_mission = true;
+    let vehicle = auv_sitl::vehicle::spawn(cfg).await.expect("vehicle");
+    let port = vehicle.local_addr(0).expect("port");
+    let loss = Faults { loss: 0.05, ..Default::default() };
+    let p = proxy::start(port, loss, loss, 61).await;
+    let mut ccfg = CompanionConfig::new(format!("udpout:{}", p.addr).parse().expect("url"));
+    ccfg.vehicle = vehicle_file();
+    let comp = companion::spawn(ccfg).await.expect("companion");
+    // warm up (allocator, runtime threads, the companion in command) before the baseline
+    let t0 = Instant::now();
+    while comp.stats().setpoints_sent < 250 {
+        assert!(t0.elapsed() < Duration::from_secs(30), "the companion commands: {:?}", comp.stats());
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let rss0 = common::vm_rss_kb();
+    let before = comp.stats();
+    let t_base_s = f64::from(comp.snapshot().last.expect("output").time_boot_ms) * 1e-3;
+    let stop = Arc::new(AtomicBool::new(false));
+    let flood = {
+        let stop = stop.clone();
+        tokio::task::spawn_blocking(move || {
+            let socks: Vec<std::net::UdpSocket> = (0..PEERS).map(|_| std::net::UdpSocket::bind("127.0.0.1:0").expect("bind")).collect();
+            let beats: Vec<Vec<u8>> = (0..PEERS)
+                .map(|i| {
+                    Encoder::new(2 + (i % 250) as u8, 190)
+                        .encode(&MavMessage::HEARTBEAT(HEARTBEAT_DATA { mavlink_version: 3, ..Default::default() }))
+                })
+                .collect();
+            let mut sent = 0u64;
+            while !stop.load(Ordering::Relaxed) {
+                let t = Instant::now();
+                for (i, (s, b)) in socks.iter().zip(&beats).enumerate() {
+                    if s.send_to(b, port).is_ok() {
+                        sent += 1;
+                    }
+                    if i % 20 == 19 {
+                        // spread over the second: the test is about the vehicle's tables, not about
+                        // the kernel dropping datagrams from a full socket buffer
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                }
+                std::thread::sleep(Duration::from_secs(1).saturating_sub(t.elapsed()));
+            }
+            sent
+        })
+    };
+    let summary = tokio::time::timeout(Duration::from_secs(60), vehicle.wait()).await.expect("bounded").expect("summary");
+    stop.store(true, Ordering::Relaxed);
+    let rss1 = common::vm_rss_kb();
+    let sent = flood.await.expect("flood");
+    let s = comp.stats();
+    comp.shutdown().await.expect("shutdown");
+    let v = summary.stats;
+    let truth = &summary.truth;
+    let source = common::truth_col(truth, "speed_source");
+    let seq = common::truth_col(truth, "mission_seq");
+    let x = common::truth_col(truth, "x");
+    let t = common::truth_col(truth, "time_s");
+    let first = source.iter().position(|v| *v == 1.0).expect("the companion took the speed");
+    let held = source[first..].iter().filter(|v| **v == 1.0).count() as f64 / (source.len() - first) as f64;
+    let steps = s.control_steps - before.control_steps;
+    let sim_flooded = t.last().expect("rows") - t_base_s;
+    println!(
+        "{PEERS} foreign peers, {sent} heartbeats: RSS {rss0} kB -> {rss1} kB; {} datagrams refused beyond {UDPIN_MAX_PEERS} peers, {} routes refused; companion {s:?}; authority {:.2} %; {:.0} m north, item {}",
+        v.udp_peers_refused,
+        v.routes_refused,
+        held * 100.0,
+        x.last().expect("rows"),
+        seq.last().expect("rows")
+    );
+    println!("figure: 1 000 foreign peers on the companion's port | datagrams refused beyond the peer cap | {}", v.udp_peers_refused);
+    println!("figure: 1 000 foreign peers on the companion's port | RSS growth during the flood | {} kB", rss1.saturating_sub(rss0));
+    println!(
+        "figure: 1 000 foreign peers on the companion's port | companion authority | {:.2} % of control periods, 0 fallbacks",
+        held * 100.0
+    );
+    println!(
+        "figure: 1 000 foreign peers on the companion's port | companion control steps during the flood | {steps} ({:.0} % of 50 Hz)",
+        100.0 * steps as f64 / (50.0 * sim_flooded)
+    );
+    assert!(sent >= 2 * PEERS as u64, "the flood ran: {sent} heartbeats");
+    assert!(summary.sim_time_us >= (sim_s * 1e6) as u64 - 100_000, "{summary:?}");
+    // every heartbeat reached the vehicle: from the peers admitted (at most the cap, each once a
+    // second), or refused
+    let rounds = sent.div_ceil(PEERS as u64);
+    assert!(v.udp_peers_refused + rounds * UDPIN_MAX_PEERS as u64 >= sent * 95 / 100, "{sent} sent, refused {v:?}");
+    assert_eq!(s.stale_events, 0, "{s:?}");
+    assert!(held >= 0.999, "the companion kept the speed: {:.2} % of the control periods", held * 100.0);
+    assert!(steps as f64 >= 0.85 * 50.0 * sim_flooded, "{steps} control steps in {sim_flooded:.1} s simulated");
+    assert!(x.last().expect("rows") - x[first] > 50.0, "the mission progressed");
+    assert!(rss1.saturating_sub(rss0) < 16 * 1024, "RSS {rss0} kB -> {rss1} kB");
+}
