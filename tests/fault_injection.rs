@@ -514,16 +514,15 @@ async fn lockstep_companion_killed_and_restarted_hands_the_speed_over_and_back()
     // through the ticks sent meanwhile: fewer than another 25 (in a row, it would be absent again)
     assert!(summary.lockstep_timeouts <= 50, "{} ticks waited out", summary.lockstep_timeouts);
     assert!(s2.observer_updates as f64 >= 0.95 * s2.control_steps as f64, "{s2:?}");
-    // Known (docs/hardening.md §4): when the ticks the restarted companion read jump more than
-    // 1 s from the tick the vehicle then waits on, the companion holds that tick as an unconfirmed
-    // timeline jump; the vehicle's resends of the same tick never confirm it, so ticks end by the
-    // bound until the companion goes stale (SPD_NAV_TMO_S) and resumes on the new timeline
+    // When the ticks the restarted companion read jump more than 1 s from the tick the vehicle then
+    // waits on, the vehicle's resends of that tick confirm the new timeline (in lockstep a repeated
+    // tick counts): no stale spell at the rejoin (it used to cost ~10 ticks and 1 s in half the runs)
     figure(
         scenario,
         "restarted companion: samples rejected, stale events at the rejoin",
         format!("{}, {}", s2.rejected_samples, s2.stale_events),
     );
-    assert!(s2.stale_events <= 1 && s2.resumes == s2.stale_events, "{s2:?}");
+    assert_eq!(s2.stale_events, 0, "{s2:?}");
 }
 
 // ------------------------------------------------------------- 3. vehicle killed and restarted

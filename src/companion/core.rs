@@ -450,6 +450,14 @@ impl Core {
             self.reject(&format!("LOCAL_POSITION_NED.{name} = {v}"));
             return;
         }
+        // off the ATTITUDE timeline by more than a jump: an outlier (one sample far in the future
+        // used to make every later real one look as if it went back in time, until a restart)
+        if let Some(t) = self.last_ctrl_ms
+            && l.time_boot_ms.abs_diff(t) > control::TIME_JUMP_MS
+        {
+            self.reject(&format!("LOCAL_POSITION_NED.time_boot_ms = {} is off the ATTITUDE timeline ({t} ms)", l.time_boot_ms));
+            return;
+        }
         if let Some((t, _)) = self.lpn
             && l.time_boot_ms < t
         {

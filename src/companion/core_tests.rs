@@ -391,3 +391,43 @@ fn a_vehicle_that_stops_sending_whole_ticks_is_not_waited_for_forever() {
     // tick 1000 (before holding), then, after giving up, every ATTITUDE at once again
     assert_eq!(setpoints(&out).len(), 1 + n - control::HOLD_GIVE_UP as usize);
 }
+
+#[test]
+fn a_local_position_far_off_the_attitude_timeline_is_rejected_and_later_ones_still_count() {
+    let now = Instant::now();
+    let v = hdr(1, 1);
+    let mut c = core(OutputMode::Thrust, false);
+    let mut out = Vec::new();
+    c.on_frame(&v, &att(1000, 0.0), now, &mut out);
+    c.on_frame(&v, &lpn(4_000_000_000, 9.0), now, &mut out); // a spoof far in the future
+    assert_eq!(c.stats().rejected_samples, 1);
+    c.on_frame(&v, &lpn(1000, 2.0), now, &mut out);
+    c.on_frame(&v, &att(1020, 0.0), now, &mut out);
+    assert!((c.last_control().unwrap().x_hat[0] - 2.0).abs() < 1e-6, "the real velocity is used");
+    assert_eq!(c.stats().rejected_samples, 1);
+}
+
+#[test]
+fn in_lockstep_a_repeated_jumped_tick_confirms_the_new_timeline() {
+    let now = Instant::now();
+    let v = hdr(1, 1);
+    let mut c = core(OutputMode::Thrust, true);
+    let mut out = Vec::new();
+    for t in [1000, 1020, 1040] {
+        c.on_frame(&v, &att(t, 0.0), now, &mut out);
+    }
+    let before = setpoints(&out).len();
+    // the vehicle ran ahead while we were away and now waits on t = 9000, resending it
+    for _ in 0..control::TIME_JUMP_CONFIRM {
+        c.on_frame(&v, &att(9000, 0.0), now, &mut out);
+    }
+    assert_eq!(c.last_control().unwrap().time_boot_ms, 9000, "accepted after {} copies", control::TIME_JUMP_CONFIRM);
+    assert_eq!(setpoints(&out).len(), before + 1, "and answered");
+    // free-run: copies of one sample do not confirm a jump
+    let mut f = core(OutputMode::Thrust, false);
+    f.on_frame(&v, &att(1000, 0.0), now, &mut out);
+    for _ in 0..5 {
+        f.on_frame(&v, &att(9000, 0.0), now, &mut out);
+    }
+    assert_eq!(f.last_control().unwrap().time_boot_ms, 1000);
+}

@@ -129,8 +129,14 @@ impl Core {
                 // One sample far off the timeline is an outlier (or a spoof: one ATTITUDE with
                 // time_boot_ms = 4e9 used to reset the observer); a vehicle restart or a real gap
                 // shows as samples that continue each other on the new timeline.
+                // In lockstep the vehicle repeats a tick only while it waits for our answer to it:
+                // a repeated jumped tick confirms the timeline as a new one does (after a
+                // companion restart the vehicle, on its own while we were gone, is more than 1 s
+                // ahead and resends that one tick until answered; counting only new ticks held it
+                // until the companion went stale).
                 let n = match self.time_jump {
                     Some((last, n)) if t > last && t - last <= TIME_JUMP_MS => n + 1,
+                    Some((last, n)) if self.cfg.lockstep && t == last => n + 1,
                     _ => 1,
                 };
                 self.time_jump = Some((t, n));
