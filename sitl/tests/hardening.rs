@@ -42,6 +42,21 @@ async fn unknown_mission_and_param_types_are_answered() {
     assert_eq!(ack, Some([255, 190, MavMissionResult::MAV_MISSION_UNSUPPORTED as u8, 7]), "NAK with the type echoed");
     assert!(t0.elapsed() < Duration::from_secs(1), "at once, not after a timeout: {:?}", t0.elapsed());
 
+    // the same for MISSION_REQUEST_LIST, MISSION_CLEAR_ALL, MISSION_REQUEST_INT and MISSION_REQUEST
+    // (they got no answer at all before): (message, payload length, offset of mission_type)
+    let list = MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA { target_system: 1, target_component: 1, ..Default::default() });
+    let clear = MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA { target_system: 1, target_component: 1, ..Default::default() });
+    let req_int =
+        MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA { seq: 0, target_system: 1, target_component: 1, ..Default::default() });
+    #[allow(deprecated)]
+    let req = MavMessage::MISSION_REQUEST(MISSION_REQUEST_DATA { seq: 0, target_system: 1, target_component: 1, ..Default::default() });
+    for (msg, len, at) in [(&list, 3, 2), (&clear, 3, 2), (&req_int, 5, 4), (&req, 5, 4)] {
+        let bytes = gcs.enc.encode_patched(msg, len, |p| p[at] = 9);
+        gcs.send_bytes(&bytes).await;
+        let ack = raw_mission_ack(&mut gcs, WAIT).await;
+        assert_eq!(ack, Some([255, 190, MavMissionResult::MAV_MISSION_UNSUPPORTED as u8, 9]), "{msg:?}: NAK with the type echoed");
+    }
+
     // PARAM_SET with param_type 0: PARAM_ERROR TYPE_UNSUPPORTED and the value in force, nothing set
     let read = MavMessage::PARAM_REQUEST_READ(PARAM_REQUEST_READ_DATA {
         param_index: -1,
@@ -69,7 +84,7 @@ async fn unknown_mission_and_param_types_are_answered() {
     assert_eq!((err.target_system, err.target_component, err.param_id.to_str()), (255, 190, Ok("CRUISE_SPEED")));
     assert_eq!(gcs.wait_msg(WAIT, value).await, Some(before), "the value in force, unchanged");
     let s = v.stats();
-    assert_eq!((s.rejected_inputs, s.decode_errors), (2, 0), "{s:?}");
+    assert_eq!((s.rejected_inputs, s.decode_errors), (6, 0), "{s:?}");
     v.shutdown().await.expect("stops");
 }
 

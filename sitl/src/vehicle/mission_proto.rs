@@ -6,6 +6,9 @@
 //! - download: MISSION_REQUEST_LIST → MISSION_COUNT, MISSION_REQUEST → MISSION_ITEM and
 //!   MISSION_REQUEST_INT → MISSION_ITEM_INT;
 //! - MISSION_CLEAR_ALL, MISSION_SET_CURRENT; fence and rally are answered (count 0), never kept;
+//! - a MISSION_COUNT, MISSION_REQUEST_LIST, MISSION_REQUEST_INT, MISSION_REQUEST or MISSION_CLEAR_ALL
+//!   whose mission_type is no MAV_MISSION_TYPE (it does not decode) is NAKed MAV_MISSION_UNSUPPORTED
+//!   with the type echoed ([`Core::nak_mission_type`]);
 //! - progress: MISSION_CURRENT (with `total` and `mission_state`) as a 1 Hz stream and on every change.
 //!   MISSION_ITEM_REACHED comes from the Sim's events (`core.rs`).
 //!
@@ -236,13 +239,34 @@ impl Core {
         self.request_item(ep, src, 0);
     }
 
-    /// A MISSION_COUNT that does not decode: its mission_type is no MAV_MISSION_TYPE. NAKed
-    /// MAV_MISSION_UNSUPPORTED with that type echoed, as ArduPilot answers a type it has no protocol
-    /// for, so the sender stops at once instead of waiting for a MISSION_REQUEST that never comes.
-    pub(super) fn nak_mission_count(&mut self, ep: EndpointId, src: (u8, u8), frame: &Frame) {
-        let p = frame.payload_padded(5);
-        let (count, mt) = (u16_at(&p, 0), p[4]);
-        self.reject(&format!("MISSION_COUNT.mission_type = {mt} (count {count}): no such mission type"));
+    /// A mission message that does not decode because its mission_type is no MAV_MISSION_TYPE
+    /// (MISSION_COUNT, MISSION_REQUEST_LIST, MISSION_REQUEST_INT, MISSION_REQUEST, MISSION_CLEAR_ALL):
+    /// NAKed MAV_MISSION_UNSUPPORTED with that type echoed, as ArduPilot answers a type it has no
+    /// protocol for, so the sender stops at once instead of waiting for an answer that never comes.
+    /// Nothing changes (an upload in progress goes on, the mission stays).
+    pub(super) fn nak_mission_type(&mut self, ep: EndpointId, src: (u8, u8), frame: &Frame) {
+        let (name, at) = match frame.msgid {
+            MISSION_COUNT_DATA::ID => ("MISSION_COUNT", 4),
+            MISSION_REQUEST_INT_DATA::ID => ("MISSION_REQUEST_INT", 4),
+            MISSION_REQUEST_DATA::ID => ("MISSION_REQUEST", 4),
+            MISSION_REQUEST_LIST_DATA::ID => ("MISSION_REQUEST_LIST", 2),
+            MISSION_CLEAR_ALL_DATA::ID => ("MISSION_CLEAR_ALL", 2),
+            _ => return,
+        };
+        let p = frame.payload_padded(at + 1);
+        let mt = p[at];
+        if MavMissionType::from_u8(mt).is_some() {
+            // a known type after all: the payload failed to decode for another reason
+            bump(&self.stats.decode_errors);
+            tracing::info!("{name} from {}/{}: cannot decode; ignored", src.0, src.1);
+            return;
+        }
+        let what = match frame.msgid {
+            MISSION_COUNT_DATA::ID => format!(" (count {})", u16_at(&p, 0)),
+            MISSION_REQUEST_INT_DATA::ID | MISSION_REQUEST_DATA::ID => format!(" (seq {})", u16_at(&p, 0)),
+            _ => String::new(),
+        };
+        self.reject(&format!("{name}.mission_type = {mt}{what}: no such mission type"));
         let result = MavMissionResult::MAV_MISSION_UNSUPPORTED as u8;
         let bytes = self.enc.encode_payload(MISSION_ACK_DATA::ID, &[src.0, src.1, result, mt]);
         self.reply_bytes(ep, bytes);

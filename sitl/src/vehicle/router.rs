@@ -154,9 +154,13 @@ fn frame_target(f: &Frame, msg: Option<&MavMessage>) -> Option<(u8, u8)> {
             let p = f.payload_padded(34);
             Some((p[32], p[33]))
         }
-        MISSION_COUNT_DATA::ID => {
+        MISSION_COUNT_DATA::ID | MISSION_REQUEST_INT_DATA::ID | MISSION_REQUEST_DATA::ID => {
             let p = f.payload_padded(4);
             Some((p[2], p[3]))
+        }
+        MISSION_REQUEST_LIST_DATA::ID | MISSION_CLEAR_ALL_DATA::ID => {
+            let p = f.payload_padded(2);
+            Some((p[0], p[1]))
         }
         PARAM_SET_DATA::ID => {
             let p = f.payload_padded(6);
@@ -167,8 +171,10 @@ fn frame_target(f: &Frame, msg: Option<&MavMessage>) -> Option<(u8, u8)> {
 }
 
 /// Read from the raw payload: an unknown command id or item frame must not fail the whole message.
-/// MISSION_COUNT and PARAM_SET are read raw when they do not decode (an unknown mission_type or
-/// param_type), to be refused with an answer instead of the sender waiting for one that never comes.
+/// The mission messages with a mission_type (MISSION_COUNT, MISSION_REQUEST_LIST, MISSION_REQUEST_INT,
+/// MISSION_REQUEST, MISSION_CLEAR_ALL) and PARAM_SET are read raw when they do not decode (an unknown
+/// mission_type or param_type), to be refused with an answer instead of the sender waiting for one
+/// that never comes.
 fn read_raw(msgid: u32) -> bool {
     matches!(
         msgid,
@@ -177,6 +183,10 @@ fn read_raw(msgid: u32) -> bool {
             | MISSION_ITEM_DATA::ID
             | MISSION_ITEM_INT_DATA::ID
             | MISSION_COUNT_DATA::ID
+            | MISSION_REQUEST_LIST_DATA::ID
+            | MISSION_REQUEST_INT_DATA::ID
+            | MISSION_REQUEST_DATA::ID
+            | MISSION_CLEAR_ALL_DATA::ID
             | PARAM_SET_DATA::ID
     )
 }
@@ -298,7 +308,11 @@ impl Core {
         let Some(msg) = msg else {
             // known ids that did not decode (`read_raw`)
             match frame.msgid {
-                MISSION_COUNT_DATA::ID => self.nak_mission_count(ep, src, frame),
+                MISSION_COUNT_DATA::ID
+                | MISSION_REQUEST_LIST_DATA::ID
+                | MISSION_REQUEST_INT_DATA::ID
+                | MISSION_REQUEST_DATA::ID
+                | MISSION_CLEAR_ALL_DATA::ID => self.nak_mission_type(ep, src, frame),
                 PARAM_SET_DATA::ID => self.handle_param_set_raw(ep, src, frame),
                 _ => {}
             }
@@ -526,6 +540,63 @@ mod tests {
         let s = core.stats.snapshot();
         assert_eq!((s.rejected_inputs, s.decode_errors), (2, 0), "refused as an input, not a decode error: {s:?}");
         assert!(core.sim.autopilot().mission().is_empty());
+    }
+
+    #[test]
+    fn mission_requests_and_clear_of_unknown_type_are_naked_unsupported() {
+        let mut core = Core::for_tests(1);
+        let mut gcs = connect(&mut core, 1, 0);
+        let t = (1, 1);
+        let list =
+            MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA { target_system: t.0, target_component: t.1, ..Default::default() });
+        let clear =
+            MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA { target_system: t.0, target_component: t.1, ..Default::default() });
+        let req_int = MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq: 2,
+            target_system: t.0,
+            target_component: t.1,
+            ..Default::default()
+        });
+        let req =
+            MavMessage::MISSION_REQUEST(MISSION_REQUEST_DATA { seq: 2, target_system: t.0, target_component: t.1, ..Default::default() });
+        // (message, payload length, offset of mission_type)
+        let cases = [(&list, 3, 2), (&clear, 3, 2), (&req_int, 5, 4), (&req, 5, 4)];
+        let mut naks = 0;
+        for (msg, len, at) in cases {
+            for mt in [3u8, 200] {
+                core.handle_inbound(Inbound::Frame { ep: 1, frame: patched((255, 190), msg, len, at, mt) });
+                let out = sent(&mut gcs);
+                let acks: Vec<_> = out
+                    .iter()
+                    .filter_map(|m| m.as_ref().err().filter(|raw| raw[7] == MISSION_ACK_DATA::ID as u8).map(|raw| raw[10..14].to_vec()))
+                    .collect();
+                assert_eq!(acks, vec![vec![255, 190, MavMissionResult::MAV_MISSION_UNSUPPORTED as u8, mt]], "{msg:?} type {mt}: {out:?}");
+                naks += 1;
+            }
+        }
+        let s = core.stats.snapshot();
+        assert_eq!((s.rejected_inputs, s.decode_errors), (naks, 0), "refused as inputs, not decode errors: {s:?}");
+        // the known types keep their answers: fence and rally lists are empty, a fence item does not exist
+        let fence = MavMissionType::MAV_MISSION_TYPE_FENCE;
+        let list =
+            MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA { target_system: 1, target_component: 1, mission_type: fence });
+        core.handle_inbound(Inbound::Frame { ep: 1, frame: frames_of(&Encoder::new(255, 190).encode(&list)).remove(0) });
+        let counts: Vec<_> = sent(&mut gcs)
+            .into_iter()
+            .filter_map(|m| if let Ok(MavMessage::MISSION_COUNT(c)) = m { Some((c.count, c.mission_type)) } else { None })
+            .collect();
+        assert_eq!(counts, vec![(0, fence)]);
+        let req = MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq: 0,
+            target_system: 1,
+            target_component: 1,
+            mission_type: fence,
+        });
+        core.handle_inbound(Inbound::Frame { ep: 1, frame: frames_of(&Encoder::new(255, 190).encode(&req)).remove(0) });
+        assert_eq!(mission_acks(&mut gcs), vec![(MavMissionResult::MAV_MISSION_ERROR, fence)]);
+        let clear = MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA { target_system: 1, target_component: 1, mission_type: fence });
+        core.handle_inbound(Inbound::Frame { ep: 1, frame: frames_of(&Encoder::new(255, 190).encode(&clear)).remove(0) });
+        assert_eq!(mission_acks(&mut gcs), vec![(MavMissionResult::MAV_MISSION_ACCEPTED, fence)]);
     }
 
     #[test]
