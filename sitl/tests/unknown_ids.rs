@@ -88,8 +88,10 @@ async fn random_unknown_ids_are_not_amplified_and_teach_no_routes() {
     assert_eq!(got_marker, Some(()), "an unknown id from a known peer is forwarded");
     assert!(s.unknown_ids >= u64::from(FRAMES) / 2, "most of the flood reached the vehicle: {s:?}");
     // all dropped but the markers and the ~1 in 32 768 that happen to claim the GCS's own 255/190
-    // (a source known on that endpoint: forwarded, as a spoofed known source always would be)
-    assert!(s.unknown_dropped + 100 >= s.unknown_ids, "dropped: {s:?}");
+    // (a source known on that endpoint: forwarded, as a spoofed known source always would be): by
+    // the router, or before it when the flood outruns the core (the endpoint's bounded share of the
+    // inbound channel keeps its newest frames)
+    assert!(s.unknown_dropped + s.inbound_dropped + 100 >= s.unknown_ids, "dropped: {s:?}");
     assert!(reached < 100, "{reached} random frames amplified to the companion");
     // before: every source remembered (64 000 of them, +7.3 MB) and every frame forwarded
     assert!(rss1.saturating_sub(rss0) < 2 * 1024, "RSS {rss0} kB -> {rss1} kB");

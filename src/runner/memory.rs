@@ -291,6 +291,12 @@ pub(super) fn run(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> Re
     };
     let stats = comp.core.stats();
     let summary = vehicle.finish();
+    // the memory ports' queues are bounded (oldest dropped); a run that reads its ports never fills
+    // them, so a drop means this run is not the lockstep run it claims to be
+    let dropped = summary.stats.queue_dropped + summary.stats.inbound_dropped;
+    if dropped > 0 {
+        tracing::warn!("{name}: {dropped} frame(s) dropped from full memory port queues: this run is not comparable bit for bit");
+    }
     result?;
     progress(summary.sim_time_us as f64 * 1e-6);
     Ok(RawRun {

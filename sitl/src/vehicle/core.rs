@@ -22,12 +22,13 @@ use std::collections::VecDeque;
 use std::ops::RangeInclusive;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError};
+use std::sync::mpsc::{RecvTimeoutError, TryRecvError};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use mavlink::dialects::common::{MISSION_ITEM_REACHED_DATA, MavMessage, MavSeverity};
 use num_traits::FromPrimitive;
 
+use super::inbound::InboundRx;
 use super::link::Inbound;
 use super::lockstep::Lockstep;
 use super::mission_proto::MissionProto;
@@ -51,7 +52,7 @@ pub(super) const COMPANION_COMPIDS: RangeInclusive<u8> = 191..=194;
 
 pub(crate) fn run_thread(
     cfg: VehicleConfig,
-    rx: Receiver<Inbound>,
+    rx: InboundRx,
     stats: Arc<LinkStats>,
     stop: Arc<AtomicBool>,
     ready: tokio::sync::oneshot::Sender<Result<(), VehicleError>>,
@@ -75,7 +76,7 @@ pub(super) struct Core {
     pub(super) sim: Sim,
     pub(super) enc: Encoder,
     pub(super) stats: Arc<LinkStats>,
-    pub(super) rx: Receiver<Inbound>,
+    pub(super) rx: InboundRx,
     /// Inbound messages from the core's own thread ([`super::MemoryVehicle`]), handled before `rx`.
     pub(super) inbox: VecDeque<Inbound>,
     /// The frame being sent (encoded once per message, reused).
@@ -116,7 +117,7 @@ impl Core {
     pub(super) fn new(
         cfg: VehicleConfig,
         links: usize,
-        rx: Receiver<Inbound>,
+        rx: InboundRx,
         stats: Arc<LinkStats>,
         stop: Arc<AtomicBool>,
     ) -> Result<Self, VehicleError> {
@@ -332,9 +333,18 @@ impl Core {
         }
     }
 
+    /// What is queued now: the own thread's inbox, then at most what the links had queued when the
+    /// drain began, so that a peer sending as fast as the core handles cannot keep it here (the
+    /// simulation, heartbeat and streams go on; the rest waits for the next drain).
     pub(super) fn drain(&mut self) {
-        while let Some(m) = self.next_inbound() {
+        while let Some(m) = self.inbox.pop_front() {
             self.handle_inbound(m);
+        }
+        for _ in 0..self.rx.pending() {
+            match self.rx.try_recv() {
+                Ok(m) => self.handle_inbound(m),
+                Err(TryRecvError::Empty) | Err(TryRecvError::Disconnected) => break,
+            }
         }
     }
 
@@ -394,7 +404,7 @@ impl Core {
     pub(super) fn for_tests(links: usize) -> Core {
         let specs = (0..links).map(|_| super::LinkSpec::UdpOut("127.0.0.1:9".into())).collect();
         let cfg = VehicleConfig::new(specs, crate::sim::SimConfig::default_nps_auv());
-        let (_tx, rx) = std::sync::mpsc::channel();
+        let (_tx, rx) = super::inbound::channel(super::inbound::INBOUND_EP_FRAMES, Arc::default());
         Core::new(cfg, links, rx, Arc::default(), Arc::default()).expect("the test vehicle")
     }
 }

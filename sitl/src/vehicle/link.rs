@@ -7,7 +7,8 @@
 //!   endpoint (replies go to that peer only, unlike rust-mavlink's `udpin`, which answers the last
 //!   sender), at most [`UDPIN_MAX_PEERS`] at once, each forgotten after [`UDPIN_PEER_TIMEOUT`](super::peers::UDPIN_PEER_TIMEOUT) of
 //!   silence; a new source beyond the cap is refused ([`super::peers`]).
-//! - `tcpin:HOST:PORT` listens; every accepted client is an endpoint until it disconnects.
+//! - `tcpin:HOST:PORT` listens; every accepted client is an endpoint until it disconnects, at most
+//!   [`TCPIN_MAX_CLIENTS`] at once; a connection beyond the cap is closed at once ([`super::peers`]).
 //! - `serial:PATH:BAUD` opens the port; on EOF or error it is closed and reopened with a backoff
 //!   (`auv_mavlink::Backoff`, 1 s doubling to 8 s), never spinning on a dead port.
 //!
@@ -15,14 +16,14 @@
 //! but is refused here ([`SCHEMES`]).
 //!
 //! Link tasks only move bytes and frames: UDP datagrams are scanned one by one, TCP/serial bytes as a
-//! stream (`auv_mavlink::frame::FrameScanner`). Frames go to the vehicle core over a channel; what
+//! stream (`auv_mavlink::frame::FrameScanner`). Frames go to the vehicle core over a channel bounded
+//! per endpoint and served round robin ([`super::inbound`]); what
 //! the core sends waits in a bounded queue per endpoint ([`super::peers::queue`], the oldest frame
 //! dropped when a peer does not keep up).
 
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU32, Ordering};
-use std::sync::mpsc::Sender;
 use std::time::{Duration, Instant};
 
 use auv_mavlink::{Backoff, Scheme};
@@ -31,7 +32,10 @@ use tokio::net::{TcpListener, UdpSocket};
 use tokio::task::JoinHandle;
 
 use super::VehicleError;
-use super::peers::{Admit, EP_QUEUE_FRAMES, PeerTable, QueueRx, QueueTx, UDPIN_MAX_PEERS, queue};
+use super::inbound::InboundTx;
+use super::peers::{
+    Admit, ClientSlot, ClientSlots, EP_QUEUE_FRAMES, PeerTable, QueueRx, QueueTx, TCPIN_MAX_CLIENTS, UDPIN_MAX_PEERS, queue,
+};
 use super::stats::{LinkStats, bump};
 use auv_mavlink::frame::{Frame, FrameScanner};
 
@@ -67,18 +71,37 @@ impl EpTx {
     }
 }
 
-/// The frames queued for a memory port, back to back in one buffer (no allocation per frame).
-#[derive(Debug, Default)]
+/// The frames queued for a memory port, back to back in one buffer (no allocation per frame); at most
+/// `cap` frames, the oldest dropped first when full (counted in `queue_dropped`), as a task
+/// endpoint's queue ([`super::peers::queue`]).
+#[derive(Debug)]
 pub(crate) struct MemQueue {
     data: Vec<u8>,
     /// Offset of the first unread frame in `data`.
     head: usize,
     /// Lengths of the unread frames, oldest first.
     lens: std::collections::VecDeque<usize>,
+    cap: usize,
+    stats: Arc<LinkStats>,
 }
 
 impl MemQueue {
+    pub(crate) fn new(cap: usize, stats: Arc<LinkStats>) -> Self {
+        MemQueue { data: Vec::new(), head: 0, lens: std::collections::VecDeque::new(), cap: cap.max(1), stats }
+    }
+
     pub(crate) fn push(&mut self, bytes: &[u8]) {
+        if self.lens.len() >= self.cap
+            && let Some(n) = self.lens.pop_front()
+        {
+            // a port not read: its oldest frame goes (`pop_into` compacts the buffer)
+            self.head += n;
+            bump(&self.stats.queue_dropped);
+            if self.head >= 1 << 16 && self.head * 2 >= self.data.len() {
+                self.data.drain(..self.head);
+                self.head = 0;
+            }
+        }
         self.data.extend_from_slice(bytes);
         self.lens.push_back(bytes.len());
     }
@@ -131,7 +154,7 @@ pub struct BoundLink {
 
 pub(crate) struct LinkCtx {
     pub link: usize,
-    pub core: Sender<Inbound>,
+    pub core: InboundTx,
     pub stats: Arc<LinkStats>,
     pub next_ep: Arc<AtomicU32>,
     /// How long a silent `udpin` peer is kept.
@@ -270,15 +293,14 @@ async fn udp_reader(sock: Arc<UdpSocket>, ctx: LinkCtx, fixed: Option<EndpointId
                 }
             }
         };
-        for frame in frames.drain(..) {
-            if ctx.core.send(Inbound::Frame { ep, frame }).is_err() {
-                return;
-            }
+        if ctx.core.send_frames(ep, &mut frames).is_err() {
+            return;
         }
     }
 }
 
 async fn tcp_acceptor(l: TcpListener, ctx: LinkCtx) {
+    let mut slots = ClientSlots::new(TCPIN_MAX_CLIENTS);
     loop {
         let (stream, from) = match l.accept().await {
             Ok(s) => s,
@@ -288,16 +310,21 @@ async fn tcp_acceptor(l: TcpListener, ctx: LinkCtx) {
                 continue;
             }
         };
+        let Some(slot) = slots.take(from, Instant::now(), &ctx.stats, ctx.link) else {
+            // closed at once: no endpoint, no task, no buffer
+            drop(stream);
+            continue;
+        };
         let _ = stream.set_nodelay(true);
         let ep = ctx.new_ep();
         let (tx, rx) = ctx.queue();
-        tracing::info!("link {}: TCP client {from}", ctx.link);
+        tracing::info!("link {}: TCP client {from} ({} of {TCPIN_MAX_CLIENTS})", ctx.link, slots.used());
         if ctx.core.send(Inbound::Up { ep, link: ctx.link, tx: EpTx::Task(tx), desc: format!("tcpin client {from}") }).is_err() {
             return;
         }
         let (r, w) = stream.into_split();
         tokio::spawn(stream_writer(w, rx, ctx.stats.clone()));
-        tokio::spawn(stream_reader(r, ep, ctx.core.clone(), ctx.stats.clone()));
+        tokio::spawn(stream_reader(r, ep, ctx.core.clone(), ctx.stats.clone(), Some(slot)));
     }
 }
 
@@ -311,8 +338,14 @@ async fn stream_writer<W: AsyncWriteExt + Unpin>(mut w: W, mut rx: QueueRx, stat
     }
 }
 
-/// Reads until EOF or error, then reports the endpoint down.
-async fn stream_reader<R: AsyncReadExt + Unpin>(mut r: R, ep: EndpointId, core: Sender<Inbound>, stats: Arc<LinkStats>) {
+/// Reads until EOF or error, then reports the endpoint down (and frees its `tcpin` slot, if any).
+async fn stream_reader<R: AsyncReadExt + Unpin>(
+    mut r: R,
+    ep: EndpointId,
+    core: InboundTx,
+    stats: Arc<LinkStats>,
+    slot: Option<ClientSlot>,
+) {
     let mut buf = vec![0u8; 4096];
     let mut scanner = FrameScanner::new();
     let mut frames = Vec::new();
@@ -322,10 +355,8 @@ async fn stream_reader<R: AsyncReadExt + Unpin>(mut r: R, ep: EndpointId, core: 
             Ok(n) => {
                 frames.clear();
                 scanner.push_stream(&buf[..n], &stats, &mut frames);
-                for frame in frames.drain(..) {
-                    if core.send(Inbound::Frame { ep, frame }).is_err() {
-                        return;
-                    }
+                if core.send_frames(ep, &mut frames).is_err() {
+                    return;
                 }
             }
             Err(e) => {
@@ -335,6 +366,7 @@ async fn stream_reader<R: AsyncReadExt + Unpin>(mut r: R, ep: EndpointId, core: 
         }
     }
     let _ = core.send(Inbound::Down { ep });
+    drop(slot);
 }
 
 async fn serial_loop(path: String, baud: u32, ctx: LinkCtx) {
@@ -352,7 +384,7 @@ async fn serial_loop(path: String, baud: u32, ctx: LinkCtx) {
                 }
                 let (r, w) = tokio::io::split(port);
                 let writer = tokio::spawn(stream_writer(w, rx, ctx.stats.clone()));
-                stream_reader(r, ep, ctx.core.clone(), ctx.stats.clone()).await;
+                stream_reader(r, ep, ctx.core.clone(), ctx.stats.clone(), None).await;
                 writer.abort();
                 tracing::warn!("serial {path}: closed; reopening in {:?}", backoff.peek());
             }

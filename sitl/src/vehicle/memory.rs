@@ -20,9 +20,17 @@ use std::sync::atomic::AtomicBool;
 use super::core::Core;
 use super::link::{EndpointId, EpTx, Inbound, MemQueue};
 use super::lockstep::TickWait;
+use super::peers::EP_QUEUE_FRAMES;
 use super::stats::{LinkStats, bump};
 use super::{Pace, RunSummary, StatsSnapshot, VehicleConfig, VehicleError};
 use auv_mavlink::frame::{Frame, FrameScanner};
+
+/// Frames waiting in a memory vehicle's inbox (what the peers pushed and the core has not handled
+/// yet) before the oldest is dropped. The runner pushes a few frames per control period and polls
+/// between pushes; 4 096 is far beyond that, and bounds a caller that pushes without polling. A
+/// memory port's outgoing queue is bounded as a task endpoint's ([`EP_QUEUE_FRAMES`], oldest dropped,
+/// `queue_dropped`). Neither fills in a run that reads its ports, so neither changes a trajectory.
+pub const MEMORY_INBOX_FRAMES: usize = 4096;
 
 /// What one [`MemoryVehicle::poll`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -68,7 +76,7 @@ impl MemoryVehicle {
         }
         let stats = Arc::new(LinkStats::default());
         // nothing sends on the channel: everything comes through the core's inbox
-        let (_, rx) = std::sync::mpsc::channel();
+        let (_, rx) = super::inbound::channel(1, stats.clone());
         let core = Core::new(cfg, links, rx, stats.clone(), Arc::new(AtomicBool::new(false)))?;
         let mut v = MemoryVehicle { core, ports: Vec::new(), stats, frames: Vec::new(), wait: None, done: false };
         // the caller steps the vehicle and its companion in turn: setpoints cannot lag at Pace::Max
@@ -84,16 +92,28 @@ impl MemoryVehicle {
     pub fn add_port(&mut self, link: usize) -> usize {
         let ep = 1 + self.ports.len() as EndpointId;
         let desc = format!("memory port {} on link {link}", self.ports.len());
-        self.core.inbox.push_back(Inbound::Up { ep, link, tx: EpTx::Memory(MemQueue::default()), desc });
+        let q = MemQueue::new(EP_QUEUE_FRAMES, self.stats.clone());
+        self.core.inbox.push_back(Inbound::Up { ep, link, tx: EpTx::Memory(q), desc });
         self.ports.push(ep);
         self.ports.len() - 1
     }
 
-    /// Bytes from the peer of `port`: one or more whole frames (scanned as a datagram).
+    /// Bytes from the peer of `port`: one or more whole frames (scanned as a datagram). The inbox
+    /// holds at most [`MEMORY_INBOX_FRAMES`]; beyond, the oldest frame is dropped (`inbound_dropped`).
     pub fn push(&mut self, port: usize, bytes: &[u8]) {
         let Some(&ep) = self.ports.get(port) else { return };
         FrameScanner::new().push_datagram(bytes, &*self.stats, &mut self.frames);
-        self.core.inbox.extend(self.frames.drain(..).map(|frame| Inbound::Frame { ep, frame }));
+        for frame in self.frames.drain(..) {
+            let inbox = &mut self.core.inbox;
+            if inbox.len() >= MEMORY_INBOX_FRAMES
+                && let Some(i) = inbox.iter().position(|m| matches!(m, Inbound::Frame { .. }))
+            {
+                // the oldest frame (a port's Up, queued before its frames, is never dropped)
+                inbox.remove(i);
+                bump(&self.stats.inbound_dropped);
+            }
+            inbox.push_back(Inbound::Frame { ep, frame });
+        }
     }
 
     /// The next frame the vehicle sent to `port` into `out` (its bytes as they would go on the wire,
@@ -174,5 +194,58 @@ impl MemoryVehicle {
     /// truth rows kept in memory).
     pub fn finish(mut self) -> RunSummary {
         self.core.end()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use auv_mavlink::frame::{Encoder, ScanStats};
+    use mavlink::dialects::common::{HEARTBEAT_DATA, MavMessage};
+
+    fn vehicle() -> MemoryVehicle {
+        let mut cfg = VehicleConfig::new(Vec::new(), crate::sim::SimConfig::default_nps_auv());
+        cfg.pace = Pace::Max;
+        MemoryVehicle::new(cfg, 1).expect("a memory vehicle")
+    }
+
+    #[test]
+    fn a_port_never_read_keeps_its_newest_frames_only() {
+        let mut v = vehicle();
+        let port = v.add_port(0);
+        // ~50 frames per simulated second to every port: 60 s is ~3 000, far beyond the cap
+        while v.sim_time_us() < 60_000_000 {
+            assert_eq!(v.poll(), Poll::Stepped);
+        }
+        let dropped = v.stats().queue_dropped;
+        assert!(dropped > 1000, "{:?}", v.stats());
+        let mut out = Vec::new();
+        let mut n = 0;
+        let mut last_ms = 0;
+        while v.recv_into(port, &mut out) {
+            n += 1;
+            let mut frames = Vec::new();
+            FrameScanner::new().push_datagram(&out, &ScanStats::default(), &mut frames);
+            if let Ok(MavMessage::ATTITUDE(a)) = frames[0].decode() {
+                last_ms = a.time_boot_ms;
+            }
+        }
+        assert_eq!(n, EP_QUEUE_FRAMES, "the queue held its cap");
+        assert!(last_ms >= 59_000, "the newest kept: last ATTITUDE at {last_ms} ms");
+    }
+
+    #[test]
+    fn an_inbox_never_polled_keeps_its_newest_frames_only() {
+        let mut v = vehicle();
+        let port = v.add_port(0);
+        let hb = Encoder::new(255, 190).encode(&MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()));
+        for _ in 0..MEMORY_INBOX_FRAMES + 100 {
+            v.push(port, &hb);
+        }
+        assert_eq!(v.core.inbox.len(), MEMORY_INBOX_FRAMES);
+        // the port's Up (queued first) was kept: 101 frames made room
+        assert!(matches!(v.core.inbox.front(), Some(Inbound::Up { .. })));
+        assert_eq!(v.stats().inbound_dropped, 101);
+        assert_eq!(v.poll(), Poll::Stepped, "and the vehicle goes on");
     }
 }

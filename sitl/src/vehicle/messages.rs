@@ -110,13 +110,14 @@ impl Core {
                 current_battery: -1,
                 drop_rate_comm: 0,
                 // MAVLink: "dropped packets on all links": bad CRCs, datagrams from sources beyond a
-                // udpin link's peer cap, frames dropped from a full endpoint queue, unknown ids from
-                // unknown sources
+                // udpin link's peer cap, frames dropped from a full endpoint queue (out or in),
+                // unknown ids from unknown sources
                 errors_comm: sat16(
                     stats
                         .crc_errors
                         .saturating_add(stats.udp_peers_refused)
                         .saturating_add(stats.queue_dropped)
+                        .saturating_add(stats.inbound_dropped)
                         .saturating_add(stats.unknown_dropped),
                 ),
                 // what the vehicle refused, as ArduPilot publishes its internal error counters here
@@ -286,8 +287,9 @@ mod tests {
         core.stats.udp_peers_refused.store(10, Relaxed);
         core.stats.queue_dropped.store(100, Relaxed);
         core.stats.unknown_dropped.store(1000, Relaxed);
+        core.stats.inbound_dropped.store(10_000, Relaxed);
         let Some(MavMessage::SYS_STATUS(s)) = core.build(SYS_STATUS_DATA::ID) else { panic!() };
-        assert_eq!((s.errors_comm, s.errors_count1, s.errors_count2, s.errors_count3, s.errors_count4), (1111, 3, 65_535, 2, 9));
+        assert_eq!((s.errors_comm, s.errors_count1, s.errors_count2, s.errors_count3, s.errors_count4), (11_111, 3, 65_535, 2, 9));
     }
 
     #[test]

@@ -64,8 +64,14 @@
 //!
 //! A `udpin` link keeps at most [`peers::UDPIN_MAX_PEERS`] peers, each forgotten after
 //! [`VehicleConfig::udp_peer_timeout`] of silence; a new source beyond the cap is refused and counted
-//! ([`StatsSnapshot::udp_peers_refused`]). Every endpoint's outgoing queue holds at most
+//! ([`StatsSnapshot::udp_peers_refused`]); a `tcpin` link serves at most [`peers::TCPIN_MAX_CLIENTS`]
+//! clients, a connection beyond that closed at once and counted
+//! ([`StatsSnapshot::tcp_clients_refused`]). Every endpoint's outgoing queue holds at most
 //! [`peers::EP_QUEUE_FRAMES`] frames, the oldest dropped first ([`StatsSnapshot::queue_dropped`]).
+//! On the way in, each endpoint has at most [`inbound::INBOUND_EP_FRAMES`] frames waiting for the
+//! core, its oldest dropped first ([`StatsSnapshot::inbound_dropped`]), and the core serves the
+//! endpoints round robin, so a flood on one link does not starve another link's setpoints. The
+//! limiter of the rejection reports remembers at most 64 (reason, source), the rest pooled.
 //!
 //! # Signing (`--signing-key FILE`, `--allow-unsigned`)
 //! MAVLink 2 message signing with one shared 32-byte key (the file as `auvspeed run --signing-key`
@@ -153,6 +159,7 @@
 //! second per link, behind a queue of 8 ([`statustext`]); what overflows is dropped, least important
 //! first, and counted ([`StatsSnapshot::statustext_dropped`]); the next text on that link says how many.
 
+pub mod inbound;
 pub mod link;
 pub mod memory;
 pub mod stats;
@@ -492,7 +499,7 @@ pub struct VehicleHandle {
     pub links: Vec<BoundLink>,
     stats: Arc<LinkStats>,
     stop: Arc<AtomicBool>,
-    wake: std::sync::mpsc::Sender<link::Inbound>,
+    wake: inbound::InboundTx,
     done: tokio::sync::oneshot::Receiver<RunSummary>,
     tasks: Vec<JoinHandle<()>>,
 }
@@ -550,7 +557,7 @@ pub async fn spawn(cfg: VehicleConfig) -> Result<VehicleHandle, VehicleError> {
         tracing::warn!("{UNPACED_COMPANION_WARNING}");
     }
     let stats = Arc::new(LinkStats::default());
-    let (core_tx, core_rx) = std::sync::mpsc::channel();
+    let (core_tx, core_rx) = inbound::channel(inbound::INBOUND_EP_FRAMES, stats.clone());
     let next_ep = Arc::new(AtomicU32::new(1));
     let mut tasks = Vec::new();
     let mut bound = Vec::new();
@@ -650,7 +657,8 @@ pub fn refusal_summary(s: &StatsSnapshot, lockstep_timeouts: u64) -> String {
     format!(
         "refused: {} unsigned, {} bad signature, {} replayed frames; {} invalid inputs, {} setpoints not from a companion; \
          {} CRC errors, {} undecodable, {} STATUSTEXT dropped, {} lockstep timeouts; \
-         {} datagrams from udpin sources beyond the peer cap, {} udpin peers expired, {} frames dropped from full queues; \
+         {} datagrams from udpin sources beyond the peer cap, {} udpin peers expired, {} tcpin connections beyond the client cap, \
+         {} frames dropped from full queues, {} on their way in; \
          {} unknown-id frames from unknown sources, {} sources beyond the route table",
         s.unsigned_rejected,
         s.bad_signature,
@@ -663,7 +671,9 @@ pub fn refusal_summary(s: &StatsSnapshot, lockstep_timeouts: u64) -> String {
         lockstep_timeouts,
         s.udp_peers_refused,
         s.udp_peers_expired,
+        s.tcp_clients_refused,
         s.queue_dropped,
+        s.inbound_dropped,
         s.unknown_dropped,
         s.routes_refused
     )
@@ -701,13 +711,15 @@ mod tests {
         let s = StatsSnapshot {
             udp_peers_refused: 7,
             udp_peers_expired: 8,
+            tcp_clients_refused: 12,
             queue_dropped: 9,
+            inbound_dropped: 13,
             unknown_dropped: 10,
             routes_refused: 11,
             ..Default::default()
         };
         let line = refusal_summary(&s, 0);
-        let want = "7 datagrams from udpin sources beyond the peer cap, 8 udpin peers expired, 9 frames dropped from full queues";
+        let want = "7 datagrams from udpin sources beyond the peer cap, 8 udpin peers expired, 12 tcpin connections beyond the client cap, 9 frames dropped from full queues, 13 on their way in";
         assert!(line.contains(want), "{line}");
         assert!(line.ends_with("10 unknown-id frames from unknown sources, 11 sources beyond the route table"), "{line}");
     }

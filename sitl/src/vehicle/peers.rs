@@ -9,6 +9,10 @@
 //!   new source ports the longest-silent peer would be that GCS (every flood port is newer) and
 //!   eviction would hand the flood the live peers' slots. Refusing keeps the sessions in use; a
 //!   genuine newcomer gets a slot as soon as a silent peer times out.
+//! - [`ClientSlots`]: a `tcpin` link serves at most [`TCPIN_MAX_CLIENTS`] clients; a connection beyond
+//!   that is closed at once (counted in `tcp_clients_refused`, logged at most once per 2 s). Refused,
+//!   not evicting a client, for the same reason as the peer table: the clients in use keep their
+//!   sessions, and a slot is free again as soon as a client disconnects.
 //! - [`queue`]: the frames waiting for one endpoint's writer task, at most [`EP_QUEUE_FRAMES`];
 //!   when full the **oldest** is dropped (counted in `queue_dropped`): telemetry is superseded by the
 //!   next sample, and a peer that cannot keep up is better served by the newest frames.
@@ -28,6 +32,13 @@ use super::stats::{LinkStats, bump};
 /// every stream frame is copied to every peer (1 000 dead peers: 11 % of a core for good at 1×,
 /// 137 % and a growing RSS at `--speedup 20`, measured on the release binary before this bound).
 pub const UDPIN_MAX_PEERS: usize = 32;
+
+/// Most clients one `tcpin` link serves at once. Each holds two tasks, a read buffer and an endpoint
+/// queue of up to [`EP_QUEUE_FRAMES`] frames, and gets a copy of every stream frame: as for
+/// [`UDPIN_MAX_PEERS`], room for every ground station, companion and tool of a session. A connection
+/// beyond it is closed at once (counted in `tcp_clients_refused`, logged at most once per 2 s); a
+/// client that disconnects frees its slot.
+pub const TCPIN_MAX_CLIENTS: usize = 32;
 
 /// Wall time after which a silent `udpin` peer is forgotten. Every MAVLink component sends a
 /// HEARTBEAT at 1 Hz; ground stations call a link lost after 3–5 s without one (MAVSDK 3 s, QGC
@@ -130,6 +141,58 @@ impl PeerTable {
             bump(&stats.udp_peers_expired);
         }
         gone
+    }
+}
+
+/// The live clients of one `tcpin` link, bounded (see the module docs).
+pub(crate) struct ClientSlots {
+    used: Arc<std::sync::atomic::AtomicUsize>,
+    cap: usize,
+    refused_since_log: u64,
+    last_log: Option<Instant>,
+}
+
+/// One client's slot: freed when dropped (its reader ends).
+#[derive(Debug)]
+pub(crate) struct ClientSlot(Arc<std::sync::atomic::AtomicUsize>);
+
+impl Drop for ClientSlot {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, std::sync::atomic::Ordering::AcqRel);
+    }
+}
+
+impl ClientSlots {
+    pub(crate) fn new(cap: usize) -> Self {
+        ClientSlots { used: Arc::default(), cap, refused_since_log: 0, last_log: None }
+    }
+
+    /// Clients holding a slot now.
+    pub(crate) fn used(&self) -> usize {
+        self.used.load(std::sync::atomic::Ordering::Acquire)
+    }
+
+    /// A slot for the client `from` accepted at `now`, or `None` (full: counted and logged, the caller
+    /// closes the connection).
+    pub(crate) fn take(&mut self, from: SocketAddr, now: Instant, stats: &LinkStats, link: usize) -> Option<ClientSlot> {
+        use std::sync::atomic::Ordering;
+        // only the acceptor takes slots, readers only free them: no race past the cap
+        if self.used.load(Ordering::Acquire) < self.cap {
+            self.used.fetch_add(1, Ordering::AcqRel);
+            return Some(ClientSlot(self.used.clone()));
+        }
+        bump(&stats.tcp_clients_refused);
+        self.refused_since_log += 1;
+        if self.last_log.is_none_or(|t| now.duration_since(t) >= REFUSAL_LOG_EVERY) {
+            tracing::warn!(
+                "link {link}: {} TCP clients connected (the most served): closed {} connection(s) since the last report, latest from {from}",
+                self.cap,
+                self.refused_since_log
+            );
+            self.refused_since_log = 0;
+            self.last_log = Some(now);
+        }
+        None
     }
 }
 
@@ -253,6 +316,21 @@ mod tests {
         assert_eq!(t.len(), 2);
         let s = stats.snapshot();
         assert_eq!((s.udp_peers_refused, s.udp_peers_expired), (1, 1), "{s:?}");
+    }
+
+    #[test]
+    fn client_slots_are_capped_and_freed_when_dropped() {
+        let stats = LinkStats::default();
+        let mut slots = ClientSlots::new(2);
+        let now = Instant::now();
+        let a = slots.take(addr(1), now, &stats, 0).expect("a slot");
+        let _b = slots.take(addr(2), now, &stats, 0).expect("a slot");
+        assert!(slots.take(addr(3), now, &stats, 0).is_none(), "full");
+        assert!(slots.take(addr(4), now, &stats, 0).is_none(), "full");
+        drop(a);
+        assert_eq!(slots.used(), 1);
+        assert!(slots.take(addr(5), now, &stats, 0).is_some(), "a freed slot is taken");
+        assert_eq!(stats.snapshot().tcp_clients_refused, 2);
     }
 
     #[tokio::test]

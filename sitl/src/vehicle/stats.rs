@@ -47,11 +47,19 @@ pub struct LinkStats {
     /// Datagrams from a new source address refused because the `udpin` link's peer table was full
     /// ([`super::peers::UDPIN_MAX_PEERS`]).
     pub udp_peers_refused: AtomicU64,
+    /// TCP connections closed at once because the `tcpin` link already served
+    /// [`super::peers::TCPIN_MAX_CLIENTS`] clients.
+    pub tcp_clients_refused: AtomicU64,
     /// `udpin` peers forgotten after [`super::peers::UDPIN_PEER_TIMEOUT`] without a valid frame.
     pub udp_peers_expired: AtomicU64,
     /// Frames dropped (the oldest first) from an endpoint's full queue
     /// ([`super::peers::EP_QUEUE_FRAMES`]): a peer that does not keep up.
     pub queue_dropped: AtomicU64,
+    /// Frames dropped (the oldest of that endpoint first) on their way to the vehicle core because
+    /// their endpoint already had [`super::inbound::INBOUND_EP_FRAMES`] waiting (a peer sending faster
+    /// than the core handles), or a memory port's inbox was full
+    /// ([`super::memory::MEMORY_INBOX_FRAMES`]).
+    pub inbound_dropped: AtomicU64,
     /// Frames of message ids unknown to the dialect dropped by the router: their source was not seen
     /// in a CRC-valid frame on the endpoint they came from (nothing vouches for their bytes).
     pub unknown_dropped: AtomicU64,
@@ -79,8 +87,10 @@ pub struct StatsSnapshot {
     pub statustext_dropped: u64,
     pub setpoints_refused: u64,
     pub udp_peers_refused: u64,
+    pub tcp_clients_refused: u64,
     pub udp_peers_expired: u64,
     pub queue_dropped: u64,
+    pub inbound_dropped: u64,
     pub unknown_dropped: u64,
     pub routes_refused: u64,
 }
@@ -105,8 +115,10 @@ impl LinkStats {
             statustext_dropped: g(&self.statustext_dropped),
             setpoints_refused: g(&self.setpoints_refused),
             udp_peers_refused: g(&self.udp_peers_refused),
+            tcp_clients_refused: g(&self.tcp_clients_refused),
             udp_peers_expired: g(&self.udp_peers_expired),
             queue_dropped: g(&self.queue_dropped),
+            inbound_dropped: g(&self.inbound_dropped),
             unknown_dropped: g(&self.unknown_dropped),
             routes_refused: g(&self.routes_refused),
         }
