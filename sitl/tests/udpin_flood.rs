@@ -5,6 +5,10 @@
 //! `--speedup 20`, the simulation down to 2–14× real time). Now its peer table is capped, silent
 //! peers expire, queues are bounded; the vehicle runs in this process, so its RSS is ours
 //! (`/proc/self/status`). One test in this binary, so no other test's memory is counted.
+//!
+//! The speed is judged against itself: the real-time factor during the flood must be at least half
+//! the one measured in the same run just before it (on a loaded machine both are lower; before the
+//! bounds the flood took it from 20× to 6.7×, a third).
 
 mod common;
 
@@ -19,7 +23,14 @@ use mavlink::dialects::common::*;
 const SPEEDUP: f64 = 20.0;
 const SOURCES: usize = 10_000;
 
-/// VmRSS of this process [kB].
+/// The real-time factor over `samples` (wall instant, ATTITUDE.time_boot_ms) and the wall seconds
+/// they span.
+fn real_time_factor(samples: &[(Instant, u32)]) -> (f64, f64) {
+    let (first, last) = (samples.first().copied().expect("telemetry"), samples.last().copied().expect("telemetry"));
+    let wall = last.0.duration_since(first.0).as_secs_f64();
+    (f64::from(last.1 - first.1) * 1e-3 / wall, wall)
+}
+
 fn heartbeat(sysid: u8) -> Vec<u8> {
     Encoder::new(sysid, 190).encode(&MavMessage::HEARTBEAT(HEARTBEAT_DATA { mavlink_version: 3, ..Default::default() }))
 }
@@ -58,6 +69,14 @@ async fn ten_thousand_source_ports_neither_grow_the_vehicle_nor_slow_it() {
     for _ in 0..20 {
         gcs.wait_msg(WAIT, attitude_ms).await.expect("ATTITUDE");
     }
+    // the baseline: the real-time factor over 2 s of wall time without the flood
+    let mut before: Vec<(Instant, u32)> = Vec::new();
+    let t = Instant::now();
+    while t.elapsed() < Duration::from_secs(2) {
+        let ms = gcs.wait_msg(WAIT, attitude_ms).await.expect("ATTITUDE");
+        before.push((Instant::now(), ms));
+    }
+    let (baseline, _) = real_time_factor(&before);
     let rss0 = vm_rss_kb();
 
     let flood = tokio::task::spawn_blocking(move || {
@@ -90,15 +109,17 @@ async fn ten_thousand_source_ports_neither_grow_the_vehicle_nor_slow_it() {
     let rss1 = vm_rss_kb();
     let s = v.stats();
 
-    let (first, last) = (samples.first().copied().expect("telemetry"), samples.last().copied().expect("telemetry"));
-    let wall = last.0.duration_since(first.0).as_secs_f64();
-    let factor = f64::from(last.1 - first.1) * 1e-3 / wall;
+    let (factor, wall) = real_time_factor(&samples);
     eprintln!(
-        "flood of {SOURCES} source ports: {:.1} s; RSS {rss0} kB -> {rss1} kB; real-time factor {factor:.1} (asked {SPEEDUP}); {s:?}",
+        "flood of {SOURCES} source ports: {:.1} s; RSS {rss0} kB -> {rss1} kB; real-time factor {factor:.1}, {baseline:.1} just before (asked {SPEEDUP}); {s:?}",
         flood_done.map_or(0.0, |d| d.duration_since(t0).as_secs_f64())
     );
     assert!(wall > 1.0, "telemetry over more than a wall second: {samples:?}");
-    assert!(factor >= 0.5 * SPEEDUP, "the simulation kept (half) its speed-up: {factor:.1} of {SPEEDUP}");
+    assert!(baseline > 1.0, "the baseline is a speed-up at all: {baseline:.1}");
+    assert!(
+        factor >= 0.5 * baseline,
+        "the simulation kept (half) its speed: {factor:.1} during the flood, {baseline:.1} just before (asked {SPEEDUP})"
+    );
     // before: a permanent endpoint per source, growing ~18 MB/s per 1 000 peers at this speed-up
     assert!(rss1.saturating_sub(rss0) < 16 * 1024, "RSS {rss0} kB -> {rss1} kB");
     assert!(s.udp_peers_refused >= 1000, "new sources beyond {UDPIN_MAX_PEERS} refused: {s:?}");
