@@ -169,6 +169,24 @@ async fn companion_is_live_serves_params_through_the_vehicle_and_its_death_trigg
         .expect("PARAM_VALUE echo of the refused set");
     assert_eq!(p.param_value, 2.2, "refused set must echo the value in force");
     assert!(comp.stats().param_sets_refused >= 1);
+    // a param_type that is no MAV_PARAM_TYPE (0): it does not decode; the companion answers as the
+    // vehicle does, PARAM_ERROR TYPE_UNSUPPORTED and the value in force (before: no answer at all)
+    let raw = gcs.0.enc.encode_patched(&param_set("SPD_CRUISE", 2.4), 23, |p| p[22] = 0);
+    gcs.0.send_bytes(&raw).await.expect("send");
+    let e = gcs
+        .until(Duration::from_secs(3), |h, m| match m {
+            MavMessage::PARAM_ERROR(e) if (h.system_id, h.component_id) == (1, 191) => Some(e.clone()),
+            _ => None,
+        })
+        .await
+        .expect("PARAM_ERROR from 1/191");
+    assert_eq!((e.error, e.target_system, e.target_component), (MavParamError::MAV_PARAM_ERROR_TYPE_UNSUPPORTED, 255, 190));
+    assert_eq!(e.param_id.to_str(), Ok("SPD_CRUISE"));
+    let p = gcs
+        .until(Duration::from_secs(3), |h, m| param_from_191(h, m).filter(|p| p.param_id.to_str() == Ok("SPD_CRUISE")))
+        .await
+        .expect("PARAM_VALUE with the value in force");
+    assert_eq!(p.param_value, 2.2, "nothing set");
     // an inconsistent one (u_min above u_max) too
     gcs.send(&param_set("SPD_U_MIN", 2.9)).await;
     let p = gcs

@@ -44,6 +44,7 @@ use super::estimator::BoxedObserver;
 use super::telemetry;
 
 mod control;
+mod param_raw;
 
 /// Our component id: MAV_COMP_ID_ONBOARD_COMPUTER.
 pub const COMPANION_COMPID: u8 = 191;

@@ -381,7 +381,13 @@ async fn connection_loop_inner(
                         core.on_frame(&header, &msg, Instant::now(), &mut out);
                         publish(&shared, &core);
                     }
-                    Some(Inbound::Undecodable { msg_id, sysid, compid, reason }) => undecodable(&mut core, msg_id, sysid, compid, &reason),
+                    Some(Inbound::Undecodable { msg_id, sysid, compid, reason, payload }) => {
+                        undecodable(&mut core, msg_id, sysid, compid, &reason);
+                        let from = (u8::try_from(sysid).unwrap_or(0), compid);
+                        if core.on_undecodable(msg_id, from, &payload, &mut out) {
+                            publish(&shared, &core);
+                        }
+                    }
                     Some(Inbound::Lost(e)) => break Some(e),
                     None => break Some("receive task ended".to_string()),
                 },

@@ -85,8 +85,9 @@ pub fn load_signing_key(path: &Path) -> Result<[u8; 32], LinkError> {
 pub enum Inbound {
     /// A decoded frame.
     Frame { header: MavHeader, msg: MavMessage },
-    /// A CRC-valid frame whose payload the dialect rejects (counted, logged with the id).
-    Undecodable { msg_id: u32, sysid: u32, compid: u8, reason: String },
+    /// A CRC-valid frame whose payload the dialect rejects (counted, logged with the id; a PARAM_SET
+    /// of an unknown param_type is answered from its `payload`).
+    Undecodable { msg_id: u32, sysid: u32, compid: u8, reason: String, payload: Vec<u8> },
     /// The stream ended (EOF or I/O error): reconnect.
     Lost(String),
 }
@@ -347,9 +348,13 @@ async fn receive_task(conn: Arc<Conn>, tx: mpsc::Sender<Inbound>, tlog: Option<S
                 header: MavHeader { system_id: raw.system_id(), component_id: raw.component_id(), sequence: raw.sequence() },
                 msg,
             },
-            Err(e) => {
-                Inbound::Undecodable { msg_id: raw.message_id(), sysid: raw.system_id(), compid: raw.component_id(), reason: e.to_string() }
-            }
+            Err(e) => Inbound::Undecodable {
+                msg_id: raw.message_id(),
+                sysid: raw.system_id(),
+                compid: raw.component_id(),
+                reason: e.to_string(),
+                payload: raw.payload().to_vec(),
+            },
         };
         if tx.send(item).await.is_err() {
             return;

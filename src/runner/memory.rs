@@ -94,7 +94,10 @@ impl Companion {
                         let header = MavHeader { system_id: u32::from(f.sysid), component_id: f.compid, sequence: f.seq };
                         core.on_frame(&header, &msg, now, out);
                     }
-                    Err(_) => core.stats_mut().undecodable += 1,
+                    Err(_) => {
+                        core.stats_mut().undecodable += 1;
+                        core.on_undecodable(f.msgid, (f.sysid, f.compid), f.payload(), out);
+                    }
                 }
                 if !out.is_empty() {
                     send_out(core, writer, out, sent, *port, v);
