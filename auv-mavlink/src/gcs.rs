@@ -23,7 +23,10 @@
 //!
 //! The mission upload answers MISSION_REQUEST_INT (and the old MISSION_REQUEST) with MISSION_ITEM_INT
 //! frames built by the items themselves ([`EncodeMissionItem`]: frame and command go out raw, whatever
-//! the dialect's enums know) and returns the MAV_MISSION_RESULT of the final MISSION_ACK.
+//! the dialect's enums know) and returns the MAV_MISSION_RESULT of the final MISSION_ACK. A vehicle
+//! that refuses an item says why in a STATUSTEXT (auv-sitl: "mission item 3: z (altitude) = ..."):
+//! the last warning-or-worse text of the vehicle since the upload began is kept
+//! ([`Gcs::last_statustext`]) for the caller's error.
 
 use std::collections::VecDeque;
 use std::net::SocketAddr;
@@ -39,6 +42,12 @@ use crate::frame::{EncodeMissionItem, Encoder, Frame, FrameScanner, ScanStats};
 /// COMMAND_ACK, MISSION_ACK, MISSION_REQUEST(_INT) message ids (read raw: the command may be unknown).
 const COMMAND_ACK_ID: u32 = 77;
 const MISSION_ACK_ID: u32 = 47;
+
+/// A MAV_MISSION_RESULT by name ("MAV_MISSION_INVALID_PARAM7"), or "unknown result" for a value the
+/// dialect does not know.
+pub fn mission_result_name(code: u8) -> String {
+    <MavMissionResult as num_traits::FromPrimitive>::from_u8(code).map_or_else(|| "unknown result".to_string(), |r| format!("{r:?}"))
+}
 
 /// What went wrong talking to the vehicle.
 #[derive(Debug, thiserror::Error)]
@@ -144,6 +153,8 @@ pub struct Gcs<L = UdpLink> {
     /// When the next heartbeat of [`Gcs::set_heartbeat_interval`] is due (None: at once).
     heartbeat_due: Option<Instant>,
     outgoing: Option<OutgoingFilter>,
+    /// The last STATUSTEXT of MAV_SEVERITY_WARNING or worse from [`Gcs::vehicle`].
+    last_text: Option<String>,
 }
 
 impl<L> std::fmt::Debug for Gcs<L> {
@@ -226,7 +237,14 @@ impl<L: GcsLink> Gcs<L> {
             heartbeat_every: None,
             heartbeat_due: None,
             outgoing: None,
+            last_text: None,
         }
+    }
+
+    /// The last STATUSTEXT of severity WARNING or worse (EMERGENCY..=WARNING) the vehicle sent, since
+    /// the last [`Gcs::upload_mission`] began (or since the start): why it refused, when it says so.
+    pub fn last_statustext(&self) -> Option<&str> {
+        self.last_text.as_deref()
     }
 
     /// The link (e.g. to hand an in-process link back after the mission start).
@@ -301,6 +319,14 @@ impl<L: GcsLink> Gcs<L> {
             if let Some(f) = self.queue.pop_front() {
                 self.frames += 1;
                 let msg = if f.known { f.decode().ok() } else { None };
+                if let Some(MavMessage::STATUSTEXT(t)) = &msg
+                    && (f.sysid, f.compid) == self.vehicle()
+                    && t.severity as u8 <= MavSeverity::MAV_SEVERITY_WARNING as u8
+                {
+                    let raw: [u8; 50] = t.text.into();
+                    let n = raw.iter().position(|c| *c == 0).unwrap_or(raw.len());
+                    self.last_text = Some(String::from_utf8_lossy(&raw[..n]).into_owned());
+                }
                 return Ok(Some(Rx { frame: f, msg }));
             }
             let now = Instant::now();
@@ -408,6 +434,7 @@ impl<L: GcsLink> Gcs<L> {
     /// → MISSION_ITEM_INT … → MISSION_ACK) and returns the ACK's MAV_MISSION_RESULT (0 = accepted).
     pub async fn upload_mission<T: EncodeMissionItem>(&mut self, items: &[T]) -> Result<u8, GcsError> {
         let count = u16::try_from(items.len()).map_err(|_| GcsError::MissionTooLong(items.len()))?;
+        self.last_text = None;
         self.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
             count,
             target_system: self.target.0,

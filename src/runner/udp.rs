@@ -41,12 +41,13 @@ pub async fn start_mission(peer: SocketAddr, items: &[MissionItem]) -> Result<Gc
 }
 
 /// On any link: heartbeats until the vehicle answers, the mission upload, arming and MISSION mode;
-/// any refusal is a [`RunError::GcsRefused`] naming the step and the code.
+/// any refusal is a [`RunError::GcsRefused`] naming the step and the code; a refused upload also
+/// carries the vehicle's STATUSTEXT saying why (auv-sitl names the item and the field).
 pub async fn start_on<L: GcsLink>(g: &mut Gcs<L>, items: &[MissionItem]) -> Result<(), RunError> {
     g.wait_vehicle(20, Duration::from_millis(500)).await?;
     let code = g.upload_mission(items).await?;
     if code != 0 {
-        return Err(RunError::GcsRefused(format!("mission upload refused: MAV_MISSION_RESULT {code}")));
+        return Err(RunError::GcsRefused(upload_refused(g, code).await));
     }
     for (cmd, p, what) in [
         (MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [1.0, 0.0, 0.0], "arm"),
@@ -59,6 +60,23 @@ pub async fn start_on<L: GcsLink>(g: &mut Gcs<L>, items: &[MissionItem]) -> Resu
         }
     }
     Ok(())
+}
+
+/// "mission upload refused: MAV_MISSION_INVALID_PARAM7 (12): mission item 3: z (altitude) = ...":
+/// the code by name and number, and the vehicle's reason. auv-sitl sends its STATUSTEXT before the
+/// NAK; a vehicle whose text comes after (or is held by a rate limit) gets a moment to send it.
+async fn upload_refused<L: GcsLink>(g: &mut Gcs<L>, code: u8) -> String {
+    if g.last_statustext().is_none() {
+        let v = g.vehicle();
+        // Ok(None) when the time is up, Err on an idle in-process link: either way, no reason
+        let text = |rx: &auv_mavlink::gcs::Rx| (rx.is_from(v) && matches!(rx.msg, Some(MavMessage::STATUSTEXT(_)))).then_some(());
+        let _ = g.wait_for(Duration::from_millis(500), text).await;
+    }
+    let name = auv_mavlink::gcs::mission_result_name(code);
+    match g.last_statustext() {
+        Some(why) => format!("mission upload refused: {name} ({code}): {why}"),
+        None => format!("mission upload refused: {name} ({code})"),
+    }
 }
 
 /// The vehicle's configuration of a lockstep run on `links` (both transports use it).
@@ -181,4 +199,25 @@ async fn run_async(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> R
         strategy_switches: stats.strategy_switches,
         setpoints_sent: stats.setpoints_sent,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Over real UDP to an in-process auv-sitl: a mission whose item 3 is below the sea floor is
+    /// refused, and the error says which item and field, not only the MAV_MISSION_RESULT number.
+    #[tokio::test]
+    async fn a_refused_upload_names_the_item_and_the_field() {
+        let sim = auv_sitl::sim::SimConfig::default_nps_auv();
+        let vehicle = auv_sitl::vehicle::spawn(VehicleConfig::new(vec![LinkSpec::UdpIn("127.0.0.1:0".into())], sim)).await.unwrap();
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("params/missions/adcp_sss.waypoints");
+        let mut items = auv_sitl::vehicle::wpl::load_wpl(&path).unwrap();
+        items[3].z = -500.0;
+        let e = start_mission(vehicle.local_addr(0).unwrap(), &items).await.map(|_| ()).unwrap_err();
+        let RunError::GcsRefused(msg) = &e else { panic!("{e}") };
+        assert!(msg.starts_with("mission upload refused: MAV_MISSION_INVALID_PARAM7 (12): "), "{msg}");
+        assert!(msg.contains("mission item 3: z (altitude) = -500"), "names the item and the field: {msg}");
+        vehicle.shutdown().await.unwrap();
+    }
 }

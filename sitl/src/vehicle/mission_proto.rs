@@ -319,13 +319,14 @@ impl Core {
         }
     }
 
-    /// Ends the upload with `code`; the previous mission stays.
+    /// Ends the upload with `code`; the previous mission stays. The STATUSTEXT saying why goes
+    /// before the NAK, so a ground station that stops reading at the NAK has the reason already.
     fn fail_upload(&mut self, ep: EndpointId, src: (u8, u8), code: MavMissionResult, why: &str) {
         self.mission.upload = None;
         bump(&self.stats.rejected_inputs);
         tracing::warn!("{why}; upload refused (MAV_MISSION_RESULT {}), previous mission kept", code as u8);
-        self.send_mission_ack(ep, src, code, MISSION);
         self.statustext(MavSeverity::MAV_SEVERITY_WARNING, &clip(why));
+        self.send_mission_ack(ep, src, code, MISSION);
     }
 
     fn send_item(&mut self, ep: EndpointId, src: (u8, u8), seq: u16, mt: MavMissionType, int: bool) {
