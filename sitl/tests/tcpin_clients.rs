@@ -63,9 +63,12 @@ async fn connections_beyond_the_cap_are_closed_counted_and_slots_are_freed() {
         assert!(closed_at_once(&mut c, WAIT).await, "connection {i} beyond the cap closed");
     }
     assert_eq!(v.stats().tcp_clients_refused, EXTRA as u64, "{:?}", v.stats());
-    // a client in use is still served: the next 1 Hz HEARTBEAT
-    assert!(heartbeat_from_vehicle(&mut clients[0], Duration::from_secs(3)).await, "the first client still gets HEARTBEATs");
-    assert!(heartbeat_from_vehicle(&mut clients[TCPIN_MAX_CLIENTS - 1], Duration::from_secs(3)).await, "so does the last one");
+    // a client in use is still served: what it was sent so far discarded, the next 1 Hz HEARTBEAT
+    for i in [0, TCPIN_MAX_CLIENTS - 1] {
+        let mut buf = vec![0u8; 65536];
+        while clients[i].try_read(&mut buf).is_ok_and(|n| n > 0) {}
+        assert!(heartbeat_from_vehicle(&mut clients[i], Duration::from_secs(3)).await, "client {i} still gets HEARTBEATs");
+    }
 
     // two clients leave: their slots are free once the vehicle has seen them go
     clients.truncate(TCPIN_MAX_CLIENTS - 2);
