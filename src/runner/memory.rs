@@ -94,7 +94,10 @@ impl Companion {
                         let header = MavHeader { system_id: u32::from(f.sysid), component_id: f.compid, sequence: f.seq };
                         core.on_frame(&header, &msg, now, out);
                     }
-                    Err(_) => core.stats_mut().undecodable += 1,
+                    Err(_) => {
+                        core.stats_mut().undecodable += 1;
+                        core.on_undecodable(f.msgid, (f.sysid, f.compid), f.payload(), out);
+                    }
                 }
                 if !out.is_empty() {
                     send_out(core, writer, out, sent, *port, v);
@@ -291,6 +294,12 @@ pub(super) fn run(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> Re
     };
     let stats = comp.core.stats();
     let summary = vehicle.finish();
+    // the memory ports' queues are bounded (oldest dropped); a run that reads its ports never fills
+    // them, so a drop means this run is not the lockstep run it claims to be
+    let dropped = summary.stats.queue_dropped + summary.stats.inbound_dropped;
+    if dropped > 0 {
+        tracing::warn!("{name}: {dropped} frame(s) dropped from full memory port queues: this run is not comparable bit for bit");
+    }
     result?;
     progress(summary.sim_time_us as f64 * 1e-6);
     Ok(RawRun {
