@@ -291,8 +291,10 @@ impl Core {
     pub(super) fn lockstep_wait(&mut self, max: Duration) {
         let mut w = self.lockstep_start(max);
         if w.absent {
-            // no wait: what has arrived is handled (a setpoint brings the companion back)
-            while let Ok(m) = self.rx.try_recv() {
+            // no wait: what had arrived when the tick began is handled (a setpoint brings the
+            // companion back); not what keeps arriving, or a flood would stall the simulation
+            for _ in 0..self.rx.pending() {
+                let Ok(m) = self.rx.try_recv() else { break };
                 if self.lockstep_feed(m, &w) {
                     return;
                 }
