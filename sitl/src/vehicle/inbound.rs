@@ -31,10 +31,13 @@ use super::stats::{LinkStats, bump};
 use auv_mavlink::frame::Frame;
 
 /// Frames one endpoint may have waiting for the core. The core handles what is queued at least once
-/// per control period (20 ms of simulated time; 1 ms of wall time at `--speedup 20`): 256 frames in
-/// that time is 12 800 frames per wall second at 1× from one peer, a hundred times what a ground
-/// station or companion sends. A frame is a few hundred bytes, so a flooding endpoint holds ~70 kB.
-pub const INBOUND_EP_FRAMES: usize = 256;
+/// per control period (20 ms of simulated time; 1 ms of wall time at `--speedup 20`): 1 024 frames
+/// in that time is ~50 000 frames per wall second at 1× from one peer, far more than a ground
+/// station or companion sends, and a burst of a few hundred frames (a tool firing requests back to
+/// back while the core thread is descheduled on a loaded machine) is not cut: 256 dropped 44 of 300
+/// back-to-back setpoints in `mavlink_protocol`'s flood test with a fuzzer on the other core. A
+/// frame is at most 280 bytes, so a flooding endpoint holds < 0.3 MB.
+pub const INBOUND_EP_FRAMES: usize = 1024;
 
 /// Shortest wall time between two "inbound queue full" log lines.
 const DROP_LOG_EVERY: Duration = Duration::from_secs(2);
