@@ -165,6 +165,12 @@ impl std::fmt::Debug for Sim {
 
 impl Sim {
     pub fn new(cfg: SimConfig) -> Result<Sim, SimError> {
+        Self::check_config(&cfg)?;
+        let vehicle = VehicleFile::load(&cfg.vehicle_file).map_err(|e| SimError::Setup(e.to_string()))?;
+        Self::with_vehicle(cfg, &vehicle)
+    }
+
+    fn check_config(cfg: &SimConfig) -> Result<(), SimError> {
         if cfg.physics_hz == 0 || cfg.control_hz == 0 {
             return Err(SimError::Setup(format!("physics_hz {} and control_hz {} must be > 0", cfg.physics_hz, cfg.control_hz)));
         }
@@ -185,11 +191,23 @@ impl Sim {
         {
             return Err(SimError::Setup(format!("home {:?} is not a valid position", cfg.home)));
         }
-        let mut vehicle = VehicleFile::load(&cfg.vehicle_file).map_err(|e| SimError::Setup(e.to_string()))?;
-        if let Some(p) = &cfg.hydro_perturbation {
-            vehicle = p.apply(&vehicle).ok_or_else(|| SimError::Setup(format!("hydro perturbation rel {}: must be in (0, 1)", p.rel)))?;
-        }
-        let plant = if cfg.mss_limits { Plant::with_mss_limits(&vehicle) } else { Plant::new(&vehicle) };
+        Ok(())
+    }
+
+    /// [`Sim::new`] with the vehicle file already read (`cfg.vehicle_file` is not read): the fuzz
+    /// targets build a vehicle per input, and parsing the TOML would be most of its time.
+    pub fn with_vehicle(cfg: SimConfig, vehicle: &VehicleFile) -> Result<Sim, SimError> {
+        Self::check_config(&cfg)?;
+        let perturbed;
+        let vehicle = match &cfg.hydro_perturbation {
+            Some(p) => {
+                perturbed =
+                    p.apply(vehicle).ok_or_else(|| SimError::Setup(format!("hydro perturbation rel {}: must be in (0, 1)", p.rel)))?;
+                &perturbed
+            }
+            None => vehicle,
+        };
+        let plant = if cfg.mss_limits { Plant::with_mss_limits(vehicle) } else { Plant::new(vehicle) };
         let plant = plant.map_err(|e| SimError::Setup(e.to_string()))?;
         let state =
             initial_state(&plant, f64::from(crate::autopilot::params::TABLE[crate::autopilot::params::P::CRUISE_SPEED as usize].default));

@@ -173,18 +173,43 @@ pub struct Core {
 impl Core {
     pub fn new(cfg: CoreConfig, params: ParamSet, observer: BoxedObserver) -> Result<Self, super::CompanionError> {
         let speed = SpeedController::new(SpeedParams::from_set(&params), cfg.strategy)?;
+        Ok(Self::assemble(cfg, params, observer, speed, None))
+    }
+
+    /// For the fuzz targets only (feature `fuzzing`): [`Core::new`] then
+    /// [`Core::with_speed_closed_loop`]`(a0)`, with `speed` already built for `params`, `cfg.strategy`
+    /// and `a0` (building it solves a Lyapunov equation: most of a fuzz input's time otherwise).
+    #[cfg(feature = "fuzzing")]
+    #[doc(hidden)]
+    pub fn with_prebuilt_speed(
+        cfg: CoreConfig,
+        params: ParamSet,
+        observer: BoxedObserver,
+        speed: SpeedController,
+        a0: crate::speed::Mat5,
+    ) -> Self {
+        Self::assemble(cfg, params, observer, speed, Some(a0))
+    }
+
+    fn assemble(
+        cfg: CoreConfig,
+        params: ParamSet,
+        observer: BoxedObserver,
+        speed: SpeedController,
+        speed_a0: Option<crate::speed::Mat5>,
+    ) -> Self {
         let rate = || Rate { count: 0, first_ms: None, last_ms: 0 };
         let preview = (cfg.strategy == StrategyKind::SwitchingPreview).then(|| {
             crate::preview::Preview::new(crate::preview::PreviewParams::from_set(&params), (cfg.sysid.unwrap_or(1), AUTOPILOT_COMPID))
         });
-        Ok(Self {
+        Self {
             sysid: cfg.sysid.unwrap_or(1),
             sysid_known: cfg.sysid.is_some(),
             cfg,
             params,
             observer,
             speed,
-            speed_a0: None,
+            speed_a0,
             state: LinkState::Waiting,
             started: Instant::now(),
             last_vehicle_wall: None,
@@ -201,7 +226,7 @@ impl Core {
             stats: CompanionStats::default(),
             reject_logs: 0,
             preview,
-        })
+        }
     }
 
     /// Rebuilds the speed controller around the closed loop `a0` (the observer model's

@@ -118,10 +118,16 @@ pub enum XdotError {
 
 /// Runs `auv-sitl xdot`: loads the vehicle file, then converts `input` rows to derivative rows on
 /// `output` (module doc for the format and the error policy).
-pub fn run_xdot(args: &XdotArgs, input: impl BufRead, mut output: impl Write) -> Result<(), XdotError> {
+pub fn run_xdot(args: &XdotArgs, input: impl BufRead, output: impl Write) -> Result<(), XdotError> {
     let vehicle = VehicleFile::load(&args.vehicle)?;
     let set = if args.mss_limits { LimitSet::Mss } else { LimitSet::Paper };
     let plant = Plant::with_limits(&vehicle, set)?;
+    xdot_rows(&plant, args.keep_going, input, output)
+}
+
+/// The rows of `input` through `plant` to `output` ([`run_xdot`] after loading the vehicle; also what
+/// the `xdot_rows` fuzz target runs, without a file read per input).
+pub fn xdot_rows(plant: &Plant, keep_going: bool, input: impl BufRead, mut output: impl Write) -> Result<(), XdotError> {
     let mut first_data = true;
     let mut bad: Option<(usize, XdotError)> = None;
     for (idx, line) in input.lines().enumerate() {
@@ -150,7 +156,7 @@ pub fn run_xdot(args: &XdotArgs, input: impl BufRead, mut output: impl Write) ->
                 write_row(&mut output, &d)?;
             }
             Err(e) => {
-                if !args.keep_going {
+                if !keep_going {
                     return Err(e);
                 }
                 tracing::warn!("xdot: {e}; writing a row of NaN");

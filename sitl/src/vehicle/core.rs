@@ -120,8 +120,20 @@ impl Core {
         stats: Arc<LinkStats>,
         stop: Arc<AtomicBool>,
     ) -> Result<Self, VehicleError> {
-        let physics_hz = cfg.sim.physics_hz.max(1);
         let sim = Sim::new(cfg.sim.clone()).map_err(|e| VehicleError::Sim(e.to_string()))?;
+        Self::with_sim(cfg, sim, links, rx, stats, stop)
+    }
+
+    /// [`Core::new`] around a [`Sim`] already built from `cfg.sim`.
+    pub(super) fn with_sim(
+        cfg: VehicleConfig,
+        sim: Sim,
+        links: usize,
+        rx: Receiver<Inbound>,
+        stats: Arc<LinkStats>,
+        stop: Arc<AtomicBool>,
+    ) -> Result<Self, VehicleError> {
+        let physics_hz = cfg.sim.physics_hz.max(1);
         // `--mission` that cannot be flown is a start-up error naming the item and field, not a
         // vehicle that runs without its mission and exits 0
         if let Some(items) = &cfg.mission {

@@ -153,6 +153,10 @@
 //! second per link, behind a queue of 8 ([`statustext`]); what overflows is dropped, least important
 //! first, and counted ([`StatsSnapshot::statustext_dropped`]); the next text on that link says how many.
 
+// For the fuzz targets only (`fuzz/`): the core fed bytes without sockets or threads.
+#[cfg(feature = "fuzzing")]
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod link;
 pub mod memory;
 pub mod stats;

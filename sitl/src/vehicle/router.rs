@@ -109,6 +109,12 @@ impl Router {
         Learned::Yes(COMPANION_COMPIDS.contains(&src.1) && link.is_some_and(|l| self.companion_links.insert(l)))
     }
 
+    /// Learned (sysid, compid) (for the fuzz targets' bound check).
+    #[cfg(feature = "fuzzing")]
+    pub(super) fn route_count(&self) -> usize {
+        self.routes.len()
+    }
+
     /// Whether `src` was seen on `ep` in a CRC-valid frame.
     fn knows(&self, src: (u8, u8), ep: EndpointId) -> bool {
         self.routes.get(&src).is_some_and(|eps| eps.contains(&ep))
