@@ -7,7 +7,8 @@
 //! tag bits 0-1 pick the endpoint, bit 6 reconnects it first (its peer goes, a new one comes), the
 //! bytes are pushed to it, and bit 7 runs one control period after (at most [`MAX_PERIODS`] an
 //! input). Invariants ([`VehicleHarness::check`]): every frame sent to an endpoint is one whole
-//! frame, the vehicle's own frames are CRC-valid and decode, the route table stays bounded.
+//! frame, the vehicle's own frames are CRC-valid and decode (the ACKs echoing a request's raw ids
+//! aside), the route table stays bounded.
 #![no_main]
 
 use auv_sitl::vehicle::fuzzing::{HarnessOptions, VehicleHarness};

@@ -7,8 +7,9 @@
 //! once, as the vehicle thread handles what its link tasks send: signing check, router, protocol
 //! handlers. [`VehicleHarness::advance`] runs one control period (physics, events, streams).
 //! [`VehicleHarness::check`] drains what the vehicle sent and checks the invariants a fuzz input must
-//! not break: every frame sent scans back as one CRC-valid frame of the common dialect that decodes,
-//! and the router's table stays within [`super::router::MAX_ROUTES`].
+//! not break: every frame sent scans back as one whole frame, the vehicle's own are CRC-valid frames
+//! of the common dialect that decode (but the ACKs that echo a request's raw ids), and the router's
+//! table stays within [`super::router::MAX_ROUTES`].
 
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, OnceLock};
@@ -20,10 +21,15 @@ use super::stats::LinkStats;
 use super::{Pace, SigningCfg, VehicleConfig, VehicleError};
 use crate::sim::{Sim, SimConfig};
 use auv_mavlink::frame::{Frame, FrameScanner, ScanStats};
+use mavlink::MessageData;
+use mavlink::dialects::common::{COMMAND_ACK_DATA, MISSION_ACK_DATA};
 use vehicle_file::VehicleFile;
 
 /// Most endpoints of a harness.
 pub const MAX_PORTS: usize = 4;
+/// Messages the vehicle builds from raw bytes to echo an id of the request (`commands.rs`,
+/// `mission_proto.rs`): COMMAND_ACK.command, MISSION_ACK.mission_type. They need not decode.
+const RAW_ECHO: [u32; 2] = [COMMAND_ACK_DATA::ID, MISSION_ACK_DATA::ID];
 /// The signing key of [`HarnessOptions::signing`].
 pub const KEY: [u8; 32] = [0x5a; 32];
 
@@ -147,7 +153,11 @@ impl VehicleHarness {
                     if !f.known {
                         return Err(format!("port {k}: the vehicle sent message id {} the dialect does not know", f.msgid));
                     }
-                    if let Err(e) = f.decode() {
+                    // COMMAND_ACK and MISSION_ACK are built raw to echo the requester's command id or
+                    // mission type, which may be one the dialect's enums lack (as ArduPilot answers)
+                    if let Err(e) = f.decode()
+                        && !RAW_ECHO.contains(&f.msgid)
+                    {
                         return Err(format!("port {k}: the vehicle sent message id {} that does not decode: {e}", f.msgid));
                     }
                 }
