@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Runs every test of the workspace: the formatting and clippy gates, unit tests, the Rust
 # integration tests over real loopback sockets (UDP, TCP, a pseudo-terminal pair for serial), the
-# LMI design tests, doc tests, and the pymavlink/MAVSDK/MAVProxy interoperability suite in
-# tests/interop/.
+# LMI design tests, doc tests, a short smoke run of every fuzz target (tests/fuzz.sh), and the
+# pymavlink/MAVSDK/MAVProxy interoperability suite in tests/interop/.
 # It sets up what it needs itself; the same command runs in CI (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,6 +25,8 @@ cargo test --workspace --locked --all-targets --features auvspeed/design
 cargo test --workspace --locked --doc --features auvspeed/design
 echo "== the flight binary without the simulator (auvspeed --no-default-features)"
 cargo check --locked -p auvspeed --no-default-features --all-targets
+echo "== fuzz: smoke run of each libFuzzer target (docs/fuzzing.md)"
+tests/fuzz.sh smoke 10
 
 # ---- interop (issue 5): pymavlink / MAVSDK / MAVProxy against auv-sitl + auvspeed run ------------------
 # Two pinned venvs (MAVSDK 3.x and 4.x are both the PyPI package `mavsdk`), reused while their

@@ -160,6 +160,10 @@
 //! first, and counted ([`StatsSnapshot::statustext_dropped`]); the next text on that link says how many.
 
 pub mod inbound;
+// For the fuzz targets only (`fuzz/`): the core fed bytes without sockets or threads.
+#[cfg(feature = "fuzzing")]
+#[doc(hidden)]
+pub mod fuzzing;
 pub mod link;
 pub mod memory;
 pub mod stats;
