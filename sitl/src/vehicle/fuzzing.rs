@@ -99,7 +99,12 @@ impl VehicleHarness {
         let ep = self.next_ep;
         self.next_ep += 1;
         let desc = format!("fuzz port {port}");
-        self.core.handle_inbound(Inbound::Up { ep, link: port % 2, tx: EpTx::Memory(MemQueue::new(super::peers::EP_QUEUE_FRAMES, self.stats.clone())), desc });
+        self.core.handle_inbound(Inbound::Up {
+            ep,
+            link: port % 2,
+            tx: EpTx::Memory(MemQueue::new(super::peers::EP_QUEUE_FRAMES, self.stats.clone())),
+            desc,
+        });
         ep
     }
 
