@@ -69,7 +69,7 @@ case "${1:-smoke}" in
     t=${2:?target}
     runs=${3:-10000000}
     corpus="$CARGO_TARGET_DIR/corpus/$t"
-    mkdir -p "$corpus"
+    mkdir -p "$corpus" "$CARGO_TARGET_DIR/artifacts/$t"
     if cargo fuzz --version >/dev/null 2>&1 && rustup toolchain list | grep -q '^nightly'; then
       echo "== fuzz: $t, $runs runs, nightly + AddressSanitizer (cargo fuzz)"
       cargo +nightly fuzz run --fuzz-dir fuzz "$t" "$corpus" "fuzz/corpus/$t" -- -runs="$runs" -print_final_stats=1
