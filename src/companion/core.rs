@@ -51,6 +51,10 @@ pub const COMPANION_COMPID: u8 = 191;
 /// The autopilot's component id.
 pub const AUTOPILOT_COMPID: u8 = 1;
 
+/// Interval checks after a slow one that come at a quarter of `SPD_REQ_S` (then at `SPD_REQ_S`: a
+/// vehicle that cannot send the rate is not asked again four times as often for ever).
+const FAST_RECHECKS: u32 = 8;
+
 /// The telemetry the control path needs, requested with SET_MESSAGE_INTERVAL at `SPD_CTRL_HZ`.
 const STREAMS: [u32; 3] = [ATTITUDE_DATA::ID, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID];
 
@@ -161,6 +165,8 @@ pub struct Core {
     last_vehicle_wall: Option<Instant>,
     last_heartbeat: Option<Instant>,
     last_interval_check: Option<Instant>,
+    /// Interval checks in a row that found a stream missing or slow.
+    slow_checks: u32,
     rates: [Rate; 3],
     last_ctrl_ms: Option<u32>,
     /// A timeline jump being confirmed: (last time on it, samples so far).
@@ -227,6 +233,7 @@ impl Core {
             last_vehicle_wall: None,
             last_heartbeat: None,
             last_interval_check: None,
+            slow_checks: 0,
             rates: [rate(), rate(), rate()],
             last_ctrl_ms: None,
             time_jump: None,
@@ -297,6 +304,7 @@ impl Core {
     pub fn on_link_up(&mut self, now: Instant, out: &mut Vec<MavMessage>) {
         self.last_heartbeat = None;
         self.last_interval_check = None;
+        self.slow_checks = 0;
         self.on_timer(now, out);
     }
 
@@ -315,14 +323,26 @@ impl Core {
             tracing::warn!("vehicle telemetry stale for {:.1} s (wall time): setpoints stopped until it resumes", tmo.as_secs_f64());
             out.push(self.statustext(MavSeverity::MAV_SEVERITY_WARNING, &text));
         }
-        let period = Duration::from_secs_f64(self.p(P::SPD_REQ_S));
+        // After a check that found a stream missing or slow, the next comes after a quarter of
+        // SPD_REQ_S, FAST_RECHECKS times at most: a request lost on a lossy link (30 %: the first
+        // ones often are) used to wait SPD_REQ_S of wall time, 20 s simulated at --speedup 10.
+        let mut period = Duration::from_secs_f64(self.p(P::SPD_REQ_S));
+        if (1..=FAST_RECHECKS).contains(&self.slow_checks) {
+            period /= 4;
+        }
         if self.last_interval_check.is_none_or(|t| now.duration_since(t) >= period) {
             self.last_interval_check = Some(now);
-            self.check_intervals(out);
+            if self.check_intervals(out) {
+                self.slow_checks = 0;
+            } else {
+                self.slow_checks = self.slow_checks.saturating_add(1);
+            }
         }
     }
 
-    fn check_intervals(&mut self, out: &mut Vec<MavMessage>) {
+    /// Requests every stream below 0.7 × `SPD_CTRL_HZ` since the last check; true if none was.
+    fn check_intervals(&mut self, out: &mut Vec<MavMessage>) -> bool {
+        let mut all_ok = true;
         let hz = self.p(P::SPD_CTRL_HZ);
         for (k, id) in STREAMS.iter().enumerate() {
             let r = &mut self.rates[k];
@@ -330,6 +350,7 @@ impl Core {
             let measured = if span_s > 0.0 { f64::from(r.count.saturating_sub(1)) / span_s } else { 0.0 };
             let ok = r.count >= 2 && measured >= 0.7 * hz;
             if !ok {
+                all_ok = false;
                 self.stats.interval_requests += 1;
                 tracing::debug!("requesting message {id} at {hz} Hz (measured {measured:.1} Hz over {span_s:.2} s)");
                 out.push(MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
@@ -348,6 +369,7 @@ impl Core {
             }
             *r = Rate { count: 0, first_ms: None, last_ms: 0 };
         }
+        all_ok
     }
 
     fn note_rate(&mut self, id: u32, t_ms: u32) {

@@ -431,3 +431,31 @@ fn in_lockstep_a_repeated_jumped_tick_confirms_the_new_timeline() {
     }
     assert_eq!(f.last_control().unwrap().time_boot_ms, 1000);
 }
+
+#[test]
+fn a_missing_stream_is_asked_for_again_soon_then_at_the_normal_period() {
+    let requests = |out: &[MavMessage]| {
+        out.iter().filter(|m| matches!(m, MavMessage::COMMAND_LONG(d) if d.command == MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL)).count()
+    };
+    let mut c = core(OutputMode::Thrust, false);
+    let t0 = Instant::now();
+    let mut out = Vec::new();
+    c.on_link_up(t0, &mut out);
+    assert_eq!(requests(&out), 3);
+    // no telemetry (the requests were lost): again after SPD_REQ_S / 4 = 0.5 s, not 2 s
+    let mut at = |s: f64| {
+        let mut o = Vec::new();
+        c.on_timer(t0 + Duration::from_secs_f64(s), &mut o);
+        requests(&o)
+    };
+    assert_eq!(at(0.4), 0);
+    assert_eq!(at(0.55), 3, "a quarter of SPD_REQ_S after a slow check");
+    // after FAST_RECHECKS fast ones, the normal period
+    let mut t = 0.55;
+    for _ in 1..FAST_RECHECKS {
+        t += 0.55;
+        assert_eq!(at(t), 3);
+    }
+    assert_eq!(at(t + 0.55), 0, "back to SPD_REQ_S");
+    assert_eq!(at(t + 2.05), 3);
+}
