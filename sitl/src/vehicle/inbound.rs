@@ -28,6 +28,7 @@ use std::time::{Duration, Instant};
 
 use super::link::{EndpointId, Inbound};
 use super::stats::{LinkStats, bump};
+use super::throttle::Throttle;
 use auv_mavlink::frame::Frame;
 
 /// Frames one endpoint may have waiting for the core. The core handles what is queued at least once
@@ -65,8 +66,8 @@ struct Inner {
     wake: bool,
     senders: usize,
     receiver: bool,
-    dropped_since_log: u64,
-    last_log: Option<Instant>,
+    /// The drop log line's rate limit.
+    drops: Throttle,
 }
 
 impl Inner {
@@ -230,16 +231,11 @@ impl InboundTx {
                 g.mark_ready(ep);
                 if full {
                     bump(&self.0.stats.inbound_dropped);
-                    g.dropped_since_log += 1;
-                    let now = Instant::now();
-                    if g.last_log.is_none_or(|t| now.duration_since(t) >= DROP_LOG_EVERY) {
+                    if let Some(n) = g.drops.note(Instant::now(), DROP_LOG_EVERY) {
                         tracing::warn!(
-                            "endpoint {ep} sends faster than the vehicle handles: dropped {} frame(s) (the oldest of a full queue of {}) since the last report",
-                            g.dropped_since_log,
+                            "endpoint {ep} sends faster than the vehicle handles: dropped {n} frame(s) (the oldest of a full queue of {}) since the last report",
                             self.0.cap
                         );
-                        g.dropped_since_log = 0;
-                        g.last_log = Some(now);
                     }
                 }
             }

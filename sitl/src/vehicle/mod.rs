@@ -168,6 +168,7 @@ pub mod link;
 pub mod memory;
 pub mod stats;
 pub mod statustext;
+mod throttle;
 pub mod tlog;
 pub mod wpl;
 

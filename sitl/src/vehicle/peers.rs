@@ -26,6 +26,7 @@ use tokio::sync::Notify;
 
 use super::link::EndpointId;
 use super::stats::{LinkStats, bump};
+use super::throttle::Throttle;
 
 /// Most peers (source addresses) one `udpin` link keeps. A SITL session has a few ground stations,
 /// a companion and a tool or two on a link; 32 leaves room for all and bounds the cost of a flood:
@@ -79,13 +80,13 @@ pub(crate) struct PeerTable {
     cap: usize,
     timeout: Duration,
     /// Refusals since the last log line, and when that was.
-    refused_since_log: u64,
-    last_log: Option<Instant>,
+    /// The refusal log line's rate limit.
+    refusals: Throttle,
 }
 
 impl PeerTable {
     pub(crate) fn new(cap: usize, timeout: Duration) -> Self {
-        PeerTable { peers: HashMap::with_capacity(cap), cap, timeout, refused_since_log: 0, last_log: None }
+        PeerTable { peers: HashMap::with_capacity(cap), cap, timeout, refusals: Throttle::default() }
     }
 
     pub(crate) fn len(&self) -> usize {
@@ -114,15 +115,11 @@ impl PeerTable {
         }
         if self.peers.len() >= self.cap {
             bump(&stats.udp_peers_refused);
-            self.refused_since_log += 1;
-            if self.last_log.is_none_or(|t| now.duration_since(t) >= REFUSAL_LOG_EVERY) {
+            if let Some(n) = self.refusals.note(now, REFUSAL_LOG_EVERY) {
                 tracing::warn!(
-                    "link {link}: peer table full ({} peers): refused {} datagram(s) from new sources since the last report, latest {from}",
-                    self.cap,
-                    self.refused_since_log
+                    "link {link}: peer table full ({} peers): refused {n} datagram(s) from new sources since the last report, latest {from}",
+                    self.cap
                 );
-                self.refused_since_log = 0;
-                self.last_log = Some(now);
             }
             return Admit::Refused;
         }
@@ -148,8 +145,8 @@ impl PeerTable {
 pub(crate) struct ClientSlots {
     used: Arc<std::sync::atomic::AtomicUsize>,
     cap: usize,
-    refused_since_log: u64,
-    last_log: Option<Instant>,
+    /// The refusal log line's rate limit.
+    refusals: Throttle,
 }
 
 /// One client's slot: freed when dropped (its reader ends).
@@ -164,7 +161,7 @@ impl Drop for ClientSlot {
 
 impl ClientSlots {
     pub(crate) fn new(cap: usize) -> Self {
-        ClientSlots { used: Arc::default(), cap, refused_since_log: 0, last_log: None }
+        ClientSlots { used: Arc::default(), cap, refusals: Throttle::default() }
     }
 
     /// Clients holding a slot now.
@@ -182,15 +179,11 @@ impl ClientSlots {
             return Some(ClientSlot(self.used.clone()));
         }
         bump(&stats.tcp_clients_refused);
-        self.refused_since_log += 1;
-        if self.last_log.is_none_or(|t| now.duration_since(t) >= REFUSAL_LOG_EVERY) {
+        if let Some(n) = self.refusals.note(now, REFUSAL_LOG_EVERY) {
             tracing::warn!(
-                "link {link}: {} TCP clients connected (the most served): closed {} connection(s) since the last report, latest from {from}",
-                self.cap,
-                self.refused_since_log
+                "link {link}: {} TCP clients connected (the most served): closed {n} connection(s) since the last report, latest from {from}",
+                self.cap
             );
-            self.refused_since_log = 0;
-            self.last_log = Some(now);
         }
         None
     }

@@ -21,6 +21,7 @@ use super::core::Core;
 use super::link::EndpointId;
 use super::send::clip;
 use super::stats::bump;
+use super::throttle::Throttle;
 use auv_mavlink::frame::Frame;
 use auv_mavlink::signing::Reject;
 
@@ -44,31 +45,6 @@ enum Refusal {
 /// router's route table: a session has a few ground stations, a companion and tools.
 pub(super) const MAX_ENTRIES: usize = 64;
 
-/// One (refusal, source): when it was last reported and the frames since.
-#[derive(Debug, Clone, Copy, Default)]
-struct Entry {
-    last: Option<Instant>,
-    since: u64,
-}
-
-impl Entry {
-    /// Counts one; `Some(n)`: report now, `n` since the last report (this one included).
-    fn note(&mut self, now: Instant) -> Option<u64> {
-        self.since += 1;
-        if self.last.is_some_and(|last| now.duration_since(last) < REPORT_EVERY) {
-            return None;
-        }
-        self.last = Some(now);
-        Some(std::mem::take(&mut self.since))
-    }
-
-    /// Nothing held back and the last report old enough: forgetting it changes nothing (a new entry
-    /// reports its first frame at once, as this one would).
-    fn idle(&self, now: Instant) -> bool {
-        self.since == 0 && self.last.is_none_or(|last| now.duration_since(last) >= REPORT_EVERY)
-    }
-}
-
 /// What [`RejectLog::note`] decided.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) struct Report {
@@ -83,8 +59,8 @@ pub(super) struct Report {
 /// source is counted in one shared "others" entry with its own 2 s budget.
 #[derive(Default)]
 pub(super) struct RejectLog {
-    last: BTreeMap<(Refusal, u8, u8), Entry>,
-    others: Entry,
+    last: BTreeMap<(Refusal, u8, u8), Throttle>,
+    others: Throttle,
 }
 
 impl RejectLog {
@@ -92,12 +68,12 @@ impl RejectLog {
     fn note(&mut self, why: Refusal, src: (u8, u8), now: Instant) -> Option<Report> {
         let key = (why, src.0, src.1);
         if self.last.len() >= MAX_ENTRIES && !self.last.contains_key(&key) {
-            self.last.retain(|_, e| !e.idle(now));
+            self.last.retain(|_, e| !e.idle(now, REPORT_EVERY));
         }
         if self.last.len() >= MAX_ENTRIES && !self.last.contains_key(&key) {
-            return self.others.note(now).map(|n| Report { n, others: true });
+            return self.others.note(now, REPORT_EVERY).map(|n| Report { n, others: true });
         }
-        self.last.entry(key).or_default().note(now).map(|n| Report { n, others: false })
+        self.last.entry(key).or_default().note(now, REPORT_EVERY).map(|n| Report { n, others: false })
     }
 }
 
@@ -207,7 +183,7 @@ mod tests {
         assert_eq!(own, MAX_ENTRIES, "the first 64 sources reported on their own");
         // 655 ms of flood: the pool reported once, at its first frame
         assert_eq!((pooled, pooled_frames), (1, 1));
-        assert_eq!(log.others.since, 65_536 - 64 - 1, "every pooled frame counted");
+        assert_eq!(log.others.held(), 65_536 - 64 - 1, "every pooled frame counted");
         // 2 s later the 64 are idle: forgotten for a newcomer, which gets its own entry again
         assert_eq!(log.note(why, (250, 250), at(3000)), Some(Report { n: 1, others: false }));
         assert_eq!(log.last.len(), 1);

@@ -29,6 +29,7 @@ use super::commands::Cmd;
 use super::core::{COMPANION_COMPIDS, COMPID, Core};
 use super::link::{EndpointId, EpTx, Inbound};
 use super::stats::bump;
+use super::throttle::Throttle;
 use auv_mavlink::frame::Frame;
 
 /// One peer: a serial port, a TCP client, a UDP address.
@@ -44,24 +45,6 @@ pub(super) const MAX_ROUTES: usize = 64;
 
 /// Shortest wall time between two log lines of one kind of router refusal.
 const LOG_EVERY: Duration = Duration::from_secs(2);
-
-/// A rate limit for a log line about many frames: `Some(n)` = log now, `n` events since the last line.
-#[derive(Default)]
-struct Throttle {
-    last: Option<Instant>,
-    since: u64,
-}
-
-impl Throttle {
-    fn note(&mut self, now: Instant) -> Option<u64> {
-        self.since += 1;
-        if self.last.is_some_and(|t| now.duration_since(t) < LOG_EVERY) {
-            return None;
-        }
-        self.last = Some(now);
-        Some(std::mem::take(&mut self.since))
-    }
-}
 
 #[derive(Default)]
 pub(super) struct Router {
@@ -243,7 +226,7 @@ impl Core {
             // no CRC to check, no target to read: forwarded (as a broadcast) from a known peer only
             if !self.router.knows(src, ep) {
                 bump(&self.stats.unknown_dropped);
-                if let Some(n) = self.router.unknown_log.note(Instant::now()) {
+                if let Some(n) = self.router.unknown_log.note(Instant::now(), LOG_EVERY) {
                     tracing::info!(
                         "dropped {n} frame(s) of unknown message ids from sources not seen in a CRC-valid frame on their endpoint (latest: id {} from {}/{})",
                         frame.msgid,
@@ -264,7 +247,7 @@ impl Core {
                 Learned::Yes(false) => {}
                 Learned::TableFull => {
                     bump(&self.stats.routes_refused);
-                    if let Some(n) = self.router.full_log.note(Instant::now()) {
+                    if let Some(n) = self.router.full_log.note(Instant::now(), LOG_EVERY) {
                         tracing::warn!(
                             "route table full ({MAX_ROUTES} components): {n} frame(s) from new sources not remembered since the last report (latest {}/{})",
                             src.0,
