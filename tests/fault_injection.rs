@@ -550,10 +550,15 @@ fn statustext(m: &MavMessage) -> Option<String> {
     }
 }
 
-async fn vehicle_killed_and_restarted(tcp: bool) {
-    let scenario = if tcp { "vehicle killed and restarted, TCP" } else { "vehicle killed and restarted, UDP (5 % loss)" };
+async fn vehicle_killed_and_restarted(tcp: bool, lockstep: bool) {
+    let scenario = match (tcp, lockstep) {
+        (true, _) => "vehicle killed and restarted, TCP",
+        (false, false) => "vehicle killed and restarted, UDP (5 % loss)",
+        (false, true) => "vehicle killed and restarted, lockstep, UDP (5 % loss)",
+    };
     let first_link = if tcp { LinkSpec::TcpIn("127.0.0.1:0".into()) } else { udpin() };
-    let cfg = vehicle_config(vec![first_link, udpin()], Pace::RealTime(10.0), None, None, Flight::Table1);
+    let (pace, bound) = if lockstep { (Pace::Max, Some(Duration::from_millis(100))) } else { (Pace::RealTime(10.0), None) };
+    let cfg = vehicle_config(vec![first_link, udpin()], pace, bound, None, Flight::Table1);
     let v1 = auv_sitl::vehicle::spawn(cfg.clone()).await.expect("vehicle");
     let (cport, gport) = (v1.local_addr(0).expect("companion port"), v1.local_addr(1).expect("gcs port"));
     let mut again = cfg;
@@ -562,7 +567,7 @@ async fn vehicle_killed_and_restarted(tcp: bool) {
     let loss = Faults { loss: 0.05, ..Default::default() };
     let p = proxy::start(cport, loss, loss, 23).await;
     let url = if tcp { format!("tcpout:{cport}") } else { format!("udpout:{}", p.addr) };
-    let comp = companion::spawn(companion_cfg(&url, false)).await.expect("companion");
+    let comp = companion::spawn(companion_cfg(&url, lockstep)).await.expect("companion");
     let mut gcs = Gcs::bind_loopback(255, 190).await.expect("gcs");
     gcs.set_peer(gport);
     gcs.set_heartbeat_interval(Some(Duration::from_millis(500)));
@@ -645,12 +650,19 @@ async fn vehicle_killed_and_restarted(tcp: bool) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn vehicle_killed_and_restarted_over_udp() {
-    vehicle_killed_and_restarted(false).await;
+    vehicle_killed_and_restarted(false, false).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn vehicle_killed_and_restarted_over_tcp() {
-    vehicle_killed_and_restarted(true).await;
+    vehicle_killed_and_restarted(true, false).await;
+}
+
+/// In lockstep the restarted vehicle holds t = 0 for the companion: the companion, stale, takes
+/// the new timeline at once and answers; the vehicle does not run without it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn vehicle_killed_and_restarted_in_lockstep() {
+    vehicle_killed_and_restarted(false, true).await;
 }
 
 // ----------------------------------------------- 4. nothing lost: mission and parameters, 30 % loss
