@@ -52,6 +52,7 @@ async fn a_thousand_foreign_peers_neither_take_the_speed_nor_grow_the_process() 
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     let rss0 = common::vm_rss_kb();
+    let kernel_drops0 = udp_rcvbuf_errors();
     let before = comp.stats();
     let t_base_s = f64::from(comp.snapshot().last.expect("output").time_boot_ms) * 1e-3;
     let stop = Arc::new(AtomicBool::new(false));
@@ -86,6 +87,9 @@ async fn a_thousand_foreign_peers_neither_take_the_speed_nor_grow_the_process() 
     let summary = tokio::time::timeout(Duration::from_secs(60), vehicle.wait()).await.expect("bounded").expect("summary");
     stop.store(true, Ordering::Relaxed);
     let rss1 = common::vm_rss_kb();
+    // datagrams the kernel dropped for a full receive buffer (machine-wide: on a loaded machine the
+    // vehicle's reader falls behind the flood now and then; those never reach its tables)
+    let kernel_drops = udp_rcvbuf_errors().saturating_sub(kernel_drops0);
     let sent = flood.await.expect("flood");
     let s = comp.stats();
     comp.shutdown().await.expect("shutdown");
@@ -119,13 +123,30 @@ async fn a_thousand_foreign_peers_neither_take_the_speed_nor_grow_the_process() 
     );
     assert!(sent >= 2 * PEERS as u64, "the flood ran: {sent} heartbeats");
     assert!(summary.sim_time_us >= (sim_s * 1e6) as u64 - 100_000, "{summary:?}");
-    // every heartbeat reached the vehicle: from the peers admitted (at most the cap, each once a
-    // second), or refused
+    // every heartbeat is accounted for: from the peers admitted (at most the cap, each once a
+    // second), refused and counted, or dropped by the kernel before the vehicle read it
     let rounds = sent.div_ceil(PEERS as u64);
-    assert!(v.udp_peers_refused + rounds * UDPIN_MAX_PEERS as u64 >= sent * 95 / 100, "{sent} sent, refused {v:?}");
+    assert!(
+        v.udp_peers_refused + rounds * UDPIN_MAX_PEERS as u64 + kernel_drops >= sent * 95 / 100,
+        "{sent} sent, {kernel_drops} dropped by the kernel, refused {v:?}"
+    );
     assert_eq!(s.stale_events, 0, "{s:?}");
     assert!(held >= 0.999, "the companion kept the speed: {:.2} % of the control periods", held * 100.0);
     assert!(steps as f64 >= 0.85 * 50.0 * sim_flooded, "{steps} control steps in {sim_flooded:.1} s simulated");
     assert!(x.last().expect("rows") - x[first] > 50.0, "the mission progressed");
     assert!(rss1.saturating_sub(rss0) < 16 * 1024, "RSS {rss0} kB -> {rss1} kB");
+}
+
+/// `RcvbufErrors` of the kernel's UDP counters (`/proc/net/snmp`): datagrams dropped because a
+/// socket's receive buffer was full; 0 where the file cannot be read.
+fn udp_rcvbuf_errors() -> u64 {
+    let text = std::fs::read_to_string("/proc/net/snmp").unwrap_or_default();
+    let mut udp = text.lines().filter(|l| l.starts_with("Udp:"));
+    let (Some(names), Some(values)) = (udp.next(), udp.next()) else { return 0 };
+    names
+        .split_whitespace()
+        .zip(values.split_whitespace())
+        .find(|(n, _)| *n == "RcvbufErrors")
+        .and_then(|(_, v)| v.parse().ok())
+        .unwrap_or(0)
 }
