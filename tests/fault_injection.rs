@@ -767,7 +767,8 @@ async fn download(g: &mut Gcs) -> Vec<MissionItem> {
             item = g
                 .wait_for(Duration::from_millis(300), |rx| {
                     let p = rx.frame.payload_padded(38);
-                    (rx.frame.msgid == 73 && rx.is_from((1, 1)) && u16::from_le_bytes([p[28], p[29]]) == seq).then(|| parse_item_int(&p))
+                    (rx.frame.msgid == 73 && rx.is_from((1, 1)) && u16::from_le_bytes([p[28], p[29]]) == seq)
+                        .then(|| MissionItem::from_item_int_payload(&p).expect("a padded payload"))
                 })
                 .await
                 .expect("gcs");
@@ -780,25 +781,6 @@ async fn download(g: &mut Gcs) -> Vec<MissionItem> {
     let ack = MavMessage::MISSION_ACK(MISSION_ACK_DATA { target_system: 1, target_component: 1, ..Default::default() });
     g.send(&ack).await.expect("send");
     out
-}
-
-fn parse_item_int(p: &[u8]) -> MissionItem {
-    let f = |o: usize| f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]);
-    let i = |o: usize| i32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]);
-    MissionItem {
-        seq: u16::from_le_bytes([p[28], p[29]]),
-        frame: p[34],
-        command: u16::from_le_bytes([p[30], p[31]]),
-        current: p[35] != 0,
-        autocontinue: p[36] != 0,
-        param1: f(0),
-        param2: f(4),
-        param3: f(8),
-        param4: f(12),
-        x: i(16),
-        y: i(20),
-        z: f(24),
-    }
 }
 
 fn param_of(target: (u8, u8), name: &str) -> impl Fn(&auv_mavlink::gcs::Rx) -> Option<f32> + '_ {

@@ -155,6 +155,30 @@ pub fn deg_to_e7(deg: f64) -> Option<i32> {
 }
 
 impl MissionItem {
+    /// The fields of a MISSION_ITEM_INT payload (zero-padded to its 38 bytes: MAVLink 2 trims
+    /// trailing zeros), raw: `frame` and `command` as sent, nothing validated. `None` if `p` is
+    /// shorter than 38 bytes. (MISSION_ITEM, id 39, has the same layout with float x, y.)
+    pub fn from_item_int_payload(p: &[u8]) -> Option<MissionItem> {
+        use auv_mavlink::frame::{f32_at, i32_at, u16_at};
+        if p.len() < 38 {
+            return None;
+        }
+        Some(MissionItem {
+            seq: u16_at(p, 28),
+            frame: p[34],
+            command: u16_at(p, 30),
+            current: p[35] != 0,
+            autocontinue: p[36] != 0,
+            param1: f32_at(p, 0),
+            param2: f32_at(p, 4),
+            param3: f32_at(p, 8),
+            param4: f32_at(p, 12),
+            x: i32_at(p, 16),
+            y: i32_at(p, 20),
+            z: f32_at(p, 24),
+        })
+    }
+
     pub fn is_nav(&self) -> bool {
         self.command == CMD_NAV_WAYPOINT
     }
@@ -292,6 +316,33 @@ impl Home {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_item_int_payload_reads_back_raw_and_a_short_one_is_none() {
+        let item = MissionItem {
+            seq: 3,
+            frame: 6,
+            command: 16,
+            current: false,
+            autocontinue: true,
+            param1: 1.5,
+            param2: 0.0,
+            param3: 0.0,
+            param4: f32::NAN,
+            x: 368_000_000,
+            y: -1_219_000_000,
+            z: -20.0,
+        };
+        let mut enc = auv_mavlink::frame::Encoder::new(1, 1);
+        let frame = auv_mavlink::frame::EncodeMissionItem::mission_item_int(&item, &mut enc, (255, 190));
+        // MAVLink 2: header 10 bytes, payload trimmed of trailing zeros, CRC 2
+        let mut p = frame[10..frame.len() - 2].to_vec();
+        p.resize(38, 0);
+        let back = MissionItem::from_item_int_payload(&p).expect("38 bytes");
+        assert_eq!((back.seq, back.frame, back.command, back.x, back.y, back.z), (3, 6, 16, 368_000_000, -1_219_000_000, -20.0));
+        assert!(back.autocontinue && !back.current && back.param4.is_nan());
+        assert_eq!(MissionItem::from_item_int_payload(&p[..37]), None);
+    }
 
     fn wp(lat: f64, lon: f64, z: f32) -> MissionItem {
         MissionItem {

@@ -29,7 +29,7 @@ use super::send::clip;
 use super::stats::bump;
 use crate::autopilot::{MissionState as ApMissionState, Mode};
 use crate::mission::{FRAME_GLOBAL, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT, MissionItem, deg_to_e7};
-use auv_mavlink::frame::{EncodeMissionItem, Encoder, Frame, f32_at, i32_at, u16_at};
+use auv_mavlink::frame::{EncodeMissionItem, Encoder, Frame, f32_at, u16_at};
 
 /// Wall time before an item is requested again.
 const UPLOAD_TIMEOUT: Duration = Duration::from_millis(1000);
@@ -65,13 +65,13 @@ fn is_global_frame(frame: u8) -> bool {
 /// A MISSION_ITEM_INT or MISSION_ITEM payload (zero-padded to 38 bytes) as a [`MissionItem`]; the
 /// float item's latitude and longitude in a global frame become 1e-7 degrees. Not yet validated.
 fn parse_item(p: &[u8], is_int: bool) -> Result<MissionItem, (MavMissionResult, String)> {
-    let seq = u16_at(p, 28);
-    let frame = p[34];
-    let (x, y) = if is_int {
-        (i32_at(p, 16), i32_at(p, 20))
-    } else {
-        let (fx, fy) = (f32_at(p, 16), f32_at(p, 20));
-        if is_global_frame(frame) {
+    let Some(mut item) = MissionItem::from_item_int_payload(p) else {
+        return Err((MavMissionResult::MAV_MISSION_ERROR, format!("mission item payload of {} bytes, not 38", p.len())));
+    };
+    if !is_int {
+        // MISSION_ITEM: the same layout with float x, y
+        let (seq, fx, fy) = (item.seq, f32_at(p, 16), f32_at(p, 20));
+        (item.x, item.y) = if is_global_frame(item.frame) {
             let Some(x) = deg_to_e7(f64::from(fx)) else {
                 return Err((
                     MavMissionResult::MAV_MISSION_INVALID_PARAM5_X,
@@ -87,22 +87,9 @@ fn parse_item(p: &[u8], is_int: bool) -> Result<MissionItem, (MavMissionResult, 
             (x, y)
         } else {
             (if fx.is_finite() { fx as i32 } else { 0 }, if fy.is_finite() { fy as i32 } else { 0 })
-        }
-    };
-    Ok(MissionItem {
-        seq,
-        frame,
-        command: u16_at(p, 30),
-        current: p[35] != 0,
-        autocontinue: p[36] != 0,
-        param1: f32_at(p, 0),
-        param2: f32_at(p, 4),
-        param3: f32_at(p, 8),
-        param4: f32_at(p, 12),
-        x,
-        y,
-        z: f32_at(p, 24),
-    })
+        };
+    }
+    Ok(item)
 }
 
 fn mission_state(s: ApMissionState) -> MissionState {

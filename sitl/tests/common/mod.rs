@@ -224,22 +224,7 @@ impl Client {
             });
             self.send(&r).await;
             let p = self.wait_for(WAIT, |fr, _| (fr.msgid == 73 && fr.compid == 1).then(|| fr.payload_padded(38))).await?;
-            let f = |o: usize| f32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]);
-            let i = |o: usize| i32::from_le_bytes([p[o], p[o + 1], p[o + 2], p[o + 3]]);
-            out.push(auv_sitl::mission::MissionItem {
-                seq: u16::from_le_bytes([p[28], p[29]]),
-                frame: p[34],
-                command: u16::from_le_bytes([p[30], p[31]]),
-                current: p[35] != 0,
-                autocontinue: p[36] != 0,
-                param1: f(0),
-                param2: f(4),
-                param3: f(8),
-                param4: f(12),
-                x: i(16),
-                y: i(20),
-                z: f(24),
-            });
+            out.push(auv_sitl::mission::MissionItem::from_item_int_payload(&p).expect("a padded payload"));
         }
         let ack = MavMessage::MISSION_ACK(MISSION_ACK_DATA { target_system: 1, target_component: 1, ..Default::default() });
         self.send(&ack).await;
