@@ -21,6 +21,11 @@
 //!   telemetry after which the companion stops commanding: 1 s, PX4's COM_OF_LOSS_T),
 //!   `SPD_MEAS_TMO_S` (a velocity or actuator sample older than this, on vehicle time, is not used:
 //!   the observer predicts only).
+//! - `SPD_VEL_SRC`, `SPD_DVL_TMO_S`: where u, v, w come from. 0 (default): the autopilot's
+//!   LOCAL_POSITION_NED velocity, y = [u, v, w, q, r] every step. 1: the DVL's ODOMETRY from
+//!   component 158 (5 Hz in auv-sitl) with the gyros of ATTITUDE; while the DVL is locked and its
+//!   last sample is at most `SPD_DVL_TMO_S` old the observer runs with C = I, else on the gyros
+//!   alone with the gains of `observer_gains_gyros.toml` (docs/observer-dvl.md).
 //! - `OBS_*`: the observer's adaptation gains and leakage (eq. 11) and its premise ranges (eq. 3,
 //!   8); defaults are [`crate::observer::ObserverParams::default`] and
 //!   [`crate::observer::PremiseRanges::default`] (checked by a unit test). They are read at start-up
@@ -105,6 +110,9 @@ auv_mavlink::param_table! {
     SPD_PV_LVL:     "SPD_PV_LVL",     "m",       0.0,     200.0,   20.0,     live,  "Depth error at which the autopilot's depth loop leaves its pitch bound (auv-sitl: about 18-21 m)";
     SPD_PV_TMO:     "SPD_PV_TMO",     "s",       0.1,     30.0,    1.0,      live,  "Mission download: vehicle time to wait for each answer (3 tries)";
     SPD_PV_RETRY:   "SPD_PV_RETRY",   "s",       1.0,     600.0,   10.0,     live,  "Vehicle time before a failed mission download (or HOME_POSITION request) is tried again";
+    // ---- velocity source: the DVL (docs/observer-dvl.md), appended later
+    SPD_VEL_SRC:    "SPD_VEL_SRC",    "enum",    0.0,     1.0,     0.0,      start, "Velocity measurement: 0 = LOCAL_POSITION_NED (the autopilot's estimate), 1 = the DVL's ODOMETRY (compid 158) and the gyros, C chosen by bottom lock";
+    SPD_DVL_TMO_S:  "SPD_DVL_TMO_S",  "s",       0.05,    5.0,     0.5,      live,  "SPD_VEL_SRC 1: a DVL sample older than this (vehicle time) is not used, the observer runs on the gyros alone";
 }
 
 /// All parameters at their defaults.

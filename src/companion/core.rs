@@ -44,7 +44,10 @@ use super::estimator::BoxedObserver;
 use super::telemetry;
 
 mod control;
+mod dvl;
 mod param_raw;
+
+pub use dvl::{DVL_COMPID, DvlStats};
 
 /// Our component id: MAV_COMP_ID_ONBOARD_COMPUTER.
 pub const COMPANION_COMPID: u8 = 191;
@@ -122,6 +125,8 @@ pub struct CompanionStats {
     pub link_losses: u64,
     pub reconnects: u64,
     pub strategy_switches: u64,
+    /// The DVL's ODOMETRY (component 158): accepted, unlocked, rejected, steps per C.
+    pub dvl: DvlStats,
 }
 
 /// What [`Core`] needs besides the parameters.
@@ -142,6 +147,11 @@ pub struct ControlSnapshot {
     pub out: SpeedOutput,
     /// What the preview saw ahead on this step (empty unless `switching-preview`).
     pub ahead: crate::speed::Ahead,
+    /// Which outputs the observer had on this step (None: no velocity sample, it predicted).
+    pub sensing: Option<crate::observer::Sensing>,
+    /// The current from the unknown input (refreshed at the NAMED_VALUE_FLOAT rate; held while the
+    /// DVL is not locked); None without the observer model or before it converges.
+    pub current: Option<crate::observer::current::CurrentEstimate>,
 }
 
 struct Rate {
@@ -186,6 +196,14 @@ pub struct Core {
     reject_logs: u64,
     /// `switching-preview` only: the mission ahead.
     preview: Option<crate::preview::Preview>,
+    /// `SPD_VEL_SRC` = 1: the DVL's samples.
+    dvl: dvl::DvlInput,
+    /// The observer model, for the current estimate ([`Core::with_current_model`]).
+    current_model: Option<crate::model::ObserverModel>,
+    /// The latest current estimate (NED part held while the DVL is not locked).
+    current: Option<crate::observer::current::CurrentEstimate>,
+    /// τ of the latest step (for the current estimate).
+    step_tau: Vector3<f64>,
 }
 
 impl Core {
@@ -248,7 +266,23 @@ impl Core {
             stats: CompanionStats::default(),
             reject_logs: 0,
             preview,
+            dvl: dvl::DvlInput::default(),
+            current_model: None,
+            current: None,
+            step_tau: Vector3::zeros(),
         }
+    }
+
+    /// Reports the current and the speed through the water from the observer's unknown input
+    /// ([`crate::observer::current`]), with this model (the observer's).
+    pub fn with_current_model(mut self, model: crate::model::ObserverModel) -> Self {
+        self.current_model = Some(model);
+        self
+    }
+
+    /// Whether u, v, w come from the DVL (`SPD_VEL_SRC` = 1).
+    fn dvl_source(&self) -> bool {
+        self.p(P::SPD_VEL_SRC) >= 0.5
     }
 
     /// Rebuilds the speed controller around the closed loop `a0` (the observer model's
@@ -443,6 +477,14 @@ impl Core {
             }
             tracing::info!("vehicle sysid {s} learned from its heartbeat");
         }
+        if header.component_id == DVL_COMPID && header.system_id == u32::from(self.sysid) {
+            match msg {
+                MavMessage::ODOMETRY(o) => self.on_dvl(o, out),
+                // DISTANCE_SENSOR (altitude) and the rest: not used
+                _ => self.stats.ignored_foreign += 1,
+            }
+            return;
+        }
         if !(from_autopilot && header.system_id == u32::from(self.sysid)) {
             self.stats.ignored_foreign += 1;
             return;
@@ -523,6 +565,33 @@ impl Core {
         }
     }
 
+    /// An ODOMETRY from the DVL ([`dvl`]): kept, counted, or rejected; STATUSTEXTs (when the DVL
+    /// is the velocity source) on the first rejection of each kind and on lock lost / regained.
+    fn on_dvl(&mut self, o: &ODOMETRY_DATA, out: &mut Vec<MavMessage>) {
+        let outcome = self.dvl.on_odometry(o, self.last_ctrl_ms);
+        self.stats.dvl = self.dvl.stats;
+        let says = self.dvl_source();
+        match outcome {
+            dvl::Outcome::Used => {}
+            dvl::Outcome::Unlocked { lost_now: true } if says => {
+                tracing::warn!("DVL bottom lock lost at {} µs: the observer runs on the gyros alone", o.time_usec);
+                out.push(self.statustext(MavSeverity::MAV_SEVERITY_WARNING, "auvspeed: DVL lock lost, observer on gyros"));
+            }
+            dvl::Outcome::Unlocked { .. } => {}
+            dvl::Outcome::Regained if says => {
+                tracing::info!("DVL bottom lock regained at {} µs", o.time_usec);
+                out.push(self.statustext(MavSeverity::MAV_SEVERITY_INFO, "auvspeed: DVL lock regained"));
+            }
+            dvl::Outcome::Regained => {}
+            dvl::Outcome::Rejected { why, detail, first_of_kind } => {
+                self.reject(&detail);
+                if first_of_kind && says {
+                    out.push(self.statustext(MavSeverity::MAV_SEVERITY_WARNING, &format!("auvspeed: {}", why.text())));
+                }
+            }
+        }
+    }
+
     fn reject(&mut self, why: &str) {
         self.stats.rejected_samples += 1;
         // a clear line naming the field; at 50 Hz only the first few and then every 100th
@@ -592,3 +661,7 @@ pub fn heartbeat() -> MavMessage {
 #[cfg(test)]
 #[path = "core_tests.rs"]
 mod tests;
+
+#[cfg(test)]
+#[path = "core_dvl_tests.rs"]
+mod dvl_tests;

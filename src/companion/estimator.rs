@@ -8,7 +8,11 @@
 //!   ([`crate::observer::RuleGains::pole_shift`], α = `OBS_ALPHA`): no file needed (tests, and a
 //!   vehicle whose gains have not been designed yet).
 //! - `luenberger`: the single-model baseline at `OBS_U0` with poles at −`OBS_ALPHA`.
-//! - `passthrough`: x̂ = y (no model): isolates the speed controller from the observer.
+//! - `passthrough`: x̂ = y (no model): isolates the speed controller from the observer. With the
+//!   DVL not locked it holds the last u, v, w ("hold the last DVL sample").
+//!
+//! With `SPD_VEL_SRC` = 1 (the DVL) the T-S observer also gets the gains for C = gyros only, read
+//! from [`gyro_gains_path`] (`ts`) or built like the pole-shift gains (`ts-pole-shift`).
 
 use std::path::Path;
 
@@ -17,7 +21,7 @@ use nalgebra::{Vector3, Vector5};
 use crate::model::{ModelError, ObserverModel};
 use crate::observer::gains::{GainsError, ObserverGains};
 use crate::observer::rules::RangesError;
-use crate::observer::{Estimate, LuenbergerObserver, ObserverError, ObserverStats, RuleGains, StateObserver, TsModel, TsObserver};
+use crate::observer::{Estimate, LuenbergerObserver, Sensing, ObserverError, ObserverStats, RuleGains, StateObserver, TsModel, TsObserver};
 use crate::params::{self, P};
 
 /// Why the estimator could not be built (the companion does not start).
@@ -81,16 +85,37 @@ pub fn build_observer(
         _ => {
             let ranges = params::premise_ranges(set);
             let ts = TsModel::try_build(&model, &ranges)?;
-            let gains = if kind == ObserverKind::TsPoleShift {
-                RuleGains::pole_shift(&ts, alpha)
+            let dvl = params::get(set, P::SPD_VEL_SRC) >= 0.5;
+            let (full, gyros) = if kind == ObserverKind::TsPoleShift {
+                // by construction for C_g too: A_i − (A_i + αI)C_g has A_i's u, v, w block and −α
+                let g = RuleGains::pole_shift(&ts, alpha);
+                let c = Sensing::Gyros.c();
+                let gy = RuleGains { p: g.p, l: g.l.iter().map(|l| l * c).collect(), alpha: 0.0 };
+                (g, gy)
             } else {
-                let g = ObserverGains::load_checked(gains, &ts.a, &ts.c)?;
-                RuleGains::from(&g)
+                let g = RuleGains::from(&ObserverGains::load_checked(gains, &ts.a, &ts.c)?);
+                let gy = if dvl {
+                    let path = gyro_gains_path(gains);
+                    RuleGains::from(&ObserverGains::load_checked(&path, &ts.a, &Sensing::Gyros.c())?)
+                } else {
+                    RuleGains { p: g.p, l: Vec::new(), alpha: 0.0 }
+                };
+                (g, gy)
             };
-            let o = TsObserver::new(ts, gains, params::observer_params(set), x0)?;
+            let mut o = TsObserver::new(ts, full, params::observer_params(set), x0)?;
+            if dvl {
+                o = o.with_gyro_gains(&gyros)?;
+            }
             Ok(Box::new(o))
         }
     }
+}
+
+/// The gains for C = [`Sensing::Gyros`] beside the `--gains` file: `<stem>_gyros.toml`
+/// (`params/observer_gains_gyros.toml` for the default), from `auvspeed design --sensing gyros`.
+pub fn gyro_gains_path(gains: &Path) -> std::path::PathBuf {
+    let stem = gains.file_stem().map_or_else(|| "observer_gains".into(), |s| s.to_string_lossy().into_owned());
+    gains.with_file_name(format!("{stem}_gyros.toml"))
 }
 
 /// x̂ = y: the measurement passed through (rejects non-finite samples and bad dt like the others).
@@ -134,6 +159,19 @@ impl StateObserver for PassThrough {
         self.est.since_measurement_s = 0.0;
         self.stats.updates += 1;
         Ok(&self.est)
+    }
+    /// Gyros only: q, r from y, u, v, w held at their last measured values ("hold the last DVL
+    /// sample", the simplest thing a vehicle does when the DVL drops out).
+    fn update_sensed(&mut self, y: &Vector5<f64>, sensing: Sensing, tau: &Vector3<f64>, dt_s: f64) -> Result<&Estimate, ObserverError> {
+        if sensing == Sensing::Full {
+            return self.update(y, tau, dt_s);
+        }
+        let held = self.est.x_hat;
+        let mut y = *y;
+        for i in 0..3 {
+            y[i] = held[i];
+        }
+        self.update(&y, tau, dt_s)
     }
     fn predict(&mut self, dt_s: f64) -> Result<&Estimate, ObserverError> {
         if !(dt_s.is_finite() && dt_s > 0.0) {

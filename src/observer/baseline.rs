@@ -6,12 +6,18 @@
 //! ```
 //!
 //! Gain by pole placement: with C = I, L₀ = A(x₀) + λI puts every eigenvalue of A(x₀) − L₀C at −λ
-//! (default λ = 0.5 s⁻¹, the decay rate of the LMI design). No adaptation. Same update API, dt rules,
+//! (default λ = 0.5 s⁻¹, the decay rate of the LMI design). No adaptation.
+//!
+//! With the DVL not locked ([`Sensing::Gyros`], C = diag(0,0,0,1,1)) the gain is L₀C: the same
+//! gain with the u, v, w columns dropped. A(x₀) − L₀C is then block lower-triangular with blocks
+//! A(x₀)'s u, v, w block (stable: drag) and −λI, so it stays stable, but it uses nothing the gyros
+//! say about v and w (the LMI design of the T-S gyro gains does). Same update API, dt rules,
 //! rejection and reset behaviour as [`crate::observer::TsObserver`], RK4 likewise.
 
 use nalgebra::{Matrix5, SMatrix, Vector3, Vector5};
 
-use super::ts_observer::{Estimate, ObserverError, ObserverStats, StateObserver, check_sample, rk4_step};
+use super::Sensing;
+use super::ts_observer::{Estimate, ObserverError, ObserverStats, StateObserver, check_sample, masked, rk4_step};
 use crate::model::ObserverModel;
 
 #[derive(Debug, Clone)]
@@ -77,23 +83,32 @@ impl LuenbergerObserver {
 
 impl StateObserver for LuenbergerObserver {
     fn update(&mut self, y: &Vector5<f64>, tau: &Vector3<f64>, dt_s: f64) -> Result<&Estimate, ObserverError> {
+        self.update_sensed(y, Sensing::Full, tau, dt_s)
+    }
+
+    fn update_sensed(&mut self, y: &Vector5<f64>, sensing: Sensing, tau: &Vector3<f64>, dt_s: f64) -> Result<&Estimate, ObserverError> {
+        let c = sensing.c();
+        let y = &masked(y, &c);
         if let Err(e) = check_sample(y, tau, dt_s) {
             self.stats.rejected += 1;
             return Err(e);
         }
         self.stats.updates += 1;
         self.tau_last = *tau;
-        self.y_last = Some(*y);
+        if sensing == Sensing::Full {
+            self.y_last = Some(*y);
+        }
         self.est.time_s += dt_s;
         self.est.since_measurement_s = 0.0;
         if dt_s > self.max_dt_s {
             self.stats.reinits += 1;
-            self.x = *y;
+            self.x = y + (Matrix5::identity() - c) * self.x;
             self.est.x_hat = self.x;
             return Ok(&self.est);
         }
-        let f = self.a0 - self.l0;
-        let g = self.d0 * tau + self.l0 * y;
+        let lc = self.l0 * c;
+        let f = self.a0 - lc;
+        let g = self.d0 * tau + lc * y;
         let rhs = |x: &Vector5<f64>| f * x + g;
         let (n, h) = self.steps(dt_s);
         let mut x = self.x;

@@ -10,7 +10,9 @@ use std::path::PathBuf;
 
 use nalgebra::Matrix5;
 
-use super::{DEFAULT_GAINS_PATH, DesignOptions, GainsError, ObserverGains, input_hash, verify};
+use crate::observer::Sensing;
+
+use super::{DEFAULT_GAINS_PATH, DEFAULT_GYRO_GAINS_PATH, DesignOptions, GainsError, ObserverGains, input_hash, verify};
 
 /// Default vehicle coefficient file.
 pub const DEFAULT_VEHICLE_PATH: &str = "params/vehicles/nps_auv.toml";
@@ -21,25 +23,56 @@ pub struct DesignArgs {
     /// Re-verify the shipped gains file and its input hash against the current model (no solver).
     #[arg(long)]
     pub check: bool,
-    /// Decay rate α of the observer error (s⁻¹).
-    #[arg(long, default_value_t = DesignOptions::default().alpha)]
-    pub alpha: f64,
-    /// Gains file to write (or, with --check, to read).
-    #[arg(long, default_value = DEFAULT_GAINS_PATH)]
-    pub out: PathBuf,
+    /// Decay rate α of the observer error (s⁻¹); default 0.5 for `--sensing full`, 0 for
+    /// `--sensing gyros` (u is not observable from q and r: its error decays only as fast as the
+    /// surge drag makes it, ~0.01 s⁻¹ at the slow vertex, and no gain changes that; 0.02 already
+    /// needs gains of ~500).
+    #[arg(long)]
+    pub alpha: Option<f64>,
+    /// Gains file to write (or, with --check, to read); default `params/observer_gains.toml`
+    /// (`--sensing full`) or `params/observer_gains_gyros.toml` (`--sensing gyros`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
     /// Vehicle coefficient file the observer model is derived from.
     #[arg(long, default_value = DEFAULT_VEHICLE_PATH)]
     pub vehicle: PathBuf,
+    /// What is measured (the output matrix C): `full` (DVL and gyros, C = I) or `gyros` (the DVL
+    /// not locked, C = diag(0,0,0,1,1)). `--out` then defaults to that sensing's gains file.
+    #[arg(long, value_enum, default_value_t = Sensing::Full)]
+    pub sensing: Sensing,
 }
 
 impl Default for DesignArgs {
     fn default() -> Self {
         DesignArgs {
             check: false,
-            alpha: DesignOptions::default().alpha,
-            out: PathBuf::from(DEFAULT_GAINS_PATH),
+            alpha: None,
+            out: None,
             vehicle: PathBuf::from(DEFAULT_VEHICLE_PATH),
+            sensing: Sensing::Full,
         }
+    }
+}
+
+impl DesignArgs {
+    /// The gains file: `--out`, or the default of the sensing.
+    pub fn alpha(&self) -> f64 {
+        self.alpha.unwrap_or(match self.sensing {
+            Sensing::Full => DesignOptions::default().alpha,
+            Sensing::Gyros => 0.0,
+        })
+    }
+
+    pub fn out_path(&self) -> PathBuf {
+        self.out.clone().unwrap_or_else(|| PathBuf::from(default_gains_path(self.sensing)))
+    }
+}
+
+/// The shipped gains file of each sensing.
+pub fn default_gains_path(sensing: Sensing) -> &'static str {
+    match sensing {
+        Sensing::Full => DEFAULT_GAINS_PATH,
+        Sensing::Gyros => DEFAULT_GYRO_GAINS_PATH,
     }
 }
 
@@ -77,24 +110,26 @@ pub fn current_design_inputs(vehicle: &std::path::Path) -> Result<(Vec<Matrix5<f
 
 /// Runs `auvspeed design` and returns the report to print.
 pub fn run_design(args: &DesignArgs) -> Result<String, DesignCmdError> {
-    if !(args.alpha.is_finite() && args.alpha >= 0.0) {
-        return Err(DesignCmdError::Option(format!("--alpha {} must be finite and >= 0", args.alpha)));
+    if !(args.alpha().is_finite() && args.alpha() >= 0.0) {
+        return Err(DesignCmdError::Option(format!("--alpha {} must be finite and >= 0", args.alpha())));
     }
     let t0 = std::time::Instant::now();
-    let (a, c) = current_design_inputs(&args.vehicle)?;
+    let (a, _) = current_design_inputs(&args.vehicle)?;
+    let c = args.sensing.c();
     let model_time = t0.elapsed().as_secs_f64();
     if args.check { check(&a, &c, args, model_time) } else { solve(&a, &c, args, model_time) }
 }
 
 fn check(a: &[Matrix5<f64>], c: &Matrix5<f64>, args: &DesignArgs, model_time: f64) -> Result<String, DesignCmdError> {
-    let g = ObserverGains::load(&args.out)?;
+    let out = args.out_path();
+    let g = ObserverGains::load(&out)?;
     let expected = input_hash(a, c, &g.options());
     g.check_inputs(&expected)?;
     let r = verify(a, c, &g)?;
     Ok(format!(
         "design --check: {} is current (input hash {}, {} rules, model built in {:.3} s)\n\
          design: alpha = {} 1/s, eps = {}, P >= {} I, gain bound mu* = {:.6}, solver {} in {} iterations\n{r}\n",
-        args.out.display(),
+        out.display(),
         g.input_hash,
         a.len(),
         model_time,
@@ -115,14 +150,15 @@ fn solve(_a: &[Matrix5<f64>], _c: &Matrix5<f64>, _args: &DesignArgs, _model_time
 #[cfg(feature = "design")]
 fn solve(a: &[Matrix5<f64>], c: &Matrix5<f64>, args: &DesignArgs, model_time: f64) -> Result<String, DesignCmdError> {
     use crate::observer::design::design;
-    let opts = DesignOptions { alpha: args.alpha, ..DesignOptions::default() };
+    let opts = DesignOptions { alpha: args.alpha(), ..DesignOptions::default() };
     let (g, rep) = design(a, c, &opts)?;
-    g.write(&args.out)?;
+    let out = args.out_path();
+    g.write(&out)?;
     // read back what was written and check it the way the runtime will
-    let back = ObserverGains::load(&args.out)?;
+    let back = ObserverGains::load(&out)?;
     back.check_inputs(&input_hash(a, c, &opts))?;
     verify(a, c, &back)?;
-    Ok(format!("{rep}\nmodel built in {model_time:.3} s\nwrote {} (input hash {})\n", args.out.display(), g.input_hash))
+    Ok(format!("{rep}\nmodel built in {model_time:.3} s\nwrote {} (input hash {})\n", out.display(), g.input_hash))
 }
 
 #[cfg(test)]
@@ -135,7 +171,7 @@ mod tests {
     }
 
     fn repo_args() -> DesignArgs {
-        DesignArgs { out: repo(DEFAULT_GAINS_PATH), vehicle: repo(DEFAULT_VEHICLE_PATH), ..DesignArgs::default() }
+        DesignArgs { out: Some(repo(DEFAULT_GAINS_PATH)), vehicle: repo(DEFAULT_VEHICLE_PATH), ..DesignArgs::default() }
     }
 
     /// The shipped `params/observer_gains.toml` is current (hash) and verifies against the current
@@ -148,7 +184,7 @@ mod tests {
             Err(e) => panic!("{e}"),
         }
         let (a, c) = current_design_inputs(&args.vehicle).expect("model");
-        let g = ObserverGains::load_checked(&args.out, &a, &c).expect("runtime start-up check");
+        let g = ObserverGains::load_checked(&args.out_path(), &a, &c).expect("runtime start-up check");
         assert_eq!(g.l.len(), 256);
     }
 
@@ -159,7 +195,7 @@ mod tests {
     fn shipped_gains_satisfy_all_pairwise_conditions_of_eq_12() {
         let args = repo_args();
         let (a, c) = current_design_inputs(&args.vehicle).expect("model");
-        let g = ObserverGains::load_checked(&args.out, &a, &c).expect("shipped gains");
+        let g = ObserverGains::load_checked(&args.out_path(), &a, &c).expect("shipped gains");
         let q: Vec<Matrix5<f64>> = a
             .iter()
             .zip(&g.l)
@@ -183,7 +219,7 @@ mod tests {
 
     #[test]
     fn bad_alpha_is_refused() {
-        let args = DesignArgs { alpha: f64::NAN, ..repo_args() };
+        let args = DesignArgs { alpha: Some(f64::NAN), ..repo_args() };
         assert!(matches!(run_design(&args), Err(DesignCmdError::Option(_))));
     }
 
@@ -191,7 +227,7 @@ mod tests {
     #[test]
     fn solve_without_the_feature_says_how_to_rebuild() {
         let out = std::env::temp_dir().join(format!("auvspeed-nofeature-{}.toml", std::process::id()));
-        let e = run_design(&DesignArgs { out: out.clone(), ..repo_args() }).expect_err("no solver");
+        let e = run_design(&DesignArgs { out: Some(out.clone()), ..repo_args() }).expect_err("no solver");
         assert!(e.to_string().contains("rebuild with --features design"), "{e}");
         assert!(!out.exists());
     }
@@ -211,6 +247,32 @@ mod tests {
 
     /// The μ*–α trade-off on the current model (figures for the report):
     /// `cargo test --release --features design --lib alpha_sweep -- --ignored --nocapture`
+    #[cfg(feature = "design")]
+    #[test]
+    #[ignore]
+    fn gyro_alpha_sweep() {
+        let (a, _) = current_design_inputs(&repo(DEFAULT_VEHICLE_PATH)).expect("model");
+        let c = Sensing::Gyros.c();
+        for alpha in [0.0, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5] {
+            let opts = DesignOptions { alpha, ..DesignOptions::default() };
+            match crate::observer::design::design(&a, &c, &opts) {
+                Ok((g, r)) => eprintln!(
+                    "gyros alpha {alpha:4}: {} {:2} it, solve {:.3} s, mu* {:.4}, max||L||_2 {:.4}, cond P {:.3}, \
+                     max Re(A-LC) {:.4}, lmi_max {:.3e}",
+                    r.status,
+                    r.iterations,
+                    r.solve_time,
+                    g.gain_bound,
+                    r.verify.max_l_norm,
+                    r.verify.p_eig_max / r.verify.p_eig_min,
+                    r.verify.closed_max_re,
+                    r.verify.lmi_max
+                ),
+                Err(e) => eprintln!("gyros alpha {alpha}: {e}"),
+            }
+        }
+    }
+
     #[cfg(feature = "design")]
     #[test]
     #[ignore]
@@ -242,9 +304,9 @@ mod tests {
     #[test]
     fn design_256_rules_into_a_temporary_file() {
         let out = std::env::temp_dir().join(format!("auvspeed-design-{}.toml", std::process::id()));
-        let report = run_design(&DesignArgs { out: out.clone(), ..repo_args() }).unwrap_or_else(|e| panic!("{e}"));
+        let report = run_design(&DesignArgs { out: Some(out.clone()), ..repo_args() }).unwrap_or_else(|e| panic!("{e}"));
         eprintln!("{report}");
-        let check = run_design(&DesignArgs { out: out.clone(), check: true, ..repo_args() }).unwrap_or_else(|e| panic!("{e}"));
+        let check = run_design(&DesignArgs { out: Some(out.clone()), check: true, ..repo_args() }).unwrap_or_else(|e| panic!("{e}"));
         eprintln!("{check}");
         let _ = std::fs::remove_file(&out);
     }

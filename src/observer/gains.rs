@@ -48,6 +48,8 @@ pub const FORMULATION: &str = "vertex-common-P; P>=p_min*I; He(P A_i - K_i C)+2a
 pub const REGENERATE: &str = "cargo run --release --features design -- design";
 /// Default location of the generated gains file.
 pub const DEFAULT_GAINS_PATH: &str = "params/observer_gains.toml";
+/// The gains for C = [`crate::observer::Sensing::Gyros`] (the DVL not locked).
+pub const DEFAULT_GYRO_GAINS_PATH: &str = "params/observer_gains_gyros.toml";
 
 /// Options of the LMI design; all of them enter the input hash.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

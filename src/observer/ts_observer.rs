@@ -35,6 +35,7 @@
 
 use nalgebra::{Matrix5, SMatrix, SVector, Vector3, Vector5};
 
+use super::Sensing;
 use super::rules::{MultilinearBlend, N_RULES, TsModel, dense_sum, naive_weights, tree_weights};
 use crate::model::ObserverModel;
 
@@ -167,6 +168,15 @@ pub trait StateObserver {
     fn update(&mut self, y: &Vector5<f64>, tau: &Vector3<f64>, dt_s: f64) -> Result<&Estimate, ObserverError>;
     /// No measurement for dt_s: integrate the model with the last input (open loop).
     fn predict(&mut self, dt_s: f64) -> Result<&Estimate, ObserverError>;
+    /// One step on which only the outputs of `sensing` are measured (y's other entries are ignored,
+    /// NaN included): C of eq. (4) chosen by what is valid ([`Sensing`]). The default, for an
+    /// estimator with no gains for that C: `Full` is [`Self::update`], anything else predicts.
+    fn update_sensed(&mut self, y: &Vector5<f64>, sensing: Sensing, tau: &Vector3<f64>, dt_s: f64) -> Result<&Estimate, ObserverError> {
+        match sensing {
+            Sensing::Full => self.update(y, tau, dt_s),
+            Sensing::Gyros => self.predict(dt_s),
+        }
+    }
     fn estimate(&self) -> &Estimate;
     /// Start again from x̂ = x0, adaptive estimates zero.
     fn reset(&mut self, x0: &Vector5<f64>);
@@ -210,6 +220,13 @@ struct StepMatrices {
     tn: Vector3<f64>,
 }
 
+/// The rule gains of eq. (12) solved for C = [`Sensing::Gyros`].
+#[derive(Debug, Clone)]
+struct GyroGains {
+    c: Matrix5<f64>,
+    blend: MultilinearBlend<5, 5>,
+}
+
 /// The adaptive T-S observer of eq. (11).
 #[derive(Debug, Clone)]
 pub struct TsObserver {
@@ -217,6 +234,8 @@ pub struct TsObserver {
     p: Matrix5<f64>,
     l: Vec<Matrix5<f64>>,
     l_blend: MultilinearBlend<5, 5>,
+    /// Gains designed for C = [`Sensing::Gyros`] (the DVL not locked), if given.
+    gyros: Option<GyroGains>,
     /// [A_i − L_i | D_i | L_i] jointly collapsed, when that is sparse (structured gains).
     fdl_blend: Option<MultilinearBlend<5, 13>>,
     /// M_i = I for every rule: skip the products with M and use N = P.
@@ -287,6 +306,7 @@ impl TsObserver {
             p: gains.p,
             l: gains.l,
             l_blend,
+            gyros: None,
             fdl_blend,
             m_identity,
             gamma,
@@ -301,6 +321,28 @@ impl TsObserver {
         };
         o.refresh_estimate(None);
         Ok(o)
+    }
+
+    /// Adds the rule gains designed for C = [`Sensing::Gyros`] (`auvspeed design --sensing gyros`),
+    /// used by [`StateObserver::update_sensed`] while the DVL is not locked. Their P is not used:
+    /// the adaptive laws are held while u, v, w are unmeasured (see `update_sensed`).
+    pub fn with_gyro_gains(mut self, gains: &RuleGains) -> Result<Self, ObserverError> {
+        if gains.l.len() != N_RULES {
+            return Err(ObserverError::GainCount { expected: N_RULES, got: gains.l.len() });
+        }
+        if !gains.l.iter().flat_map(|l| l.iter()).all(|v| v.is_finite()) {
+            return Err(ObserverError::InvalidParam("gyro gains L_i must be finite".into()));
+        }
+        let c = Sensing::Gyros.c();
+        // only L_i C acts: columns of unmeasured outputs are dropped (a solver leaves them ~1e-9)
+        let l: Vec<Matrix5<f64>> = gains.l.iter().map(|l| l * c).collect();
+        self.gyros = Some(GyroGains { c, blend: MultilinearBlend::from_vertices(&l, super::rules::MOBIUS_REL_TOL) });
+        Ok(self)
+    }
+
+    /// Whether gains for [`Sensing::Gyros`] were given.
+    pub fn has_gyro_gains(&self) -> bool {
+        self.gyros.is_some()
     }
 
     pub fn params(&self) -> &ObserverParams {
@@ -358,7 +400,7 @@ impl TsObserver {
     /// of the sub-step. The adaptation is slow against h (coupled frequency ≈ √(γ|φ|²) ≈ 2 rad/s with
     /// the defaults, h·ω ≈ 0.04 at 50 Hz), so the split costs nothing in accuracy and keeps the step
     /// at 5×5 algebra.
-    fn integrate(&mut self, k: &StepMatrices, dt_s: f64) {
+    fn integrate(&mut self, k: &StepMatrices, dt_s: f64, adapt: bool) {
         let n = (dt_s / self.params.max_substep_s).ceil().clamp(1.0, 10_000.0) as usize;
         let h = dt_s / n as f64;
         let mut x = self.state.x;
@@ -377,7 +419,7 @@ impl TsObserver {
             let k4 = fa * (x + k3 * h) + ga;
             x += (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0);
             // Θ: semi-implicit Euler of Θ̇ = Γ N e φᵀ − σΘ
-            if self.params.adaptive {
+            if adapt {
                 let ne = k.n * (k.y - x);
                 let phi = [x[0], x[1], x[2], x[3], x[4], k.tn[0], k.tn[1], k.tn[2], 1.0];
                 for j in 0..9 {
@@ -406,6 +448,11 @@ impl TsObserver {
         self.state = AdaptiveState::zero_with(x);
         self.refresh_estimate(None);
     }
+}
+
+/// y with the entries C does not measure set to 0 (NaN there is not an error: it is not measured).
+pub(crate) fn masked(y: &Vector5<f64>, c: &Matrix5<f64>) -> Vector5<f64> {
+    Vector5::from_fn(|i, _| if c[(i, i)] == 0.0 { 0.0 } else { y[i] })
 }
 
 fn check_finite3(v: &Vector3<f64>, field: &'static str) -> Result<(), ObserverError> {
@@ -453,10 +500,70 @@ impl StateObserver for TsObserver {
             y: *y,
             tn: tau.component_div(&self.params.tau_ref),
         };
-        self.integrate(&k, dt_s);
+        self.integrate(&k, dt_s, self.params.adaptive);
         if !self.state.is_finite() {
             self.stats.resets += 1;
             self.hard_reset(*y);
+            return Err(ObserverError::EstimateReset { resets: self.stats.resets });
+        }
+        self.refresh_estimate(k.m.as_ref());
+        Ok(&self.est)
+    }
+
+    /// [`Sensing::Gyros`]: y = [q, r] with the gyro gains (eq. 11 with L_i designed for that C).
+    /// * Premises: u, v, w and √(v² + w²) from x̂ (they are not measured), q, r and the fins from
+    ///   the measurement. The premise-error terms w(ẑ) − w(z) are then not zero: the vertex
+    ///   reduction of eq. (12) is exact only for `Full`, here it is the design's approximation.
+    /// * The adaptive laws are **held** (Θ̇ = 0, leakage too). While u, v, w are unmeasured the
+    ///   unknown input cannot be told apart from a velocity error, and with this C the matching
+    ///   condition MᵀP = FC behind the laws fails; holding keeps the estimate learned while the DVL
+    ///   was locked (mostly the current, docs/observer-dvl.md) for the prediction.
+    /// * Without gyro gains this predicts, as the default does.
+    fn update_sensed(&mut self, y: &Vector5<f64>, sensing: Sensing, tau: &Vector3<f64>, dt_s: f64) -> Result<&Estimate, ObserverError> {
+        if sensing == Sensing::Full {
+            return self.update(y, tau, dt_s);
+        }
+        let Some(c) = self.gyros.as_ref().map(|g| g.c) else {
+            self.tau_last = *tau;
+            return self.predict(dt_s);
+        };
+        let ym = masked(y, &c);
+        if let Err(e) = check_sample(&ym, tau, dt_s) {
+            self.stats.rejected += 1;
+            return Err(e);
+        }
+        self.stats.updates += 1;
+        self.tau_last = *tau;
+        self.est.time_s += dt_s;
+        self.est.since_measurement_s = 0.0;
+        let mut xz = self.state.x;
+        xz[3] = ym[3];
+        xz[4] = ym[4];
+        if dt_s > self.params.max_dt_s {
+            self.stats.reinits += 1;
+            self.state.x = xz;
+            self.refresh_estimate(None);
+            return Ok(&self.est);
+        }
+        let z = ObserverModel::premises(&xz, tau);
+        let mu = self.ts.mu(&z);
+        let (a, d) = self.ts.blend_a_d(&mu);
+        tree_weights(&mu, &mut self.w);
+        let Some(gy) = self.gyros.as_ref() else { return Ok(&self.est) };
+        let l = gy.blend.eval(&mu, &self.w);
+        let m = if self.m_identity { None } else { Some(self.ts.blend_m().eval(&mu, &self.w)) };
+        let k = StepMatrices {
+            f: a - l * c,
+            g: d * tau + l * ym,
+            n: Matrix5::zeros(),
+            m,
+            y: ym,
+            tn: tau.component_div(&self.params.tau_ref),
+        };
+        self.integrate(&k, dt_s, false);
+        if !self.state.is_finite() {
+            self.stats.resets += 1;
+            self.hard_reset(xz);
             return Err(ObserverError::EstimateReset { resets: self.stats.resets });
         }
         self.refresh_estimate(k.m.as_ref());

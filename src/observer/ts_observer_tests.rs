@@ -320,3 +320,56 @@ fn converges_with_the_shipped_lmi_gains() {
     println!("LMI gains: |e| after 20 s = {:.2e}, RMS 10-20 s = {:.2e}", r.err_end, r.err_rms_last_half);
     assert!(r.err_end < 5e-3, "{}", r.err_end);
 }
+
+/// Gyros only (the DVL not locked): the adaptive estimates are held, q and r still converge to
+/// the gyros, and u, v, w follow the model with the unknown input learned before. On the model
+/// itself with a constant unknown input, 30 s of gyros only after 60 s of full sensing: û stays
+/// within ~1 cm/s of the truth, while holding the last u is off by the speed change the
+/// thrust ramp makes.
+#[test]
+fn gyros_only_holds_the_adaptation_and_predicts_through_the_model() {
+    let m = model();
+    let ts = TsModel::build(&m, &PremiseRanges::default());
+    let full = RuleGains::pole_shift(&ts, 0.5);
+    let c = Sensing::Gyros.c();
+    let gyros = RuleGains { p: full.p, l: full.l.iter().map(|l| l * c).collect(), alpha: 0.0 };
+    let mut obs = TsObserver::new(ts, full, ObserverParams::default(), Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0))
+        .expect("observer")
+        .with_gyro_gains(&gyros)
+        .expect("gyro gains");
+    assert!(obs.has_gyro_gains());
+    let d = Vector5::new(-0.02, 0.01, 0.0, 0.0, 0.0);
+    let dt = 0.02;
+    let mut x = Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut u_last, mut max_err, mut max_hold_err) = (0.0, 0.0f64, 0.0f64);
+    let mut theta_at_loss = None;
+    for k in 0..(90.0 / dt) as usize {
+        let t = k as f64 * dt;
+        // thrust steps up by 40 % at t = 65 s, inside the dropout
+        let mut tau = input(t);
+        if t > 65.0 {
+            tau[0] *= 1.4;
+        }
+        x = plant_step(&m, &x, &tau, &d, dt);
+        if t < 60.0 {
+            obs.update_sensed(&x, Sensing::Full, &tau, dt).expect("update");
+            u_last = x[0];
+        } else {
+            let theta = *theta_at_loss.get_or_insert_with(|| obs.adaptive_estimates());
+            let y = Vector5::new(f64::NAN, f64::NAN, f64::NAN, x[3], x[4]);
+            let e = *obs.update_sensed(&y, Sensing::Gyros, &tau, dt).expect("gyros update");
+            assert_eq!(obs.adaptive_estimates(), theta, "adaptation held");
+            max_err = max_err.max((e.x_hat[0] - x[0]).abs());
+            max_hold_err = max_hold_err.max((u_last - x[0]).abs());
+            if t > 85.0 {
+                assert!((e.x_hat[3] - x[3]).abs() < 0.02 && (e.x_hat[4] - x[4]).abs() < 0.02, "q, r follow the gyros: {e:?} truth {x:?}");
+            }
+        }
+    }
+    eprintln!("gyros only, 30 s: max |û − u| = {max_err:.4} m/s, holding the last u: {max_hold_err:.4} m/s");
+    assert!(max_err < 0.05, "û error {max_err}");
+    assert!(max_hold_err > 2.0 * max_err, "hold {max_hold_err} vs model {max_err}");
+    // NaN in an unmeasured entry is not an error; NaN in a gyro is
+    let bad = Vector5::new(0.0, 0.0, 0.0, f64::NAN, 0.0);
+    assert!(obs.update_sensed(&bad, Sensing::Gyros, &input(0.0), dt).is_err());
+}

@@ -181,7 +181,14 @@ pub fn read_estimates(path: &Path) -> Result<Vec<EstimateSample>, ReportError> {
     let cols: Vec<&str> = ESTIMATES_HEADER.split(',').collect();
     let mut out = Vec::new();
     rows(path, &cols, |v| {
-        out.push(EstimateSample { t_s: v[0], x_hat: [v[1], v[2], v[3], v[4], v[5]], sigma: v[6], u_com_mps: v[7], thrust_n: v[8] });
+        out.push(EstimateSample {
+            t_s: v[0],
+            x_hat: [v[1], v[2], v[3], v[4], v[5]],
+            sigma: v[6],
+            u_com_mps: v[7],
+            thrust_n: v[8],
+            ..Default::default()
+        });
     })?;
     Ok(out)
 }

@@ -106,6 +106,11 @@ pub struct EstimateSample {
     pub sigma: f64,
     pub u_com_mps: f64,
     pub thrust_n: f64,
+    /// The current the companion reports (north, east) [m/s], its surge speed through the water
+    /// [m/s], and whether the DVL was used on that tick (`SPD_VEL_SRC` 1); None when not sent.
+    pub current_ne_mps: Option<[f64; 2]>,
+    pub u_water_mps: Option<f64>,
+    pub dvl_used: Option<bool>,
 }
 
 /// The mission's waypoints in local NED [m], indexed by seq, and the first seq flown (1 when seq 0

@@ -184,7 +184,7 @@ pub fn path_length_m(g: &MissionGeometry) -> f64 {
 /// Collects NAMED_VALUE_FLOAT estimates per control tick (keyed by the tick's `time_boot_ms`).
 #[derive(Default)]
 pub(crate) struct EstimateLog {
-    rows: std::collections::BTreeMap<u32, [Option<f64>; 8]>,
+    rows: std::collections::BTreeMap<u32, [Option<f64>; 12]>,
 }
 
 impl EstimateLog {
@@ -199,23 +199,31 @@ impl EstimateLog {
             "SPD_SIGMA" => 5,
             "SPD_UCOM" => 6,
             "SPD_THR" => 7,
+            "SPD_CUR_N" => 8,
+            "SPD_CUR_E" => 9,
+            "SPD_UW" => 10,
+            "SPD_DVL" => 11,
             _ => return,
         };
         self.rows.entry(nvf.time_boot_ms).or_default()[k] = Some(f64::from(nvf.value));
     }
 
-    /// The ticks whose eight values all arrived.
+    /// The ticks whose eight required values all arrived (the current, the speed through the
+    /// water and the DVL flag are optional).
     pub(crate) fn samples(&self) -> Vec<EstimateSample> {
         self.rows
             .iter()
-            .filter_map(|(t, v)| {
-                let v: Vec<f64> = v.iter().copied().collect::<Option<Vec<f64>>>()?;
+            .filter_map(|(t, r)| {
+                let v: Vec<f64> = r[..8].iter().copied().collect::<Option<Vec<f64>>>()?;
                 Some(EstimateSample {
                     t_s: f64::from(*t) * 1e-3,
                     x_hat: [v[0], v[1], v[2], v[3], v[4]],
                     sigma: v[5],
                     u_com_mps: v[6],
                     thrust_n: v[7],
+                    current_ne_mps: r[8].zip(r[9]).map(|(n, e)| [n, e]),
+                    u_water_mps: r[10],
+                    dvl_used: r[11].map(|v| v > 0.5),
                 })
             })
             .collect()

@@ -22,6 +22,7 @@ use mavlink::types::CharArray;
 use nalgebra::{Vector3, Vector5};
 
 use super::*;
+use crate::observer::Sensing;
 
 /// A change of `time_boot_ms` by more than this between two ATTITUDEs is a jump, ms.
 pub const TIME_JUMP_MS: u32 = 1000;
@@ -73,6 +74,7 @@ impl Core {
         self.vehicle_heard(now, out);
         let (dt, first) = self.advance_time(t);
         let (y, tau) = self.measurement(a, t);
+        let sensing = y.map(|(_, s)| s);
         let x = self.estimate(y, tau, dt, first);
         let ahead = match self.preview.as_mut() {
             Some(p) => {
@@ -82,8 +84,10 @@ impl Core {
             }
             None => crate::speed::Ahead::default(),
         };
-        let snap = self.control(&x, a, &ahead, dt);
-        self.emit(&snap, out);
+        let mut snap = self.control(&x, a, &ahead, dt);
+        snap.sensing = sensing;
+        self.emit(&mut snap, a, out);
+        self.last = Some(snap);
     }
 
     /// Step 1: a finite ATTITUDE whose `time_boot_ms` moved forward, or None. Time going back by
@@ -197,9 +201,34 @@ impl Core {
         (dt, first)
     }
 
-    /// Step 2: y = [u, v, w, q, r] from the latest velocity rotated with this attitude, and τ from
-    /// the latest SERVO_OUTPUT_RAW, each only if at most `SPD_MEAS_TMO_S` old on vehicle time.
-    fn measurement(&self, a: &ATTITUDE_DATA, t: u32) -> (Option<Vector5<f64>>, Option<Vector3<f64>>) {
+    /// Step 2: y = [u, v, w, q, r] and the outputs it has, and τ from the latest SERVO_OUTPUT_RAW
+    /// (at most `SPD_MEAS_TMO_S` old on vehicle time).
+    /// * `SPD_VEL_SRC` 0: the latest LOCAL_POSITION_NED velocity rotated with this attitude, if at
+    ///   most `SPD_MEAS_TMO_S` old; C = I.
+    /// * `SPD_VEL_SRC` 1: the gyros of this ATTITUDE, with the DVL's body velocity when it is locked
+    ///   and its sample at most `SPD_DVL_TMO_S` old (C = I), else gyros only (u, v, w NaN).
+    fn measurement(&mut self, a: &ATTITUDE_DATA, t: u32) -> (Option<(Vector5<f64>, Sensing)>, Option<Vector3<f64>>) {
+        let (y, tau) = self.measurement_lpn(a, t);
+        if !self.dvl_source() {
+            return (y.map(|y| (y, Sensing::Full)), tau);
+        }
+        let (q, r) = (f64::from(a.pitchspeed), f64::from(a.yawspeed));
+        let tmo_ms = self.p(P::SPD_DVL_TMO_S) * 1e3;
+        let y = match self.dvl.velocity(t, self.cfg.lockstep, tmo_ms) {
+            Some([u, v, w]) => {
+                self.dvl.stats.steps_full += 1;
+                (Vector5::new(u, v, w, q, r), Sensing::Full)
+            }
+            None => {
+                self.dvl.stats.steps_gyros += 1;
+                (Vector5::new(f64::NAN, f64::NAN, f64::NAN, q, r), Sensing::Gyros)
+            }
+        };
+        self.stats.dvl = self.dvl.stats;
+        (Some(y), tau)
+    }
+
+    fn measurement_lpn(&self, a: &ATTITUDE_DATA, t: u32) -> (Option<Vector5<f64>>, Option<Vector3<f64>>) {
         let meas_tmo_ms = self.p(P::SPD_MEAS_TMO_S) * 1e3;
         // lockstep: the newest samples older than this tick (module docs); else the newest
         let (lpn, tau) = if self.cfg.lockstep {
@@ -227,22 +256,19 @@ impl Core {
 
     /// Step 3: the observer updates with a fresh y (τ, or the last commanded thrust with the fins
     /// neutral if no actuator feedback arrived yet), predicts without one; returns x̂.
-    fn estimate(&mut self, y: Option<Vector5<f64>>, tau: Option<Vector3<f64>>, dt: f64, first: bool) -> Vector5<f64> {
-        if first && let Some(y) = y {
+    fn estimate(&mut self, y: Option<(Vector5<f64>, Sensing)>, tau: Option<Vector3<f64>>, dt: f64, first: bool) -> Vector5<f64> {
+        if first && let Some((y, Sensing::Full)) = y {
             self.observer.reset(&y);
         }
-        let result = match (y, tau) {
-            (Some(y), Some(tau)) => {
+        // no actuator feedback yet: the last thrust we commanded, fins neutral
+        let tau = tau.unwrap_or_else(|| Vector3::new(self.last.map_or(0.0, |s| s.out.thrust_n), 0.0, 0.0));
+        self.step_tau = tau;
+        let result = match y {
+            Some((y, sensing)) => {
                 self.stats.observer_updates += 1;
-                self.observer.update(&y, &tau, dt).map(|_| ())
+                self.observer.update_sensed(&y, sensing, &tau, dt).map(|_| ())
             }
-            (Some(y), None) => {
-                // no actuator feedback yet: use the last thrust we commanded, fins neutral
-                let thrust = self.last.map_or(0.0, |s| s.out.thrust_n);
-                self.stats.observer_updates += 1;
-                self.observer.update(&y, &Vector3::new(thrust, 0.0, 0.0), dt).map(|_| ())
-            }
-            (None, _) => {
+            None => {
                 self.stats.observer_predictions += 1;
                 self.observer.predict(dt).map(|_| ())
             }
@@ -267,15 +293,14 @@ impl Core {
             self.stats.strategy_switches += 1;
             tracing::info!("strategy switch → σ = {} ({:?}) at t = {:.2} s", o.strategy.sigma(), o.strategy, f64::from(t) * 1e-3);
         }
-        let snap = ControlSnapshot { time_boot_ms: t, x_hat: [x[0], x[1], x[2], x[3], x[4]], out: o, ahead: *ahead };
-        self.last = Some(snap);
-        snap
+        ControlSnapshot { time_boot_ms: t, x_hat: [x[0], x[1], x[2], x[3], x[4]], out: o, ahead: *ahead, sensing: None, current: None }
     }
 
     /// Step 5: the setpoint (while commanding: every ATTITUDE in lockstep, else at `SPD_SP_HZ` on
     /// vehicle time) and the NAMED_VALUE_FLOAT telemetry at `SPD_NVF_HZ`.
-    fn emit(&mut self, snap: &ControlSnapshot, out: &mut Vec<MavMessage>) {
-        let (t, x, o) = (snap.time_boot_ms, snap.x_hat, &snap.out);
+    fn emit(&mut self, snap: &mut ControlSnapshot, a: &ATTITUDE_DATA, out: &mut Vec<MavMessage>) {
+        let (t, x, o) = (snap.time_boot_ms, snap.x_hat, snap.out);
+        let o = &o;
         if self.state == LinkState::Commanding {
             let sp_ms = 1000.0 / self.p(P::SPD_SP_HZ);
             let due = self.cfg.lockstep || self.last_sp_ms.is_none_or(|l| f64::from(t - l) >= sp_ms - 0.5);
@@ -304,13 +329,43 @@ impl Core {
                 ("SPD_UCOM", o.u_com_mps),
                 ("SPD_THR", o.thrust_n),
             ];
+            let mut push = |name: &str, v: f64| {
+                out.push(MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA { time_boot_ms: t, value: v as f32, name: CharArray::from(name) }))
+            };
             for (name, v) in named {
-                out.push(MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA {
-                    time_boot_ms: t,
-                    value: v as f32,
-                    name: CharArray::from(name),
-                }));
+                push(name, v);
             }
+            self.current = self.current_estimate(snap, a);
+            if let Some(c) = &self.current {
+                push("SPD_CUR_N", c.ned_mps[0]);
+                push("SPD_CUR_E", c.ned_mps[1]);
+                push("SPD_UW", c.u_water_mps);
+            }
+            if self.dvl_source() {
+                push("SPD_DVL", if snap.sensing == Some(Sensing::Full) { 1.0 } else { 0.0 });
+            }
+        }
+        snap.current = self.current;
+    }
+
+    /// The current from the unknown input while the velocity is measured; while the DVL is not
+    /// locked the NED current is held (a current is fixed in the water, not in the body: the
+    /// adaptive estimates, held in body axes, would turn it with the vehicle) and rotated into
+    /// this attitude.
+    fn current_estimate(&self, snap: &ControlSnapshot, a: &ATTITUDE_DATA) -> Option<crate::observer::current::CurrentEstimate> {
+        use crate::observer::current;
+        let model = self.current_model.as_ref()?;
+        let att = [f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw)];
+        let x = nalgebra::Vector5::from(snap.x_hat);
+        match snap.sensing {
+            Some(Sensing::Full) => {
+                current::from_unknown_input(model, &x, &self.step_tau, &self.observer.estimate().disturbance, att).or(self.current)
+            }
+            _ => self.current.map(|c| {
+                let n = c.ned_mps;
+                let b = telemetry::ned_to_body(n, att[0], att[1], att[2]);
+                current::CurrentEstimate { body_mps: b, u_water_mps: x[0] - b[0], ..c }
+            }),
         }
     }
 
@@ -342,6 +397,7 @@ impl Core {
         self.tau_prev = None;
         self.tick.held = None;
         self.time_jump = None;
+        self.dvl.restart();
     }
 
     /// The setpoint message for output `o` answering vehicle time `t`.

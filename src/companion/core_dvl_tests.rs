@@ -1,0 +1,150 @@
+//! The DVL path of the companion (`SPD_VEL_SRC` = 1): which C a step runs with, what is rejected
+//! and counted, and what is said (issue 12's bad-input list).
+
+use super::*;
+use crate::companion::estimator::PassThrough;
+use crate::observer::Sensing;
+
+fn dvl_core(lockstep: bool) -> Core {
+    let mut set = params::defaults();
+    set.set("SPD_VEL_SRC", 1.0).unwrap();
+    let cfg = CoreConfig { sysid: Some(1), strategy: StrategyKind::Pid, output: OutputMode::Thrust, lockstep };
+    Core::new(cfg, set, Box::new(PassThrough::default())).unwrap()
+}
+fn hdr(comp: u8) -> MavHeader {
+    MavHeader { system_id: 1, component_id: comp, sequence: 0 }
+}
+fn att(t: u32, q: f32, r: f32) -> MavMessage {
+    MavMessage::ATTITUDE(ATTITUDE_DATA { time_boot_ms: t, roll: 0.0, pitch: 0.0, yaw: 0.0, rollspeed: 0.0, pitchspeed: q, yawspeed: r })
+}
+fn odo(t_ms: u64, v: [f32; 3], quality: i8) -> ODOMETRY_DATA {
+    let mut cov = [0.0f32; 21];
+    for i in [0, 6, 11] {
+        cov[i] = 1e-4;
+    }
+    ODOMETRY_DATA {
+        time_usec: t_ms * 1000,
+        x: f32::NAN,
+        y: f32::NAN,
+        z: f32::NAN,
+        q: [f32::NAN, 0.0, 0.0, 0.0],
+        vx: v[0],
+        vy: v[1],
+        vz: v[2],
+        rollspeed: f32::NAN,
+        pitchspeed: f32::NAN,
+        yawspeed: f32::NAN,
+        pose_covariance: [f32::NAN; 21],
+        velocity_covariance: cov,
+        frame_id: MavFrame::MAV_FRAME_LOCAL_FRD,
+        child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+        reset_counter: 0,
+        estimator_type: MavEstimatorType::MAV_ESTIMATOR_TYPE_UNKNOWN,
+        quality,
+    }
+}
+fn texts(out: &[MavMessage]) -> Vec<String> {
+    out.iter()
+        .filter_map(|m| if let MavMessage::STATUSTEXT(s) = m { Some(s.text.to_str().unwrap_or("").to_string()) } else { None })
+        .collect()
+}
+
+/// Locked: C = I with the DVL's body velocity; lock lost: gyros only, u, v, w held by the
+/// pass-through (the "hold the last sample" baseline) while q, r follow the gyros; a STATUSTEXT
+/// when the lock goes and when it comes back; a stale sample counts as no sample.
+#[test]
+fn sensing_follows_the_bottom_lock_and_the_sample_age() {
+    let mut c = dvl_core(false);
+    let now = Instant::now();
+    let mut out = Vec::new();
+    c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(odo(0, [2.0, 0.1, 0.0], 100)), now, &mut out);
+    c.on_frame(&hdr(1), &att(20, 0.01, 0.02), now, &mut out);
+    let s = c.last_control().unwrap();
+    assert_eq!(s.sensing, Some(Sensing::Full));
+    assert!((s.x_hat[0] - 2.0).abs() < 1e-6 && (s.x_hat[1] - 0.1).abs() < 1e-6);
+    // lock lost: a warning once, steps on the gyros
+    c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(odo(200, [f32::NAN; 3], -1)), now, &mut out);
+    c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(odo(400, [f32::NAN; 3], -1)), now, &mut out);
+    c.on_frame(&hdr(1), &att(420, 0.03, -0.04), now, &mut out);
+    let s = c.last_control().unwrap();
+    assert_eq!(s.sensing, Some(Sensing::Gyros));
+    assert!((s.x_hat[0] - 2.0).abs() < 1e-6, "u held: {:?}", s.x_hat);
+    assert!((s.x_hat[3] - 0.03).abs() < 1e-6 && (s.x_hat[4] + 0.04).abs() < 1e-6);
+    assert_eq!(texts(&out), vec!["auvspeed: DVL lock lost, observer on gyros".to_string()]);
+    assert_eq!(c.stats().dvl.unlocked, 2);
+    assert_eq!(c.stats().dvl.lock_losses, 1);
+    assert_eq!(c.stats().rejected_samples, 0, "a lost lock is not a malformed sample");
+    // regained
+    out.clear();
+    c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(odo(600, [1.5, 0.0, 0.0], 100)), now, &mut out);
+    c.on_frame(&hdr(1), &att(620, 0.0, 0.0), now, &mut out);
+    assert_eq!(c.last_control().unwrap().sensing, Some(Sensing::Full));
+    assert_eq!(texts(&out), vec!["auvspeed: DVL lock regained".to_string()]);
+    // the sample ages past SPD_DVL_TMO_S (0.5 s): gyros only, without a lock message
+    out.clear();
+    c.on_frame(&hdr(1), &att(1120, 0.0, 0.0), now, &mut out);
+    assert_eq!(c.last_control().unwrap().sensing, Some(Sensing::Gyros));
+    assert!(texts(&out).is_empty());
+    let d = c.stats().dvl;
+    assert_eq!((d.samples, d.steps_full, d.steps_gyros), (2, 2, 2));
+}
+
+/// NaN with the lock flag set, a wrong frame, a negative variance, time going back, a sample off
+/// the timeline: each rejected and counted, one STATUSTEXT per kind, the observer runs on the
+/// gyros through them (the last good sample still ages out), and the process goes on.
+#[test]
+fn bad_dvl_samples_are_rejected_counted_and_announced_once() {
+    let mut c = dvl_core(false);
+    let now = Instant::now();
+    let mut out = Vec::new();
+    c.on_frame(&hdr(1), &att(0, 0.0, 0.0), now, &mut out);
+    c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(odo(100, [2.0, 0.0, 0.0], 100)), now, &mut out);
+    out.clear();
+    let mut frame = odo(300, [2.0, 0.0, 0.0], 100);
+    frame.child_frame_id = MavFrame::MAV_FRAME_LOCAL_NED;
+    let mut neg = odo(300, [2.0, 0.0, 0.0], 100);
+    neg.velocity_covariance[6] = -1.0;
+    let bad = [
+        odo(300, [f32::NAN, 0.0, 0.0], 100),
+        odo(300, [f32::NAN, 0.0, 0.0], 100),
+        frame,
+        neg,
+        odo(50, [2.0, 0.0, 0.0], 100),
+        odo(9_000_000, [2.0, 0.0, 0.0], 100),
+    ];
+    for b in bad {
+        c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(b), now, &mut out);
+    }
+    assert_eq!(c.stats().dvl.rejected, 6);
+    assert_eq!(c.stats().rejected_samples, 6);
+    let t = texts(&out);
+    assert_eq!(t.len(), 5, "one per kind: {t:?}");
+    assert!(t.iter().all(|s| s.starts_with("auvspeed: DVL sample rejected") && s.len() <= 50), "{t:?}");
+    // the good sample of t = 100 ms is still used at 120 ms; at 700 ms it is too old
+    c.on_frame(&hdr(1), &att(120, 0.0, 0.0), now, &mut out);
+    assert_eq!(c.last_control().unwrap().sensing, Some(Sensing::Full));
+    c.on_frame(&hdr(1), &att(700, 0.0, 0.0), now, &mut out);
+    assert_eq!(c.last_control().unwrap().sensing, Some(Sensing::Gyros));
+    assert_eq!(c.stats().control_steps, 3);
+}
+
+/// With the default SPD_VEL_SRC = 0 the DVL's messages are counted but change nothing, and say
+/// nothing; ODOMETRY from another component is not the DVL.
+#[test]
+fn the_dvl_is_ignored_unless_it_is_the_velocity_source() {
+    let cfg = CoreConfig { sysid: Some(1), strategy: StrategyKind::Pid, output: OutputMode::Thrust, lockstep: false };
+    let mut c = Core::new(cfg, params::defaults(), Box::new(PassThrough::default())).unwrap();
+    let now = Instant::now();
+    let mut out = Vec::new();
+    c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(odo(0, [f32::NAN, 0.0, 0.0], 100)), now, &mut out);
+    c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(odo(10, [1.0, 0.0, 0.0], -1)), now, &mut out);
+    assert!(texts(&out).is_empty());
+    c.on_frame(&hdr(1), &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA { time_boot_ms: 0, vx: 2.0, ..Default::default() }), now, &mut out);
+    c.on_frame(&hdr(1), &att(20, 0.0, 0.0), now, &mut out);
+    assert_eq!(c.last_control().unwrap().sensing, Some(Sensing::Full));
+    assert!((c.last_control().unwrap().x_hat[0] - 2.0).abs() < 1e-6);
+    let before = c.stats().ignored_foreign;
+    c.on_frame(&hdr(191), &MavMessage::ODOMETRY(odo(30, [1.0, 0.0, 0.0], 100)), now, &mut out);
+    assert_eq!(c.stats().ignored_foreign, before + 1);
+    assert_eq!(c.stats().dvl.samples, 0);
+}
