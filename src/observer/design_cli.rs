@@ -217,6 +217,21 @@ mod tests {
         assert!(worst <= -2.0 * g.epsilon * (1.0 - 1e-4), "worst pair eigenvalue {worst}");
     }
 
+    /// The same for the gyros-only gains (`params/observer_gains_gyros.toml`, C = diag(0,0,0,1,1)).
+    #[test]
+    fn shipped_gyro_gains_verify_against_the_current_model() {
+        let args = DesignArgs { check: true, sensing: Sensing::Gyros, out: None, vehicle: repo(DEFAULT_VEHICLE_PATH), ..DesignArgs::default() };
+        let args = DesignArgs { out: Some(repo(&args.out_path().to_string_lossy())), ..args };
+        match run_design(&args) {
+            Ok(report) => eprintln!("{report}"),
+            Err(e) => panic!("{e}"),
+        }
+        let (a, _) = current_design_inputs(&args.vehicle).expect("model");
+        let g = ObserverGains::load_checked(&args.out_path(), &a, &Sensing::Gyros.c()).expect("runtime start-up check");
+        assert_eq!(g.l.len(), 256);
+        assert_eq!(g.alpha, 0.0);
+    }
+
     #[test]
     fn bad_alpha_is_refused() {
         let args = DesignArgs { alpha: Some(f64::NAN), ..repo_args() };
