@@ -204,6 +204,8 @@ pub struct Core {
     current: Option<crate::observer::current::CurrentEstimate>,
     /// τ of the latest step (for the current estimate).
     step_tau: Vector3<f64>,
+    /// The body-axes current when the DVL was lost (the reference of the gyros-only offset).
+    loss_body_current: Option<[f64; 3]>,
 }
 
 impl Core {
@@ -270,6 +272,7 @@ impl Core {
             current_model: None,
             current: None,
             step_tau: Vector3::zeros(),
+            loss_body_current: None,
         }
     }
 

@@ -177,6 +177,11 @@ pub trait StateObserver {
             Sensing::Gyros => self.predict(dt_s),
         }
     }
+    /// While on [`Sensing::Gyros`]: an acceleration added to the model's right-hand side on the
+    /// next steps (the change of the current's effect since the DVL was lost, which the held
+    /// adaptive estimates cannot follow as the vehicle turns; the companion computes it,
+    /// docs/observer-dvl.md). Cleared by a `Full` update. Default: ignored.
+    fn set_gyros_input_offset(&mut self, _d: &Vector5<f64>) {}
     fn estimate(&self) -> &Estimate;
     /// Start again from x̂ = x0, adaptive estimates zero.
     fn reset(&mut self, x0: &Vector5<f64>);
@@ -236,6 +241,8 @@ pub struct TsObserver {
     l_blend: MultilinearBlend<5, 5>,
     /// Gains designed for C = [`Sensing::Gyros`] (the DVL not locked), if given.
     gyros: Option<GyroGains>,
+    /// [`StateObserver::set_gyros_input_offset`].
+    gyros_offset: Vector5<f64>,
     /// [A_i − L_i | D_i | L_i] jointly collapsed, when that is sparse (structured gains).
     fdl_blend: Option<MultilinearBlend<5, 13>>,
     /// M_i = I for every rule: skip the products with M and use N = P.
@@ -307,6 +314,7 @@ impl TsObserver {
             l: gains.l,
             l_blend,
             gyros: None,
+            gyros_offset: Vector5::zeros(),
             fdl_blend,
             m_identity,
             gamma,
@@ -478,6 +486,7 @@ impl StateObserver for TsObserver {
             self.stats.rejected += 1;
             return Err(e);
         }
+        self.gyros_offset = Vector5::zeros();
         self.stats.updates += 1;
         self.tau_last = *tau;
         self.y_last = Some(*y);
@@ -552,9 +561,10 @@ impl StateObserver for TsObserver {
         let Some(gy) = self.gyros.as_ref() else { return Ok(&self.est) };
         let l = gy.blend.eval(&mu, &self.w);
         let m = if self.m_identity { None } else { Some(self.ts.blend_m().eval(&mu, &self.w)) };
+        let off = m.as_ref().map_or(self.gyros_offset, |m| m * self.gyros_offset);
         let k = StepMatrices {
             f: a - l * c,
-            g: d * tau + l * ym,
+            g: d * tau + l * ym + off,
             n: Matrix5::zeros(),
             m,
             y: ym,
@@ -602,6 +612,12 @@ impl StateObserver for TsObserver {
         self.state.x = x;
         self.refresh_estimate(Some(&m));
         Ok(&self.est)
+    }
+
+    fn set_gyros_input_offset(&mut self, d: &Vector5<f64>) {
+        if d.iter().all(|v| v.is_finite()) {
+            self.gyros_offset = *d;
+        }
     }
 
     fn estimate(&self) -> &Estimate {

@@ -75,6 +75,7 @@ impl Core {
         let (dt, first) = self.advance_time(t);
         let (y, tau) = self.measurement(a, t);
         let sensing = y.map(|(_, s)| s);
+        self.current_compensation(sensing, a, tau);
         let x = self.estimate(y, tau, dt, first);
         let ahead = match self.preview.as_mut() {
             Some(p) => {
@@ -346,6 +347,26 @@ impl Core {
             }
         }
         snap.current = self.current;
+    }
+
+    /// On a gyros-only step: the change of the current's effect since the DVL was lost, as an
+    /// input offset for the observer. The adaptive estimates are held in body axes, but the current
+    /// is fixed in the water: after a 90° turn in a 0.5 m/s current the held estimate would push
+    /// the vehicle the old way. With ν_c(t) = R(t)ᵀ v̂_c^n (the NED current held from the last
+    /// locked step) the offset is f(x̂ − ν_c(t)) − f(x̂ − ν_c(t_loss)) (docs/observer-dvl.md).
+    fn current_compensation(&mut self, sensing: Option<Sensing>, a: &ATTITUDE_DATA, tau: Option<Vector3<f64>>) {
+        if sensing != Some(Sensing::Gyros) {
+            self.loss_body_current = None;
+            return;
+        }
+        let (Some(model), Some(c)) = (self.current_model.as_ref(), self.current) else { return };
+        let at_loss = *self.loss_body_current.get_or_insert(c.body_mps);
+        let now = telemetry::ned_to_body(c.ned_mps, f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw));
+        let x = self.observer.estimate().x_hat;
+        let tau = tau.unwrap_or(self.step_tau);
+        let shifted = |b: [f64; 3]| Vector5::new(x[0] - b[0], x[1] - b[1], x[2] - b[2], x[3], x[4]);
+        let d = model.f(&shifted(now), &tau) - model.f(&shifted(at_loss), &tau);
+        self.observer.set_gyros_input_offset(&d);
     }
 
     /// The current from the unknown input while the velocity is measured; while the DVL is not

@@ -1,0 +1,333 @@
+//! The DVL-dropout bench (issue 12 §3): does the T-S observer earn its keep on the sensing a real
+//! AUV has? Whole missions on the bundled SITL (in-memory link), seeds × currents, each with three
+//! 60 s bottom-lock dropouts placed by the seed, flown with each estimator in the loop:
+//!
+//! | label | `--observer` | `SPD_VEL_SRC` | during a dropout |
+//! |---|---|---|---|
+//! | `ts` | ts | 1 (DVL + gyros) | gyros only, the model, the held unknown input |
+//! | `luenberger` | luenberger | 1 | gyros only, the nominal linear model |
+//! | `hold` | passthrough | 1 | the last DVL sample held |
+//! | `autopilot` | passthrough | 0 | the autopilot's dead-reckoned velocity |
+//! | `ts-locked` | ts | 1 | (no dropouts: the reference for Table 2) |
+//!
+//! Figures, each a mean over the conditions ± its 95 % interval (t, n − 1):
+//! * RMS and max error of û, v̂, ŵ (mm/s) and q̂, r̂ (deg/s) against the plant, during dropouts
+//!   (the truth log's `dvl_locked` = 0) and outside them (locked, mission window);
+//! * the current estimate (SPD_CUR_N/E) against the plant's current, RMS vector error after 600 s;
+//! * Table 2 rows with dropouts minus without (`ts` − `ts-locked`, paired by condition).
+//!
+//! `cargo bench --bench dvl_dropouts -- [--seeds N] [--strategy S] [--out DIR] [--jobs J]`
+//! (release profile; ~1 s of CPU per mission). Writes `DIR/summary.md` (default `out/dvl`).
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use auvspeed::campaign::stats::{Ci, ci};
+use auvspeed::companion::{ObserverKind, StrategyArg};
+use auvspeed::report::metrics::{EstimateSample, RunMetrics, TruthSample, mission_window};
+use auvspeed::rng::SplitMix64;
+use auvspeed::runner::{RunSpec, Transport, run_mission};
+
+#[derive(Clone, Copy)]
+struct Estimator {
+    label: &'static str,
+    observer: ObserverKind,
+    dvl_source: bool,
+    dropouts: bool,
+}
+
+const ESTIMATORS: [Estimator; 5] = [
+    Estimator { label: "ts", observer: ObserverKind::Ts, dvl_source: true, dropouts: true },
+    Estimator { label: "luenberger", observer: ObserverKind::Luenberger, dvl_source: true, dropouts: true },
+    Estimator { label: "hold", observer: ObserverKind::Passthrough, dvl_source: true, dropouts: true },
+    Estimator { label: "autopilot", observer: ObserverKind::Passthrough, dvl_source: false, dropouts: true },
+    Estimator { label: "ts-locked", observer: ObserverKind::Ts, dvl_source: true, dropouts: false },
+];
+
+#[derive(Clone, Copy, Debug)]
+struct Condition {
+    seed: u64,
+    current_mps: f64,
+    direction_deg: f64,
+}
+
+/// Three 60 s episodes in [300, 2700] s, at least 120 s apart, from the seed (SplitMix64, so the
+/// schedule is the same for every estimator of a condition).
+fn dropouts(seed: u64) -> Vec<(f64, f64)> {
+    let mut rng = SplitMix64(seed ^ 0xD71_D50_u64);
+    loop {
+        let mut s: Vec<f64> = (0..3).map(|_| 300.0 + rng.next_f64() * 2340.0).collect();
+        s.sort_by(f64::total_cmp);
+        if s.windows(2).all(|w| w[1] - w[0] >= 180.0) {
+            return s.into_iter().map(|t| (t, 60.0)).collect();
+        }
+    }
+}
+
+/// One run's figures.
+#[derive(Clone, Debug, Default)]
+struct Figures {
+    /// [during, outside] × [u, v, w, q, r]: RMS and max |error|.
+    rms: [[f64; 5]; 2],
+    max: [[f64; 5]; 2],
+    current_rms_mps: f64,
+    current_rms_dropout_mps: f64,
+    metrics: Option<RunMetrics>,
+    dropout_s: f64,
+}
+
+fn truth_at(truth: &[TruthSample], t: f64) -> Option<&TruthSample> {
+    let k = truth.partition_point(|s| s.t_s < t - 1e-6);
+    truth.get(k).filter(|s| (s.t_s - t).abs() < 1e-6)
+}
+
+fn figures(truth: &[TruthSample], est: &[EstimateSample], cond: &Condition, metrics: RunMetrics) -> Figures {
+    let mut f = Figures::default();
+    let (mut sq, mut n) = ([[0.0; 5]; 2], [0usize; 2]);
+    let (mut csq, mut cn, mut dsq, mut dn) = (0.0, 0usize, 0.0, 0usize);
+    let dir = cond.direction_deg.to_radians();
+    let c_true = [cond.current_mps * dir.cos(), cond.current_mps * dir.sin()];
+    let Some((from, to)) = mission_window(truth) else { return f };
+    let (t0, t1) = (truth[from].t_s, truth[to - 1].t_s);
+    for e in est.iter().filter(|e| e.t_s >= t0 && e.t_s <= t1) {
+        let Some(s) = truth_at(truth, e.t_s) else { continue };
+        let k = if s.dvl_locked { 1 } else { 0 };
+        if k == 0 {
+            f.dropout_s += 0.2;
+        }
+        let x = [s.u_mps, s.v_mps, s.w_mps, s.q_radps, s.r_radps];
+        for i in 0..5 {
+            let scale = if i < 3 { 1e3 } else { 180.0 / std::f64::consts::PI };
+            let err = (e.x_hat[i] - x[i]) * scale;
+            sq[k][i] += err * err;
+            f.max[k][i] = f.max[k][i].max(err.abs());
+        }
+        n[k] += 1;
+        if let Some([cn_, ce]) = e.current_ne_mps
+            && e.t_s > 600.0
+        {
+            let d2 = (cn_ - c_true[0]).powi(2) + (ce - c_true[1]).powi(2);
+            if k == 1 {
+                csq += d2;
+                cn += 1;
+            } else {
+                dsq += d2;
+                dn += 1;
+            }
+        }
+    }
+    for k in 0..2 {
+        for i in 0..5 {
+            f.rms[k][i] = if n[k] > 0 { (sq[k][i] / n[k] as f64).sqrt() } else { f64::NAN };
+            if n[k] == 0 {
+                f.max[k][i] = f64::NAN;
+            }
+        }
+    }
+    f.current_rms_mps = if cn > 0 { (csq / cn as f64).sqrt() } else { f64::NAN };
+    f.current_rms_dropout_mps = if dn > 0 { (dsq / dn as f64).sqrt() } else { f64::NAN };
+    f.metrics = Some(metrics);
+    f
+}
+
+struct Args {
+    seeds: u64,
+    strategy: StrategyArg,
+    out: PathBuf,
+    jobs: usize,
+}
+
+fn parse_args() -> Result<Args, String> {
+    let mut a = Args { seeds: 10, strategy: StrategyArg::Switching, out: PathBuf::from("out/dvl"), jobs: 2 };
+    let mut it = std::env::args().skip(1);
+    while let Some(k) = it.next() {
+        let mut v = || it.next().ok_or(format!("{k} needs a value"));
+        match k.as_str() {
+            "--seeds" => a.seeds = v()?.parse().map_err(|e| format!("--seeds: {e}"))?,
+            "--jobs" => a.jobs = v()?.parse().map_err(|e| format!("--jobs: {e}"))?,
+            "--out" => a.out = PathBuf::from(v()?),
+            "--strategy" => {
+                a.strategy = match v()?.as_str() {
+                    "switching" => StrategyArg::Switching,
+                    "switching-preview" => StrategyArg::SwitchingPreview,
+                    "pid" => StrategyArg::Pid,
+                    "thrust" => StrategyArg::Thrust,
+                    s => return Err(format!("--strategy {s}: switching, switching-preview, pid or thrust")),
+                }
+            }
+            "--bench" => {}
+            s => return Err(format!("unknown argument {s}")),
+        }
+    }
+    if a.seeds == 0 || a.jobs == 0 {
+        return Err("--seeds and --jobs must be > 0".into());
+    }
+    Ok(a)
+}
+
+fn fmt(c: Option<Ci>, digits: usize) -> String {
+    match c {
+        Some(c) if c.half.is_finite() => format!("{:.*} ± {:.*}", digits, c.mean, digits, c.half),
+        Some(c) => format!("{:.*}", digits, c.mean),
+        None => "—".into(),
+    }
+}
+
+fn main() {
+    let args = match parse_args() {
+        Ok(a) => a,
+        Err(e) => {
+            eprintln!("dvl_dropouts: {e}");
+            std::process::exit(2);
+        }
+    };
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let mission_file = root.join("params/missions/adcp_sss.waypoints");
+    let mission = match auv_sitl::vehicle::wpl::load_wpl(&mission_file) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("dvl_dropouts: {}: {e}", mission_file.display());
+            std::process::exit(1);
+        }
+    };
+    let mut conds = Vec::new();
+    for seed in 1..=args.seeds {
+        for (c, d) in [(0.0, 0.0), (0.25, 0.0), (0.25, 90.0), (0.5, 0.0), (0.5, 90.0)] {
+            conds.push(Condition { seed, current_mps: c, direction_deg: d });
+        }
+    }
+    let jobs: Vec<(usize, usize)> = (0..conds.len()).flat_map(|c| (0..ESTIMATORS.len()).map(move |e| (c, e))).collect();
+    let results: Mutex<Vec<Vec<Option<Figures>>>> = Mutex::new(vec![vec![None; ESTIMATORS.len()]; conds.len()]);
+    let next = AtomicUsize::new(0);
+    let t0 = std::time::Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..args.jobs {
+            s.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(&(ci_, ei)) = jobs.get(k) else { break };
+                    let (cond, est) = (conds[ci_], ESTIMATORS[ei]);
+                    let mut spec = RunSpec::new(args.strategy, mission.clone(), mission_file.display().to_string());
+                    spec.name = format!("{}-s{}-c{}-d{}", est.label, cond.seed, cond.current_mps, cond.direction_deg);
+                    spec.params_file = root.join("params/speed.parm");
+                    spec.vehicle = root.join("params/vehicles/nps_auv.toml");
+                    spec.gains = root.join("params/observer_gains.toml");
+                    spec.observer = est.observer;
+                    spec.seed = cond.seed;
+                    spec.current = auv_sitl::plant::Current {
+                        speed_mps: cond.current_mps,
+                        direction_rad: cond.direction_deg.to_radians(),
+                        vertical_mps: 0.0,
+                    };
+                    spec.transport = Transport::Memory;
+                    spec.tlog = false;
+                    spec.overrides = vec![("SPD_VEL_SRC".into(), if est.dvl_source { 1.0 } else { 0.0 })];
+                    spec.dvl_dropouts = if est.dropouts { dropouts(cond.seed) } else { Vec::new() };
+                    let r = match run_mission(&spec, &|_| {}) {
+                        Ok(out) => Some(figures(&out.truth, &out.estimates, &cond, out.metrics)),
+                        Err(e) => {
+                            eprintln!("{}: {e}", spec.name);
+                            None
+                        }
+                    };
+                    if let Ok(mut g) = results.lock() {
+                        g[ci_][ei] = r;
+                    }
+                    eprint!("\r{} of {} runs", k + 1, jobs.len());
+                }
+            });
+        }
+    });
+    let wall = t0.elapsed().as_secs_f64();
+    eprintln!();
+    let res = results.into_inner().unwrap_or_default();
+    let md = summary(&args, &conds, &res, wall);
+    println!("{md}");
+    if let Err(e) = std::fs::create_dir_all(&args.out).and_then(|_| std::fs::write(args.out.join("summary.md"), &md)) {
+        eprintln!("dvl_dropouts: {}: {e}", args.out.display());
+        std::process::exit(1);
+    }
+}
+
+fn summary(args: &Args, conds: &[Condition], res: &[Vec<Option<Figures>>], wall_s: f64) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let done = res.iter().flatten().filter(|r| r.is_some()).count();
+    let _ = writeln!(
+        s,
+        "# DVL dropouts: {} seeds × 5 currents, strategy `{}`, 3 × 60 s dropouts per mission\n\n{done} of {} runs completed in {wall_s:.0} s wall ({} jobs).\n",
+        args.seeds,
+        args.strategy.name(),
+        res.len() * ESTIMATORS.len(),
+        args.jobs
+    );
+    let col = |e: usize, f: &dyn Fn(&Figures) -> f64| -> Vec<f64> { res.iter().filter_map(|r| r[e].as_ref().map(f)).collect() };
+    let names = ["û [mm/s]", "v̂ [mm/s]", "ŵ [mm/s]", "q̂ [deg/s]", "r̂ [deg/s]"];
+    for (k, when) in [(0usize, "during dropouts"), (1, "outside dropouts (DVL locked)")] {
+        for (stat, label) in [(0usize, "RMS"), (1, "max")] {
+            let _ = writeln!(s, "## {label} error {when}\n\n| estimator | {} |\n|---|{}", names.join(" | "), "---:|".repeat(5));
+            for (e, est) in ESTIMATORS.iter().enumerate() {
+                if k == 0 && !est.dropouts {
+                    continue;
+                }
+                let cells: Vec<String> = (0..5)
+                    .map(|i| {
+                        let v = col(e, &|f| if stat == 0 { f.rms[k][i] } else { f.max[k][i] });
+                        fmt(ci(&v), if i < 3 { 1 } else { 3 })
+                    })
+                    .collect();
+                let _ = writeln!(s, "| `{}` | {} |", est.label, cells.join(" | "));
+            }
+            let _ = writeln!(s);
+        }
+    }
+    // paired ratios during dropouts: ts / luenberger, ts / hold, ts / autopilot (û RMS)
+    let _ = writeln!(s, "## Paired: û RMS during dropouts, `ts` minus each baseline [mm/s]\n\n| baseline | difference | ratio of means |\n|---|---:|---:|");
+    for (e, est) in ESTIMATORS.iter().enumerate().skip(1).take(3) {
+        let d: Vec<f64> = res.iter().filter_map(|r| Some(r[0].as_ref()?.rms[0][0] - r[e].as_ref()?.rms[0][0])).collect();
+        let a = ci(&col(0, &|f| f.rms[0][0])).map_or(f64::NAN, |c| c.mean);
+        let b = ci(&col(e, &|f| f.rms[0][0])).map_or(f64::NAN, |c| c.mean);
+        let _ = writeln!(s, "| `{}` | {} | {:.2} |", est.label, fmt(ci(&d), 1), a / b);
+    }
+    let _ = writeln!(s, "\n## Current estimate (SPD_CUR_N/E) against the plant, after 600 s [m/s, RMS vector error]\n\n| estimator | DVL locked | during dropouts |\n|---|---:|---:|");
+    for (e, est) in ESTIMATORS.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "| `{}` | {} | {} |",
+            est.label,
+            fmt(ci(&col(e, &|f| f.current_rms_mps)), 3),
+            fmt(ci(&col(e, &|f| f.current_rms_dropout_mps)), 3)
+        );
+    }
+    let _ = writeln!(s, "\n## Table 2 with dropouts: each estimator minus `ts-locked` (no dropouts), paired by condition\n");
+    let rows: [(&str, fn(&RunMetrics) -> Option<f64>, f64, usize); 7] = [
+        ("Turn overshoot along x [m]", |m| m.turn_overshoot_x_m, 1.0, 2),
+        ("Turn overshoot along y [m]", |m| m.turn_overshoot_y_m, 1.0, 2),
+        ("Dive overshoot [m]", |m| m.dive_overshoot_m, 1.0, 3),
+        ("Max heel on survey legs [deg]", |m| m.max_heel_rad, 180.0 / std::f64::consts::PI, 2),
+        ("Mission time [s]", |m| Some(m.mission_time_s), 1.0, 1),
+        ("Propulsive energy [kJ]", |m| Some(m.propulsive_energy_j), 1e-3, 1),
+        ("RMS cross-track error [m]", |m| Some(m.rms_cross_track_m), 1.0, 3),
+    ];
+    let _ = writeln!(s, "| metric | `ts-locked` | {} |\n|---|---:|{}", ESTIMATORS[..4].iter().map(|e| format!("`{}` − locked", e.label)).collect::<Vec<_>>().join(" | "), "---:|".repeat(4));
+    for (name, get, scale, dg) in rows {
+        let base = col(4, &|f| f.metrics.as_ref().and_then(get).map_or(f64::NAN, |v| v * scale));
+        let mut cells = vec![fmt(ci(&base), dg)];
+        for e in 0..4 {
+            let d: Vec<f64> = res
+                .iter()
+                .filter_map(|r| {
+                    let a = r[e].as_ref()?.metrics.as_ref().and_then(get)?;
+                    let b = r[4].as_ref()?.metrics.as_ref().and_then(get)?;
+                    Some((a - b) * scale)
+                })
+                .collect();
+            cells.push(fmt(ci(&d), dg));
+        }
+        let _ = writeln!(s, "| {name} | {} |", cells.join(" | "));
+    }
+    let mean_drop = ci(&col(0, &|f| f.dropout_s)).map_or(f64::NAN, |c| c.mean);
+    let _ = writeln!(s, "\nDropout time in the mission window per run: {mean_drop:.0} s (3 × 60 s scheduled; {} conditions).", conds.len());
+    s
+}
