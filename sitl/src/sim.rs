@@ -33,6 +33,12 @@
 //! | `delta_r_cmd delta_s_cmd n_cmd_rpm` | actuator demands [rad, rad, rpm] |
 //! | `psi_cmd depth_cmd_m theta_cmd speed_cmd_mps` | guidance commands (NaN when not controlled) |
 //! | `cross_track_m` | LOS cross-track error of the current leg [m] |
+//! | `dvl_locked` | 1 while the DVL has bottom lock (as of its latest ping), else 0 (`sensors::dvl`) |
+//! | `altitude_m` | true altitude above the bottom, `bottom_depth_m − z` [m] |
+//!
+//! `u v w` are velocities over ground (earth-relative, in body axes: the plant's ν, `plant` module
+//! docs), what a DVL in bottom track measures; the water-relative ν_r is not logged. The DVL columns
+//! come last so that readers finding columns by name (`auvspeed report`) read older logs and these.
 //!
 //! With [`SimConfig::truth_log_every`] = N only every N-th physics step is written (a decimated log).
 //!
@@ -53,6 +59,7 @@ use vehicle_file::VehicleFile;
 use crate::autopilot::{Autopilot, Event, Mode, SpeedSetpoint, SpeedSource};
 use crate::mission::{self, CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, Home, MissionItem};
 use crate::plant::{ActuatorCmd, Current, Plant, PlantState};
+use crate::sensors::dvl::{DvlConfig, DvlConfigError, DvlPing};
 use crate::sensors::{Measurements, SensorNoise, Sensors};
 
 #[derive(Debug, Clone)]
@@ -81,6 +88,14 @@ pub struct SimConfig {
     pub hydro_perturbation: Option<crate::plant::HydroPerturbation>,
     /// Keep the truth-log rows in memory ([`Sim::take_truth`]), at the same `truth_log_every`.
     pub truth_memory: bool,
+    /// The DVL: ping rate, bottom-track range, dropout episodes (`sensors::dvl`). What the Sim
+    /// flies, exactly: `auv-sitl` fills it from the vehicle file's `[dvl]` table and
+    /// `--dvl-dropouts` ([`DvlConfig::from_vehicle`] for the table); a caller building a
+    /// `SimConfig` itself sets it (the default: 5 Hz, 0.7–90 m, no dropouts).
+    pub dvl: DvlConfig,
+    /// Depth of the sea floor under the whole run [m] (flat bottom); default 200 m
+    /// ([`crate::sensors::dvl::DEFAULT_BOTTOM_DEPTH_M`], Table 1's floor).
+    pub bottom_depth_m: f64,
 }
 
 /// Monterey Bay, NPS's home waters; `params/missions/adcp_sss.waypoints` uses the same home.
@@ -104,6 +119,8 @@ impl SimConfig {
             truth_log_every: 1,
             hydro_perturbation: None,
             truth_memory: false,
+            dvl: DvlConfig::default(),
+            bottom_depth_m: crate::sensors::dvl::DEFAULT_BOTTOM_DEPTH_M,
         }
     }
 
@@ -120,6 +137,9 @@ pub enum SimError {
     Setup(String),
     #[error("truth log: {0}")]
     Io(#[from] std::io::Error),
+    /// A DVL setting (or `bottom_depth_m`) that cannot be flown; names the field.
+    #[error("DVL: {0}")]
+    Dvl(#[from] DvlConfigError),
 }
 
 pub struct Sim {
@@ -142,7 +162,7 @@ pub struct Sim {
 }
 
 /// Number of truth-log columns ([`LOG_HEADER`]).
-pub const TRUTH_COLUMNS: usize = 35;
+pub const TRUTH_COLUMNS: usize = 37;
 
 /// One truth-log row: the columns of [`LOG_HEADER`], in order, as numbers (integers and flags as
 /// their value: `mission_seq`, `mission_state`, `mode`, `armed`, `speed_source`, `sp_kind`).
@@ -194,6 +214,14 @@ impl Sim {
         {
             return Err(SimError::Setup(format!("home {:?} is not a valid position", cfg.home)));
         }
+        cfg.dvl.validate(cfg.control_hz)?;
+        if !(cfg.bottom_depth_m.is_finite() && cfg.bottom_depth_m > 0.0 && cfg.bottom_depth_m <= 11_000.0) {
+            return Err(SimError::Dvl(DvlConfigError {
+                field: "bottom_depth_m".into(),
+                value: cfg.bottom_depth_m.to_string(),
+                reason: "must be > 0 and at most 11 000 m".into(),
+            }));
+        }
         Ok(())
     }
 
@@ -214,7 +242,8 @@ impl Sim {
         let plant = plant.map_err(|e| SimError::Setup(e.to_string()))?.with_form(cfg.plant_form);
         let state =
             initial_state(&plant, f64::from(crate::autopilot::params::TABLE[crate::autopilot::params::P::CRUISE_SPEED as usize].default));
-        let mut sensors = Sensors::new(SensorNoise::default(), cfg.seed, cfg.truth_sensors, &state);
+        let mut sensors =
+            Sensors::with_dvl(SensorNoise::default(), cfg.seed, cfg.truth_sensors, &state, cfg.dvl.clone(), cfg.bottom_depth_m);
         let meas = sensors.measure(&state, 0, 0.0);
         let autopilot = Autopilot::new(cfg.home, &plant);
         let log = match &cfg.truth_log {
@@ -324,11 +353,22 @@ impl Sim {
     pub fn sensors(&self) -> &Sensors {
         &self.sensors
     }
+    /// The DVL ping of the current control tick, if it pinged at this tick (`sensors::dvl`).
+    pub fn dvl_ping_now(&self) -> Option<&DvlPing> {
+        self.sensors.dvl_ping().filter(|p| p.time_us == self.meas.time_us && self.meas.time_us == self.time_us)
+    }
     /// Replaces the true state (an initial condition other than rest at the origin); dead reckoning
     /// keeps integrating from where it was, so call it before the first step.
     pub fn set_truth(&mut self, s: PlantState) {
         self.state = s;
-        self.sensors = Sensors::new(SensorNoise::default(), self.cfg.seed, self.cfg.truth_sensors, &s);
+        self.sensors = Sensors::with_dvl(
+            SensorNoise::default(),
+            self.cfg.seed,
+            self.cfg.truth_sensors,
+            &s,
+            self.cfg.dvl.clone(),
+            self.cfg.bottom_depth_m,
+        );
         self.meas = self.sensors.measure(&s, self.time_us, 0.0);
     }
     /// Runs one control period (`steps_per_control` physics steps): the lockstep unit, one companion
@@ -391,6 +431,8 @@ impl Sim {
             g.pitch_cmd_rad,
             g.speed_cmd_mps,
             g.cross_track_m,
+            f64::from(u8::from(self.sensors.dvl_locked())),
+            self.sensors.bottom_depth_m() - s.z,
         ];
         r[18..].copy_from_slice(&tail);
         TruthRow(r)
@@ -436,7 +478,7 @@ impl Drop for Sim {
 /// The truth log's header row (see the module documentation).
 pub const LOG_HEADER: &str = "time_s,u,v,w,p,q,r,x,y,z,phi,theta,psi,delta_r,delta_s,delta_bp,delta_bs,n_rpm,\
 mission_seq,mission_state,mode,armed,speed_source,sp_kind,sp_value,sp_time_s,thrust_cmd_n,\
-delta_r_cmd,delta_s_cmd,n_cmd_rpm,psi_cmd,depth_cmd_m,theta_cmd,speed_cmd_mps,cross_track_m";
+delta_r_cmd,delta_s_cmd,n_cmd_rpm,psi_cmd,depth_cmd_m,theta_cmd,speed_cmd_mps,cross_track_m,dvl_locked,altitude_m";
 
 /// The initial state: at the origin, at the surface, heading north, straight and level at `speed_mps`
 /// with the shaft at the speed the autopilot's feed-forward would demand (CRUISE_FF·u²). Starting

@@ -12,6 +12,10 @@
 //!   reason (a negative length, a dimensional figure pasted where a prime coefficient belongs, ...).
 //! * Cross-key checks (inertia tensor positive definite, min < max) are
 //!   [`VehicleFileError::Inconsistent`].
+//! * The one exception to "every key is required": the `[dvl]` table ([`DvlTable`]) is optional, and
+//!   so is each of its keys (absent: `auv-sitl`'s defaults, 5 Hz, 0.7–90 m, no dropouts). The
+//!   instrument and its test scenario are not coefficients of the hull: a file without the table is
+//!   the file it always was.
 //!
 //! # Units and naming
 //! SI throughout, the unit in the key name (`length_m`, `weight_n`, `ix_kg_m2`), except fin limits,
@@ -263,6 +267,23 @@ impl Hydro {
     }
 }
 
+/// The DVL (`[dvl]`, optional, every key optional; `auv-sitl`'s `sensors::dvl` says what they mean).
+/// Validated here: rate in (0, 1000] Hz, ranges in [0, 655] m with min < max, dropout episodes
+/// `[start_s, duration_s]` finite, start ≥ 0, duration > 0, in order and not overlapping. Whether
+/// the rate is at most the control rate is checked by the simulation, which knows that rate.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct DvlTable {
+    /// `rate_hz`: ping rate [Hz].
+    pub rate_hz: Option<f64>,
+    /// `min_range_m`, `max_range_m`: bottom-track altitude range [m].
+    pub min_range_m: Option<f64>,
+    pub max_range_m: Option<f64>,
+    /// `dropouts = [[start_s, duration_s], ...]`: episodes of lost bottom lock [s].
+    pub dropouts: Vec<(f64, f64)>,
+    /// `dead_reckon_out_of_range`: out of range, the autopilot's velocity is dead-reckoned too.
+    pub dead_reckon_out_of_range: Option<bool>,
+}
+
 /// A validated vehicle file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct VehicleFile {
@@ -274,6 +295,8 @@ pub struct VehicleFile {
     pub propulsion: Propulsion,
     pub actuators: Actuators,
     pub hydro: Hydro,
+    /// The optional `[dvl]` table.
+    pub dvl: Option<DvlTable>,
 }
 
 impl VehicleFile {
@@ -354,9 +377,10 @@ impl VehicleFile {
             n: read_coeffs(&h_s, "n", NCoeffs::read)?,
         };
         h_s.finish()?;
+        let dvl = if root.has("dvl") { Some(read_dvl(&root.section("dvl")?)?) } else { None };
         root.finish()?;
 
-        Ok(VehicleFile { name, environment, geometry, mass, cross_flow, propulsion, actuators, hydro })
+        Ok(VehicleFile { name, environment, geometry, mass, cross_flow, propulsion, actuators, hydro, dvl })
     }
 
     /// Mass m = W / g [kg].
@@ -414,6 +438,62 @@ fn read_limits(s: &Section<'_>) -> Result<FinLimits> {
     };
     s.finish()?;
     Ok(FinLimits { rudder_max_rad, stern_plane_max_rad, bow_plane_max_rad, shaft })
+}
+
+fn read_dvl(s: &Section<'_>) -> Result<DvlTable> {
+    let opt =
+        |k: &str, lo: f64, hi: f64, why: &str| -> Result<Option<f64>> { if s.has(k) { s.num(k, lo, hi, why).map(Some) } else { Ok(None) } };
+    let rate_hz = if s.has("rate_hz") { Some(s.num_pos("rate_hz", 1000.0)?) } else { None };
+    let min_range_m = opt("min_range_m", 0.0, 655.0, "a DVL range between 0 and 655 m")?;
+    let max_range_m = opt("max_range_m", 0.0, 655.0, "a DVL range between 0 and 655 m")?;
+    let (lo, hi) = (min_range_m.unwrap_or(0.7), max_range_m.unwrap_or(90.0));
+    if hi <= lo {
+        return Err(VehicleFileError::Inconsistent {
+            key: s.key("max_range_m"),
+            reason: format!("max_range_m ({hi}) must exceed min_range_m ({lo}) (defaults 0.7 and 90 m)"),
+        });
+    }
+    let mut dropouts = Vec::new();
+    if s.has("dropouts") {
+        let arr = match s.get("dropouts")? {
+            Value::Array(a) => a,
+            _ => return Err(VehicleFileError::WrongType { key: s.key("dropouts"), expected: "an array of [start_s, duration_s] pairs" }),
+        };
+        let mut end_prev = f64::NEG_INFINITY;
+        for (i, ep) in arr.iter().enumerate() {
+            let key = format!("{}[{i}]", s.key("dropouts"));
+            let pair = match ep {
+                Value::Array(p) if p.len() == 2 => p,
+                _ => return Err(VehicleFileError::WrongType { key, expected: "a pair [start_s, duration_s]" }),
+            };
+            let start = s.value_f64(format!("{key}[0]"), &pair[0])?;
+            let dur = s.value_f64(format!("{key}[1]"), &pair[1])?;
+            if start < 0.0 {
+                return Err(VehicleFileError::OutOfRange { key: format!("{key}[0]"), value: start, reason: "start_s must be >= 0".into() });
+            }
+            if dur <= 0.0 {
+                return Err(VehicleFileError::OutOfRange { key: format!("{key}[1]"), value: dur, reason: "duration_s must be > 0".into() });
+            }
+            if start < end_prev {
+                return Err(VehicleFileError::Inconsistent {
+                    key,
+                    reason: format!("starts at {start} s, before the previous episode ends ({end_prev} s): in order, not overlapping"),
+                });
+            }
+            end_prev = start + dur;
+            dropouts.push((start, dur));
+        }
+    }
+    let dead_reckon_out_of_range = if s.has("dead_reckon_out_of_range") {
+        match s.get("dead_reckon_out_of_range")? {
+            Value::Boolean(b) => Some(*b),
+            _ => return Err(VehicleFileError::WrongType { key: s.key("dead_reckon_out_of_range"), expected: "true or false" }),
+        }
+    } else {
+        None
+    };
+    s.finish()?;
+    Ok(DvlTable { rate_hz, min_range_m, max_range_m, dropouts, dead_reckon_out_of_range })
 }
 
 /// Sylvester's criterion on the 3×3 inertia tensor.
@@ -675,6 +755,36 @@ mod tests {
 
         let e = VehicleFile::from_toml_str("name = [").unwrap_err();
         assert!(matches!(e, VehicleFileError::Syntax { .. }));
+    }
+
+    #[test]
+    fn dvl_table_is_optional_and_validated() {
+        assert_eq!(VehicleFile::from_toml_str(&shipped_text()).unwrap().dvl, None);
+        let with = |t: &str| VehicleFile::from_toml_str(&format!("{}\n[dvl]\n{t}\n", shipped_text()));
+        let v = with("rate_hz = 2\ndropouts = [[300, 60], [900.5, 30]]\ndead_reckon_out_of_range = true").unwrap();
+        assert_eq!(
+            v.dvl,
+            Some(DvlTable {
+                rate_hz: Some(2.0),
+                min_range_m: None,
+                max_range_m: None,
+                dropouts: vec![(300.0, 60.0), (900.5, 30.0)],
+                dead_reckon_out_of_range: Some(true)
+            })
+        );
+        assert_eq!(with("").unwrap().dvl, Some(DvlTable::default()));
+        let key = |t: &str| with(t).unwrap_err().key().map(str::to_string);
+        assert_eq!(key("rate_hz = 0"), Some("dvl.rate_hz".into()));
+        assert_eq!(key("min_range_m = 100"), Some("dvl.max_range_m".into()), "min above the default max");
+        assert_eq!(key("max_range_m = -1"), Some("dvl.max_range_m".into()));
+        assert_eq!(key("dropouts = [[300, 60], [320, 10]]"), Some("dvl.dropouts[1]".into()));
+        assert_eq!(key("dropouts = [[-5, 60]]"), Some("dvl.dropouts[0][0]".into()));
+        assert_eq!(key("dropouts = [[5, 0]]"), Some("dvl.dropouts[0][1]".into()));
+        assert_eq!(key("dropouts = [[5, nan]]"), Some("dvl.dropouts[0][1]".into()));
+        assert_eq!(key("dropouts = [[5]]"), Some("dvl.dropouts[0]".into()));
+        assert_eq!(key("dropouts = 5"), Some("dvl.dropouts".into()));
+        assert_eq!(key("dead_reckon_out_of_range = 1"), Some("dvl.dead_reckon_out_of_range".into()));
+        assert_eq!(key("rate = 5"), Some("dvl.rate".into()), "typos are unknown keys");
     }
 
     #[test]

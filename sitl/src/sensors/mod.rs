@@ -29,7 +29,13 @@
 //! - **Actuator feedback** (fin potentiometers/encoders, shaft tachometer): fins noise 0.1°, bias 0.1°;
 //!   shaft noise 1 rpm, no bias.
 //!
-//! Not modelled: bottom-lock loss, outliers, sensor latency and sound-speed errors of the DVL.
+//! The DVL as an instrument (its ping rate, bottom lock by altitude and in dropout episodes, the
+//! pings' body-frame velocity, and the IMU dead reckoning of the velocity while the lock is lost) is
+//! [`dvl`]; its draws come from ChaCha8 streams of their own, so the draws above are unchanged by it.
+//!
+//! Not modelled: outliers, sensor latency and sound-speed errors of the DVL; water-track mode.
+
+pub mod dvl;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -149,12 +155,19 @@ pub struct Sensors {
     dr_north_m: f64,
     dr_east_m: f64,
     last_vel_ne: Option<(f64, f64)>,
+    dvl: dvl::Dvl,
 }
 
 impl Sensors {
     /// Sensors seeded with `seed`, dead reckoning starting at the position of `initial`. With `truth`,
     /// noise and bias are off.
     pub fn new(noise: SensorNoise, seed: u64, truth: bool, initial: &PlantState) -> Self {
+        Self::with_dvl(noise, seed, truth, initial, dvl::DvlConfig::default(), dvl::DEFAULT_BOTTOM_DEPTH_M)
+    }
+
+    /// [`Sensors::new`] with the DVL configured (`dvl` validated by the caller) over a floor at
+    /// `bottom_depth_m`.
+    pub fn with_dvl(noise: SensorNoise, seed: u64, truth: bool, initial: &PlantState, dvl: dvl::DvlConfig, bottom_depth_m: f64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let bias = if truth {
             SensorBiases::default()
@@ -169,7 +182,32 @@ impl Sensors {
                 fin_rad: [n(noise.fin_bias_rad), n(noise.fin_bias_rad)],
             }
         };
-        Self { noise, truth, rng, bias, dr_north_m: initial.x, dr_east_m: initial.y, last_vel_ne: None }
+        let dvl = dvl::Dvl::new(dvl, bottom_depth_m, seed);
+        Self { noise, truth, rng, bias, dr_north_m: initial.x, dr_east_m: initial.y, last_vel_ne: None, dvl }
+    }
+
+    /// The DVL's latest ping (the one of the current tick when its time is the tick's).
+    pub fn dvl_ping(&self) -> Option<&dvl::DvlPing> {
+        self.dvl.last_ping()
+    }
+
+    /// Bottom lock as of the latest ping.
+    pub fn dvl_locked(&self) -> bool {
+        self.dvl.locked()
+    }
+
+    /// Whether the autopilot's velocity is DVL-aided (false: dead-reckoned from the IMU).
+    pub fn velocity_aided(&self) -> bool {
+        self.dvl.aided()
+    }
+
+    pub fn dvl_config(&self) -> &dvl::DvlConfig {
+        self.dvl.config()
+    }
+
+    /// Depth of the sea floor [m].
+    pub fn bottom_depth_m(&self) -> f64 {
+        self.dvl.bottom_depth_m()
     }
 
     pub fn biases(&self) -> &SensorBiases {
@@ -189,6 +227,7 @@ impl Sensors {
     pub fn measure(&mut self, s: &PlantState, time_us: u64, dt_s: f64) -> Measurements {
         if self.truth {
             let (vn, ve, vd) = body_to_ned(s.phi, s.theta, s.psi, s.u, s.v, s.w);
+            self.dvl.tick(time_us, dt_s, s.z, [s.u, s.v, s.w], [vn, ve, vd], [vn, ve, vd], true);
             return Measurements {
                 time_us,
                 roll_rad: s.phi,
@@ -229,6 +268,9 @@ impl Sensors {
         let stern = s.delta_s + b.fin_rad[1] + n(nz.fin_noise_rad);
         let shaft = s.n_rpm + n(nz.shaft_noise_rpm);
         let (vn, ve, vd) = body_to_ned(roll, pitch, yaw, du, dv, dw);
+        // the DVL's ping and lock; the velocity dead-reckoned from the IMU while unaided
+        let (tn, te, td) = body_to_ned(s.phi, s.theta, s.psi, s.u, s.v, s.w);
+        let [vn, ve, vd] = self.dvl.tick(time_us, dt_s, s.z, [du, dv, dw], [vn, ve, vd], [tn, te, td], false);
         if dt_s.is_finite() && dt_s > 0.0 {
             let (pn, pe) = self.last_vel_ne.unwrap_or((vn, ve));
             self.dr_north_m += 0.5 * (pn + vn) * dt_s;

@@ -75,6 +75,11 @@ pub(super) struct Core {
     pub(super) sysid: u8,
     pub(super) sim: Sim,
     pub(super) enc: Encoder,
+    /// Frames of the DVL's component, compid 158 (`dvl_out.rs`): its own sequence numbers.
+    pub(super) dvl_enc: Encoder,
+    /// `--speedup max`: the least wall time between two DVL pings on a link outside lockstep.
+    pub(super) dvl_wall_cap: Option<Duration>,
+    pub(super) dvl_last_wall: std::collections::BTreeMap<usize, Instant>,
     pub(super) stats: Arc<LinkStats>,
     pub(super) rx: InboundRx,
     /// Inbound messages from the core's own thread ([`super::MemoryVehicle`]), handled before `rx`.
@@ -156,6 +161,8 @@ impl Core {
         let duration_us = cfg.duration_s.map(|s| (s * 1e6) as u64);
         let mut enc = Encoder::new(cfg.sysid, COMPID);
         enc.set_signer(cfg.signing.as_ref().map(|s| Signer::new(s.key, s.link_id)));
+        let mut dvl_enc = Encoder::new(cfg.sysid, super::dvl_out::DVL_COMPID);
+        dvl_enc.set_signer(cfg.signing.as_ref().map(|s| Signer::new(s.key, s.link_id)));
         let verifier = cfg.signing.as_ref().map(|s| Verifier::new(s.key, s.allow_unsigned));
         if let Some(s) = &cfg.signing {
             tracing::info!(
@@ -167,6 +174,9 @@ impl Core {
             sysid: cfg.sysid,
             sim,
             enc,
+            dvl_enc,
+            dvl_wall_cap: wall_cap,
+            dvl_last_wall: Default::default(),
             stats,
             rx,
             inbox: VecDeque::new(),

@@ -175,6 +175,7 @@ pub mod wpl;
 // The vehicle core and its protocols, one concern a file (the table is in core.rs).
 mod commands;
 mod core;
+mod dvl_out;
 mod lockstep;
 mod messages;
 mod mission_proto;
@@ -344,6 +345,18 @@ pub struct RunArgs {
     /// With --signing-key: accept unsigned frames too (wrongly signed ones are still rejected).
     #[arg(long, requires = "signing_key")]
     pub allow_unsigned: bool,
+    /// DVL bottom-lock dropout episodes, replacing the vehicle file's `[dvl] dropouts`:
+    /// START:DURATION,... in seconds of simulated time (300:60,900:60), `random:NxD` (N episodes of
+    /// D s, not overlapping, drawn from the seed in 300 … 3300 s), `random:NxD@T0-T1`, or `none`.
+    #[arg(long, value_name = "SPEC")]
+    pub dvl_dropouts: Option<String>,
+    /// Depth of the (flat) sea floor [m]: the DVL's altitude is this minus the depth.
+    #[arg(long, default_value_t = crate::sensors::dvl::DEFAULT_BOTTOM_DEPTH_M, value_name = "M")]
+    pub bottom_depth_m: f64,
+    /// Out of the DVL's bottom-track range too, not only in dropout episodes, the autopilot's
+    /// velocity is dead-reckoned from the IMU (changes default runs: Table 1 starts out of range).
+    #[arg(long)]
+    pub dvl_dead_reckon_out_of_range: bool,
 }
 
 /// MAVLink 2 signing of a vehicle (see "Signing" in the module docs).
@@ -467,6 +480,24 @@ impl RunArgs {
         sim.plant_form = self.plant_form;
         sim.current = Current { speed_mps: self.current_mps, direction_rad: self.current_dir_deg.to_radians(), vertical_mps: 0.0 };
         sim.home = parse_home(&self.home)?;
+        // the vehicle file's [dvl] table, then the command line; a file that does not load is
+        // reported by Sim::new, which reads it again
+        if let Ok(vf) = vehicle_file::VehicleFile::load(&self.vehicle) {
+            sim.dvl = crate::sensors::dvl::DvlConfig::from_vehicle(&vf);
+        }
+        if let Some(spec) = &self.dvl_dropouts {
+            sim.dvl.dropouts = crate::sensors::dvl::parse_dropouts(spec, self.seed).map_err(|e| VehicleError::Config(e.to_string()))?;
+        }
+        sim.dvl.dead_reckon_out_of_range |= self.dvl_dead_reckon_out_of_range;
+        sim.bottom_depth_m = self.bottom_depth_m;
+        if !(self.bottom_depth_m.is_finite() && self.bottom_depth_m > 0.0 && self.bottom_depth_m <= 11_000.0) {
+            return Err(VehicleError::Config(format!("--bottom-depth-m {}: want > 0 … 11 000 m", self.bottom_depth_m)));
+        }
+        sim.dvl.validate(sim.control_hz).map_err(|e| VehicleError::Config(e.to_string()))?;
+        if !sim.dvl.dropouts.is_empty() {
+            let list: Vec<String> = sim.dvl.dropouts.iter().map(|(s, d)| format!("{s}:{d}")).collect();
+            tracing::info!("DVL dropouts (start:duration s): {}", list.join(","));
+        }
         let mission = match &self.mission {
             Some(p) => Some(wpl::load_wpl(p).map_err(|e| VehicleError::Mission(format!("{}: {e}", p.display())))?),
             None => None,

@@ -134,6 +134,15 @@ impl Core {
         self.deliver(&bytes, |id, _| id == ep);
     }
 
+    /// From the DVL's component (compid 158, `dvl_out.rs`) to every endpoint of `links`, logged once.
+    pub(super) fn send_dvl_to_links(&mut self, links: &[usize], msg: &MavMessage) {
+        let mut buf = std::mem::take(&mut self.out_buf);
+        self.dvl_enc.encode_into(msg, &mut buf);
+        self.log_out(&buf);
+        self.deliver(&buf, |_, e| links.contains(&e.link));
+        self.out_buf = buf;
+    }
+
     /// To every endpoint of the links in `links`, logged once.
     pub(super) fn send_to_links(&mut self, links: &[usize], msg: &MavMessage) {
         self.encode_and_deliver(msg, |_, e| links.contains(&e.link));

@@ -201,6 +201,7 @@ impl Core {
             }
         }
         self.streams.due = due;
+        self.emit_dvl(lockstep);
         self.uncork();
     }
 }
