@@ -31,7 +31,8 @@
 //! n_a white noise. Figures, a tactical MEMS IMU of the Xsens MTi-G-710 class: **σ_b = 1 mg**
 //! (9.81 mm/s²) per axis, the upper end of the 0.5–1 mg residual bias after alignment — the upper end
 //! because this model has no separate tilt-error term, and 1 mg is also the gravity leakage of a
-//! 0.057° level error; accelerometer noise density 60 µg/√Hz (the MTi-G-710 datasheet class figure),
+//! 0.057° level error; accelerometer noise density 60 µg/√Hz (the MTi-G-710 class figure, quoted from
+//! memory of the datasheet, not re-checked here; ≈ 5 mm/s after 60 s, negligible next to the bias),
 //! drawn per tick as `σ_d/√dt`. So 60 s without the DVL leaves ≈ 0.6 m/s of velocity error per
 //! axis (1σ) and ≈ 18 m of extra dead-reckoning error; free-inertial MEMS drift is of that order.
 //! The dead-reckoned position integrates this velocity as it integrates the aided one. When lock
@@ -254,6 +255,8 @@ pub struct DvlPing {
 pub(super) struct Dvl {
     cfg: DvlConfig,
     bottom_depth_m: f64,
+    /// Truth sensors: no draws, the velocity stays the plant's.
+    truth: bool,
     rng: ChaCha8Rng,
     last_k: Option<i64>,
     locked: bool,
@@ -269,12 +272,13 @@ pub(super) struct Dvl {
 }
 
 impl Dvl {
-    pub(super) fn new(cfg: DvlConfig, bottom_depth_m: f64, seed: u64) -> Self {
+    pub(super) fn new(cfg: DvlConfig, bottom_depth_m: f64, seed: u64, truth: bool) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(DVL_STREAM);
         Dvl {
             cfg,
             bottom_depth_m,
+            truth,
             rng,
             last_k: None,
             locked: true,
@@ -306,18 +310,10 @@ impl Dvl {
 
     /// One control tick: a ping if one is due (lock from the true depth `z_m`, velocity `body`), then
     /// the NED velocity the autopilot gets — `aided` (the DVL rotated to NED) while aided, else the
-    /// dead-reckoned one (`true_ned`: the plant's true NED velocity now). `truth`: no draws, the
-    /// velocity stays `aided` (which is then the plant's).
-    pub(super) fn tick(
-        &mut self,
-        time_us: u64,
-        dt_s: f64,
-        z_m: f64,
-        body: [f64; 3],
-        aided: [f64; 3],
-        true_ned: [f64; 3],
-        truth: bool,
-    ) -> [f64; 3] {
+    /// dead-reckoned one (`true_ned`: the plant's true NED velocity now). Truth sensors: no draws,
+    /// the velocity stays `aided` (which is then the plant's).
+    pub(super) fn tick(&mut self, time_us: u64, dt_s: f64, z_m: f64, body: [f64; 3], aided: [f64; 3], true_ned: [f64; 3]) -> [f64; 3] {
+        let truth = self.truth;
         let k = ((time_us as f64) * self.cfg.rate_hz / 1e6).floor() as i64;
         if self.last_k != Some(k) {
             self.last_k = Some(k);
@@ -427,13 +423,13 @@ mod tests {
     }
 
     fn tick_at(d: &mut Dvl, k: u64, z: f64) -> [f64; 3] {
-        d.tick(k * 20_000, 0.02, z, [1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0], false)
+        d.tick(k * 20_000, 0.02, z, [1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0])
     }
 
     #[test]
     fn pings_at_the_rate_lock_follows_range_and_episodes() {
         let cfg = DvlConfig { dropouts: vec![(2.0, 1.0)], ..DvlConfig::default() };
-        let mut d = Dvl::new(cfg, 200.0, 1);
+        let mut d = Dvl::new(cfg, 200.0, 1, false);
         let mut pings = Vec::new();
         for k in 0..250u64 {
             // 5 s at 50 Hz, at 150 m (50 m altitude)
@@ -453,7 +449,7 @@ mod tests {
         assert!(pings[12].vel_body_mps[0].is_nan());
         assert_eq!((pings[9].reset_counter, pings[15].reset_counter), (0, 1), "one re-acquisition");
         // out of range: too high (200 m altitude) and too low (0.5 m)
-        let mut d = Dvl::new(DvlConfig::default(), 200.0, 1);
+        let mut d = Dvl::new(DvlConfig::default(), 200.0, 1, false);
         tick_at(&mut d, 0, 0.0);
         assert!(!d.locked() && d.aided(), "out of range: no lock, but the default keeps the aided velocity");
         tick_at(&mut d, 10, 199.5);
@@ -461,7 +457,7 @@ mod tests {
         tick_at(&mut d, 20, 199.0);
         assert!(d.locked());
         assert!((d.last_ping().unwrap().altitude_m - 1.0).abs() < 1e-12);
-        let mut d = Dvl::new(DvlConfig { dead_reckon_out_of_range: true, ..DvlConfig::default() }, 200.0, 1);
+        let mut d = Dvl::new(DvlConfig { dead_reckon_out_of_range: true, ..DvlConfig::default() }, 200.0, 1, false);
         tick_at(&mut d, 0, 0.0);
         assert!(!d.aided());
     }
@@ -470,7 +466,7 @@ mod tests {
     fn coasting_drifts_with_the_drawn_bias_and_snaps_back() {
         // constant true velocity: the coasted velocity is the start plus b·t plus the noise's walk
         let cfg = DvlConfig { dropouts: vec![(1.0, 60.0)], ..DvlConfig::default() };
-        let mut d = Dvl::new(cfg, 200.0, 11);
+        let mut d = Dvl::new(cfg, 200.0, 11, false);
         for k in 0..50 {
             assert_eq!(tick_at(&mut d, k, 150.0), [1.0, 0.0, 0.0]);
         }

@@ -182,7 +182,7 @@ impl Sensors {
                 fin_rad: [n(noise.fin_bias_rad), n(noise.fin_bias_rad)],
             }
         };
-        let dvl = dvl::Dvl::new(dvl, bottom_depth_m, seed);
+        let dvl = dvl::Dvl::new(dvl, bottom_depth_m, seed, truth);
         Self { noise, truth, rng, bias, dr_north_m: initial.x, dr_east_m: initial.y, last_vel_ne: None, dvl }
     }
 
@@ -227,7 +227,7 @@ impl Sensors {
     pub fn measure(&mut self, s: &PlantState, time_us: u64, dt_s: f64) -> Measurements {
         if self.truth {
             let (vn, ve, vd) = body_to_ned(s.phi, s.theta, s.psi, s.u, s.v, s.w);
-            self.dvl.tick(time_us, dt_s, s.z, [s.u, s.v, s.w], [vn, ve, vd], [vn, ve, vd], true);
+            self.dvl.tick(time_us, dt_s, s.z, [s.u, s.v, s.w], [vn, ve, vd], [vn, ve, vd]);
             return Measurements {
                 time_us,
                 roll_rad: s.phi,
@@ -270,7 +270,7 @@ impl Sensors {
         let (vn, ve, vd) = body_to_ned(roll, pitch, yaw, du, dv, dw);
         // the DVL's ping and lock; the velocity dead-reckoned from the IMU while unaided
         let (tn, te, td) = body_to_ned(s.phi, s.theta, s.psi, s.u, s.v, s.w);
-        let [vn, ve, vd] = self.dvl.tick(time_us, dt_s, s.z, [du, dv, dw], [vn, ve, vd], [tn, te, td], false);
+        let [vn, ve, vd] = self.dvl.tick(time_us, dt_s, s.z, [du, dv, dw], [vn, ve, vd], [tn, te, td]);
         if dt_s.is_finite() && dt_s > 0.0 {
             let (pn, pe) = self.last_vel_ne.unwrap_or((vn, ve));
             self.dr_north_m += 0.5 * (pn + vn) * dt_s;

@@ -1,4 +1,4 @@
-//! The DVL on the wire (`docs/mavlink.md` §10a): ODOMETRY (#331) and DISTANCE_SENSOR (#132) from the
+//! The DVL on the wire (`docs/mavlink.md` §10.1): ODOMETRY (#331) and DISTANCE_SENSOR (#132) from the
 //! vehicle's sysid and compid 158 (MAV_COMP_ID_PERIPHERAL), one of each per ping (`sensors::dvl`,
 //! default 5 Hz of simulated time), to every link, as a MAVLink router forwards what a DVL driver
 //! component says (on a BlueOS vehicle the Water Linked driver, not the autopilot, owns the DVL). In

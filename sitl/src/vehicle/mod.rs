@@ -3,7 +3,9 @@
 //! `--lockstep`). It follows the conformance checklist of `docs/mavlink.md` §16.
 //!
 //! # Identity
-//! sysid `--sysid` (1), compid 1 (MAV_COMP_ID_AUTOPILOT1). HEARTBEAT at 1 Hz of **wall** time (so
+//! sysid `--sysid` (1), compid 1 (MAV_COMP_ID_AUTOPILOT1); the DVL speaks as compid 158
+//! (MAV_COMP_ID_PERIPHERAL), ODOMETRY and DISTANCE_SENSOR per ping and no heartbeat (`dvl_out.rs`,
+//! `docs/mavlink.md` §10.1). HEARTBEAT at 1 Hz of **wall** time (so
 //! MAVSDK's 3 s connection timeout holds even when lockstep runs slower than real time) and at once on
 //! every arm/mode change: `type` SUBMARINE (12), `autopilot` PX4 (12), `base_mode`
 //! CUSTOM_MODE_ENABLED | STABILIZE (| MANUAL_INPUT in Manual, | AUTO | GUIDED in Hold/Mission)
