@@ -134,10 +134,10 @@ impl VehicleHarness {
     }
 
     /// Drains every port's queue; each frame the vehicle sent (or forwarded) must scan back as exactly
-    /// one frame. Frames of the vehicle's own (sysid, compid) must be CRC-valid and decode. Returns
+    /// one frame. Frames of the vehicle's own (sysid, compid 1 or 158, its DVL) must be CRC-valid and decode. Returns
     /// the frames drained, or what is wrong.
     pub fn check(&mut self) -> Result<usize, String> {
-        let own = (self.core.sysid, super::core::COMPID);
+        let own = [(self.core.sysid, super::core::COMPID), (self.core.sysid, super::dvl_out::DVL_COMPID)];
         let mut n = 0;
         let scan = ScanStats::default();
         for k in 0..self.ports.len() {
@@ -154,7 +154,7 @@ impl VehicleHarness {
                 if f.raw != self.out {
                     return Err(format!("port {k}: trailing bytes after a frame sent: {:02x?}", self.out));
                 }
-                if (f.sysid, f.compid) == own {
+                if own.contains(&(f.sysid, f.compid)) {
                     if !f.known {
                         return Err(format!("port {k}: the vehicle sent message id {} the dialect does not know", f.msgid));
                     }

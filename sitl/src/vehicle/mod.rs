@@ -777,6 +777,38 @@ mod tests {
     }
 
     #[test]
+    fn dvl_options_from_the_vehicle_file_and_the_command_line() {
+        let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/../params/vehicles/nps_auv.toml");
+        let c = config(&["--vehicle", shipped]).unwrap();
+        assert_eq!(c.sim.dvl, crate::sensors::dvl::DvlConfig::default());
+        assert_eq!(c.sim.bottom_depth_m, 200.0);
+        let text = std::fs::read_to_string(shipped).unwrap() + "\n[dvl]\nrate_hz = 2\ndropouts = [[100, 10]]\n";
+        let path = std::env::temp_dir().join(format!("auv-sitl-dvl-{}.toml", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        let p = path.to_str().unwrap();
+        let c = config(&["--vehicle", p]).unwrap();
+        assert_eq!((c.sim.dvl.rate_hz, c.sim.dvl.dropouts.clone()), (2.0, vec![(100.0, 10.0)]));
+        // the command line replaces the file's episodes, keeps its rate
+        let c = config(&["--vehicle", p, "--dvl-dropouts", "300:60,900:60", "--bottom-depth-m", "80"]).unwrap();
+        assert_eq!((c.sim.dvl.rate_hz, c.sim.dvl.dropouts.clone(), c.sim.bottom_depth_m), (2.0, vec![(300.0, 60.0), (900.0, 60.0)], 80.0));
+        let c = config(&["--vehicle", p, "--dvl-dropouts", "none", "--dvl-dead-reckon-out-of-range"]).unwrap();
+        assert!(c.sim.dvl.dropouts.is_empty() && c.sim.dvl.dead_reckon_out_of_range);
+        let _ = std::fs::remove_file(&path);
+        let a = config(&["--dvl-dropouts", "random:3x60", "--seed", "5"]).unwrap().sim.dvl.dropouts;
+        assert_eq!(a.len(), 3);
+        assert_eq!(a, config(&["--dvl-dropouts", "random:3x60", "--seed", "5"]).unwrap().sim.dvl.dropouts);
+        for (args, why) in [
+            (&["--dvl-dropouts", "300:60,320:60"][..], "--dvl-dropouts[1] = [320, 60]: starts before the previous episode ends"),
+            (&["--dvl-dropouts", "300"], "--dvl-dropouts = 300: episode `300` is not START:DURATION"),
+            (&["--dvl-dropouts", "random:100x60"], "do not fit"),
+            (&["--bottom-depth-m", "0"], "--bottom-depth-m 0"),
+        ] {
+            let e = config(args).unwrap_err();
+            assert!(e.contains(why), "{args:?}: {e}");
+        }
+    }
+
+    #[test]
     fn only_max_pace_without_lockstep_warns_about_a_companion() {
         let warns = |args: &[&str]| unpaced_companion(&config(args).unwrap());
         assert!(warns(&["--speedup", "max"]));

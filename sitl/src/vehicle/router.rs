@@ -218,7 +218,8 @@ impl Core {
             self.signature_rejected(why, &frame, ep);
             return;
         }
-        if src == (self.sysid, COMPID) {
+        // compid 158 is the vehicle's DVL (`dvl_out.rs`): a frame claiming it is no more ours than 1
+        if src.0 == self.sysid && (src.1 == COMPID || src.1 == super::dvl_out::DVL_COMPID) {
             tracing::debug!("frame claiming our own id {}/{} on endpoint {ep}: ignored", src.0, src.1);
             return;
         }
