@@ -34,10 +34,12 @@ impl Fnv {
 }
 
 /// FNV-1a over the state hash, the 35 truth-log columns that predate the DVL model and the 17
-/// measurement channels, every 100th step of `secs` of Table 1 (seed `seed`), and the final state hash.
-fn run_hash(seed: u64, secs: u64) -> (u64, u64) {
+/// measurement channels, every 100th step of `secs` of Table 1 (seed `seed`, `truth` sensors or
+/// not), and the final state hash.
+fn run_hash(seed: u64, secs: u64, truth: bool) -> (u64, u64) {
     let mut cfg = SimConfig::default_nps_auv();
     cfg.seed = seed;
+    cfg.truth_sensors = truth;
     let mut sim = start(cfg);
     let mut ev = Vec::new();
     let mut h = Fnv(0xcbf2_9ce4_8422_2325);
@@ -79,9 +81,21 @@ fn run_hash(seed: u64, secs: u64) -> (u64, u64) {
 /// (no dropouts) must not change a bit of any existing measurement, trajectory or state hash.
 #[test]
 fn default_runs_are_bit_identical_to_main() {
-    let got: Vec<(u64, u64)> = [1u64, 7].iter().map(|&s| run_hash(s, 1200)).collect();
+    let got: Vec<(u64, u64)> = [1u64, 7].iter().map(|&s| run_hash(s, 1200, false)).collect();
     println!("{got:#018x?}");
     assert_eq!(got, vec![(0x60c3_670c_8dae_0a47, 0xf38b_41c1_ad49_e03c), (0xca2e_9e9b_d150_f2ca, 0x3df7_6818_149c_c592)]);
+    // the whole mission (4500 s: complete, then holding), noisy and truth sensors, computed on main
+    // at 6040f1a (22af5c3 plus this test file) by the same function
+    let full: Vec<(u64, u64)> = [(1u64, false), (1, true), (7, false)].iter().map(|&(s, t)| run_hash(s, 4500, t)).collect();
+    println!("{full:#018x?}");
+    assert_eq!(
+        full,
+        vec![
+            (0x370b_c4c2_cef1_7913, 0x23cc_7ab7_4905_ef5b),
+            (0xb8d3_3674_5f31_0962, 0xf5aa_3fa3_aeac_6d01),
+            (0x6250_e7ae_c258_003c, 0x7ca5_ffe1_0cc2_6d1c)
+        ]
+    );
 }
 
 /// |v̂ − v_true| of the autopilot's NED velocity [m/s].
