@@ -9,7 +9,8 @@
 //! `physics_hz` must be a multiple of `control_hz` (otherwise [`SimError::Setup`]).
 //!
 //! Determinism: nothing here reads the wall clock or iterates a hash map; the only randomness is the
-//! sensors' ChaCha8 stream seeded from `SimConfig.seed`. The same configuration and the same inputs
+//! sensors' ChaCha8 streams seeded from `SimConfig.seed` (stream 0 the sensor noise and biases,
+//! streams 1 and 2 the DVL model's, `sensors::dvl`). The same configuration and the same inputs
 //! (commands, companion setpoints at the same simulated times) therefore give bit-identical states,
 //! which [`Sim::state_hash`] (FNV-1a over the bits of the 17 plant states, the held actuator demand,
 //! the mission seq and the time) lets tests and the vehicle module compare.

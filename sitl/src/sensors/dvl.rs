@@ -47,7 +47,7 @@
 //! model before the DVL had a lock.
 //!
 //! Default [`DvlConfig::dead_reckon_out_of_range`] = false: Table 1 starts at the surface over the
-//! 200 m floor, out of the 90 m range for its first minutes, and flying that dead-reckoned would
+//! 200 m floor, out of the 90 m range for its first 182 s (the dive reaches 110 m), and flying that dead-reckoned would
 //! change every default run; out of range the DVL then reports no lock (messages, truth log) while the
 //! autopilot keeps the velocity over ground it always had (as if aided by a surface GPS fix or water
 //! track). Set it for the physical behaviour.
