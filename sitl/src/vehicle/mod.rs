@@ -3,7 +3,9 @@
 //! `--lockstep`). It follows the conformance checklist of `docs/mavlink.md` §16.
 //!
 //! # Identity
-//! sysid `--sysid` (1), compid 1 (MAV_COMP_ID_AUTOPILOT1). HEARTBEAT at 1 Hz of **wall** time (so
+//! sysid `--sysid` (1), compid 1 (MAV_COMP_ID_AUTOPILOT1); the DVL speaks as compid 158
+//! (MAV_COMP_ID_PERIPHERAL), ODOMETRY and DISTANCE_SENSOR per ping and no heartbeat (`dvl_out.rs`,
+//! `docs/mavlink.md` §10.1). HEARTBEAT at 1 Hz of **wall** time (so
 //! MAVSDK's 3 s connection timeout holds even when lockstep runs slower than real time) and at once on
 //! every arm/mode change: `type` SUBMARINE (12), `autopilot` PX4 (12), `base_mode`
 //! CUSTOM_MODE_ENABLED | STABILIZE (| MANUAL_INPUT in Manual, | AUTO | GUIDED in Hold/Mission)
@@ -175,6 +177,7 @@ pub mod wpl;
 // The vehicle core and its protocols, one concern a file (the table is in core.rs).
 mod commands;
 mod core;
+mod dvl_out;
 mod lockstep;
 mod messages;
 mod mission_proto;
@@ -344,6 +347,18 @@ pub struct RunArgs {
     /// With --signing-key: accept unsigned frames too (wrongly signed ones are still rejected).
     #[arg(long, requires = "signing_key")]
     pub allow_unsigned: bool,
+    /// DVL bottom-lock dropout episodes, replacing the vehicle file's `[dvl] dropouts`:
+    /// START:DURATION,... in seconds of simulated time (300:60,900:60), `random:NxD` (N episodes of
+    /// D s, not overlapping, drawn from the seed in 300 … 3300 s), `random:NxD@T0-T1`, or `none`.
+    #[arg(long, value_name = "SPEC")]
+    pub dvl_dropouts: Option<String>,
+    /// Depth of the (flat) sea floor [m]: the DVL's altitude is this minus the depth.
+    #[arg(long, default_value_t = crate::sensors::dvl::DEFAULT_BOTTOM_DEPTH_M, value_name = "M")]
+    pub bottom_depth_m: f64,
+    /// Out of the DVL's bottom-track range too, not only in dropout episodes, the autopilot's
+    /// velocity is dead-reckoned from the IMU (changes default runs: Table 1 starts out of range).
+    #[arg(long)]
+    pub dvl_dead_reckon_out_of_range: bool,
 }
 
 /// MAVLink 2 signing of a vehicle (see "Signing" in the module docs).
@@ -467,6 +482,24 @@ impl RunArgs {
         sim.plant_form = self.plant_form;
         sim.current = Current { speed_mps: self.current_mps, direction_rad: self.current_dir_deg.to_radians(), vertical_mps: 0.0 };
         sim.home = parse_home(&self.home)?;
+        // the vehicle file's [dvl] table, then the command line; a file that does not load is
+        // reported by Sim::new, which reads it again
+        if let Ok(vf) = vehicle_file::VehicleFile::load(&self.vehicle) {
+            sim.dvl = crate::sensors::dvl::DvlConfig::from_vehicle(&vf);
+        }
+        if let Some(spec) = &self.dvl_dropouts {
+            sim.dvl.dropouts = crate::sensors::dvl::parse_dropouts(spec, self.seed).map_err(|e| VehicleError::Config(e.to_string()))?;
+        }
+        sim.dvl.dead_reckon_out_of_range |= self.dvl_dead_reckon_out_of_range;
+        sim.bottom_depth_m = self.bottom_depth_m;
+        if !(self.bottom_depth_m.is_finite() && self.bottom_depth_m > 0.0 && self.bottom_depth_m <= 11_000.0) {
+            return Err(VehicleError::Config(format!("--bottom-depth-m {}: want > 0 … 11 000 m", self.bottom_depth_m)));
+        }
+        sim.dvl.validate(sim.control_hz).map_err(|e| VehicleError::Config(e.to_string()))?;
+        if !sim.dvl.dropouts.is_empty() {
+            let list: Vec<String> = sim.dvl.dropouts.iter().map(|(s, d)| format!("{s}:{d}")).collect();
+            tracing::info!("DVL dropouts (start:duration s): {}", list.join(","));
+        }
         let mission = match &self.mission {
             Some(p) => Some(wpl::load_wpl(p).map_err(|e| VehicleError::Mission(format!("{}: {e}", p.display())))?),
             None => None,
@@ -741,6 +774,38 @@ mod tests {
         let want = "7 datagrams from udpin sources beyond the peer cap, 8 udpin peers expired, 12 tcpin connections beyond the client cap, 9 frames dropped from full queues, 13 on their way in";
         assert!(line.contains(want), "{line}");
         assert!(line.ends_with("10 unknown-id frames from unknown sources, 11 sources beyond the route table"), "{line}");
+    }
+
+    #[test]
+    fn dvl_options_from_the_vehicle_file_and_the_command_line() {
+        let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/../params/vehicles/nps_auv.toml");
+        let c = config(&["--vehicle", shipped]).unwrap();
+        assert_eq!(c.sim.dvl, crate::sensors::dvl::DvlConfig::default());
+        assert_eq!(c.sim.bottom_depth_m, 200.0);
+        let text = std::fs::read_to_string(shipped).unwrap() + "\n[dvl]\nrate_hz = 2\ndropouts = [[100, 10]]\n";
+        let path = std::env::temp_dir().join(format!("auv-sitl-dvl-{}.toml", std::process::id()));
+        std::fs::write(&path, text).unwrap();
+        let p = path.to_str().unwrap();
+        let c = config(&["--vehicle", p]).unwrap();
+        assert_eq!((c.sim.dvl.rate_hz, c.sim.dvl.dropouts.clone()), (2.0, vec![(100.0, 10.0)]));
+        // the command line replaces the file's episodes, keeps its rate
+        let c = config(&["--vehicle", p, "--dvl-dropouts", "300:60,900:60", "--bottom-depth-m", "80"]).unwrap();
+        assert_eq!((c.sim.dvl.rate_hz, c.sim.dvl.dropouts.clone(), c.sim.bottom_depth_m), (2.0, vec![(300.0, 60.0), (900.0, 60.0)], 80.0));
+        let c = config(&["--vehicle", p, "--dvl-dropouts", "none", "--dvl-dead-reckon-out-of-range"]).unwrap();
+        assert!(c.sim.dvl.dropouts.is_empty() && c.sim.dvl.dead_reckon_out_of_range);
+        let _ = std::fs::remove_file(&path);
+        let a = config(&["--dvl-dropouts", "random:3x60", "--seed", "5"]).unwrap().sim.dvl.dropouts;
+        assert_eq!(a.len(), 3);
+        assert_eq!(a, config(&["--dvl-dropouts", "random:3x60", "--seed", "5"]).unwrap().sim.dvl.dropouts);
+        for (args, why) in [
+            (&["--dvl-dropouts", "300:60,320:60"][..], "--dvl-dropouts[1] = [320, 60]: starts before the previous episode ends"),
+            (&["--dvl-dropouts", "300"], "--dvl-dropouts = 300: episode `300` is not START:DURATION"),
+            (&["--dvl-dropouts", "random:100x60"], "do not fit"),
+            (&["--bottom-depth-m", "0"], "--bottom-depth-m 0"),
+        ] {
+            let e = config(args).unwrap_err();
+            assert!(e.contains(why), "{args:?}: {e}");
+        }
     }
 
     #[test]
