@@ -16,6 +16,9 @@
 //! * the current estimate (SPD_CUR_N/E) against the plant's current, RMS vector error after 600 s;
 //! * Table 2 rows with dropouts minus without (`ts` − `ts-locked`, paired by condition).
 //!
+//! The DVL is a long-range one ([`DVL_MAX_RANGE_M`]), so that bottom lock is lost in the three
+//! scheduled episodes only.
+//!
 //! `cargo bench --bench dvl_dropouts -- [--seeds N] [--strategy S] [--out DIR] [--jobs J]`
 //! (release profile; ~1 s of CPU per mission). Writes `DIR/summary.md` (default `out/dvl`).
 
@@ -44,6 +47,11 @@ const ESTIMATORS: [Estimator; 5] = [
     Estimator { label: "autopilot", observer: ObserverKind::Passthrough, dvl_source: false, dropouts: true },
     Estimator { label: "ts-locked", observer: ObserverKind::Ts, dvl_source: true, dropouts: false },
 ];
+
+/// A long-range DVL (150 kHz class, bottom track to ~300 m): with the default 90 m the mission's
+/// first ~110 m of dive from the surface (200 m of water) and its last ascent are out of range,
+/// and the figures would mix that with the dropout episodes under study.
+const DVL_MAX_RANGE_M: f64 = 300.0;
 
 #[derive(Clone, Copy, Debug)]
 struct Condition {
@@ -104,6 +112,19 @@ fn figures(truth: &[TruthSample], est: &[EstimateSample], cond: &Condition, metr
             f.max[k][i] = f.max[k][i].max(err.abs());
         }
         n[k] += 1;
+        if std::env::var_os("DVL_DEBUG").is_some() && ((e.t_s % 100.0).abs() < 0.1 || (!s.dvl_locked && (e.t_s % 5.0).abs() < 0.1)) {
+            eprintln!(
+                "t {:7.1} locked {} u {:.3} û {:.3} uw {:?} cur {:?} true {:?} psi {:.0}",
+                e.t_s,
+                s.dvl_locked,
+                s.u_mps,
+                e.x_hat[0],
+                e.u_water_mps,
+                e.current_ne_mps,
+                c_true,
+                s.psi_rad.to_degrees()
+            );
+        }
         if let Some([cn_, ce]) = e.current_ne_mps
             && e.t_s > 600.0
         {
@@ -132,6 +153,8 @@ fn figures(truth: &[TruthSample], est: &[EstimateSample], cond: &Condition, metr
 }
 
 struct Args {
+    /// Debugging: run only this estimator label on the first condition with a current.
+    only: Option<String>,
     seeds: u64,
     strategy: StrategyArg,
     out: PathBuf,
@@ -139,7 +162,7 @@ struct Args {
 }
 
 fn parse_args() -> Result<Args, String> {
-    let mut a = Args { seeds: 10, strategy: StrategyArg::Switching, out: PathBuf::from("out/dvl"), jobs: 2 };
+    let mut a = Args { only: None, seeds: 10, strategy: StrategyArg::Switching, out: PathBuf::from("out/dvl"), jobs: 2 };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
         let mut v = || it.next().ok_or(format!("{k} needs a value"));
@@ -157,6 +180,7 @@ fn parse_args() -> Result<Args, String> {
                 }
             }
             "--bench" => {}
+            "--only" => a.only = Some(v()?),
             s => return Err(format!("unknown argument {s}")),
         }
     }
@@ -197,7 +221,10 @@ fn main() {
             conds.push(Condition { seed, current_mps: c, direction_deg: d });
         }
     }
-    let jobs: Vec<(usize, usize)> = (0..conds.len()).flat_map(|c| (0..ESTIMATORS.len()).map(move |e| (c, e))).collect();
+    let mut jobs: Vec<(usize, usize)> = (0..conds.len()).flat_map(|c| (0..ESTIMATORS.len()).map(move |e| (c, e))).collect();
+    if let Some(o) = &args.only {
+        jobs.retain(|(c, e)| *c == 3 && ESTIMATORS[*e].label == o.as_str());
+    }
     let results: Mutex<Vec<Vec<Option<Figures>>>> = Mutex::new(vec![vec![None; ESTIMATORS.len()]; conds.len()]);
     let next = AtomicUsize::new(0);
     let t0 = std::time::Instant::now();
@@ -223,7 +250,11 @@ fn main() {
                     spec.transport = Transport::Memory;
                     spec.tlog = false;
                     spec.overrides = vec![("SPD_VEL_SRC".into(), if est.dvl_source { 1.0 } else { 0.0 })];
-                    spec.dvl_dropouts = if est.dropouts { dropouts(cond.seed) } else { Vec::new() };
+                    spec.dvl = Some(auv_sitl::sensors::dvl::DvlConfig {
+                        max_range_m: DVL_MAX_RANGE_M,
+                        dropouts: if est.dropouts { dropouts(cond.seed) } else { Vec::new() },
+                        ..Default::default()
+                    });
                     let r = match run_mission(&spec, &|_| {}) {
                         Ok(out) => Some(figures(&out.truth, &out.estimates, &cond, out.metrics)),
                         Err(e) => {

@@ -206,6 +206,8 @@ pub struct Core {
     step_tau: Vector3<f64>,
     /// The body-axes current when the DVL was lost (the reference of the gyros-only offset).
     loss_body_current: Option<[f64; 3]>,
+    /// The NED current across headings.
+    current_fit: crate::observer::current::CurrentFit,
 }
 
 impl Core {
@@ -273,6 +275,7 @@ impl Core {
             current: None,
             step_tau: Vector3::zeros(),
             loss_body_current: None,
+            current_fit: crate::observer::current::CurrentFit::new(control::CURRENT_WINDOW_S),
         }
     }
 

@@ -17,9 +17,15 @@
 //! and the drag is quadratic: f(u − c) − f(u) ≈ −2X_uu|u|c = 2·A₁₁·(−c), so the secant A would
 //! read the surge current twice too large.
 //!
-//! What it cannot separate: τ̂_d also absorbs everything the reduced model leaves out (the plant's
-//! roll, restoring forces, propeller-wash terms). That part reads as a "current" too; with no current
-//! in the plant the estimate shows its size (docs/observer-dvl.md, the figures).
+//! What it cannot separate: τ̂_d also absorbs everything the reduced model leaves out. In **surge**
+//! that is hopeless: the drag is small, so a current of 0.1 m/s at 2.5 m/s makes only
+//! 2·c_d·u·c/m ≈ 0.005 m/s² (c_d = 55 kg/m, m = 5650 kg), what a 28 N error of the ~350 N propeller
+//! force makes, and the observer's τ₁ is the thrust *demand* while the plant's propeller force
+//! depends on the speed through the water. Measured: the surge component wanders by 0.3–0.5 m/s on
+//! straight legs. The **sway** component is well determined (the sway drag is large). So
+//! [`CurrentFit`] takes the NED current from the sway component alone, across headings, by
+//! exponentially forgetting least squares: c_v = r_v(φ, θ, ψ) · [c_N, c_E] with r_v the second row
+//! of Rᵀ; one heading gives one direction of it, the lawnmower's legs give both.
 
 use nalgebra::{Matrix3, Vector3, Vector5};
 
@@ -37,6 +43,20 @@ pub struct CurrentEstimate {
     pub towards_rad: f64,
     /// Surge speed through the water û − c_u [m/s] (what thrust and drag act on).
     pub u_water_mps: f64,
+}
+
+impl CurrentEstimate {
+    /// The estimate for a NED current `ned_mps` seen at `attitude_rad` by a vehicle at surge û.
+    pub fn from_ned(ned_mps: [f64; 3], attitude_rad: [f64; 3], u_hat_mps: f64) -> Self {
+        let b = ned_to_body(ned_mps, attitude_rad);
+        CurrentEstimate {
+            body_mps: b,
+            ned_mps,
+            speed_mps: ned_mps[0].hypot(ned_mps[1]),
+            towards_rad: ned_mps[1].atan2(ned_mps[0]).rem_euclid(std::f64::consts::TAU),
+            u_water_mps: u_hat_mps - b[0],
+        }
+    }
 }
 
 /// Newton iterations at most, and the residual (m/s²) that counts as solved.
@@ -97,6 +117,75 @@ pub fn from_unknown_input(
     })
 }
 
+/// The NED current from the sway component of [`from_unknown_input`] across headings: a
+/// recursive least-squares fit of c_v = r_v · [c_N, c_E] (vertical current taken as zero), each
+/// sample weighted down by e^(−Δt/`window_s`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CurrentFit {
+    window_s: f64,
+    /// Σ w r rᵀ (2×2, symmetric: [a, b; b, d]) and Σ w r c_v.
+    a: f64,
+    b: f64,
+    d: f64,
+    rhs: [f64; 2],
+    last_t_s: Option<f64>,
+}
+
+/// Smallest eigenvalue ratio of the normal matrix for a fit: below it the headings seen so far do
+/// not span the plane (one leg only).
+const MIN_SPREAD: f64 = 0.02;
+
+impl CurrentFit {
+    pub fn new(window_s: f64) -> Self {
+        CurrentFit { window_s, a: 0.0, b: 0.0, d: 0.0, rhs: [0.0; 2], last_t_s: None }
+    }
+
+    /// One sample at vehicle time `t_s`: the body sway current `c_v` [m/s] at attitude [rad].
+    pub fn add(&mut self, t_s: f64, c_v: f64, [roll, pitch, yaw]: [f64; 3]) {
+        if !(t_s.is_finite() && c_v.is_finite() && roll.is_finite() && pitch.is_finite() && yaw.is_finite()) {
+            return;
+        }
+        let keep = self.last_t_s.map_or(1.0, |t0| (-(t_s - t0).max(0.0) / self.window_s).exp());
+        self.last_t_s = Some(t_s);
+        let (sf, cf) = roll.sin_cos();
+        let (st, _) = pitch.sin_cos();
+        let (sp, cp) = yaw.sin_cos();
+        let r = [sf * st * cp - cf * sp, sf * st * sp + cf * cp];
+        self.a = keep * self.a + r[0] * r[0];
+        self.b = keep * self.b + r[0] * r[1];
+        self.d = keep * self.d + r[1] * r[1];
+        self.rhs = [keep * self.rhs[0] + r[0] * c_v, keep * self.rhs[1] + r[1] * c_v];
+    }
+
+    /// [c_N, c_E] [m/s], once the headings seen span the plane.
+    pub fn current_ne(&self) -> Option<[f64; 2]> {
+        let tr = self.a + self.d;
+        let det = self.a * self.d - self.b * self.b;
+        if !(tr > 0.0) {
+            return None;
+        }
+        let disc = ((self.a - self.d).powi(2) + 4.0 * self.b * self.b).sqrt();
+        let (lmin, lmax) = ((tr - disc) / 2.0, (tr + disc) / 2.0);
+        if lmin < MIN_SPREAD * lmax {
+            return None;
+        }
+        Some([(self.d * self.rhs[0] - self.b * self.rhs[1]) / det, (self.a * self.rhs[1] - self.b * self.rhs[0]) / det])
+    }
+}
+
+/// NED → body, Rᵀ.
+pub fn ned_to_body(v: [f64; 3], [roll, pitch, yaw]: [f64; 3]) -> [f64; 3] {
+    let (sf, cf) = roll.sin_cos();
+    let (st, ct) = pitch.sin_cos();
+    let (sp, cp) = yaw.sin_cos();
+    let [n, e, d] = v;
+    [
+        ct * cp * n + ct * sp * e - st * d,
+        (sf * st * cp - cf * sp) * n + (sf * st * sp + cf * cp) * e + sf * ct * d,
+        (cf * st * cp + sf * sp) * n + (cf * st * sp - sf * cp) * e + cf * ct * d,
+    ]
+}
+
 /// Body → NED with R = Rz(ψ) Ry(θ) Rx(φ).
 pub fn body_to_ned(v: [f64; 3], [roll, pitch, yaw]: [f64; 3]) -> [f64; 3] {
     let (sf, cf) = roll.sin_cos();
@@ -149,6 +238,23 @@ mod tests {
         assert!((e[1] - 1.0).abs() < 1e-12 && e[0].abs() < 1e-12);
         let v = body_to_ned([0.3, -1.0, 2.0], [0.4, -0.3, 1.0]);
         assert!((v.iter().map(|x| x * x).sum::<f64>() - 5.09).abs() < 1e-12);
+    }
+
+    /// Sway components seen on three headings give the NED current back; one heading gives none.
+    #[test]
+    fn the_fit_needs_two_headings_and_then_recovers_the_current() {
+        let c = [0.3, -0.2];
+        let sway = |yaw: f64| -yaw.sin() * c[0] + yaw.cos() * c[1];
+        let mut f = CurrentFit::new(600.0);
+        for k in 0..100 {
+            f.add(f64::from(k), sway(1.76), [0.0, 0.0, 1.76]);
+        }
+        assert!(f.current_ne().is_none(), "one leg only");
+        for k in 100..200 {
+            f.add(f64::from(k), sway(0.0), [0.0, 0.0, 0.0]);
+        }
+        let e = f.current_ne().expect("two headings");
+        assert!((e[0] - c[0]).abs() < 1e-9 && (e[1] - c[1]).abs() < 1e-9, "{e:?}");
     }
 
     #[test]

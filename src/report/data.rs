@@ -158,6 +158,7 @@ pub fn truth_sample(v: &[f64; 19], plant: &auv_sitl::plant::Plant, current: &auv
         mission_state: v[15] as u8,
         mode: v[16] as u8,
         armed: v[17] != 0.0,
+        dvl_locked: true,
     }
 }
 

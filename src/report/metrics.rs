@@ -94,6 +94,9 @@ pub struct TruthSample {
     pub mission_state: u8,
     pub mode: u8,
     pub armed: bool,
+    /// The DVL had bottom lock (as of its latest ping). The truth log's `dvl_locked`; true when a
+    /// log has no such column (written before the DVL model).
+    pub dvl_locked: bool,
 }
 
 /// One companion estimate (from its NAMED_VALUE_FLOAT telemetry). σ is 1/2/3 for the switched

@@ -86,6 +86,9 @@ pub struct RunSpec {
     /// Some: write truth.csv, estimates.csv, speed.parm, run.toml (+ vehicle.tlog if `tlog`) there.
     pub out_dir: Option<PathBuf>,
     pub tlog: bool,
+    /// The SITL's DVL (rate, range, dropout episodes); None: `SimConfig`'s default (5 Hz,
+    /// 0.7–90 m, no dropouts).
+    pub dvl: Option<auv_sitl::sensors::dvl::DvlConfig>,
 }
 
 impl RunSpec {
@@ -114,6 +117,7 @@ impl RunSpec {
             estimates_hz: 5.0,
             out_dir: None,
             tlog: true,
+            dvl: None,
         }
     }
 }
@@ -320,6 +324,9 @@ fn prepare(spec: &RunSpec) -> Result<Prepared, RunError> {
     sim.seed = spec.seed;
     sim.truth_sensors = spec.truth_sensors;
     sim.current = spec.current;
+    if let Some(d) = &spec.dvl {
+        sim.dvl = d.clone();
+    }
     sim.truth_log = paths.as_ref().map(RunPaths::truth);
     sim.truth_log_every = sim.physics_hz / spec.log_hz;
     sim.truth_memory = true;
@@ -343,11 +350,14 @@ pub fn truth_samples(
     for (i, c) in TRUTH_COLUMNS.iter().enumerate() {
         idx[i] = header.iter().position(|h| h == c).ok_or_else(|| RunError::Config(format!("the truth log has no column `{c}`")))?;
     }
+    let dvl = header.iter().position(|h| *h == "dvl_locked");
     Ok(rows
         .iter()
         .map(|r| {
             let v = idx.map(|k| r.0.get(k).copied().unwrap_or(f64::NAN));
-            truth_sample(&v, plant, current)
+            let mut s = truth_sample(&v, plant, current);
+            s.dvl_locked = dvl.and_then(|k| r.0.get(k)).is_none_or(|v| *v != 0.0);
+            s
         })
         .collect())
 }

@@ -28,6 +28,9 @@ use crate::observer::Sensing;
 pub const TIME_JUMP_MS: u32 = 1000;
 /// Samples that must continue a jumped timeline before it is believed.
 pub const TIME_JUMP_CONFIRM: u32 = 3;
+/// Time constant of the current fit's forgetting [s]: long against a lawnmower leg (~5 min here),
+/// short against a tide.
+pub const CURRENT_WINDOW_S: f64 = 600.0;
 /// Held setpoints in a row that the vehicle moved on from before holding is given up.
 pub const HOLD_GIVE_UP: u32 = 3;
 
@@ -369,25 +372,23 @@ impl Core {
         self.observer.set_gyros_input_offset(&d);
     }
 
-    /// The current from the unknown input while the velocity is measured; while the DVL is not
-    /// locked the NED current is held (a current is fixed in the water, not in the body: the
-    /// adaptive estimates, held in body axes, would turn it with the vehicle) and rotated into
-    /// this attitude.
-    fn current_estimate(&self, snap: &ControlSnapshot, a: &ATTITUDE_DATA) -> Option<crate::observer::current::CurrentEstimate> {
+    /// The current: while the velocity is measured, the sway component of the unknown input's
+    /// current ([`crate::observer::current::from_unknown_input`]) feeds the heading-spanning fit
+    /// ([`crate::observer::current::CurrentFit`]: the surge component is confounded with the
+    /// thrust model's error); while the DVL is not locked the fit is held (a current is fixed in
+    /// the water) and seen from this attitude. None until the headings flown span the plane.
+    fn current_estimate(&mut self, snap: &ControlSnapshot, a: &ATTITUDE_DATA) -> Option<crate::observer::current::CurrentEstimate> {
         use crate::observer::current;
         let model = self.current_model.as_ref()?;
         let att = [f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw)];
         let x = nalgebra::Vector5::from(snap.x_hat);
-        match snap.sensing {
-            Some(Sensing::Full) => {
-                current::from_unknown_input(model, &x, &self.step_tau, &self.observer.estimate().disturbance, att).or(self.current)
-            }
-            _ => self.current.map(|c| {
-                let n = c.ned_mps;
-                let b = telemetry::ned_to_body(n, att[0], att[1], att[2]);
-                current::CurrentEstimate { body_mps: b, u_water_mps: x[0] - b[0], ..c }
-            }),
+        if snap.sensing == Some(Sensing::Full)
+            && let Some(c) = current::from_unknown_input(model, &x, &self.step_tau, &self.observer.estimate().disturbance, att)
+        {
+            self.current_fit.add(f64::from(snap.time_boot_ms) * 1e-3, c.body_mps[1], att);
         }
+        let [n, e] = self.current_fit.current_ne()?;
+        Some(current::CurrentEstimate::from_ned([n, e, 0.0], att, x[0]))
     }
 
     /// Lockstep: after a LOCAL_POSITION_NED or SERVO_OUTPUT_RAW, whether the current tick is
@@ -419,6 +420,7 @@ impl Core {
         self.tick.held = None;
         self.time_jump = None;
         self.dvl.restart();
+        self.current_fit = crate::observer::current::CurrentFit::new(CURRENT_WINDOW_S);
     }
 
     /// The setpoint message for output `o` answering vehicle time `t`.
