@@ -79,8 +79,8 @@ pub struct ManeuverArgs {
     /// Published MSS limits (fins ±20°, |n| <= 1500 rpm) instead of the paper's (±30°, 0…2000 N).
     #[arg(long)]
     pub mss_limits: bool,
-    /// The plant's equations: `published` or `physics` (`auv-sitl --plant-form`).
-    #[arg(long, value_enum, default_value_t = PlantForm::Published)]
+    /// The plant's equations: `physics` (the default) or `published` (`auv-sitl --plant-form`).
+    #[arg(long, value_enum, default_value_t = PlantForm::Physics)]
     pub plant_form: PlantForm,
     /// Keep the stern planes at 0 (bare plant) instead of the depth-keeping law.
     #[arg(long)]

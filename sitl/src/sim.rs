@@ -88,7 +88,8 @@ pub const DEFAULT_HOME: Home = Home { lat_deg: 36.8, lon_deg: -121.9 };
 
 impl SimConfig {
     /// Defaults: seed 1, noisy sensors, current 0.25 m/s towards +x (north), home 36.8 N 121.9 W,
-    /// physics 100 Hz, control 50 Hz, the paper's actuator limits, no truth log.
+    /// physics 100 Hz, control 50 Hz, the paper's actuator limits, the physics form of the plant
+    /// ([`crate::plant::PlantForm::Physics`]), no truth log.
     pub fn new(vehicle_file: PathBuf) -> Self {
         Self {
             vehicle_file,
@@ -99,7 +100,7 @@ impl SimConfig {
             physics_hz: 100,
             control_hz: 50,
             mss_limits: false,
-            plant_form: crate::plant::PlantForm::Published,
+            plant_form: crate::plant::PlantForm::Physics,
             truth_log: None,
             truth_log_every: 1,
             hydro_perturbation: None,

@@ -284,8 +284,9 @@ fn mss_compat_reproduces_the_published_equations_term_for_term() {
 #[test]
 fn the_physics_form_differs_only_in_the_corrected_terms() {
     let v = vehicle();
-    let published = Plant::new(&v).unwrap();
+    let published = Plant::new(&v).unwrap().with_form(PlantForm::Published);
     let physics = Plant::new(&v).unwrap().with_form(PlantForm::Physics);
+    assert_eq!(Plant::new(&v).unwrap().form(), PlantForm::Physics, "the physics form is the default");
     let mut rng = Rng(7);
     let still = Current { speed_mps: 0.0, direction_rad: 0.0, vertical_mps: 0.0 };
     let mut max_qdot_diff = 0.0f64;

@@ -34,8 +34,9 @@
 //! ∫c, ∫c x, ∫c|x|, ∫c x², ∫c x|x|, ∫c|x|³. For the symmetric NPS strips the odd integrals vanish, so
 //! what remains is exactly the paper's `N_|v|r s`, `N_r|r||r|` (row 5), `M_wq s`, `M_q|q||q|` (row 4),
 //! and the sway/heave `Y_v|v| s`, `Z_w|w| s` that the paper does not print. The pitch integral uses
-//! (w + x q) like the published NPS equations (the plant keeps that form, docs/vehicle.md §4); for symmetric
-//! strips this only flips the sign of terms that are zero.
+//! (w + x q) like the published NPS equations (the plant's `published` form; its default `physics` form
+//! integrates (x q − w), docs/vehicle.md §4.1); for symmetric strips this only flips the sign of terms
+//! that are zero, so the observer model is the same for both forms.
 //!
 //! ## Table: entries of eq. (2) against the NPS coefficients
 //! Notation: q_k = ½ρL^k, primes are the file's nondimensional derivatives, c = h (height, sway/yaw)

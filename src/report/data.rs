@@ -48,6 +48,14 @@ pub struct RunManifest {
     /// SPD_NVF_HZ of the run.
     #[serde(default)]
     pub estimates_hz: f64,
+    /// The plant's equations (`auv_sitl::plant::PlantForm::name`: `physics`, `published`). Run
+    /// folders written before the field existed ran the plant's then default, `published`.
+    #[serde(default = "published_form")]
+    pub plant_form: String,
+}
+
+fn published_form() -> String {
+    auv_sitl::plant::PlantForm::Published.name().to_string()
 }
 
 impl RunManifest {

@@ -103,13 +103,21 @@ pub struct LoadedRun {
 }
 
 /// Reads one run folder and computes its metrics. X_prop comes from the plant built from the
-/// manifest's vehicle file (relative paths are tried as given, then from the crate root).
+/// manifest's vehicle file (relative paths are tried as given, then from the crate root), evaluating
+/// the manifest's plant form.
 pub fn load_run(paths: &RunPaths) -> Result<LoadedRun, ReportError> {
     let manifest = RunManifest::load(&paths.manifest())?;
     let vf_path = resolve(&manifest.vehicle_file);
     let vehicle =
         vehicle_file::VehicleFile::load(&vf_path).map_err(|e| ReportError::Vehicle { path: vf_path.clone(), reason: e.to_string() })?;
-    let plant = auv_sitl::plant::Plant::new(&vehicle).map_err(|e| ReportError::Vehicle { path: vf_path.clone(), reason: e.to_string() })?;
+    let form = auv_sitl::plant::PlantForm::from_name(&manifest.plant_form).ok_or_else(|| ReportError::Parse {
+        path: paths.manifest(),
+        line: 0,
+        reason: format!("plant_form {:?}: expected physics or published", manifest.plant_form),
+    })?;
+    let plant = auv_sitl::plant::Plant::new(&vehicle)
+        .map_err(|e| ReportError::Vehicle { path: vf_path.clone(), reason: e.to_string() })?
+        .with_form(form);
     let current = auv_sitl::plant::Current {
         speed_mps: manifest.current_mps,
         direction_rad: manifest.current_dir_deg.to_radians(),

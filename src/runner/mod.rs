@@ -317,6 +317,8 @@ fn prepare(spec: &RunSpec) -> Result<Prepared, RunError> {
     sim.truth_memory = true;
     // the plant only: the companion loads the nominal vehicle file (spec.vehicle)
     sim.hydro_perturbation = spec.perturbation.map(|p| auv_sitl::plant::HydroPerturbation { seed: p.seed, rel: p.rel });
+    // the metrics' plant (X_prop sees the current in body axes) evaluates the Sim's equations
+    let plant = plant.with_form(sim.plant_form);
     Ok(Prepared { set, speed, geo, plant, sim, paths })
 }
 
@@ -377,6 +379,7 @@ pub fn run_mission(spec: &RunSpec, progress: &dyn Fn(f64)) -> Result<RunOutput, 
         estimate_ticks: raw.estimates.len() as u64,
         truth_log_hz: f64::from(spec.log_hz),
         estimates_hz: crate::params::get(&prep.set, crate::params::P::SPD_NVF_HZ),
+        plant_form: prep.sim.plant_form.name().to_string(),
     };
     if let Some(p) = &prep.paths {
         write_estimates(&p.estimates(), &raw.estimates)?;

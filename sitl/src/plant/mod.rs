@@ -44,18 +44,18 @@
 //!      `M = −ρ/2 Σ Δx D_i (w_r + x_i q) x_i / U_i` with `+ x_i q` where the other integrals (and the
 //!      physics, M = −Σ x_i dZ_i) have `− x_i q`. The q-part is the same either way (pitch damping); only
 //!      the w–x cross-coupling differs. Kept as Healey & Lienard / MSS publish it in
-//!      [`PlantForm::Published`] (the default); [`PlantForm::Physics`] integrates `(x_i q − w_r)`,
+//!      [`PlantForm::Published`]; [`PlantForm::Physics`] (the default) integrates `(x_i q − w_r)`,
 //!      the r × F moment (`docs/vehicle.md` §4.1). A station with
 //!      U_i = 0 contributes 0 (its drag is O(U_i²)); MSS adds 1e-6 to U_i instead.
 //!    * g(η): restoring forces of a submerged body (Fossen ch. 4), W and B at r_G and r_B.
 //!    * ν̇_c = [r v_c, −r u_c, 0, 0, 0, 0] with ν_c = [V_c cos(β_c − ψ), V_c sin(β_c − ψ), w_c]: the
 //!      current is taken in the horizontal body axes (roll and pitch neglected in its projection), as in
-//!      MSS (kept as published, `docs/vehicle.md` §4). [`PlantForm::Physics`]: ν_c = Rᵀ(φ, θ, ψ) v_c^n
-//!      and ν̇_c = −ω × ν_c (§4.2).
+//!      MSS ([`PlantForm::Published`], `docs/vehicle.md` §4). [`PlantForm::Physics`] (the default):
+//!      ν_c = Rᵀ(φ, θ, ψ) v_c^n and ν̇_c = −ω × ν_c (§4.2).
 //!
 //! # Forms
-//! [`PlantForm`] selects where the published model and the physics differ: `Published` (default),
-//! `Physics`, and `MssCompat`, the published file term for term (its two rigid-body sign errors,
+//! [`PlantForm`] selects where the published model and the physics differ: `Physics` (the default),
+//! `Published` (for comparison with the literature), and `MssCompat`, the published file term for term (its two rigid-body sign errors,
 //! 1e-6 / 1e-10 epsilons, no u guard, state saturation), checked against the published equations in
 //! `sitl/tests/mss_compat.rs`.
 //! 2. Kinematics: `η̇ = J(η) ν` with ZYX Euler angles (Fossen ch. 2), earth-relative ν;
@@ -252,19 +252,36 @@ pub enum LimitSet {
 /// (module doc, "Forms").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum PlantForm {
-    /// The published model as this plant has always run it: the cross-flow pitch-moment quirk
-    /// `(w_r + x q)` and the current projected through yaw only, with ν̇_c = [r v_c, −r u_c, 0];
-    /// Newton–Euler rigid-body signs, no regularisation epsilons, the u → 0 guard.
-    #[default]
+    /// The published model as this plant ran it by default until the physics form replaced it: the
+    /// cross-flow pitch-moment quirk `(w_r + x q)` and the current projected through yaw only, with
+    /// ν̇_c = [r v_c, −r u_c, 0]; Newton–Euler rigid-body signs, no regularisation epsilons, the
+    /// u → 0 guard. Kept for comparison with the literature (`--plant-form published`).
     Published,
-    /// The physics: the cross-flow pitch moment of r × F, `(x q − w_r)`, and the current in body
-    /// axes through the whole rotation, ν_c = Rᵀ(φ, θ, ψ) v_c^n, ν̇_c = −ω × ν_c.
+    /// The physics (the default): the cross-flow pitch moment of r × F, `(x q − w_r)`, and the
+    /// current in body axes through the whole rotation, ν_c = Rᵀ(φ, θ, ψ) v_c^n, ν̇_c = −ω × ν_c.
+    #[default]
     Physics,
     /// The published file term for term (`auv-sitl xdot --mss-compat`): [`PlantForm::Published`]
     /// plus its two rigid-body sign errors (heave group, pitch (I_z − I_x) p r), its 1e-6 in the
     /// cross-flow U_i and 1e-10 in the propeller law (no u → 0 guard), and actuators that chase
     /// the unsaturated command. For cross-checking against Fossen's code, not for flying.
     MssCompat,
+}
+
+impl PlantForm {
+    /// The name `--plant-form` takes and `run.toml` records: `physics`, `published`, `mss-compat`.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantForm::Published => "published",
+            PlantForm::Physics => "physics",
+            PlantForm::MssCompat => "mss-compat",
+        }
+    }
+
+    /// The form called `name` ([`PlantForm::name`]).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [PlantForm::Published, PlantForm::Physics, PlantForm::MssCompat].into_iter().find(|f| f.name() == name)
+    }
 }
 
 /// Actuator limits in the units the plant uses (rad, rpm), with the thrust equivalents.
@@ -446,7 +463,8 @@ pub struct Plant {
 }
 
 impl Plant {
-    /// The plant with the paper's actuator limits ([`LimitSet::Paper`]).
+    /// The plant with the paper's actuator limits ([`LimitSet::Paper`]), evaluating the default
+    /// form ([`PlantForm::Physics`]; [`Plant::with_form`] selects another).
     pub fn new(vehicle: &VehicleFile) -> Result<Self, PlantError> {
         Self::with_limits(vehicle, LimitSet::Paper)
     }
@@ -508,7 +526,7 @@ impl Plant {
                 thrust_min_n: 0.0,
                 thrust_max_n: 0.0,
             },
-            form: PlantForm::Published,
+            form: PlantForm::default(),
         };
         let fl = match set {
             LimitSet::Paper => &vehicle.actuators.paper,

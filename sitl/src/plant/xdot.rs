@@ -49,7 +49,9 @@ Limits: the paper's adaptation by default (rudder/stern planes +-30 deg, thrust 
 propeller law, i.e. 0..4780 rpm, bow planes held at 0); --mss-limits selects the published +-20 deg and
 |n| <= 1500 rpm. Differences from MSS npsauv.m (rev. 2024-2025) to expect: heave and pitch rigid-body
 Coriolis signs (MSS's differ from Newton-Euler), the u -> 0 guard (|u| < 0.1 m/s), saturation of the
-command rather than the actuator state, and no 1e-6/1e-10 regularisation epsilons.";
+command rather than the actuator state, no 1e-6/1e-10 regularisation epsilons, and by default the
+physics form: the cross-flow pitch moment with (x q - w_r) and the current through the whole rotation
+(--published: the published (w_r + x q) and yaw-only current; --mss-compat: the file term for term).";
 
 /// The names of the 25 input columns.
 pub const XDOT_INPUT_COLUMNS: [&str; 25] = [
@@ -97,12 +99,17 @@ pub struct XdotArgs {
     /// The published file term for term (implies --mss-limits): its two rigid-body sign errors,
     /// the yaw-only current, its 1e-6 / 1e-10 epsilons, no u -> 0 guard, actuators chasing the
     /// unsaturated command; for cross-checking against Fossen's npsauv.m.
-    #[arg(long, conflicts_with = "physics")]
+    #[arg(long, conflicts_with_all = ["physics", "published"])]
     pub mss_compat: bool,
-    /// The physics form: the cross-flow pitch moment of r x F and the current through the whole
-    /// rotation with its -omega x nu_c (docs/vehicle.md).
-    #[arg(long)]
+    /// The physics form (the default; the flag is kept for scripts that name it): the cross-flow
+    /// pitch moment of r x F and the current through the whole rotation with its -omega x nu_c
+    /// (docs/vehicle.md).
+    #[arg(long, conflicts_with = "published")]
     pub physics: bool,
+    /// The published model's form: the cross-flow pitch moment with (w_r + x q) and the current
+    /// projected through yaw only (the default before the physics form).
+    #[arg(long)]
+    pub published: bool,
     /// On a bad row write a row of NaN, warn and continue (exit status still non-zero at the end);
     /// without it, stop at the first bad row.
     #[arg(long)]
@@ -132,10 +139,10 @@ pub fn run_xdot(args: &XdotArgs, input: impl BufRead, output: impl Write) -> Res
     let set = if args.mss_limits || args.mss_compat { LimitSet::Mss } else { LimitSet::Paper };
     let form = if args.mss_compat {
         PlantForm::MssCompat
-    } else if args.physics {
-        PlantForm::Physics
-    } else {
+    } else if args.published {
         PlantForm::Published
+    } else {
+        PlantForm::Physics
     };
     let plant = Plant::with_limits(&vehicle, set)?.with_form(form);
     xdot_rows(&plant, args.keep_going, input, output)
@@ -253,6 +260,7 @@ mod tests {
             mss_limits: mss,
             mss_compat: false,
             physics: false,
+            published: false,
             keep_going,
         }
     }

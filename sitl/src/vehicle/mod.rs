@@ -314,9 +314,10 @@ pub struct RunArgs {
     /// Direction the current flows towards [deg from north].
     #[arg(long, default_value_t = 0.0)]
     pub current_dir_deg: f64,
-    /// The plant's equations where the published model and the physics differ: `published` (the
-    /// cross-flow pitch-moment quirk, the current through yaw only) or `physics` (docs/vehicle.md).
-    #[arg(long, value_enum, default_value_t = crate::plant::PlantForm::Published)]
+    /// The plant's equations where the published model and the physics differ: `physics` (the
+    /// default, docs/vehicle.md §4) or `published` (the cross-flow pitch-moment quirk, the current
+    /// through yaw only; for comparison with the literature).
+    #[arg(long, value_enum, default_value_t = crate::plant::PlantForm::Physics)]
     pub plant_form: crate::plant::PlantForm,
     /// Home position (origin of local NED) as LAT,LON [deg].
     #[arg(long, default_value = "36.8,-121.9", value_name = "LAT,LON")]
