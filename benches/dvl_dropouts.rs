@@ -139,11 +139,9 @@ fn figures(truth: &[TruthSample], est: &[EstimateSample], cond: &Condition, metr
         }
     }
     for k in 0..2 {
-        for i in 0..5 {
-            f.rms[k][i] = if n[k] > 0 { (sq[k][i] / n[k] as f64).sqrt() } else { f64::NAN };
-            if n[k] == 0 {
-                f.max[k][i] = f64::NAN;
-            }
+        f.rms[k] = sq[k].map(|s| if n[k] > 0 { (s / n[k] as f64).sqrt() } else { f64::NAN });
+        if n[k] == 0 {
+            f.max[k] = [f64::NAN; 5];
         }
     }
     f.current_rms_mps = if cn > 0 { (csq / cn as f64).sqrt() } else { f64::NAN };
@@ -332,7 +330,8 @@ fn summary(args: &Args, conds: &[Condition], res: &[Vec<Option<Figures>>], wall_
         );
     }
     let _ = writeln!(s, "\n## Table 2 with dropouts: each estimator minus `ts-locked` (no dropouts), paired by condition\n");
-    let rows: [(&str, fn(&RunMetrics) -> Option<f64>, f64, usize); 7] = [
+    type Row = (&'static str, fn(&RunMetrics) -> Option<f64>, f64, usize);
+    let rows: [Row; 7] = [
         ("Turn overshoot along x [m]", |m| m.turn_overshoot_x_m, 1.0, 2),
         ("Turn overshoot along y [m]", |m| m.turn_overshoot_y_m, 1.0, 2),
         ("Dive overshoot [m]", |m| m.dive_overshoot_m, 1.0, 3),

@@ -161,7 +161,7 @@ impl CurrentFit {
     pub fn current_ne(&self) -> Option<[f64; 2]> {
         let tr = self.a + self.d;
         let det = self.a * self.d - self.b * self.b;
-        if !(tr > 0.0) {
+        if tr.is_nan() || tr <= 0.0 {
             return None;
         }
         let disc = ((self.a - self.d).powi(2) + 4.0 * self.b * self.b).sqrt();

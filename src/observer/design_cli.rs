@@ -184,7 +184,7 @@ mod tests {
             Err(e) => panic!("{e}"),
         }
         let (a, c) = current_design_inputs(&args.vehicle).expect("model");
-        let g = ObserverGains::load_checked(&args.out_path(), &a, &c).expect("runtime start-up check");
+        let g = ObserverGains::load_checked(args.out_path(), &a, &c).expect("runtime start-up check");
         assert_eq!(g.l.len(), 256);
     }
 
@@ -195,7 +195,7 @@ mod tests {
     fn shipped_gains_satisfy_all_pairwise_conditions_of_eq_12() {
         let args = repo_args();
         let (a, c) = current_design_inputs(&args.vehicle).expect("model");
-        let g = ObserverGains::load_checked(&args.out_path(), &a, &c).expect("shipped gains");
+        let g = ObserverGains::load_checked(args.out_path(), &a, &c).expect("shipped gains");
         let q: Vec<Matrix5<f64>> = a
             .iter()
             .zip(&g.l)
@@ -227,7 +227,7 @@ mod tests {
             Err(e) => panic!("{e}"),
         }
         let (a, _) = current_design_inputs(&args.vehicle).expect("model");
-        let g = ObserverGains::load_checked(&args.out_path(), &a, &Sensing::Gyros.c()).expect("runtime start-up check");
+        let g = ObserverGains::load_checked(args.out_path(), &a, &Sensing::Gyros.c()).expect("runtime start-up check");
         assert_eq!(g.l.len(), 256);
         assert_eq!(g.alpha, 0.0);
     }

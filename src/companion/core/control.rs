@@ -34,6 +34,9 @@ pub const CURRENT_WINDOW_S: f64 = 600.0;
 /// Held setpoints in a row that the vehicle moved on from before holding is given up.
 pub const HOLD_GIVE_UP: u32 = 3;
 
+/// A measurement and the outputs it has (C).
+type Sensed = (Vector5<f64>, Sensing);
+
 /// Lockstep: the parts of the current tick that have arrived and the setpoint waiting for them.
 #[derive(Debug, Default)]
 pub(super) struct TickHold {
@@ -211,7 +214,7 @@ impl Core {
     ///   most `SPD_MEAS_TMO_S` old; C = I.
     /// * `SPD_VEL_SRC` 1: the gyros of this ATTITUDE, with the DVL's body velocity when it is locked
     ///   and its sample at most `SPD_DVL_TMO_S` old (C = I), else gyros only (u, v, w NaN).
-    fn measurement(&mut self, a: &ATTITUDE_DATA, t: u32) -> (Option<(Vector5<f64>, Sensing)>, Option<Vector3<f64>>) {
+    fn measurement(&mut self, a: &ATTITUDE_DATA, t: u32) -> (Option<Sensed>, Option<Vector3<f64>>) {
         let (y, tau) = self.measurement_lpn(a, t);
         if !self.dvl_source() {
             return (y.map(|y| (y, Sensing::Full)), tau);
@@ -260,7 +263,7 @@ impl Core {
 
     /// Step 3: the observer updates with a fresh y (τ, or the last commanded thrust with the fins
     /// neutral if no actuator feedback arrived yet), predicts without one; returns x̂.
-    fn estimate(&mut self, y: Option<(Vector5<f64>, Sensing)>, tau: Option<Vector3<f64>>, dt: f64, first: bool) -> Vector5<f64> {
+    fn estimate(&mut self, y: Option<Sensed>, tau: Option<Vector3<f64>>, dt: f64, first: bool) -> Vector5<f64> {
         if first && let Some((y, Sensing::Full)) = y {
             self.observer.reset(&y);
         }
