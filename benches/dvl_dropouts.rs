@@ -312,14 +312,20 @@ fn summary(args: &Args, conds: &[Condition], res: &[Vec<Option<Figures>>], wall_
         }
     }
     // paired ratios during dropouts: ts / luenberger, ts / hold, ts / autopilot (û RMS)
-    let _ = writeln!(s, "## Paired: û RMS during dropouts, `ts` minus each baseline [mm/s]\n\n| baseline | difference | ratio of means |\n|---|---:|---:|");
+    let _ = writeln!(
+        s,
+        "## Paired: û RMS during dropouts, `ts` minus each baseline [mm/s]\n\n| baseline | difference | ratio of means |\n|---|---:|---:|"
+    );
     for (e, est) in ESTIMATORS.iter().enumerate().skip(1).take(3) {
         let d: Vec<f64> = res.iter().filter_map(|r| Some(r[0].as_ref()?.rms[0][0] - r[e].as_ref()?.rms[0][0])).collect();
         let a = ci(&col(0, &|f| f.rms[0][0])).map_or(f64::NAN, |c| c.mean);
         let b = ci(&col(e, &|f| f.rms[0][0])).map_or(f64::NAN, |c| c.mean);
         let _ = writeln!(s, "| `{}` | {} | {:.2} |", est.label, fmt(ci(&d), 1), a / b);
     }
-    let _ = writeln!(s, "\n## Current estimate (SPD_CUR_N/E) against the plant, after 600 s [m/s, RMS vector error]\n\n| estimator | DVL locked | during dropouts |\n|---|---:|---:|");
+    let _ = writeln!(
+        s,
+        "\n## Current estimate (SPD_CUR_N/E) against the plant, after 600 s [m/s, RMS vector error]\n\n| estimator | DVL locked | during dropouts |\n|---|---:|---:|"
+    );
     for (e, est) in ESTIMATORS.iter().enumerate() {
         let _ = writeln!(
             s,
@@ -340,7 +346,12 @@ fn summary(args: &Args, conds: &[Condition], res: &[Vec<Option<Figures>>], wall_
         ("Propulsive energy [kJ]", |m| Some(m.propulsive_energy_j), 1e-3, 1),
         ("RMS cross-track error [m]", |m| Some(m.rms_cross_track_m), 1.0, 3),
     ];
-    let _ = writeln!(s, "| metric | `ts-locked` | {} |\n|---|---:|{}", ESTIMATORS[..4].iter().map(|e| format!("`{}` − locked", e.label)).collect::<Vec<_>>().join(" | "), "---:|".repeat(4));
+    let _ = writeln!(
+        s,
+        "| metric | `ts-locked` | {} |\n|---|---:|{}",
+        ESTIMATORS[..4].iter().map(|e| format!("`{}` − locked", e.label)).collect::<Vec<_>>().join(" | "),
+        "---:|".repeat(4)
+    );
     for (name, get, scale, dg) in rows {
         let base = col(4, &|f| f.metrics.as_ref().and_then(get).map_or(f64::NAN, |v| v * scale));
         let mut cells = vec![fmt(ci(&base), dg)];

@@ -139,7 +139,12 @@ fn the_dvl_is_ignored_unless_it_is_the_velocity_source() {
     c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(odo(0, [f32::NAN, 0.0, 0.0], 100)), now, &mut out);
     c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(odo(10, [1.0, 0.0, 0.0], -1)), now, &mut out);
     assert!(texts(&out).is_empty());
-    c.on_frame(&hdr(1), &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA { time_boot_ms: 0, vx: 2.0, ..Default::default() }), now, &mut out);
+    c.on_frame(
+        &hdr(1),
+        &MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA { time_boot_ms: 0, vx: 2.0, ..Default::default() }),
+        now,
+        &mut out,
+    );
     c.on_frame(&hdr(1), &att(20, 0.0, 0.0), now, &mut out);
     assert_eq!(c.last_control().unwrap().sensing, Some(Sensing::Full));
     assert!((c.last_control().unwrap().x_hat[0] - 2.0).abs() < 1e-6);

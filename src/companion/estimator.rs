@@ -21,7 +21,7 @@ use nalgebra::{Vector3, Vector5};
 use crate::model::{ModelError, ObserverModel};
 use crate::observer::gains::{GainsError, ObserverGains};
 use crate::observer::rules::RangesError;
-use crate::observer::{Estimate, LuenbergerObserver, Sensing, ObserverError, ObserverStats, RuleGains, StateObserver, TsModel, TsObserver};
+use crate::observer::{Estimate, LuenbergerObserver, ObserverError, ObserverStats, RuleGains, Sensing, StateObserver, TsModel, TsObserver};
 use crate::params::{self, P};
 
 /// Why the estimator could not be built (the companion does not start).

@@ -44,13 +44,7 @@ pub struct DesignArgs {
 
 impl Default for DesignArgs {
     fn default() -> Self {
-        DesignArgs {
-            check: false,
-            alpha: None,
-            out: None,
-            vehicle: PathBuf::from(DEFAULT_VEHICLE_PATH),
-            sensing: Sensing::Full,
-        }
+        DesignArgs { check: false, alpha: None, out: None, vehicle: PathBuf::from(DEFAULT_VEHICLE_PATH), sensing: Sensing::Full }
     }
 }
 
@@ -220,7 +214,8 @@ mod tests {
     /// The same for the gyros-only gains (`params/observer_gains_gyros.toml`, C = diag(0,0,0,1,1)).
     #[test]
     fn shipped_gyro_gains_verify_against_the_current_model() {
-        let args = DesignArgs { check: true, sensing: Sensing::Gyros, out: None, vehicle: repo(DEFAULT_VEHICLE_PATH), ..DesignArgs::default() };
+        let args =
+            DesignArgs { check: true, sensing: Sensing::Gyros, out: None, vehicle: repo(DEFAULT_VEHICLE_PATH), ..DesignArgs::default() };
         let args = DesignArgs { out: Some(repo(&args.out_path().to_string_lossy())), ..args };
         match run_design(&args) {
             Ok(report) => eprintln!("{report}"),

@@ -337,7 +337,11 @@ impl Core {
                 ("SPD_THR", o.thrust_n),
             ];
             let mut push = |name: &str, v: f64| {
-                out.push(MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA { time_boot_ms: t, value: v as f32, name: CharArray::from(name) }))
+                out.push(MavMessage::NAMED_VALUE_FLOAT(NAMED_VALUE_FLOAT_DATA {
+                    time_boot_ms: t,
+                    value: v as f32,
+                    name: CharArray::from(name),
+                }))
             };
             for (name, v) in named {
                 push(name, v);

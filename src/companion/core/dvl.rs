@@ -114,7 +114,11 @@ impl DvlInput {
             return Outcome::Unlocked { lost_now };
         }
         if o.child_frame_id != MavFrame::MAV_FRAME_BODY_FRD {
-            return reject(self, Rejection::Frame, format!("ODOMETRY.child_frame_id = {:?}, expected MAV_FRAME_BODY_FRD", o.child_frame_id));
+            return reject(
+                self,
+                Rejection::Frame,
+                format!("ODOMETRY.child_frame_id = {:?}, expected MAV_FRAME_BODY_FRD", o.child_frame_id),
+            );
         }
         if let Some((name, v)) = [("vx", o.vx), ("vy", o.vy), ("vz", o.vz)].into_iter().find(|(_, v)| !v.is_finite()) {
             return reject(self, Rejection::NonFinite, format!("ODOMETRY.{name} = {v} with quality {}", o.quality));
