@@ -14,6 +14,10 @@ use super::metrics::{Corner, EstimateSample, MissionGeometry, TruthSample};
 
 /// Header of `estimates.csv`: vehicle time of the control tick, x̂ (m/s, rad/s), σ, u_com, thrust.
 pub const ESTIMATES_HEADER: &str = "time_s,u_hat,v_hat,w_hat,q_hat,r_hat,sigma,u_com_mps,thrust_n";
+/// Optional columns written after [`ESTIMATES_HEADER`] (empty when the companion did not send them):
+/// the current towards north and east and the surge speed through the water [m/s] (SPD_CUR_N,
+/// SPD_CUR_E, SPD_UW), and 1/0 whether the DVL was used on that tick (SPD_DVL).
+pub const ESTIMATES_EXTRA: &str = "current_n_mps,current_e_mps,u_water_mps,dvl_used";
 
 /// What the demo records about one run, beside its CSV files (`run.toml`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -207,10 +211,28 @@ pub fn write_estimates(path: &Path, est: &[EstimateSample]) -> Result<(), Report
     let f = std::fs::File::create(path).map_err(|e| ReportError::io(path, e))?;
     let mut w = std::io::BufWriter::new(f);
     let mut go = || -> std::io::Result<()> {
-        writeln!(w, "{ESTIMATES_HEADER}")?;
+        writeln!(w, "{ESTIMATES_HEADER},{ESTIMATES_EXTRA}")?;
+        let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
         for e in est {
             let x = e.x_hat;
-            writeln!(w, "{},{},{},{},{},{},{},{},{}", e.t_s, x[0], x[1], x[2], x[3], x[4], e.sigma, e.u_com_mps, e.thrust_n)?;
+            let [cn, ce] = e.current_ne_mps.map_or([None, None], |[n, e]| [Some(n), Some(e)]);
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                e.t_s,
+                x[0],
+                x[1],
+                x[2],
+                x[3],
+                x[4],
+                e.sigma,
+                e.u_com_mps,
+                e.thrust_n,
+                opt(cn),
+                opt(ce),
+                opt(e.u_water_mps),
+                opt(e.dvl_used.map(|d| f64::from(u8::from(d))))
+            )?;
         }
         w.flush()
     };
