@@ -38,6 +38,9 @@ impl Fnv {
 /// not), and the final state hash.
 fn run_hash(seed: u64, secs: u64, truth: bool) -> (u64, u64) {
     let mut cfg = SimConfig::default_nps_auv();
+    // the hashes below were taken when the published form was the default (22af5c3): pinned, so
+    // the test keeps asking whether the DVL model changed a bit, not which plant is the default
+    cfg.plant_form = auv_sitl::plant::PlantForm::Published;
     cfg.seed = seed;
     cfg.truth_sensors = truth;
     let mut sim = start(cfg);
@@ -77,8 +80,9 @@ fn run_hash(seed: u64, secs: u64, truth: bool) -> (u64, u64) {
     (h.0, sim.state_hash())
 }
 
-/// Hashes of `main` at 22af5c3 (before the DVL model), printed by this test there: a default run
-/// (no dropouts) must not change a bit of any existing measurement, trajectory or state hash.
+/// Hashes of `main` at 22af5c3 (before the DVL model, the published plant form then the default),
+/// printed by this test there: a run without dropouts must not change a bit of any existing
+/// measurement, trajectory or state hash.
 #[test]
 fn default_runs_are_bit_identical_to_main() {
     let got: Vec<(u64, u64)> = [1u64, 7].iter().map(|&s| run_hash(s, 1200, false)).collect();
