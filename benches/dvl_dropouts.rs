@@ -21,6 +21,8 @@
 //!
 //! `cargo bench --bench dvl_dropouts -- [--seeds N] [--strategy S] [--out DIR] [--jobs J]`
 //! (release profile; ~1 s of CPU per mission). Writes `DIR/summary.md` (default `out/dvl`).
+//! Under `cargo test --all-targets` (no `--bench` argument) it flies one condition only, as a
+//! smoke test. `--only LABEL` with `DVL_DEBUG=1` traces one run (debugging).
 
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -81,6 +83,10 @@ struct Figures {
     max: [[f64; 5]; 2],
     current_rms_mps: f64,
     current_rms_dropout_mps: f64,
+    /// Locked, after 600 s: RMS error of the current's speed [m/s] and, with a current, of its
+    /// direction [deg].
+    current_speed_rms_mps: f64,
+    current_dir_rms_deg: f64,
     metrics: Option<RunMetrics>,
     dropout_s: f64,
 }
@@ -94,6 +100,7 @@ fn figures(truth: &[TruthSample], est: &[EstimateSample], cond: &Condition, metr
     let mut f = Figures::default();
     let (mut sq, mut n) = ([[0.0; 5]; 2], [0usize; 2]);
     let (mut csq, mut cn, mut dsq, mut dn) = (0.0, 0usize, 0.0, 0usize);
+    let (mut ssq, mut asq, mut an) = (0.0, 0.0, 0usize);
     let dir = cond.direction_deg.to_radians();
     let c_true = [cond.current_mps * dir.cos(), cond.current_mps * dir.sin()];
     let Some((from, to)) = mission_window(truth) else { return f };
@@ -132,6 +139,13 @@ fn figures(truth: &[TruthSample], est: &[EstimateSample], cond: &Condition, metr
             if k == 1 {
                 csq += d2;
                 cn += 1;
+                ssq += (cn_.hypot(ce) - cond.current_mps).powi(2);
+                if cond.current_mps > 0.0 {
+                    let da = (ce.atan2(cn_) - dir).to_degrees();
+                    let da = (da + 180.0).rem_euclid(360.0) - 180.0;
+                    asq += da * da;
+                    an += 1;
+                }
             } else {
                 dsq += d2;
                 dn += 1;
@@ -146,6 +160,8 @@ fn figures(truth: &[TruthSample], est: &[EstimateSample], cond: &Condition, metr
     }
     f.current_rms_mps = if cn > 0 { (csq / cn as f64).sqrt() } else { f64::NAN };
     f.current_rms_dropout_mps = if dn > 0 { (dsq / dn as f64).sqrt() } else { f64::NAN };
+    f.current_speed_rms_mps = if cn > 0 { (ssq / cn as f64).sqrt() } else { f64::NAN };
+    f.current_dir_rms_deg = if an > 0 { (asq / an as f64).sqrt() } else { f64::NAN };
     f.metrics = Some(metrics);
     f
 }
@@ -153,6 +169,9 @@ fn figures(truth: &[TruthSample], est: &[EstimateSample], cond: &Condition, metr
 struct Args {
     /// Debugging: run only this estimator label on the first condition with a current.
     only: Option<String>,
+    /// Without `--bench` (what `cargo test --all-targets` runs): one condition, five missions, a
+    /// smoke check that the bench runs; nothing written.
+    smoke: bool,
     seeds: u64,
     strategy: StrategyArg,
     out: PathBuf,
@@ -160,7 +179,7 @@ struct Args {
 }
 
 fn parse_args() -> Result<Args, String> {
-    let mut a = Args { only: None, seeds: 10, strategy: StrategyArg::Switching, out: PathBuf::from("out/dvl"), jobs: 2 };
+    let mut a = Args { only: None, smoke: true, seeds: 10, strategy: StrategyArg::Switching, out: PathBuf::from("out/dvl"), jobs: 2 };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
         let mut v = || it.next().ok_or(format!("{k} needs a value"));
@@ -177,7 +196,7 @@ fn parse_args() -> Result<Args, String> {
                     s => return Err(format!("--strategy {s}: switching, switching-preview, pid or thrust")),
                 }
             }
-            "--bench" => {}
+            "--bench" => a.smoke = false,
             "--only" => a.only = Some(v()?),
             s => return Err(format!("unknown argument {s}")),
         }
@@ -218,6 +237,9 @@ fn main() {
         for (c, d) in [(0.0, 0.0), (0.25, 0.0), (0.25, 90.0), (0.5, 0.0), (0.5, 90.0)] {
             conds.push(Condition { seed, current_mps: c, direction_deg: d });
         }
+    }
+    if args.smoke {
+        conds = vec![Condition { seed: 1, current_mps: 0.25, direction_deg: 90.0 }];
     }
     let mut jobs: Vec<(usize, usize)> = (0..conds.len()).flat_map(|c| (0..ESTIMATORS.len()).map(move |e| (c, e))).collect();
     if let Some(o) = &args.only {
@@ -273,6 +295,14 @@ fn main() {
     let res = results.into_inner().unwrap_or_default();
     let md = summary(&args, &conds, &res, wall);
     println!("{md}");
+    if args.smoke {
+        let all = res.iter().flatten().all(|r| r.as_ref().is_some_and(|f| f.rms[1][0].is_finite()));
+        if !all {
+            eprintln!("dvl_dropouts (smoke): a run failed or gave no estimate");
+            std::process::exit(1);
+        }
+        return;
+    }
     if let Err(e) = std::fs::create_dir_all(&args.out).and_then(|_| std::fs::write(args.out.join("summary.md"), &md)) {
         eprintln!("dvl_dropouts: {}: {e}", args.out.display());
         std::process::exit(1);
@@ -324,15 +354,17 @@ fn summary(args: &Args, conds: &[Condition], res: &[Vec<Option<Figures>>], wall_
     }
     let _ = writeln!(
         s,
-        "\n## Current estimate (SPD_CUR_N/E) against the plant, after 600 s [m/s, RMS vector error]\n\n| estimator | DVL locked | during dropouts |\n|---|---:|---:|"
+        "\n## Current estimate (SPD_CUR_N/E) against the plant, after 600 s (RMS)\n\n| estimator | vector error, locked [m/s] | vector error, dropouts [m/s] | speed error, locked [m/s] | direction error, locked [deg] (current > 0) |\n|---|---:|---:|---:|---:|"
     );
     for (e, est) in ESTIMATORS.iter().enumerate() {
         let _ = writeln!(
             s,
-            "| `{}` | {} | {} |",
+            "| `{}` | {} | {} | {} | {} |",
             est.label,
             fmt(ci(&col(e, &|f| f.current_rms_mps)), 3),
-            fmt(ci(&col(e, &|f| f.current_rms_dropout_mps)), 3)
+            fmt(ci(&col(e, &|f| f.current_rms_dropout_mps)), 3),
+            fmt(ci(&col(e, &|f| f.current_speed_rms_mps)), 3),
+            fmt(ci(&col(e, &|f| f.current_dir_rms_deg)), 1)
         );
     }
     let _ = writeln!(s, "\n## Table 2 with dropouts: each estimator minus `ts-locked` (no dropouts), paired by condition\n");

@@ -182,6 +182,11 @@ pub trait StateObserver {
     /// adaptive estimates cannot follow as the vehicle turns; the companion computes it,
     /// docs/observer-dvl.md). Cleared by a `Full` update. Default: ignored.
     fn set_gyros_input_offset(&mut self, _d: &Vector5<f64>) {}
+    /// Whether [`Estimate::disturbance`] is an estimate of the unknown input (what the current is
+    /// read from); false for estimators that have none (the default).
+    fn estimates_unknown_input(&self) -> bool {
+        false
+    }
     fn estimate(&self) -> &Estimate;
     /// Start again from x̂ = x0, adaptive estimates zero.
     fn reset(&mut self, x0: &Vector5<f64>);
@@ -618,6 +623,10 @@ impl StateObserver for TsObserver {
         if d.iter().all(|v| v.is_finite()) {
             self.gyros_offset = *d;
         }
+    }
+
+    fn estimates_unknown_input(&self) -> bool {
+        self.params.adaptive
     }
 
     fn estimate(&self) -> &Estimate {

@@ -386,6 +386,10 @@ impl Core {
     /// the water) and seen from this attitude. None until the headings flown span the plane.
     fn current_estimate(&mut self, snap: &ControlSnapshot, a: &ATTITUDE_DATA) -> Option<crate::observer::current::CurrentEstimate> {
         use crate::observer::current;
+        // an estimator without an unknown input has no current to report (not "0 m/s")
+        if !self.observer.estimates_unknown_input() {
+            return None;
+        }
         let model = self.current_model.as_ref()?;
         let att = [f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw)];
         let x = nalgebra::Vector5::from(snap.x_hat);
