@@ -255,57 +255,46 @@ mod tests {
         }
     }
 
+    /// Designs for each α with output matrix `c`, one line of figures each.
+    #[cfg(feature = "design")]
+    fn sweep(label: &str, c: &Matrix5<f64>, alphas: &[f64]) {
+        let (a, _) = current_design_inputs(&repo(DEFAULT_VEHICLE_PATH)).expect("model");
+        for &alpha in alphas {
+            let opts = DesignOptions { alpha, ..DesignOptions::default() };
+            match crate::observer::design::design(&a, c, &opts) {
+                Ok((g, r)) => eprintln!(
+                    "{label} alpha {alpha:4}: {} {:2} it, solve {:.3} s, mu* {:.4}, max||L||_2 {:.4}, cond P {:.3}, \
+                     max Re(A-LC) {:.4}, lmi_max {:.3e}",
+                    r.status,
+                    r.iterations,
+                    r.solve_time,
+                    g.gain_bound,
+                    r.verify.max_l_norm,
+                    r.verify.p_eig_max / r.verify.p_eig_min,
+                    r.verify.closed_max_re,
+                    r.verify.lmi_max
+                ),
+                Err(e) => eprintln!("{label} alpha {alpha}: {e}"),
+            }
+        }
+    }
+
     /// The μ*–α trade-off on the current model (figures for the report):
     /// `cargo test --release --features design --lib alpha_sweep -- --ignored --nocapture`
     #[cfg(feature = "design")]
     #[test]
     #[ignore]
-    fn gyro_alpha_sweep() {
-        let (a, _) = current_design_inputs(&repo(DEFAULT_VEHICLE_PATH)).expect("model");
-        let c = Sensing::Gyros.c();
-        for alpha in [0.0, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5] {
-            let opts = DesignOptions { alpha, ..DesignOptions::default() };
-            match crate::observer::design::design(&a, &c, &opts) {
-                Ok((g, r)) => eprintln!(
-                    "gyros alpha {alpha:4}: {} {:2} it, solve {:.3} s, mu* {:.4}, max||L||_2 {:.4}, cond P {:.3}, \
-                     max Re(A-LC) {:.4}, lmi_max {:.3e}",
-                    r.status,
-                    r.iterations,
-                    r.solve_time,
-                    g.gain_bound,
-                    r.verify.max_l_norm,
-                    r.verify.p_eig_max / r.verify.p_eig_min,
-                    r.verify.closed_max_re,
-                    r.verify.lmi_max
-                ),
-                Err(e) => eprintln!("gyros alpha {alpha}: {e}"),
-            }
-        }
+    fn alpha_sweep() {
+        sweep("full", &Sensing::Full.c(), &[0.0, 0.25, 0.5, 1.0, 2.0, 4.0]);
     }
 
+    /// The same for the gyros-only C (docs/observer-dvl.md §2: feasible at 0, gains ~500 at 0.02,
+    /// infeasible from 0.1).
     #[cfg(feature = "design")]
     #[test]
     #[ignore]
-    fn alpha_sweep() {
-        let (a, c) = current_design_inputs(&repo(DEFAULT_VEHICLE_PATH)).expect("model");
-        for alpha in [0.0, 0.25, 0.5, 1.0, 2.0, 4.0] {
-            let opts = DesignOptions { alpha, ..DesignOptions::default() };
-            match crate::observer::design::design(&a, &c, &opts) {
-                Ok((g, r)) => eprintln!(
-                    "alpha {alpha:4}: {} {:2} it, solve {:.3} s, mu* {:.4}, max||L||_2 {:.4}, cond P {:.3}, \
-                     max Re(A-LC) {:.4}, lmi_max {:.3e}",
-                    r.status,
-                    r.iterations,
-                    r.solve_time,
-                    g.gain_bound,
-                    r.verify.max_l_norm,
-                    r.verify.p_eig_max / r.verify.p_eig_min,
-                    r.verify.closed_max_re,
-                    r.verify.lmi_max
-                ),
-                Err(e) => eprintln!("alpha {alpha}: {e}"),
-            }
-        }
+    fn gyro_alpha_sweep() {
+        sweep("gyros", &Sensing::Gyros.c(), &[0.0, 0.02, 0.05, 0.1, 0.2, 0.3, 0.5]);
     }
 
     /// The 256-rule design of the current model into a temporary file (not the shipped one), then
