@@ -6,21 +6,13 @@ mod common;
 
 use std::time::Duration;
 
-use auv_sitl::autopilot::Mode;
-use auv_sitl::sim::{Sim, SimConfig, table1_mission};
+use auv_sitl::sim::{Sim, SimConfig};
 use auv_sitl::vehicle::Pace;
 use common::{Client, config, start as start_vehicle};
 use mavlink::dialects::common::*;
 
 fn start(cfg: SimConfig) -> Sim {
-    let home = cfg.home;
-    let mut sim = Sim::new(cfg).expect("sim");
-    let items = table1_mission(&home).expect("items");
-    let ap = sim.autopilot_mut();
-    ap.set_mission(items);
-    ap.set_mode(Mode::Mission).expect("mission mode");
-    ap.arm(true).expect("arm");
-    sim
+    common::start_table1_sim(cfg)
 }
 
 struct Fnv(u64);

@@ -7,9 +7,10 @@
 //! (computed inline from the plant's true trajectory, close to but not the same code as the
 //! definitions of docs/metrics.md).
 
+mod common;
+
 use auv_sitl::autopilot::{Event, MissionState, Mode, SpeedSetpoint, SpeedSource};
-use auv_sitl::mission::Home;
-use auv_sitl::sim::{LOG_HEADER, Sim, SimConfig, TABLE1_NED_M, table1_mission};
+use auv_sitl::sim::{LOG_HEADER, Sim, SimConfig, TABLE1_NED_M};
 
 /// Simulated-time bound for Table 1 at ~2 m/s: ≈ 7.5 km of path is ≈ 3 750 s; 20 % margin for the
 /// turns, the dive and the current.
@@ -31,14 +32,7 @@ struct Report {
 }
 
 fn start(cfg: SimConfig) -> Sim {
-    let home: Home = cfg.home;
-    let mut sim = Sim::new(cfg).expect("sim");
-    let items = table1_mission(&home).expect("items");
-    let ap = sim.autopilot_mut();
-    ap.set_mission(items);
-    ap.set_mode(Mode::Mission).expect("mission mode");
-    ap.arm(true).expect("arm");
-    sim
+    common::start_table1_sim(cfg)
 }
 
 /// Flies Table 1 to completion (or `bound_s`), then `after_s` more (the surfacing overshoot

@@ -257,3 +257,15 @@ pub fn vm_rss_kb() -> u64 {
     let line = status.lines().find(|l| l.starts_with("VmRSS:")).expect("VmRSS line");
     line.split_whitespace().nth(1).and_then(|v| v.parse().ok()).expect("VmRSS in kB")
 }
+
+/// An in-process Sim (no MAVLink) with the Table 1 mission loaded, in MISSION mode and armed.
+pub fn start_table1_sim(cfg: SimConfig) -> auv_sitl::sim::Sim {
+    let home = cfg.home;
+    let mut sim = auv_sitl::sim::Sim::new(cfg).expect("sim");
+    let items = auv_sitl::sim::table1_mission(&home).expect("items");
+    let ap = sim.autopilot_mut();
+    ap.set_mission(items);
+    ap.set_mode(auv_sitl::autopilot::Mode::Mission).expect("mission mode");
+    ap.arm(true).expect("arm");
+    sim
+}
