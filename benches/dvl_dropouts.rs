@@ -9,6 +9,7 @@
 //! | `hold` | passthrough | 1 | the last DVL sample held |
 //! | `autopilot` | passthrough | 0 | the autopilot's dead-reckoned velocity |
 //! | `ts-locked` | ts | 1 | (no dropouts: the reference for Table 2) |
+//! | `ts-no-Ax` | ts, `OBS_GAMMA_A` 0 | 1 | as `ts`, without the Â_δ x̂ part of the unknown input |
 //!
 //! Figures, each a mean over the conditions ± its 95 % interval (t, n − 1):
 //! * RMS and max error of û, v̂, ŵ (mm/s) and q̂, r̂ (deg/s) against the plant, during dropouts
@@ -40,15 +41,26 @@ struct Estimator {
     observer: ObserverKind,
     dvl_source: bool,
     dropouts: bool,
+    /// Parameter overrides on top of `params/speed.parm`.
+    overrides: &'static [(&'static str, f64)],
 }
 
-const ESTIMATORS: [Estimator; 5] = [
-    Estimator { label: "ts", observer: ObserverKind::Ts, dvl_source: true, dropouts: true },
-    Estimator { label: "luenberger", observer: ObserverKind::Luenberger, dvl_source: true, dropouts: true },
-    Estimator { label: "hold", observer: ObserverKind::Passthrough, dvl_source: true, dropouts: true },
-    Estimator { label: "autopilot", observer: ObserverKind::Passthrough, dvl_source: false, dropouts: true },
-    Estimator { label: "ts-locked", observer: ObserverKind::Ts, dvl_source: true, dropouts: false },
+const ESTIMATORS: [Estimator; 6] = [
+    Estimator { label: "ts", observer: ObserverKind::Ts, dvl_source: true, dropouts: true, overrides: &[] },
+    Estimator { label: "luenberger", observer: ObserverKind::Luenberger, dvl_source: true, dropouts: true, overrides: &[] },
+    Estimator { label: "hold", observer: ObserverKind::Passthrough, dvl_source: true, dropouts: true, overrides: &[] },
+    Estimator { label: "autopilot", observer: ObserverKind::Passthrough, dvl_source: false, dropouts: true, overrides: &[] },
+    Estimator { label: "ts-locked", observer: ObserverKind::Ts, dvl_source: true, dropouts: false, overrides: &[] },
+    // the T-S observer without the state-multiplying unknown input Â_δ x̂ (γ_A = 0): â and B̂_δ τ̃ only
+    Estimator { label: "ts-no-Ax", observer: ObserverKind::Ts, dvl_source: true, dropouts: true, overrides: &[("OBS_GAMMA_A", 0.0)] },
 ];
+/// Index of `ts-locked`, the reference of the Table 2 differences.
+const LOCKED: usize = 4;
+
+/// The estimators compared with `ts-locked`.
+fn others() -> impl Iterator<Item = usize> {
+    (0..ESTIMATORS.len()).filter(|e| *e != LOCKED)
+}
 
 /// A long-range DVL (150 kHz class, bottom track to ~300 m): with the default 90 m the mission's
 /// first ~110 m of dive from the surface (200 m of water) and its last ascent are out of range,
@@ -270,6 +282,7 @@ fn main() {
                     spec.transport = Transport::Memory;
                     spec.tlog = false;
                     spec.overrides = vec![("SPD_VEL_SRC".into(), if est.dvl_source { 1.0 } else { 0.0 })];
+                    spec.overrides.extend(est.overrides.iter().map(|(k, v)| (k.to_string(), *v)));
                     spec.dvl = Some(auv_sitl::sensors::dvl::DvlConfig {
                         max_range_m: DVL_MAX_RANGE_M,
                         dropouts: if est.dropouts { dropouts(cond.seed) } else { Vec::new() },
@@ -346,7 +359,7 @@ fn summary(args: &Args, conds: &[Condition], res: &[Vec<Option<Figures>>], wall_
         s,
         "## Paired: û RMS during dropouts, `ts` minus each baseline [mm/s]\n\n| baseline | difference | ratio of means |\n|---|---:|---:|"
     );
-    for (e, est) in ESTIMATORS.iter().enumerate().skip(1).take(3) {
+    for (e, est) in ESTIMATORS.iter().enumerate().filter(|(e, _)| *e != 0 && *e != LOCKED) {
         let d: Vec<f64> = res.iter().filter_map(|r| Some(r[0].as_ref()?.rms[0][0] - r[e].as_ref()?.rms[0][0])).collect();
         let a = ci(&col(0, &|f| f.rms[0][0])).map_or(f64::NAN, |c| c.mean);
         let b = ci(&col(e, &|f| f.rms[0][0])).map_or(f64::NAN, |c| c.mean);
@@ -381,18 +394,18 @@ fn summary(args: &Args, conds: &[Condition], res: &[Vec<Option<Figures>>], wall_
     let _ = writeln!(
         s,
         "| metric | `ts-locked` | {} |\n|---|---:|{}",
-        ESTIMATORS[..4].iter().map(|e| format!("`{}` − locked", e.label)).collect::<Vec<_>>().join(" | "),
-        "---:|".repeat(4)
+        others().map(|e| format!("`{}` − locked", ESTIMATORS[e].label)).collect::<Vec<_>>().join(" | "),
+        "---:|".repeat(ESTIMATORS.len() - 1)
     );
     for (name, get, scale, dg) in rows {
-        let base = col(4, &|f| f.metrics.as_ref().and_then(get).map_or(f64::NAN, |v| v * scale));
+        let base = col(LOCKED, &|f| f.metrics.as_ref().and_then(get).map_or(f64::NAN, |v| v * scale));
         let mut cells = vec![fmt(ci(&base), dg)];
-        for e in 0..4 {
+        for e in others() {
             let d: Vec<f64> = res
                 .iter()
                 .filter_map(|r| {
                     let a = r[e].as_ref()?.metrics.as_ref().and_then(get)?;
-                    let b = r[4].as_ref()?.metrics.as_ref().and_then(get)?;
+                    let b = r[LOCKED].as_ref()?.metrics.as_ref().and_then(get)?;
                     Some((a - b) * scale)
                 })
                 .collect();
