@@ -887,11 +887,18 @@ async fn mission_and_parameters_through_30_percent_loss_are_all_or_nothing() {
 
     let table1 = mission_items(Flight::Table1);
     let short = mission_items(Flight::Short("fi-lossy.waypoints"));
-    assert_eq!(download(&mut check).await, table1, "the mission at start");
+    let mut held_before = download(&mut check).await;
+    assert_eq!(held_before, table1, "the mission at start");
     let t0 = Instant::now();
     let mut outcomes = Vec::new();
-    // two uploads through the loss, then one with the answers cut for 8 s at item 3
-    for (round, (new, old, cut)) in [(&short, &table1, None), (&table1, &short, None), (&short, &table1, Some(3))].into_iter().enumerate() {
+    let mut sizes = Vec::new();
+    // two uploads through the loss, then one with the answers cut for 8 s at item 3; each round
+    // uploads the mission the vehicle does not hold (a refused round leaves the old one, and the
+    // next round must still change something for "keeps the old mission" to mean anything)
+    for (round, cut) in [None, None, Some(3)].into_iter().enumerate() {
+        let (new, old) = if held_before == short { (&table1, &short) } else { (&short, &table1) };
+        assert_eq!(held_before, *old, "round {round}: the vehicle holds one of the two missions");
+        sizes.push(new.len().to_string());
         let t = Instant::now();
         let r = upload_lossy(&mut g, new, cut.map(|at| (&p, at))).await;
         let held = download(&mut check).await;
@@ -902,6 +909,7 @@ async fn mission_and_parameters_through_30_percent_loss_are_all_or_nothing() {
         } else {
             panic!("round {round}: the vehicle holds neither mission: {held:?}")
         };
+        held_before = held;
         println!(
             "round {round}: upload of {} items: MISSION_ACK {r:?} after {:.1} s; the vehicle holds the {which} mission",
             new.len(),
@@ -922,7 +930,7 @@ async fn mission_and_parameters_through_30_percent_loss_are_all_or_nothing() {
         }
     }
     assert!(outcomes.iter().take(2).any(|o| o.ends_with(":new")), "at least one upload got through 30 % loss: {outcomes:?}");
-    figure(scenario, "3 uploads (7, 16, 7 items; the 3rd cut at item 3): ACK and mission held", outcomes.join(", "));
+    figure(scenario, &format!("3 uploads ({} items; the 3rd cut at item 3): ACK and mission held", sizes.join(", ")), outcomes.join(", "));
     figure(scenario, "mission rounds, wall time", format!("{:.1} s", t0.elapsed().as_secs_f64()));
 
     // a parameter of the vehicle and one of the companion (through the vehicle's router)
