@@ -12,17 +12,10 @@
 use auv_mavlink::servo::{ServoError, decode_actuators};
 use nalgebra::{Vector3, Vector5};
 
-/// NED velocity → body frame with roll φ, pitch θ, yaw ψ (rad).
+/// NED velocity → body frame with roll φ, pitch θ, yaw ψ (rad): v_b = R(φ, θ, ψ)ᵀ v_n
+/// ([`crate::observer::current::ned_to_body`], the one rotation the observer and the companion share).
 pub fn ned_to_body(v_ned: [f64; 3], roll: f64, pitch: f64, yaw: f64) -> [f64; 3] {
-    let (sf, cf) = roll.sin_cos();
-    let (st, ct) = pitch.sin_cos();
-    let (sp, cp) = yaw.sin_cos();
-    let [n, e, d] = v_ned;
-    // rows of Rᵀ (R = Rz(ψ) Ry(θ) Rx(φ), body → NED)
-    let u = ct * cp * n + ct * sp * e - st * d;
-    let v = (sf * st * cp - cf * sp) * n + (sf * st * sp + cf * cp) * e + sf * ct * d;
-    let w = (cf * st * cp + sf * sp) * n + (cf * st * sp - sf * cp) * e + cf * ct * d;
-    [u, v, w]
+    crate::observer::current::ned_to_body(v_ned, [roll, pitch, yaw])
 }
 
 /// y = [u, v, w, q, r].
