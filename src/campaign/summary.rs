@@ -68,11 +68,91 @@ fn by_condition(rows: &[Row], pick: impl Fn(&Row) -> bool) -> BTreeMap<String, V
     m
 }
 
+/// A current group: the conditions of one current (speed, direction towards); every direction of a
+/// 0 m/s current is the one group "none". A speed law is judged in each group as well as pooled:
+/// an average over currents can hide a group where it does worse (issue 20).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Group {
+    pub current_mps: f64,
+    /// Towards, degrees clockwise from north; 0 for the still-water group.
+    pub towards_deg: f64,
+}
+
+impl Group {
+    pub fn of(r: &Row) -> Self {
+        if r.current_mps == 0.0 {
+            Group { current_mps: 0.0, towards_deg: 0.0 }
+        } else {
+            Group { current_mps: r.current_mps, towards_deg: r.current_dir_deg }
+        }
+    }
+    pub fn label(&self) -> String {
+        if self.current_mps == 0.0 { "no current".into() } else { format!("{} m/s → {}°", self.current_mps, self.towards_deg) }
+    }
+}
+
+/// The current groups of the ok runs, by speed then direction.
+pub fn groups(rows: &[Row]) -> Vec<Group> {
+    let mut g: Vec<Group> = Vec::new();
+    for r in rows.iter().filter(|r| r.ok) {
+        let x = Group::of(r);
+        if !g.contains(&x) {
+            g.push(x);
+        }
+    }
+    g.sort_by(|a, b| a.current_mps.total_cmp(&b.current_mps).then(a.towards_deg.total_cmp(&b.towards_deg)));
+    g
+}
+
+/// One metric judged in every current group: the group verdicts, and the verdict over the groups
+/// (**below** only if below in every group, above if above in any, else on), with the worst group.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GroupVerdicts {
+    pub metric: &'static MetricInfo,
+    /// Per group (in [`groups`] order): the paired difference and its verdict.
+    pub per_group: Vec<(Group, Option<Ci>, Verdict)>,
+    pub every: Verdict,
+    /// The group whose mean difference is worst for the metric.
+    pub worst: Option<Group>,
+}
+
+/// [`against_frontier`] in each current group, per metric.
+pub fn against_frontier_by_group(rows: &[Row], label: &str) -> Vec<GroupVerdicts> {
+    let gs = groups(rows);
+    let per: Vec<(Group, Vec<Paired>)> = gs.iter().map(|g| (*g, against_frontier_where(rows, label, |r| Group::of(r) == *g).0)).collect();
+    let Some((_, first)) = per.first() else { return Vec::new() };
+    (0..first.len())
+        .map(|k| {
+            let metric = first[k].metric;
+            let per_group: Vec<(Group, Option<Ci>, Verdict)> = per.iter().map(|(g, p)| (*g, p[k].diff, p[k].verdict)).collect();
+            let vs: Vec<Verdict> = per_group.iter().map(|x| x.2).collect();
+            let every = if vs.contains(&Verdict::Above) {
+                Verdict::Above
+            } else if vs.iter().all(|v| *v == Verdict::Below) {
+                Verdict::Below
+            } else if vs.contains(&Verdict::Undecided) {
+                Verdict::Undecided
+            } else {
+                Verdict::On
+            };
+            let bad = |c: &Ci| if metric.lower_is_better { c.mean } else { -c.mean };
+            let worst =
+                per_group.iter().filter_map(|(g, d, _)| Some((*g, bad(d.as_ref()?)))).max_by(|a, b| a.1.total_cmp(&b.1)).map(|(g, _)| g);
+            GroupVerdicts { metric, per_group, every, worst }
+        })
+        .collect()
+}
+
 /// Paired differences of configuration `label` against the frontier, per metric (all but the
 /// mission time), and its equivalent constant speed.
 pub fn against_frontier(rows: &[Row], label: &str) -> (Vec<Paired>, Option<Ci>) {
-    let frontier = by_condition(rows, |r| r.config.starts_with("const-"));
-    let runs = by_condition(rows, |r| r.config == label);
+    against_frontier_where(rows, label, |_| true)
+}
+
+/// [`against_frontier`] over the conditions whose rows `keep` accepts.
+pub fn against_frontier_where(rows: &[Row], label: &str, keep: impl Fn(&Row) -> bool) -> (Vec<Paired>, Option<Ci>) {
+    let frontier = by_condition(rows, |r| r.config.starts_with("const-") && keep(r));
+    let runs = by_condition(rows, |r| r.config == label && keep(r));
     let mut speeds = Vec::new();
     for (cond, rs) in &runs {
         let (Some(run), Some(f)) = (rs.first(), frontier.get(cond)) else { continue };
@@ -243,6 +323,7 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
                 );
             }
             let _ = writeln!(s);
+            group_table(&mut s, rows, l);
         }
     }
     if !failed.is_empty() {
@@ -252,6 +333,45 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
         }
     }
     s
+}
+
+/// The per-group table of strategy `l`: d ± interval and verdict in each current group, the
+/// verdict over every group and the worst one.
+fn group_table(s: &mut String, rows: &[Row], l: &str) {
+    let by_group = against_frontier_by_group(rows, l);
+    let gs = groups(rows);
+    if gs.len() < 2 {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "#### {l}, in each current group
+"
+    );
+    let _ = writeln!(
+        s,
+        "The same paired difference within each current group (n = the seeds of the group). Below the frontier *in every group* only if below in each; above if above in any.\n"
+    );
+    let heads: Vec<String> = gs.iter().map(Group::label).collect();
+    let _ = writeln!(s, "| metric | {} | in every group | worst group |", heads.join(" | "));
+    let _ = writeln!(s, "|---|{}---|---|", "---|".repeat(gs.len()));
+    for v in &by_group {
+        let cells: Vec<String> = v
+            .per_group
+            .iter()
+            .map(|(_, d, verdict)| {
+                let mark = match verdict {
+                    Verdict::Below => " ✓",
+                    Verdict::Above => " ✗",
+                    _ => "",
+                };
+                format!("{}{mark}", fmt_ci(*d))
+            })
+            .collect();
+        let worst = v.worst.map_or("—".into(), |g| g.label());
+        let _ = writeln!(s, "| {} [{}] | {} | {} | {worst} |", v.metric.title, v.metric.unit, cells.join(" | "), v.every.text());
+    }
+    let _ = writeln!(s, "\n✓ below the frontier in that group, ✗ above it.\n");
 }
 
 #[cfg(test)]
@@ -281,6 +401,35 @@ mod tests {
             reason: String::new(),
             values,
         }
+    }
+
+    #[test]
+    fn a_strategy_below_on_average_but_above_in_one_group_is_not_below_in_every_group() {
+        // frontier per condition: time 100 → 10, time 200 → 5; the strategy at time 150 is 3 below
+        // it in still water and in a current towards 90°, 0.5 above it in one towards 0° (3 seeds each)
+        let mut rows = Vec::new();
+        for (k, noise) in [0.0, 0.3, -0.2].iter().enumerate() {
+            for (cur, dir, delta) in [(0.0, 0.0, -3.0), (0.5, 0.0, 0.5), (0.5, 90.0, -3.0)] {
+                let c = format!("seed{k:03}/c{cur:.2}-{dir:03}");
+                let mut push = |config: &str, u: f64, t: f64, x: f64| {
+                    let mut r = row(config, &c, u, t, x);
+                    (r.current_mps, r.current_dir_deg) = (cur, dir);
+                    rows.push(r);
+                };
+                push("const-2.00", 2.0, 100.0, 10.0 + noise);
+                push("const-1.00", 1.0, 200.0, 5.0 + noise);
+                push("law", 0.0, 150.0, 7.5 + noise + delta + 0.01 * k as f64);
+            }
+        }
+        let first = METRICS[0].key;
+        let (p, _) = against_frontier(&rows, "law");
+        assert_eq!(p.iter().find(|p| p.metric.key == first).unwrap().verdict, Verdict::Below, "pooled, it looks better");
+        let g = against_frontier_by_group(&rows, "law");
+        let v = g.iter().find(|v| v.metric.key == first).unwrap();
+        assert_eq!(v.per_group.iter().map(|x| x.2).collect::<Vec<_>>(), [Verdict::Below, Verdict::Above, Verdict::Below]);
+        assert_eq!(v.every, Verdict::Above);
+        assert_eq!(v.worst, Some(Group { current_mps: 0.5, towards_deg: 0.0 }));
+        assert!((v.per_group[1].1.unwrap().mean - 0.51).abs() < 1e-12);
     }
 
     #[test]
