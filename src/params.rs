@@ -113,6 +113,9 @@ auv_mavlink::param_table! {
     // ---- velocity source: the DVL (docs/observer-dvl.md), appended later
     SPD_VEL_SRC:    "SPD_VEL_SRC",    "enum",    0.0,     1.0,     0.0,      start, "Velocity measurement: 0 = LOCAL_POSITION_NED (the autopilot's estimate), 1 = the DVL's ODOMETRY (compid 158) and the gyros, C chosen by bottom lock";
     SPD_DVL_TMO_S:  "SPD_DVL_TMO_S",  "s",       0.05,    5.0,     0.5,      live,  "SPD_VEL_SRC 1: a DVL sample older than this (vehicle time) is not used, the observer runs on the gyros alone";
+    // ---- the water, not the ground (issue 20), appended later
+    SPD_SW_REL:     "SPD_SW_REL",     "enum",    0.0,     2.0,     1.0,      live,  "Velocity eq. (13)-(27) see, once the current is estimated: 0 over ground, 1 v,w through the water and the speed loop over ground, 2 all through the water";
+    SPD_PV_ALAT:    "SPD_PV_ALAT",    "m/s^2",   0.0,     5.0,     0.22,     live,  "switching-preview: lateral acceleration allowed in a turn, caps u_com at sqrt(a*R) before and in it (0: no cap)";
 }
 
 /// All parameters at their defaults.

@@ -371,6 +371,17 @@ fn group_table(s: &mut String, rows: &[Row], l: &str) {
         let worst = v.worst.map_or("—".into(), |g| g.label());
         let _ = writeln!(s, "| {} [{}] | {} | {} | {worst} |", v.metric.title, v.metric.unit, cells.join(" | "), v.every.text());
     }
+    let switches: Vec<String> = gs
+        .iter()
+        .map(|g| {
+            let v: Vec<f64> =
+                rows.iter().filter(|r| r.ok && r.config == l && Group::of(r) == *g).filter_map(|r| r.metric("strategy_switches")).collect();
+            fmt_ci(ci(&v))
+        })
+        .collect();
+    if switches.iter().any(|c| c != "—") {
+        let _ = writeln!(s, "| Strategy switches a mission (the value, not a difference) | {} | | |", switches.join(" | "));
+    }
     let _ = writeln!(s, "\n✓ below the frontier in that group, ✗ above it.\n");
 }
 

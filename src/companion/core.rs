@@ -149,7 +149,7 @@ pub struct ControlSnapshot {
     pub ahead: crate::speed::Ahead,
     /// Which outputs the observer had on this step (None: no velocity sample, it predicted).
     pub sensing: Option<crate::observer::Sensing>,
-    /// The current from the unknown input (refreshed at the NAMED_VALUE_FLOAT rate; held while the
+    /// The current from the unknown input (refreshed at 5 Hz of vehicle time; held while the
     /// DVL is not locked); None without the observer model or before it converges.
     pub current: Option<crate::observer::current::CurrentEstimate>,
 }
@@ -191,6 +191,8 @@ pub struct Core {
     tick: control::TickHold,
     last_sp_ms: Option<u32>,
     last_nvf_ms: Option<u32>,
+    /// Vehicle time of the last current refresh ([`control::CURRENT_HZ`]).
+    last_current_ms: Option<u32>,
     last: Option<ControlSnapshot>,
     stats: CompanionStats,
     reject_logs: u64,
@@ -266,6 +268,7 @@ impl Core {
             tick: control::TickHold::default(),
             last_sp_ms: None,
             last_nvf_ms: None,
+            last_current_ms: None,
             last: None,
             stats: CompanionStats::default(),
             reject_logs: 0,

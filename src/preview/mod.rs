@@ -83,6 +83,8 @@ pub struct PreviewParams {
     pub timeout_s: f64,
     pub retry_s: f64,
     pub u_min_mps: f64,
+    /// Lateral acceleration allowed in a turn, m/s² (0: no speed cap).
+    pub turn_accel_mps2: f64,
 }
 
 impl PreviewParams {
@@ -99,7 +101,43 @@ impl PreviewParams {
             timeout_s: g(P::SPD_PV_TMO),
             retry_s: g(P::SPD_PV_RETRY),
             u_min_mps: g(P::SPD_U_MIN),
+            turn_accel_mps2: g(P::SPD_PV_ALAT),
         }
+    }
+
+    /// The speed a turn of course change `angle_rad` may be flown at through the water: the
+    /// lateral acceleration u²/R held to `SPD_PV_ALAT`, with R the radius of the arc that joins
+    /// the two legs inside the acceptance circle (PX4's `computeMaxSpeedInWaypoint`:
+    /// R = ρ·tan(α/2), α the angle between the legs, π for none), and never below the full-rudder
+    /// radius. A 90° turn with ρ = 15 m gives R = 15 m and, at 0.22 m/s², 1.82 m/s; a 30° turn
+    /// R = 56 m and 3.5 m/s (no cap at u_max = 2.5). Never below u_min (eq. 20). None without a cap.
+    pub fn turn_speed_mps(&self, angle_rad: f64, radius_m: f64) -> Option<f64> {
+        if self.turn_accel_mps2 <= 0.0 || !angle_rad.is_finite() {
+            return None;
+        }
+        let between = std::f64::consts::PI - angle_rad.abs().min(std::f64::consts::PI);
+        let r = (radius_m * (0.5 * between).tan()).max(self.turn_radius_m);
+        Some((self.turn_accel_mps2 * r).sqrt().max(self.u_min_mps))
+    }
+
+    /// The highest speed (through the water) from which coasting with zero thrust reaches `u_end`
+    /// within `dist_m` over ground, with `along_mps` of current along the course: the water-frame
+    /// coast u̇ = −u²/L takes L·(1/u_end − 1/u₀) of time, over which the current adds its drift, so
+    /// s(u₀) = L·ln(u₀/u_end) + c·L·(1/u_end − 1/u₀); solved for u₀ by bisection (s grows with u₀
+    /// while u_end + c > 0). `SPD_PV_MARGIN` of the distance covers the speed loop's lag.
+    pub fn coast_from_mps(&self, u_end: f64, dist_m: f64, along_mps: f64) -> f64 {
+        let d = (dist_m - self.margin_m).max(0.0);
+        let l = self.coast_m;
+        let s = |u0: f64| l * (u0 / u_end).ln() + along_mps * l * (1.0 / u_end - 1.0 / u0);
+        if d == 0.0 || s(u_end * 4.0) <= d {
+            return if d == 0.0 { u_end } else { f64::INFINITY };
+        }
+        let (mut lo, mut hi) = (u_end, u_end * 4.0);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if s(mid) > d { hi = mid } else { lo = mid }
+        }
+        lo
     }
 
     /// s_c(û): distance to coast from û down to u_min with zero thrust, plus the margin, m.
@@ -112,8 +150,11 @@ impl PreviewParams {
 /// The vehicle's state the preview reads on each control step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Nav {
+    /// Surge through the water when the current is known (what the speed law sees), m/s.
     pub u_mps: f64,
     pub yaw_rad: f64,
+    /// The current estimate, towards north and east, m/s (None: not known yet, taken as 0).
+    pub current_ne_mps: Option<[f64; 2]>,
 }
 
 /// Counters of the preview (never reset).
@@ -389,18 +430,38 @@ impl Preview {
         let demand = u / self.p.turn_radius_m;
         let mut ahead = Ahead::default();
         let radius_m = target.radius_m.unwrap_or(self.p.wp_radius_m);
-        if let Some(turn) = route.turn_at(i, here)
-            && turn.angle_rad.abs() >= self.p.turn_min_rad
+        let turn_ahead = route.turn_at(i, here).filter(|t| t.angle_rad.abs() >= self.p.turn_min_rad);
+        let bearing = nco.map_or_else(|| (target.east_m - pos[1]).atan2(target.north_m - pos[0]), |n| n.nav_bearing_rad);
+        let err = wrap_pi(bearing - nav.yaw_rad);
+        if let Some(turn) = turn_ahead
             && wp_dist_m - radius_m <= coast_m
         {
             ahead.yaw_rate_radps = Some(demand.copysign(turn.angle_rad));
-        } else {
-            let bearing = nco.map_or_else(|| (target.east_m - pos[1]).atan2(target.north_m - pos[0]), |n| n.nav_bearing_rad);
-            let err = wrap_pi(bearing - nav.yaw_rad);
-            if err.abs() > self.p.heading_rad {
-                ahead.yaw_rate_radps = Some(demand.copysign(err));
+        } else if err.abs() > self.p.heading_rad {
+            ahead.yaw_rate_radps = Some(demand.copysign(err));
+        }
+        // The envelope, whatever σ: the speed from which a coast reaches the turn's speed at its
+        // start, and the turn's speed while it lasts (the turn just begun at the previous
+        // waypoint, or the heading error itself when there is none).
+        let mut cap = f64::INFINITY;
+        if let Some(turn) = turn_ahead
+            && let Some(u_turn) = self.p.turn_speed_mps(turn.angle_rad, radius_m)
+        {
+            let course = route.leg_course_rad(i, here).unwrap_or(nav.yaw_rad);
+            let along = nav.current_ne_mps.map_or(0.0, |[n, e]| n * course.cos() + e * course.sin());
+            cap = cap.min(self.p.coast_from_mps(u_turn, wp_dist_m - radius_m, along));
+        }
+        if err.abs() > self.p.heading_rad {
+            let angle = match i.checked_sub(1).and_then(|k| route.turn_at(k, here)) {
+                Some(t) if t.angle_rad.abs() >= self.p.turn_min_rad => t.angle_rad,
+                _ => err,
+            };
+            let prev_radius = i.checked_sub(1).and_then(|k| route.points[k].radius_m).unwrap_or(self.p.wp_radius_m);
+            if let Some(u_turn) = self.p.turn_speed_mps(angle, prev_radius) {
+                cap = cap.min(u_turn);
             }
         }
+        ahead.u_cap_mps = cap.is_finite().then_some(cap);
         // depth still to go toward the target (+ down); alt_error = target altitude − altitude
         let to_go_m = nco.map_or(target.depth_m - pos[2], |n| -n.alt_error_m);
         let speed = vel.iter().map(|v| v * v).sum::<f64>().sqrt();

@@ -43,7 +43,7 @@ fn lpn(t_ms: u32, n: f32, e: f32, d: f32, v: [f32; 3]) -> MavMessage {
 fn loaded() -> Preview {
     let mut p = Preview::new(params(), (1, 1));
     let mut out = Vec::new();
-    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0 };
+    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: None };
     assert!(p.tick(0, &nav, &mut out).is_empty());
     assert!(out.iter().any(|m| matches!(m, MavMessage::MISSION_REQUEST_LIST(_))));
     assert!(out.iter().any(|m| matches!(m, MavMessage::COMMAND_LONG(c) if c.command == MavCmd::MAV_CMD_REQUEST_MESSAGE)));
@@ -63,7 +63,7 @@ fn loaded() -> Preview {
 fn a_turn_is_previewed_from_the_coast_down_distance() {
     let mut p = loaded();
     let mut out = Vec::new();
-    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0 };
+    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: None };
     // coast from 2.5 to 1.8 m/s: 102·ln(2.5/1.8) = 33.5 m, + 10 m margin, + 15 m radius = 58.5 m
     let reach = 15.0 + params().coast_distance_m(2.5);
     assert!((reach - 58.5).abs() < 0.1, "{reach}");
@@ -80,12 +80,13 @@ fn a_turn_is_previewed_from_the_coast_down_distance() {
     // past the leg switch, pointing 80° off the new leg: the turn is still in progress
     p.on_message(&current(2, 3, 42), 100, &mut out);
     p.on_message(&lpn(100, 190.0, 2.0, 170.0, [2.0, 0.5, 0.0]), 100, &mut out);
-    let a = p.tick(100, &Nav { u_mps: 2.0, yaw_rad: 0.2 }, &mut out);
+    let a = p.tick(100, &Nav { u_mps: 2.0, yaw_rad: 0.2, current_ne_mps: None }, &mut out);
     assert!(a.yaw_rate_radps.is_some_and(|r| r > 0.0), "{a:?}");
     // pointing down the new leg (east), 40 m before its end and its 90° turn south: coast from
     // 1.8 m/s is 0 + 10 m margin, so nothing is ahead until 25 m from the waypoint
     p.on_message(&lpn(120, 200.0, 10.0, 170.0, [0.0, 1.8, 0.0]), 120, &mut out);
-    assert!(p.tick(120, &Nav { u_mps: 1.8, yaw_rad: std::f64::consts::FRAC_PI_2 }, &mut out).is_empty());
+    let a = p.tick(120, &Nav { u_mps: 1.8, yaw_rad: std::f64::consts::FRAC_PI_2, current_ne_mps: None }, &mut out);
+    assert_eq!((a.yaw_rate_radps, a.heave_mps), (None, None), "{a:?}");
     assert!(p.stats().ticks_turn >= 3);
 }
 
@@ -93,7 +94,7 @@ fn a_turn_is_previewed_from_the_coast_down_distance() {
 fn a_level_off_is_previewed_on_the_way_down() {
     let mut p = loaded();
     let mut out = Vec::new();
-    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0 };
+    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: None };
     // diving at 1 m/s (2.5 m/s total): depth covered while coasting 43.5 · 1/2.5 = 17.4 m, + 20 m
     for (t, depth, want) in [(20, 120.0, false), (40, 132.0, false), (60, 133.0, true), (80, 160.0, true)] {
         p.on_message(&lpn(t, 10.0, 0.0, depth, [2.29, 0.0, 1.0]), t, &mut out);
@@ -102,7 +103,7 @@ fn a_level_off_is_previewed_on_the_way_down() {
     }
     // once begun it holds while the level-off slows the descent, until within 1 m of the target
     p.on_message(&lpn(90, 10.0, 0.0, 166.0, [1.8, 0.0, 0.05]), 90, &mut out);
-    assert_eq!(p.tick(90, &Nav { u_mps: 1.8, yaw_rad: 0.0 }, &mut out).heave_mps, Some(LEVEL_OFF_HEAVE_MPS));
+    assert_eq!(p.tick(90, &Nav { u_mps: 1.8, yaw_rad: 0.0, current_ne_mps: None }, &mut out).heave_mps, Some(LEVEL_OFF_HEAVE_MPS));
     p.on_message(&lpn(95, 10.0, 0.0, 169.5, [1.8, 0.0, 0.02]), 95, &mut out);
     assert_eq!(p.tick(95, &nav, &mut out).heave_mps, None, "levelled off");
     // climbing toward 170 m from below is a level-off too (heave < 0), level flight is not
@@ -118,7 +119,7 @@ fn a_level_off_is_previewed_on_the_way_down() {
 fn nav_controller_output_is_used_and_a_nan_one_is_rejected_once() {
     let mut p = loaded();
     let mut out = Vec::new();
-    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0 };
+    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: None };
     p.on_message(&lpn(20, 100.0, 0.0, 170.0, [2.5, 0.0, 0.0]), 20, &mut out);
     // the autopilot says 50 m to go: the turn is within reach although LOCAL_POSITION_NED says 100
     let nco =
@@ -130,8 +131,8 @@ fn nav_controller_output_is_used_and_a_nan_one_is_rejected_once() {
     }
     assert_eq!(p.stats().nco_rejected, 3);
     assert_eq!(p.take_notices(), [(true, "NAV_CONTROLLER_OUTPUT.alt_error = NaN".to_string())]);
-    // rejected: back to the route's own geometry (100 m: nothing ahead)
-    assert!(p.tick(40, &nav, &mut out).is_empty());
+    // rejected: back to the route's own geometry (100 m: no turn demand yet)
+    assert_eq!(p.tick(40, &nav, &mut out).yaw_rate_radps, None);
     p.on_message(&nco(50, 0.0), 60, &mut out);
     assert_eq!(p.take_notices(), [(false, "NAV_CONTROLLER_OUTPUT valid".to_string())]);
     assert!(p.tick(60, &nav, &mut out).yaw_rate_radps.is_some());
@@ -141,7 +142,7 @@ fn nav_controller_output_is_used_and_a_nan_one_is_rejected_once() {
 fn a_download_that_times_out_is_said_once_and_retried() {
     let mut p = Preview::new(params(), (1, 1));
     let mut out = Vec::new();
-    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0 };
+    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: None };
     p.tick(0, &nav, &mut out);
     let lists = |out: &Vec<MavMessage>| out.iter().filter(|m| matches!(m, MavMessage::MISSION_REQUEST_LIST(_))).count();
     for t in (20..=3000).step_by(20) {
@@ -164,7 +165,7 @@ fn a_download_that_times_out_is_said_once_and_retried() {
 fn a_mission_changed_in_flight_turns_the_preview_off_and_downloads_again() {
     let mut p = loaded();
     let mut out = Vec::new();
-    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0 };
+    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: None };
     p.on_message(&lpn(20, 180.0, 0.0, 170.0, [2.5, 0.0, 0.0]), 20, &mut out);
     assert!(!p.tick(20, &nav, &mut out).is_empty());
     out.clear();
@@ -190,4 +191,64 @@ fn a_mission_changed_in_flight_turns_the_preview_off_and_downloads_again() {
     p.on_message(&current(1, 2, 43), 10_120, &mut out);
     p.on_message(&lpn(10_120, 180.0, 0.0, 170.0, [2.5, 0.0, 0.0]), 10_120, &mut out);
     assert!(p.tick(10_120, &nav, &mut out).yaw_rate_radps.is_some(), "previewing the new mission's turn");
+}
+
+#[test]
+fn the_turn_speed_comes_from_the_lateral_acceleration_and_the_legs_angle() {
+    let p = params();
+    let deg = |d: f64| d.to_radians();
+    // 90° inside a 15 m acceptance circle: R = 15 m, u = sqrt(0.22 · 15) = 1.817 m/s
+    let u90 = p.turn_speed_mps(deg(90.0), 15.0).unwrap();
+    assert!((u90 - (0.22f64 * 15.0).sqrt()).abs() < 1e-9, "{u90}");
+    // a gentle turn is flown faster than a sharp one; a reversal is held to the full-rudder radius
+    // and to u_min
+    let u30 = p.turn_speed_mps(deg(30.0), 15.0).unwrap();
+    assert!(u30 > 3.0, "{u30}");
+    assert_eq!(p.turn_speed_mps(deg(180.0), 15.0), Some(p.u_min_mps));
+    assert!(p.turn_speed_mps(-deg(90.0), 15.0) == Some(u90), "the sign of the turn does not matter");
+    let off = PreviewParams { turn_accel_mps2: 0.0, ..p };
+    assert_eq!(off.turn_speed_mps(deg(90.0), 15.0), None);
+}
+
+#[test]
+fn the_cap_is_the_coast_curve_and_a_following_current_lowers_it() {
+    let p = params();
+    // still water: u0 = u_end · e^((d − margin)/L)
+    let u = p.coast_from_mps(1.8, 40.0, 0.0);
+    assert!((u - 1.8 * ((40.0 - p.margin_m) / p.coast_m).exp()).abs() < 1e-6, "{u}");
+    assert_eq!(p.coast_from_mps(1.8, 5.0, 0.0), 1.8, "within the margin: the turn's speed");
+    // a current along the course carries the vehicle further while it slows: start slower
+    let follow = p.coast_from_mps(1.8, 40.0, 0.5);
+    let head = p.coast_from_mps(1.8, 40.0, -0.5);
+    assert!(follow < u && u < head, "{follow} {u} {head}");
+    // the distance covered from `follow` is the 30 m of the test
+    let l = p.coast_m;
+    let s = l * (follow / 1.8).ln() + 0.5 * l * (1.0 / 1.8 - 1.0 / follow);
+    assert!((s - 30.0).abs() < 1e-6, "{s}");
+    assert!(p.coast_from_mps(1.8, 1000.0, 0.0).is_infinite(), "far away: no cap");
+}
+
+#[test]
+fn the_envelope_caps_before_and_in_the_turn_and_lets_go_after_it() {
+    let mut p = loaded();
+    let mut out = Vec::new();
+    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: None };
+    let u_turn = params().turn_speed_mps(std::f64::consts::FRAC_PI_2, 15.0).unwrap();
+    // 60 m before the turn (75 from the waypoint): above u_max, no effect; at the turn: the turn's speed
+    let mut caps = Vec::new();
+    for (t, north) in [(20, 125.0), (40, 160.0), (60, 185.0)] {
+        p.on_message(&lpn(t, north, 0.0, 170.0, [2.5, 0.0, 0.0]), t, &mut out);
+        caps.push(p.tick(t, &nav, &mut out).u_cap_mps.unwrap());
+    }
+    assert!(caps[0] > 2.5 && caps[1] < caps[0] && (caps[2] - u_turn).abs() < 1e-9, "{caps:?}");
+    // past the leg switch, 80° off the new leg: the turn's speed
+    p.on_message(&current(2, 3, 42), 100, &mut out);
+    p.on_message(&lpn(100, 190.0, 2.0, 170.0, [2.0, 0.5, 0.0]), 100, &mut out);
+    let a = p.tick(100, &Nav { u_mps: 2.0, yaw_rad: 0.2, current_ne_mps: None }, &mut out);
+    assert_eq!(a.u_cap_mps, Some(u_turn));
+    // down the new leg: the next turn (south, 40 m on) is what caps now, from the coast curve
+    p.on_message(&lpn(120, 200.0, 10.0, 170.0, [0.0, 1.8, 0.0]), 120, &mut out);
+    let a = p.tick(120, &Nav { u_mps: 1.8, yaw_rad: std::f64::consts::FRAC_PI_2, current_ne_mps: None }, &mut out);
+    let want = params().coast_from_mps(u_turn, 40.0 - 15.0, 0.0);
+    assert!((a.u_cap_mps.unwrap() - want).abs() < 0.05, "{a:?} {want}");
 }

@@ -62,6 +62,9 @@ pub struct Ahead {
     pub yaw_rate_radps: Option<f64>,
     /// The body heave of a level-off ahead, m/s (> 0 out of a dive, < 0 out of a climb).
     pub heave_mps: Option<f64>,
+    /// The speed envelope of the route ahead, m/s: u_com ≤ this after the switching law, whatever
+    /// strategy is in force (a turn ahead or in progress, [`crate::preview`]).
+    pub u_cap_mps: Option<f64>,
 }
 
 impl Ahead {
@@ -77,7 +80,7 @@ impl Ahead {
 
     /// Nothing is ahead.
     pub fn is_empty(&self) -> bool {
-        self.yaw_rate_radps.is_none() && self.heave_mps.is_none()
+        self.yaw_rate_radps.is_none() && self.heave_mps.is_none() && self.u_cap_mps.is_none()
     }
 }
 
@@ -322,6 +325,13 @@ impl SpeedController {
                     _ => kept::kept_command(self.u_com_mps, p.u_min_mps, p.u_max_mps),
                 };
                 self.u_com_mps = kept::clamp_command(u_next, p.u_min_mps, p.u_max_mps);
+                // the preview's envelope acts after σ: no strategy flies a turn faster than the cap
+                // (eq. 20's u_min still bounds it below)
+                if self.kind == StrategyKind::SwitchingPreview
+                    && let Some(cap) = ahead.u_cap_mps.filter(|c| c.is_finite())
+                {
+                    self.u_com_mps = self.u_com_mps.min(cap.max(p.u_min_mps));
+                }
                 // (15)/(19)/(21): e(t) = u_com(t+1) − û(t), then (16)
                 let o = self.pid.update(self.u_com_mps, input.u_mps, dt);
                 SpeedOutput { thrust_n: o.thrust_n, u_com_mps: self.u_com_mps, strategy, switched }

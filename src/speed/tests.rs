@@ -280,3 +280,32 @@ fn scripted_turn_slows_and_straight_recovers_under_the_law() {
     let kept = outs.iter().filter(|o| o.strategy == Strategy::SpeedKept).count();
     println!("scripted turn: {} switches, {kept} ticks kept", c.switches());
 }
+
+#[test]
+fn the_preview_envelope_caps_u_com_whatever_the_strategy() {
+    // a dive at the pitch bound: the vertical plane is in force and f2 holds or raises the speed;
+    // a cap of 1.9 m/s must hold u_com under switching-preview and be ignored by switching
+    let diving = |u: f64| SpeedInput { u_mps: u, w_mps: -0.13, q_radps: 0.0, theta_rad: -25f64.to_radians(), ..Default::default() };
+    let ahead = Ahead { u_cap_mps: Some(1.9), ..Default::default() };
+    for (kind, capped) in [(StrategyKind::SwitchingPreview, true), (StrategyKind::Switching, false)] {
+        let mut c = SpeedController::new(SpeedParams::default(), kind).unwrap();
+        let mut u = 2.5;
+        let mut last = None;
+        for _ in 0..1200 {
+            let o = c.tick_ahead(&diving(u), &ahead, 0.05);
+            u = surge_step(u, o.thrust_n, 0.05);
+            last = Some(o);
+        }
+        let o = last.unwrap();
+        if capped {
+            assert!(o.u_com_mps <= 1.9 + 1e-12 && (u - 1.9).abs() < 0.03, "{kind:?}: {o:?} u = {u}");
+        } else {
+            assert!(o.u_com_mps > 1.95, "{kind:?}: the cap is the preview's only: {o:?}");
+        }
+    }
+    // a cap below u_min is held at u_min (eq. 20)
+    let mut c = SpeedController::new(SpeedParams::default(), StrategyKind::SwitchingPreview).unwrap();
+    let low = Ahead { u_cap_mps: Some(0.2), ..Default::default() };
+    let o = c.tick_ahead(&level(2.0), &low, 0.05);
+    assert_eq!(o.u_com_mps, SpeedParams::default().u_min_mps);
+}

@@ -33,6 +33,10 @@ pub const TIME_JUMP_CONFIRM: u32 = 3;
 pub const CURRENT_WINDOW_S: f64 = 600.0;
 /// Held setpoints in a row that the vehicle moved on from before holding is given up.
 pub const HOLD_GIVE_UP: u32 = 3;
+/// Rate of vehicle time at which the current fit takes a sample and the estimate is refreshed, Hz:
+/// its own rate, so that the estimate the speed law reads does not depend on `SPD_NVF_HZ` (5 Hz is
+/// that parameter's default, so the default telemetry sees the same estimate).
+pub const CURRENT_HZ: f64 = 5.0;
 
 /// A measurement and the outputs it has (C).
 type Sensed = (Vector5<f64>, Sensing);
@@ -83,17 +87,25 @@ impl Core {
         let sensing = y.map(|(_, s)| s);
         self.current_compensation(sensing, a, tau);
         let x = self.estimate(y, tau, dt, first);
+        self.refresh_current(t, &x, sensing, a);
+        let (input, to_loop) = self.speed_input(&x, a);
         let ahead = match self.preview.as_mut() {
             Some(p) => {
-                let ahead = p.tick(t, &crate::preview::Nav { u_mps: x[0], yaw_rad: f64::from(a.yaw) }, out);
+                let nav = crate::preview::Nav {
+                    u_mps: input.u_mps - to_loop,
+                    yaw_rad: f64::from(a.yaw),
+                    current_ne_mps: self.current.map(|c| [c.ned_mps[0], c.ned_mps[1]]),
+                };
+                let mut ahead = p.tick(t, &nav, out);
+                ahead.u_cap_mps = ahead.u_cap_mps.map(|cap| cap + to_loop);
                 self.preview_notices(out);
                 ahead
             }
             None => crate::speed::Ahead::default(),
         };
-        let mut snap = self.control(&x, a, &ahead, dt);
+        let mut snap = self.control(&x, &input, &ahead, dt, t);
         snap.sensing = sensing;
-        self.emit(&mut snap, a, out);
+        self.emit(&mut snap, out);
         self.last = Some(snap);
     }
 
@@ -290,12 +302,38 @@ impl Core {
         self.observer.estimate().x_hat
     }
 
-    /// Step 4: the speed controller's tick on x̂ and θ from this ATTITUDE; kept as the latest
+    /// What eq. (13)–(27) see, and what to add to a speed through the water to give the speed the
+    /// loop holds (for the preview's cap, which is a water speed: heel follows u_r², not the speed
+    /// over ground). x̂ is over ground; ν_c = Rᵀ v̂_c^n is the current estimate in body axes (zero
+    /// until the current fit spans the plane). Fossen's relative velocity ν_r = ν̂ − ν_c is what the
+    /// loads depend on. `SPD_SW_REL` (switched strategies only; the baselines `pid` and `thrust`
+    /// stay over ground, they draw the frontier every law is judged against):
+    /// * 0: everything over ground (the reading before the current estimate existed);
+    /// * 1: the motion states of the law and the strategies through the water (v̂_r, ŵ_r: pitched
+    ///   in a current along the heading, the ground-referenced heave carries c·sin θ and holds the
+    ///   vertical plane), the speed loop (û − u_com, eq. 15/19/21, and the PID 16) over ground;
+    /// * 2: all of it through the water, the PID included (u_com is a speed through the water).
+    ///
+    /// docs/paper-map.md §3.12.
+    fn speed_input(&self, x: &Vector5<f64>, a: &ATTITUDE_DATA) -> (SpeedInput, f64) {
+        let switched = matches!(self.speed.kind(), StrategyKind::Switching | StrategyKind::SwitchingPreview);
+        let c = self
+            .current
+            .map(|c| telemetry::ned_to_body(c.ned_mps, f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw)))
+            .unwrap_or([0.0; 3]);
+        let mode = if switched { self.p(P::SPD_SW_REL).round() as i32 } else { 0 };
+        let (u, v, w, to_loop) = match mode {
+            0 => (x[0], x[1], x[2], c[0]),
+            1 => (x[0], x[1] - c[1], x[2] - c[2], c[0]),
+            _ => (x[0] - c[0], x[1] - c[1], x[2] - c[2], 0.0),
+        };
+        (SpeedInput { u_mps: u, v_mps: v, w_mps: w, q_radps: x[3], r_radps: x[4], theta_rad: f64::from(a.pitch) }, to_loop)
+    }
+
+    /// Step 4: the speed controller's tick on `input` ([`Self::speed_input`]); kept as the latest
     /// [`ControlSnapshot`].
-    fn control(&mut self, x: &Vector5<f64>, a: &ATTITUDE_DATA, ahead: &crate::speed::Ahead, dt: f64) -> ControlSnapshot {
-        let t = a.time_boot_ms;
-        let input = SpeedInput { u_mps: x[0], v_mps: x[1], w_mps: x[2], q_radps: x[3], r_radps: x[4], theta_rad: f64::from(a.pitch) };
-        let o = self.speed.tick_ahead(&input, ahead, dt);
+    fn control(&mut self, x: &Vector5<f64>, input: &SpeedInput, ahead: &crate::speed::Ahead, dt: f64, t: u32) -> ControlSnapshot {
+        let o = self.speed.tick_ahead(input, ahead, dt);
         if o.switched {
             self.stats.strategy_switches += 1;
             tracing::info!("strategy switch → σ = {} ({:?}) at t = {:.2} s", o.strategy.sigma(), o.strategy, f64::from(t) * 1e-3);
@@ -305,7 +343,7 @@ impl Core {
 
     /// Step 5: the setpoint (while commanding: every ATTITUDE in lockstep, else at `SPD_SP_HZ` on
     /// vehicle time) and the NAMED_VALUE_FLOAT telemetry at `SPD_NVF_HZ`.
-    fn emit(&mut self, snap: &mut ControlSnapshot, a: &ATTITUDE_DATA, out: &mut Vec<MavMessage>) {
+    fn emit(&mut self, snap: &mut ControlSnapshot, out: &mut Vec<MavMessage>) {
         let (t, x, o) = (snap.time_boot_ms, snap.x_hat, snap.out);
         let o = &o;
         if self.state == LinkState::Commanding {
@@ -346,7 +384,6 @@ impl Core {
             for (name, v) in named {
                 push(name, v);
             }
-            self.current = self.current_estimate(snap, a);
             if let Some(c) = &self.current {
                 push("SPD_CUR_N", c.ned_mps[0]);
                 push("SPD_CUR_E", c.ned_mps[1]);
@@ -379,12 +416,27 @@ impl Core {
         self.observer.set_gyros_input_offset(&d);
     }
 
+    /// At [`CURRENT_HZ`] of vehicle time: a sample for the current fit and a new estimate.
+    fn refresh_current(&mut self, t: u32, x: &Vector5<f64>, sensing: Option<Sensing>, a: &ATTITUDE_DATA) {
+        if self.last_current_ms.is_some_and(|l| f64::from(t.wrapping_sub(l)) < 1000.0 / CURRENT_HZ - 0.5) {
+            return;
+        }
+        self.last_current_ms = Some(t);
+        self.current = self.current_estimate(t, x, sensing, a);
+    }
+
     /// The current: while the velocity is measured, the sway component of the unknown input's
     /// current ([`crate::observer::current::from_unknown_input`]) feeds the heading-spanning fit
     /// ([`crate::observer::current::CurrentFit`]: the surge component is confounded with the
     /// thrust model's error); while the DVL is not locked the fit is held (a current is fixed in
     /// the water) and seen from this attitude. None until the headings flown span the plane.
-    fn current_estimate(&mut self, snap: &ControlSnapshot, a: &ATTITUDE_DATA) -> Option<crate::observer::current::CurrentEstimate> {
+    fn current_estimate(
+        &mut self,
+        t: u32,
+        x: &Vector5<f64>,
+        sensing: Option<Sensing>,
+        a: &ATTITUDE_DATA,
+    ) -> Option<crate::observer::current::CurrentEstimate> {
         use crate::observer::current;
         // an estimator without an unknown input has no current to report (not "0 m/s")
         if !self.observer.estimates_unknown_input() {
@@ -392,11 +444,10 @@ impl Core {
         }
         let model = self.current_model.as_ref()?;
         let att = [f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw)];
-        let x = nalgebra::Vector5::from(snap.x_hat);
-        if snap.sensing == Some(Sensing::Full)
-            && let Some(c) = current::from_unknown_input(model, &x, &self.step_tau, &self.observer.estimate().disturbance, att)
+        if sensing == Some(Sensing::Full)
+            && let Some(c) = current::from_unknown_input(model, x, &self.step_tau, &self.observer.estimate().disturbance, att)
         {
-            self.current_fit.add(f64::from(snap.time_boot_ms) * 1e-3, c.body_mps[1], att);
+            self.current_fit.add(f64::from(t) * 1e-3, c.body_mps[1], att);
         }
         let [n, e] = self.current_fit.current_ne()?;
         Some(current::CurrentEstimate::from_ned([n, e, 0.0], att, x[0]))
@@ -424,6 +475,7 @@ impl Core {
         self.last_ctrl_ms = None;
         self.last_sp_ms = None;
         self.last_nvf_ms = None;
+        self.last_current_ms = None;
         self.lpn = None;
         self.lpn_prev = None;
         self.tau = None;
