@@ -24,16 +24,25 @@
 //! (release profile; ~1 s of CPU per mission). Writes `DIR/summary.md` (default `out/dvl`).
 //! Under `cargo test --all-targets` (no `--bench` argument) it flies one condition only, as a
 //! smoke test. `--only LABEL` with `DVL_DEBUG=1` traces one run (debugging).
+//!
+//! **The error budget** (`--budget [--lines L1,L2,...]`, issue 21 §1, docs/observer-dvl.md "The
+//! error budget"): instead of the estimators above, the `ts` estimator flown with one error source
+//! removed at a time (the lines of [`BUDGET`]), each paired by condition with `ts` itself, which
+//! is always flown. Writes `DIR/budget.md`. The switches are `RunSpec`'s error-budget fields (the
+//! defaults change nothing) and two things done here: the plant's current set to 0 (`no-current`)
+//! and a copy of the vehicle file with a faster actuator lag (`lag-0.01`, written to `DIR`).
 
 use std::path::PathBuf;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use auv_sitl::plant::PlantForm;
+use auv_sitl::sensors::SensorNoise;
 use auvspeed::campaign::stats::{Ci, ci};
-use auvspeed::companion::{ObserverKind, StrategyArg};
+use auvspeed::companion::{ObserverKind, ObserverOptions, StrategyArg};
 use auvspeed::report::metrics::{EstimateSample, RunMetrics, TruthSample, mission_window};
 use auvspeed::rng::SplitMix64;
-use auvspeed::runner::{RunSpec, Transport, run_mission};
+use auvspeed::runner::{ActuatorFeed, CompanionCurrent, RunSpec, Transport, run_mission};
 
 #[derive(Clone, Copy)]
 struct Estimator {
@@ -43,17 +52,179 @@ struct Estimator {
     dropouts: bool,
     /// Parameter overrides on top of `params/speed.parm`.
     overrides: &'static [(&'static str, f64)],
+    // ---- the error budget's switches (the defaults of `TS` are the plain runs) ----
+    /// What the budget line removes (for its table).
+    what: &'static str,
+    /// Noise- and bias-free sensors (`RunSpec::truth_sensors`).
+    truth_sensors: bool,
+    /// The plant without a current (the condition's current set to 0).
+    no_current: bool,
+    companion_current: CompanionCurrent,
+    actuator_feed: ActuatorFeed,
+    /// The plant's actuator lag (fins and shaft) 0.01 s instead of the vehicle file's 0.1 s.
+    fast_lag: bool,
+    plant_form: PlantForm,
+    /// The sensors' figures (None: the defaults).
+    noise: Option<SensorNoise>,
+    options: ObserverOptions,
+}
+
+/// The `ts` estimator as the companion runs it; every other line starts from it.
+const TS: Estimator = Estimator {
+    label: "ts",
+    observer: ObserverKind::Ts,
+    dvl_source: true,
+    dropouts: true,
+    overrides: &[],
+    what: "nothing (the baseline)",
+    truth_sensors: false,
+    no_current: false,
+    companion_current: CompanionCurrent::Estimated,
+    actuator_feed: ActuatorFeed::Servo,
+    fast_lag: false,
+    plant_form: PlantForm::Physics,
+    noise: None,
+    options: ObserverOptions { exact_f: false, hold_filter_s: 0.0 },
+};
+
+/// The default sensor figures with some of them zeroed (`const`: `SensorNoise::default` is not).
+const fn noise(dvl: bool, gyro: bool, attitude: bool, actuators: bool) -> Option<SensorNoise> {
+    let deg = std::f64::consts::PI / 180.0;
+    const fn k(keep: bool, v: f64) -> f64 {
+        if keep { v } else { 0.0 }
+    }
+    Some(SensorNoise {
+        attitude_noise_rad: k(attitude, 0.03 * deg),
+        attitude_bias_rad: k(attitude, 0.1 * deg),
+        heading_noise_rad: k(attitude, 0.05 * deg),
+        heading_bias_rad: k(attitude, 0.3 * deg),
+        rate_noise_radps: k(gyro, 0.02 * deg),
+        rate_bias_radps: k(gyro, 0.005 * deg),
+        dvl_noise_mps: k(dvl, 0.01),
+        dvl_bias_mps: k(dvl, 0.001),
+        dvl_scale_bias: k(dvl, 0.002),
+        depth_noise_m: 0.02,
+        depth_bias_m: 0.05,
+        fin_noise_rad: k(actuators, 0.1 * deg),
+        fin_bias_rad: k(actuators, 0.1 * deg),
+        shaft_noise_rpm: k(actuators, 1.0),
+    })
 }
 
 const ESTIMATORS: [Estimator; 6] = [
-    Estimator { label: "ts", observer: ObserverKind::Ts, dvl_source: true, dropouts: true, overrides: &[] },
-    Estimator { label: "luenberger", observer: ObserverKind::Luenberger, dvl_source: true, dropouts: true, overrides: &[] },
-    Estimator { label: "hold", observer: ObserverKind::Passthrough, dvl_source: true, dropouts: true, overrides: &[] },
-    Estimator { label: "autopilot", observer: ObserverKind::Passthrough, dvl_source: false, dropouts: true, overrides: &[] },
-    Estimator { label: "ts-locked", observer: ObserverKind::Ts, dvl_source: true, dropouts: false, overrides: &[] },
+    TS,
+    Estimator { label: "luenberger", observer: ObserverKind::Luenberger, ..TS },
+    Estimator { label: "hold", observer: ObserverKind::Passthrough, ..TS },
+    Estimator { label: "autopilot", observer: ObserverKind::Passthrough, dvl_source: false, ..TS },
+    Estimator { label: "ts-locked", dropouts: false, ..TS },
     // the T-S observer without the state-multiplying unknown input Â_δ x̂ (γ_A = 0): â and B̂_δ τ̃ only
-    Estimator { label: "ts-no-Ax", observer: ObserverKind::Ts, dvl_source: true, dropouts: true, overrides: &[("OBS_GAMMA_A", 0.0)] },
+    Estimator { label: "ts-no-Ax", overrides: &[("OBS_GAMMA_A", 0.0)], ..TS },
 ];
+
+/// Everything the budget removes at once (what is left is the reduced model against the plant).
+const ALL_REMOVED: Estimator = Estimator {
+    label: "all-removed",
+    what: "all of the above at once: truth sensors, no current, the plant's thrust and fins, 0.01 s lag, exact f, OBS_ADAPT 0",
+    options: ObserverOptions { exact_f: true, hold_filter_s: 0.0 },
+    overrides: &[("OBS_ADAPT", 0.0)],
+    truth_sensors: true,
+    no_current: true,
+    actuator_feed: ActuatorFeed::Plant,
+    fast_lag: true,
+    ..TS
+};
+
+/// The error budget's lines (`--budget`): `ts` first (the reference of the pairing), then one
+/// source removed per line, then combinations.
+const BUDGET: [Estimator; 26] = [
+    TS,
+    Estimator { label: "truth-sensors", what: "sensor noise and biases (all sensors)", truth_sensors: true, ..TS },
+    Estimator { label: "no-dvl-noise", what: "the DVL's noise and biases only", noise: noise(false, true, true, true), ..TS },
+    Estimator { label: "no-gyro-noise", what: "the gyros' noise and biases only", noise: noise(true, false, true, true), ..TS },
+    Estimator {
+        label: "no-attitude-noise",
+        what: "the AHRS attitude's noise and biases only",
+        noise: noise(true, true, false, true),
+        ..TS
+    },
+    Estimator {
+        label: "no-actuator-noise",
+        what: "the fin and shaft feedback's noise and biases only",
+        noise: noise(true, true, true, false),
+        ..TS
+    },
+    Estimator { label: "no-current", what: "the current (the plant's set to 0)", no_current: true, ..TS },
+    Estimator {
+        label: "current-known",
+        what: "the current's estimate (the companion told the plant's current)",
+        companion_current: CompanionCurrent::Known,
+        ..TS
+    },
+    Estimator {
+        label: "thrust-unquantised",
+        what: "SERVO_OUTPUT_RAW's 1 µs rounding (2 N of thrust, 0.06° of fin)",
+        actuator_feed: ActuatorFeed::Unquantised,
+        ..TS
+    },
+    Estimator {
+        label: "thrust-plant",
+        what: "the believed thrust: the plant's propeller force (through the water) and true fins",
+        actuator_feed: ActuatorFeed::Plant,
+        ..TS
+    },
+    Estimator { label: "lag-0.01", what: "the actuator lag (fins and shaft, 0.1 → 0.01 s)", fast_lag: true, ..TS },
+    Estimator {
+        label: "exact-f",
+        what: "the T-S blend (the exact nonlinear f of the same coefficients)",
+        options: ObserverOptions { exact_f: true, hold_filter_s: 0.0 },
+        ..TS
+    },
+    Estimator { label: "published", what: "the plant form: published instead of physics", plant_form: PlantForm::Published, ..TS },
+    Estimator { label: "no-adapt", what: "the adaptive laws (OBS_ADAPT 0: no unknown input)", overrides: &[("OBS_ADAPT", 0.0)], ..TS },
+    Estimator { label: "no-Ax", what: "the Â_δ x̂ law alone (OBS_GAMMA_A 0)", overrides: &[("OBS_GAMMA_A", 0.0)], ..TS },
+    ALL_REMOVED,
+    Estimator { label: "all-but-current", what: "all removed but the current", no_current: false, ..ALL_REMOVED },
+    Estimator { label: "all-but-adapt", what: "all removed but the adaptive laws (defaults)", overrides: &[], ..ALL_REMOVED },
+    Estimator { label: "all-but-noise", what: "all removed but the sensor noise", truth_sensors: false, ..ALL_REMOVED },
+    // the fix (docs/observer-dvl.md): the gyros-only steps hold the unknown input low-passed over T
+    Estimator {
+        label: "hold-lp-10",
+        what: "(fix) hold the unknown input low-passed over 10 s",
+        options: ObserverOptions { exact_f: false, hold_filter_s: 10.0 },
+        ..TS
+    },
+    HOLD_LP_30,
+    Estimator {
+        label: "hold-lp-100",
+        what: "(fix) hold the unknown input low-passed over 100 s",
+        options: ObserverOptions { exact_f: false, hold_filter_s: 100.0 },
+        ..TS
+    },
+    // what is left after the fix
+    Estimator { label: "hold-lp-30-no-current", what: "(fix) `hold-lp-30` and no current", no_current: true, ..HOLD_LP_30 },
+    Estimator {
+        label: "hold-lp-30-current-known",
+        what: "(fix) `hold-lp-30` and the current known",
+        companion_current: CompanionCurrent::Known,
+        ..HOLD_LP_30
+    },
+    Estimator { label: "hold-lp-30-no-Ax", what: "(fix) `hold-lp-30` and OBS_GAMMA_A 0", overrides: &[("OBS_GAMMA_A", 0.0)], ..HOLD_LP_30 },
+    // for reference on the same runs: the Luenberger baseline (nothing removed)
+    Estimator {
+        label: "luenberger",
+        what: "(reference) the Luenberger baseline, nothing removed",
+        observer: ObserverKind::Luenberger,
+        ..TS
+    },
+];
+
+/// The fix with T = 30 s (the base of the lines that say what is left after it).
+const HOLD_LP_30: Estimator = Estimator {
+    label: "hold-lp-30",
+    what: "(fix) hold the unknown input low-passed over 30 s",
+    options: ObserverOptions { exact_f: false, hold_filter_s: 30.0 },
+    ..TS
+};
 /// Index of `ts-locked`, the reference of the Table 2 differences.
 const LOCKED: usize = 4;
 
@@ -93,6 +264,8 @@ struct Figures {
     /// [during, outside] × [u, v, w, q, r]: RMS and max |error|.
     rms: [[f64; 5]; 2],
     max: [[f64; 5]; 2],
+    /// [during, outside] × [u, v, w, q, r]: mean signed error (estimate − truth).
+    mean: [[f64; 5]; 2],
     current_rms_mps: f64,
     current_rms_dropout_mps: f64,
     /// Locked, after 600 s: RMS error of the current's speed [m/s] and, with a current, of its
@@ -110,7 +283,7 @@ fn truth_at(truth: &[TruthSample], t: f64) -> Option<&TruthSample> {
 
 fn figures(truth: &[TruthSample], est: &[EstimateSample], cond: &Condition, metrics: RunMetrics) -> Figures {
     let mut f = Figures::default();
-    let (mut sq, mut n) = ([[0.0; 5]; 2], [0usize; 2]);
+    let (mut sq, mut sum, mut n) = ([[0.0; 5]; 2], [[0.0; 5]; 2], [0usize; 2]);
     let (mut csq, mut cn, mut dsq, mut dn) = (0.0, 0usize, 0.0, 0usize);
     let (mut ssq, mut asq, mut an) = (0.0, 0.0, 0usize);
     let dir = cond.direction_deg.to_radians();
@@ -128,6 +301,7 @@ fn figures(truth: &[TruthSample], est: &[EstimateSample], cond: &Condition, metr
             let scale = if i < 3 { 1e3 } else { 180.0 / std::f64::consts::PI };
             let err = (e.x_hat[i] - x[i]) * scale;
             sq[k][i] += err * err;
+            sum[k][i] += err;
             f.max[k][i] = f.max[k][i].max(err.abs());
         }
         n[k] += 1;
@@ -166,6 +340,7 @@ fn figures(truth: &[TruthSample], est: &[EstimateSample], cond: &Condition, metr
     }
     for k in 0..2 {
         f.rms[k] = sq[k].map(|s| if n[k] > 0 { (s / n[k] as f64).sqrt() } else { f64::NAN });
+        f.mean[k] = sum[k].map(|s| if n[k] > 0 { s / n[k] as f64 } else { f64::NAN });
         if n[k] == 0 {
             f.max[k] = [f64::NAN; 5];
         }
@@ -188,10 +363,23 @@ struct Args {
     strategy: StrategyArg,
     out: PathBuf,
     jobs: usize,
+    /// `--budget`: fly the error budget's lines ([`BUDGET`]) instead of [`ESTIMATORS`].
+    budget: bool,
+    /// `--lines a,b`: only these budget lines (and `ts`, the reference).
+    lines: Option<Vec<String>>,
 }
 
 fn parse_args() -> Result<Args, String> {
-    let mut a = Args { only: None, smoke: true, seeds: 10, strategy: StrategyArg::Switching, out: PathBuf::from("out/dvl"), jobs: 2 };
+    let mut a = Args {
+        only: None,
+        smoke: true,
+        seeds: 10,
+        strategy: StrategyArg::Switching,
+        out: PathBuf::from("out/dvl"),
+        jobs: 2,
+        budget: false,
+        lines: None,
+    };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
         let mut v = || it.next().ok_or(format!("{k} needs a value"));
@@ -210,11 +398,22 @@ fn parse_args() -> Result<Args, String> {
             }
             "--bench" => a.smoke = false,
             "--only" => a.only = Some(v()?),
+            "--budget" => a.budget = true,
+            "--lines" => a.lines = Some(v()?.split(',').map(|l| l.trim().to_string()).filter(|l| !l.is_empty()).collect()),
             s => return Err(format!("unknown argument {s}")),
         }
     }
     if a.seeds == 0 || a.jobs == 0 {
         return Err("--seeds and --jobs must be > 0".into());
+    }
+    if let Some(lines) = &a.lines {
+        if !a.budget {
+            return Err("--lines needs --budget".into());
+        }
+        if let Some(l) = lines.iter().find(|l| !BUDGET.iter().any(|b| b.label == l.as_str())) {
+            let known: Vec<&str> = BUDGET.iter().map(|b| b.label).collect();
+            return Err(format!("--lines: no budget line {l} (lines: {})", known.join(", ")));
+        }
     }
     Ok(a)
 }
@@ -253,11 +452,30 @@ fn main() {
     if args.smoke {
         conds = vec![Condition { seed: 1, current_mps: 0.25, direction_deg: 90.0 }];
     }
-    let mut jobs: Vec<(usize, usize)> = (0..conds.len()).flat_map(|c| (0..ESTIMATORS.len()).map(move |e| (c, e))).collect();
+    // the lines flown: the estimators, or the budget's (`ts` always first, the pairing's reference)
+    let rows: Vec<Estimator> = if args.budget {
+        BUDGET
+            .iter()
+            .enumerate()
+            .filter(|(i, b)| *i == 0 || args.lines.as_ref().is_none_or(|l| l.iter().any(|l| l == b.label)))
+            .map(|(_, b)| *b)
+            .collect()
+    } else {
+        ESTIMATORS.to_vec()
+    };
+    let vehicle = root.join("params/vehicles/nps_auv.toml");
+    let fast_lag_vehicle = match rows.iter().any(|r| r.fast_lag).then(|| fast_lag_vehicle(&vehicle, &args.out)).transpose() {
+        Ok(v) => v,
+        Err(e) => {
+            eprintln!("dvl_dropouts: {e}");
+            std::process::exit(1);
+        }
+    };
+    let mut jobs: Vec<(usize, usize)> = (0..conds.len()).flat_map(|c| (0..rows.len()).map(move |e| (c, e))).collect();
     if let Some(o) = &args.only {
-        jobs.retain(|(c, e)| *c == 3 && ESTIMATORS[*e].label == o.as_str());
+        jobs.retain(|(c, e)| *c == 3 && rows[*e].label == o.as_str());
     }
-    let results: Mutex<Vec<Vec<Option<Figures>>>> = Mutex::new(vec![vec![None; ESTIMATORS.len()]; conds.len()]);
+    let results: Mutex<Vec<Vec<Option<Figures>>>> = Mutex::new(vec![vec![None; rows.len()]; conds.len()]);
     let next = AtomicUsize::new(0);
     let t0 = std::time::Instant::now();
     std::thread::scope(|s| {
@@ -266,14 +484,23 @@ fn main() {
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&(ci_, ei)) = jobs.get(k) else { break };
-                    let (cond, est) = (conds[ci_], ESTIMATORS[ei]);
+                    let (mut cond, est) = (conds[ci_], rows[ei]);
+                    if est.no_current {
+                        cond.current_mps = 0.0;
+                    }
                     let mut spec = RunSpec::new(args.strategy, mission.clone(), mission_file.display().to_string());
                     spec.name = format!("{}-s{}-c{}-d{}", est.label, cond.seed, cond.current_mps, cond.direction_deg);
                     spec.params_file = root.join("params/speed.parm");
-                    spec.vehicle = root.join("params/vehicles/nps_auv.toml");
+                    spec.vehicle = if est.fast_lag { fast_lag_vehicle.clone().unwrap_or_else(|| vehicle.clone()) } else { vehicle.clone() };
                     spec.gains = root.join("params/observer_gains.toml");
                     spec.observer = est.observer;
                     spec.seed = cond.seed;
+                    spec.truth_sensors = est.truth_sensors;
+                    spec.companion_current = est.companion_current;
+                    spec.actuator_feed = est.actuator_feed;
+                    spec.plant_form = est.plant_form;
+                    spec.sensor_noise = est.noise;
+                    spec.observer_options = est.options;
                     spec.current = auv_sitl::plant::Current {
                         speed_mps: cond.current_mps,
                         direction_rad: cond.direction_deg.to_radians(),
@@ -306,7 +533,7 @@ fn main() {
     let wall = t0.elapsed().as_secs_f64();
     eprintln!();
     let res = results.into_inner().unwrap_or_default();
-    let md = summary(&args, &conds, &res, wall);
+    let md = if args.budget { budget_summary(&args, &rows, &res, wall) } else { summary(&args, &conds, &res, wall) };
     println!("{md}");
     if args.smoke {
         let all = res.iter().flatten().all(|r| r.as_ref().is_some_and(|f| f.rms[1][0].is_finite()));
@@ -316,7 +543,8 @@ fn main() {
         }
         return;
     }
-    if let Err(e) = std::fs::create_dir_all(&args.out).and_then(|_| std::fs::write(args.out.join("summary.md"), &md)) {
+    let file = if args.budget { "budget.md" } else { "summary.md" };
+    if let Err(e) = std::fs::create_dir_all(&args.out).and_then(|_| std::fs::write(args.out.join(file), &md)) {
         eprintln!("dvl_dropouts: {}: {e}", args.out.display());
         std::process::exit(1);
     }
@@ -415,5 +643,79 @@ fn summary(args: &Args, conds: &[Condition], res: &[Vec<Option<Figures>>], wall_
     }
     let mean_drop = ci(&col(0, &|f| f.dropout_s)).map_or(f64::NAN, |c| c.mean);
     let _ = writeln!(s, "\nDropout time in the mission window per run: {mean_drop:.0} s (3 × 60 s scheduled; {} conditions).", conds.len());
+    s
+}
+
+/// A copy of the vehicle file in `dir` with the actuator lag (fins and shaft, `[actuators]
+/// time_constant_s`) at 0.01 s instead of 0.1 s: the budget's `lag-0.01` line. Only the plant
+/// reads that key (the observer model and its gains do not depend on it).
+fn fast_lag_vehicle(vehicle: &std::path::Path, dir: &std::path::Path) -> Result<PathBuf, String> {
+    let text = std::fs::read_to_string(vehicle).map_err(|e| format!("{}: {e}", vehicle.display()))?;
+    let key = "time_constant_s = 0.1 ";
+    if text.matches(key).count() != 1 {
+        return Err(format!("{}: expected one `{key}` line to change for lag-0.01", vehicle.display()));
+    }
+    let path = dir.join("nps_auv_lag0.01.toml");
+    std::fs::create_dir_all(dir)
+        .and_then(|_| std::fs::write(&path, text.replace(key, "time_constant_s = 0.01")))
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(path)
+}
+
+/// The error budget's table (`--budget`): each line's û error during the dropouts, and paired by
+/// condition against `ts` (row 0).
+fn budget_summary(args: &Args, rows: &[Estimator], res: &[Vec<Option<Figures>>], wall_s: f64) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let done = res.iter().flatten().filter(|r| r.is_some()).count();
+    let _ = writeln!(
+        s,
+        "# Error budget: û during 60 s DVL dropouts, {} seeds × 5 currents, strategy `{}`\n\n{done} of {} runs completed in {wall_s:.0} s wall ({} jobs). Means over the conditions ± 95 % intervals (t, n − 1); \"paired\" = the line minus `ts` on the same condition (seed, current).\n",
+        args.seeds,
+        args.strategy.name(),
+        res.len() * rows.len(),
+        args.jobs
+    );
+    let col = |e: usize, f: &dyn Fn(&Figures) -> f64| -> Vec<f64> { res.iter().filter_map(|r| r[e].as_ref().map(f)).collect() };
+    let paired = |e: usize, f: &dyn Fn(&Figures) -> f64| -> Vec<f64> {
+        res.iter().filter_map(|r| Some(f(r[e].as_ref()?) - f(r[0].as_ref()?))).collect()
+    };
+    let _ = writeln!(
+        s,
+        "| line | removed | û RMS, dropouts [mm/s] | paired − `ts` [mm/s] | mean û − u, dropouts [mm/s] | û max, dropouts [mm/s] | û RMS, locked [mm/s] | v̂ RMS, dropouts [mm/s] | runs |\n|---|---|---:|---:|---:|---:|---:|---:|---:|"
+    );
+    for (e, r) in rows.iter().enumerate() {
+        let rms = |f: &Figures| f.rms[0][0];
+        let d = if e == 0 { "—".to_string() } else { fmt(ci(&paired(e, &rms)), 1) };
+        let _ = writeln!(
+            s,
+            "| `{}` | {} | {} | {d} | {} | {} | {} | {} | {} |",
+            r.label,
+            r.what,
+            fmt(ci(&col(e, &rms)), 1),
+            fmt(ci(&col(e, &|f| f.mean[0][0])), 1),
+            fmt(ci(&col(e, &|f| f.max[0][0])), 0),
+            fmt(ci(&col(e, &|f| f.rms[1][0])), 1),
+            fmt(ci(&col(e, &|f| f.rms[0][1])), 1),
+            col(e, &rms).len()
+        );
+    }
+    let _ = writeln!(s, "\nPer current (û RMS during dropouts [mm/s], mean over the seeds):\n");
+    let currents = [(0.0, 0.0), (0.25, 0.0), (0.25, 90.0), (0.5, 0.0), (0.5, 90.0)];
+    let _ = writeln!(
+        s,
+        "| line | {} |\n|---|{}",
+        currents.iter().map(|(c, d)| format!("{c} m/s → {d}°")).collect::<Vec<_>>().join(" | "),
+        "---:|".repeat(currents.len())
+    );
+    for (e, r) in rows.iter().enumerate() {
+        let cells: Vec<String> = (0..currents.len())
+            .map(|k| {
+                let v: Vec<f64> = res.iter().skip(k).step_by(currents.len()).filter_map(|c| c[e].as_ref().map(|f| f.rms[0][0])).collect();
+                fmt(ci(&v), 0)
+            })
+            .collect();
+        let _ = writeln!(s, "| `{}` | {} |", r.label, cells.join(" | "));
+    }
     s
 }

@@ -69,6 +69,10 @@ pub struct SimConfig {
     pub seed: u64,
     /// Sensors without noise or bias.
     pub truth_sensors: bool,
+    /// The sensors' 1σ noise and bias figures (default [`SensorNoise::default`]; ignored with
+    /// `truth_sensors`). A figure set to 0 still draws its numbers, so the other channels' noise is
+    /// the same draw for draw (error budgets remove one sensor's noise this way).
+    pub noise: SensorNoise,
     pub current: Current,
     pub home: Home,
     /// Physics rate [Hz] (RK4 step = 1/rate); default 100.
@@ -111,6 +115,7 @@ impl SimConfig {
             vehicle_file,
             seed: 1,
             truth_sensors: false,
+            noise: SensorNoise::default(),
             current: Current { speed_mps: 0.25, direction_rad: 0.0, vertical_mps: 0.0 },
             home: DEFAULT_HOME,
             physics_hz: 100,
@@ -216,6 +221,9 @@ impl Sim {
         {
             return Err(SimError::Setup(format!("home {:?} is not a valid position", cfg.home)));
         }
+        if let Some(name) = cfg.noise.invalid_field() {
+            return Err(SimError::Setup(format!("sensor noise {name}: must be finite and >= 0")));
+        }
         cfg.dvl.validate(cfg.control_hz)?;
         if !(cfg.bottom_depth_m.is_finite() && cfg.bottom_depth_m > 0.0 && cfg.bottom_depth_m <= 11_000.0) {
             return Err(SimError::Dvl(DvlConfigError {
@@ -244,8 +252,7 @@ impl Sim {
         let plant = plant.map_err(|e| SimError::Setup(e.to_string()))?.with_form(cfg.plant_form);
         let state =
             initial_state(&plant, f64::from(crate::autopilot::params::TABLE[crate::autopilot::params::P::CRUISE_SPEED as usize].default));
-        let mut sensors =
-            Sensors::with_dvl(SensorNoise::default(), cfg.seed, cfg.truth_sensors, &state, cfg.dvl.clone(), cfg.bottom_depth_m);
+        let mut sensors = Sensors::with_dvl(cfg.noise, cfg.seed, cfg.truth_sensors, &state, cfg.dvl.clone(), cfg.bottom_depth_m);
         let meas = sensors.measure(&state, 0, 0.0);
         let autopilot = Autopilot::new(cfg.home, &plant);
         let log = match &cfg.truth_log {
@@ -363,14 +370,8 @@ impl Sim {
     /// keeps integrating from where it was, so call it before the first step.
     pub fn set_truth(&mut self, s: PlantState) {
         self.state = s;
-        self.sensors = Sensors::with_dvl(
-            SensorNoise::default(),
-            self.cfg.seed,
-            self.cfg.truth_sensors,
-            &s,
-            self.cfg.dvl.clone(),
-            self.cfg.bottom_depth_m,
-        );
+        self.sensors =
+            Sensors::with_dvl(self.cfg.noise, self.cfg.seed, self.cfg.truth_sensors, &s, self.cfg.dvl.clone(), self.cfg.bottom_depth_m);
         self.meas = self.sensors.measure(&s, self.time_us, 0.0);
     }
     /// Runs one control period (`steps_per_control` physics steps): the lockstep unit, one companion

@@ -208,6 +208,9 @@ pub struct Core {
     loss_body_current: Option<[f64; 3]>,
     /// The NED current across headings.
     current_fit: crate::observer::current::CurrentFit,
+    /// Some: the current is taken as known, this NED vector [m/s], instead of the fit
+    /// ([`Core::set_known_current`]; error budgets only).
+    known_current_ned: Option<[f64; 3]>,
 }
 
 impl Core {
@@ -276,6 +279,37 @@ impl Core {
             step_tau: Vector3::zeros(),
             loss_body_current: None,
             current_fit: crate::observer::current::CurrentFit::new(control::CURRENT_WINDOW_S),
+            known_current_ned: None,
+        }
+    }
+
+    /// Error budgets (docs/observer-dvl.md, "The error budget"): the companion takes the current
+    /// as known, `ned_mps` (towards north, east, down [m/s]), wherever it would use its estimate
+    /// from the unknown input (the reported SPD_CUR_N/E and the gyros-only compensation of the
+    /// turning current); `None` (the default) estimates it. Only for an estimator with an unknown
+    /// input, as the estimate is. A non-finite vector is refused (returns false, nothing changes).
+    pub fn set_known_current(&mut self, ned_mps: Option<[f64; 3]>) -> bool {
+        if ned_mps.is_some_and(|v| !v.iter().all(|x| x.is_finite())) {
+            return false;
+        }
+        self.known_current_ned = ned_mps;
+        true
+    }
+
+    /// Error budgets: replaces τ of the SERVO_OUTPUT_RAW of `time_usec` already received (the
+    /// newest one) by `tau` = [X_prop N, δr rad, δs rad], e.g. the values before the servo pulses'
+    /// 1 µs rounding or the plant's own propeller force (`runner::ActuatorFeed`). Returns whether
+    /// a sample of that time was there to replace; a non-finite `tau` is refused (false).
+    pub fn replace_actuators(&mut self, time_usec: u32, tau: Vector3<f64>) -> bool {
+        if !tau.iter().all(|v| v.is_finite()) {
+            return false;
+        }
+        match self.tau.as_mut() {
+            Some((us, t)) if *us == time_usec => {
+                *t = tau;
+                true
+            }
+            _ => false,
         }
     }
 

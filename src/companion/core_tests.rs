@@ -459,3 +459,28 @@ fn a_missing_stream_is_asked_for_again_soon_then_at_the_normal_period() {
     assert_eq!(at(t + 0.55), 0, "back to SPD_REQ_S");
     assert_eq!(at(t + 2.05), 3);
 }
+
+/// Error-budget hooks: τ of the newest SERVO_OUTPUT_RAW is replaced only for that sample's time
+/// and only by finite values; a known current must be finite.
+#[test]
+fn budget_hooks_replace_only_what_they_name() {
+    let now = Instant::now();
+    let mut c = core(OutputMode::Thrust, true);
+    let mut out = Vec::new();
+    assert!(!c.replace_actuators(1_000_000, Vector3::new(1.0, 0.0, 0.0)), "nothing received yet");
+    c.on_frame(&hdr(1, 1), &servo(1000), now, &mut out);
+    let decoded = c.tau.map(|(_, t)| t).unwrap();
+    assert_eq!(decoded[0], 800.0, "servo3 1400 µs");
+    assert!(!c.replace_actuators(1_020_000, Vector3::new(801.5, 0.0, 0.0)), "another tick's time");
+    assert!(!c.replace_actuators(1_000_000, Vector3::new(f64::NAN, 0.0, 0.0)), "non-finite");
+    assert_eq!(c.tau.map(|(_, t)| t), Some(decoded));
+    assert!(c.replace_actuators(1_000_000, Vector3::new(801.5, 0.01, -0.02)));
+    assert_eq!(c.tau, Some((1_000_000, Vector3::new(801.5, 0.01, -0.02))));
+
+    assert!(!c.set_known_current(Some([f64::NAN, 0.0, 0.0])));
+    assert_eq!(c.known_current_ned, None);
+    assert!(c.set_known_current(Some([0.5, 0.0, 0.0])));
+    assert_eq!(c.known_current_ned, Some([0.5, 0.0, 0.0]));
+    assert!(c.set_known_current(None));
+    assert_eq!(c.known_current_ned, None);
+}

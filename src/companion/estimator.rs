@@ -13,6 +13,15 @@
 //!
 //! With `SPD_VEL_SRC` = 1 (the DVL) the T-S observer also gets the gains for C = gyros only, read
 //! from [`gyro_gains_path`] (`ts`) or built like the pole-shift gains (`ts-pole-shift`).
+//!
+//! [`ObserverOptions`] (not parameters: no MAVLink parameter, not in `params/speed.parm`; the
+//! defaults are the observer as it runs) are the T-S observer's switches for the error budget of
+//! docs/observer-dvl.md and for trying a change before it earns a parameter:
+//! - `exact_f`: A(z), D(z) from the nonlinear eq. (2) of the same coefficients instead of the blend
+//!   of the 256 rule matrices ([`TsObserver::with_exact_model`]); what the T-S blend costs. The LMI
+//!   guarantee of eq. (12) is for the blend, not for this.
+//! - `hold_filter_s`: the gyros-only steps hold the unknown input low-passed over this time
+//!   constant instead of the laws' Θφ(x̂) ([`crate::observer::ObserverParams::hold_filter_s`]).
 
 use std::path::Path;
 
@@ -53,6 +62,16 @@ pub enum ObserverKind {
     Passthrough,
 }
 
+/// Switches of the T-S observer outside the parameter table (module docs); the defaults change
+/// nothing. Ignored by the other estimators.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ObserverOptions {
+    /// A(z), D(z) from the exact nonlinear f instead of the rule blend.
+    pub exact_f: bool,
+    /// > 0: the gyros-only steps hold the unknown input low-passed over this many seconds.
+    pub hold_filter_s: f64,
+}
+
 /// A boxed estimator the companion can own and move to its task.
 pub type BoxedObserver = Box<dyn StateObserver + Send>;
 
@@ -69,6 +88,17 @@ pub fn build_observer(
     set: &auv_mavlink::ParamSet,
     vehicle: &Path,
     gains: &Path,
+) -> Result<BoxedObserver, EstimatorError> {
+    build_observer_with(kind, set, vehicle, gains, &ObserverOptions::default())
+}
+
+/// [`build_observer`] with the T-S observer's [`ObserverOptions`].
+pub fn build_observer_with(
+    kind: ObserverKind,
+    set: &auv_mavlink::ParamSet,
+    vehicle: &Path,
+    gains: &Path,
+    options: &ObserverOptions,
 ) -> Result<BoxedObserver, EstimatorError> {
     if kind == ObserverKind::Passthrough {
         return Ok(Box::new(PassThrough::default()));
@@ -102,9 +132,13 @@ pub fn build_observer(
                 };
                 (g, gy)
             };
-            let mut o = TsObserver::new(ts, full, params::observer_params(set), x0)?;
+            let op = crate::observer::ObserverParams { hold_filter_s: options.hold_filter_s, ..params::observer_params(set) };
+            let mut o = TsObserver::new(ts, full, op, x0)?;
             if dvl {
                 o = o.with_gyro_gains(&gyros)?;
+            }
+            if options.exact_f {
+                o = o.with_exact_model(model);
             }
             Ok(Box::new(o))
         }

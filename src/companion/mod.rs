@@ -36,7 +36,7 @@ use crate::link::{Backoff, ConnectUrl, Inbound, Link, LinkError, SharedTlog, cre
 use crate::speed::StrategyKind;
 
 pub use self::core::{COMPANION_COMPID, CompanionStats, ControlSnapshot, Core, CoreConfig, LinkState, OutputMode};
-pub use estimator::{EstimatorError, ObserverKind, build_observer};
+pub use estimator::{EstimatorError, ObserverKind, ObserverOptions, build_observer, build_observer_with};
 
 /// Errors that stop the companion (at start-up; a running companion survives link loss).
 #[derive(Debug, thiserror::Error)]
@@ -137,6 +137,8 @@ pub struct CompanionConfig {
     pub signing_key: Option<[u8; 32]>,
     pub tlog: Option<PathBuf>,
     pub observer: ObserverKind,
+    /// The T-S observer's switches outside the parameter table (default: none).
+    pub observer_options: ObserverOptions,
     pub vehicle: PathBuf,
     pub gains: PathBuf,
     /// Wall-clock housekeeping period (heartbeat, staleness, interval checks).
@@ -154,6 +156,7 @@ impl CompanionConfig {
             signing_key: None,
             tlog: None,
             observer: ObserverKind::TsPoleShift,
+            observer_options: ObserverOptions::default(),
             vehicle: PathBuf::from("params/vehicles/nps_auv.toml"),
             gains: PathBuf::from("params/observer_gains.toml"),
             timer: Duration::from_millis(50),
@@ -234,7 +237,7 @@ pub async fn spawn(cfg: CompanionConfig) -> Result<CompanionHandle, CompanionErr
 /// the observer, and the switching law's A_0 from the observer model's linearisation at SPD_CRUISE
 /// (eq. 1–2). What [`spawn`] runs, and what an in-process driver steps directly.
 pub fn build_core(cfg: &CompanionConfig, set: auv_mavlink::ParamSet) -> Result<Core, CompanionError> {
-    let observer = build_observer(cfg.observer, &set, &cfg.vehicle, &cfg.gains)?;
+    let observer = build_observer_with(cfg.observer, &set, &cfg.vehicle, &cfg.gains, &cfg.observer_options)?;
     let mut core = Core::new(cfg.core.clone(), set, observer)?;
     match estimator::load_model(&cfg.vehicle) {
         Ok(model) => {

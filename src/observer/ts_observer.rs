@@ -32,6 +32,21 @@
 //!   and the state is left as it was. A gap longer than `max_dt_s` re-initialises x̂ from y (counted).
 //!   A non-finite estimate after a step resets the observer to x̂ = y with zero adaptive estimates and
 //!   returns [`ObserverError::EstimateReset`].
+//! * **Exact f (opt-in, [`TsObserver::with_exact_model`])**: A(z) and D(z) evaluated from the
+//!   nonlinear model of eq. (2) itself ([`ObserverModel::a_of_premises`], `d_of_premises`) instead
+//!   of the blend Σ_i w_i(z) A_i, Σ_i w_i(z) D_i of the same coefficients; the gains L(z) stay
+//!   blended. The blend is exact for the entries affine in their premise and takes the chord between
+//!   the premise bounds for the others (|q|, |r|, u|u|), and it clamps premises outside their
+//!   ranges; the exact form isolates what that costs (the error budget of docs/observer-dvl.md).
+//!   Off by default: the LMI guarantee of eq. (12) is for the blend.
+//! * **Held unknown input, filtered (opt-in, [`ObserverParams::hold_filter_s`] > 0)**: while C = I
+//!   the unknown input τ̂_d = M(Â_δ x̂ + B̂_δ τ̃ + â) is also low-passed, τ̄̇_d = (τ̂_d − τ̄_d)/T; on the
+//!   gyros-only steps ([`Sensing::Gyros`]) the model is driven by that τ̄_d, held constant, instead
+//!   of the held laws' Θφ(x̂). Why: the laws run on the DVL's noise (their loop with the observer has
+//!   a natural frequency of about √γ_c ≈ 1.4 rad/s), so the instantaneous τ̂_d at the loss carries
+//!   a noise-driven part of a few mm/s² in surge, and held for a minute against a surge damping of
+//!   ~20 s it moves the true speed (the speed law holds û) by 0.1–0.2 m/s; averaged over T ≫ 1 s
+//!   that part shrinks (docs/observer-dvl.md, "The error budget"). Off (0) by default: Θφ(x̂) held.
 
 use nalgebra::{Matrix5, SMatrix, SVector, Vector3, Vector5};
 
@@ -97,6 +112,9 @@ pub struct ObserverParams {
     /// Adaptive unknown input on/off. Default on.
     pub adaptive: bool,
     pub blend: BlendMode,
+    /// Time constant T of the low-pass of the unknown input that the gyros-only steps hold instead
+    /// of Θφ(x̂), s (module docs, "Held unknown input, filtered"). Default 0: off.
+    pub hold_filter_s: f64,
 }
 
 impl Default for ObserverParams {
@@ -113,6 +131,7 @@ impl Default for ObserverParams {
             max_dt_s: 1.0,
             adaptive: true,
             blend: BlendMode::Collapsed,
+            hold_filter_s: 0.0,
         }
     }
 }
@@ -228,6 +247,8 @@ struct StepMatrices {
     n: Matrix5<f64>,
     y: Vector5<f64>,
     tn: Vector3<f64>,
+    /// Whether the held Θ drives the step (false: `g` carries the unknown input already).
+    theta: bool,
 }
 
 /// The rule gains of eq. (12) solved for C = [`Sensing::Gyros`].
@@ -262,6 +283,11 @@ pub struct TsObserver {
     est: Estimate,
     stats: ObserverStats,
     w: Box<[f64; N_RULES]>,
+    /// Some: A(z), D(z) from this model instead of the rule blend ([`TsObserver::with_exact_model`]).
+    exact: Option<ObserverModel>,
+    /// The low-passed unknown input τ̄_d ([`ObserverParams::hold_filter_s`] > 0), None until the
+    /// first measured step.
+    td_filtered: Option<Vector5<f64>>,
 }
 
 impl TsObserver {
@@ -281,6 +307,9 @@ impl TsObserver {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(ObserverError::InvalidParam(format!("{name} = {v} must be finite and >= 0")));
             }
+        }
+        if !(ps.hold_filter_s.is_finite() && ps.hold_filter_s >= 0.0) {
+            return Err(ObserverError::InvalidParam(format!("hold_filter_s = {} must be finite and >= 0", ps.hold_filter_s)));
         }
         if !(ps.max_substep_s.is_finite() && ps.max_substep_s > 0.0 && ps.max_dt_s.is_finite() && ps.max_dt_s > 0.0) {
             return Err(ObserverError::InvalidParam("max_substep_s and max_dt_s must be finite and > 0".into()));
@@ -331,6 +360,8 @@ impl TsObserver {
             est: Estimate { x_hat: x0, disturbance: Vector5::zeros(), a_hat: Vector5::zeros(), time_s: 0.0, since_measurement_s: 0.0 },
             stats: ObserverStats::default(),
             w: Box::new([0.0; N_RULES]),
+            exact: None,
+            td_filtered: None,
         };
         o.refresh_estimate(None);
         Ok(o)
@@ -351,6 +382,28 @@ impl TsObserver {
         let l: Vec<Matrix5<f64>> = gains.l.iter().map(|l| l * c).collect();
         self.gyros = Some(GyroGains { c, blend: MultilinearBlend::from_vertices(&l, super::rules::MOBIUS_REL_TOL) });
         Ok(self)
+    }
+
+    /// A(z) and D(z) from `model`'s nonlinear eq. (2) instead of the blend of the 256 rule
+    /// matrices (module docs, "Exact f"); the gains L(z) and M(z) stay blended. `model` must be
+    /// the one the rules were built from (same coefficients): the point is to compare the two
+    /// forms of one model. For error budgets; not what the LMI design certifies.
+    pub fn with_exact_model(mut self, model: ObserverModel) -> Self {
+        self.exact = Some(model);
+        self
+    }
+
+    /// Whether [`TsObserver::with_exact_model`] is in effect.
+    pub fn uses_exact_model(&self) -> bool {
+        self.exact.is_some()
+    }
+
+    /// (A(z), D(z)) of the step: the rule blend at memberships `mu`, or the exact model at `z`.
+    fn a_d(&self, z: &[f64; 8], mu: &[f64; 8]) -> (Matrix5<f64>, SMatrix<f64, 5, 3>) {
+        match &self.exact {
+            Some(model) => (model.a_of_premises(z), model.d_of_premises(z)),
+            None => self.ts.blend_a_d(mu),
+        }
     }
 
     /// Whether gains for [`Sensing::Gyros`] were given.
@@ -381,6 +434,12 @@ impl TsObserver {
     fn blend(&mut self, z: &[f64; 8]) -> (Matrix5<f64>, SMatrix<f64, 5, 3>, Matrix5<f64>, Option<Matrix5<f64>>) {
         let mu = self.ts.mu(z);
         let m = |o: &Self, w: &[f64; N_RULES]| if o.m_identity { None } else { Some(o.ts.blend_m().eval(&mu, w)) };
+        if self.exact.is_some() {
+            let (a, d) = self.a_d(z, &mu);
+            tree_weights(&mu, &mut self.w);
+            let l = self.l_blend.eval(&mu, &self.w);
+            return (a - l * self.ts.c, d, l, m(self, &self.w));
+        }
         match self.params.blend {
             BlendMode::Collapsed => {
                 if let Some(b) = &self.fdl_blend {
@@ -420,8 +479,11 @@ impl TsObserver {
         let mut th = self.state.th;
         for _ in 0..n {
             // x̂: RK4, Θ frozen
-            let ad = th.fixed_view::<5, 5>(0, 0).into_owned();
-            let c = th.fixed_view::<5, 3>(0, 5) * k.tn + th.column(8);
+            let (ad, c) = if k.theta {
+                (th.fixed_view::<5, 5>(0, 0).into_owned(), th.fixed_view::<5, 3>(0, 5) * k.tn + th.column(8))
+            } else {
+                (Matrix5::zeros(), Vector5::zeros())
+            };
             let (fa, ga) = match &k.m {
                 None => (k.f + ad, k.g + c),
                 Some(m) => (k.f + m * ad, k.g + m * c),
@@ -459,7 +521,25 @@ impl TsObserver {
 
     fn hard_reset(&mut self, x: Vector5<f64>) {
         self.state = AdaptiveState::zero_with(x);
+        self.td_filtered = None;
         self.refresh_estimate(None);
+    }
+
+    /// The low-pass of the unknown input after a measured step of `dt_s` (exact discretisation of
+    /// the first-order filter); off when `hold_filter_s` is 0.
+    fn filter_unknown_input(&mut self, dt_s: f64) {
+        let t = self.params.hold_filter_s;
+        if t <= 0.0 {
+            return;
+        }
+        let td = self.est.disturbance;
+        let k = 1.0 - (-dt_s / t).exp();
+        self.td_filtered = Some(self.td_filtered.map_or(td, |f| f + (td - f) * k));
+    }
+
+    /// The low-passed unknown input the gyros-only steps hold (None: off, or nothing measured yet).
+    pub fn filtered_unknown_input(&self) -> Option<Vector5<f64>> {
+        self.td_filtered
     }
 }
 
@@ -513,6 +593,7 @@ impl StateObserver for TsObserver {
             m,
             y: *y,
             tn: tau.component_div(&self.params.tau_ref),
+            theta: true,
         };
         self.integrate(&k, dt_s, self.params.adaptive);
         if !self.state.is_finite() {
@@ -521,6 +602,7 @@ impl StateObserver for TsObserver {
             return Err(ObserverError::EstimateReset { resets: self.stats.resets });
         }
         self.refresh_estimate(k.m.as_ref());
+        self.filter_unknown_input(dt_s);
         Ok(&self.est)
     }
 
@@ -561,19 +643,22 @@ impl StateObserver for TsObserver {
         }
         let z = ObserverModel::premises(&xz, tau);
         let mu = self.ts.mu(&z);
-        let (a, d) = self.ts.blend_a_d(&mu);
+        let (a, d) = self.a_d(&z, &mu);
         tree_weights(&mu, &mut self.w);
         let Some(gy) = self.gyros.as_ref() else { return Ok(&self.est) };
         let l = gy.blend.eval(&mu, &self.w);
         let m = if self.m_identity { None } else { Some(self.ts.blend_m().eval(&mu, &self.w)) };
         let off = m.as_ref().map_or(self.gyros_offset, |m| m * self.gyros_offset);
+        // the filtered unknown input held constant (already M-weighted), or the held laws' Θφ(x̂)
+        let held = self.td_filtered.filter(|_| self.params.hold_filter_s > 0.0);
         let k = StepMatrices {
             f: a - l * c,
-            g: d * tau + l * ym + off,
+            g: d * tau + l * ym + off + held.unwrap_or_else(Vector5::zeros),
             n: Matrix5::zeros(),
             m,
             y: ym,
             tn: tau.component_div(&self.params.tau_ref),
+            theta: held.is_none(),
         };
         self.integrate(&k, dt_s, false);
         if !self.state.is_finite() {
@@ -582,6 +667,9 @@ impl StateObserver for TsObserver {
             return Err(ObserverError::EstimateReset { resets: self.stats.resets });
         }
         self.refresh_estimate(k.m.as_ref());
+        if let Some(h) = held {
+            self.est.disturbance = h;
+        }
         Ok(&self.est)
     }
 

@@ -373,3 +373,89 @@ fn gyros_only_holds_the_adaptation_and_predicts_through_the_model() {
     let bad = Vector5::new(0.0, 0.0, 0.0, f64::NAN, 0.0);
     assert!(obs.update_sensed(&bad, Sensing::Gyros, &input(0.0), dt).is_err());
 }
+
+/// With [`TsObserver::with_exact_model`] the open-loop prediction follows eq. (2)'s f itself; the
+/// rule blend of the same coefficients differs from it inside the premise box (the chords of |q|,
+/// |r|, u|u|).
+#[test]
+fn exact_model_predicts_with_the_nonlinear_f() {
+    let m = model();
+    let x0 = Vector5::new(1.7, 0.05, -0.03, 0.04, 0.11);
+    let tau = Vector3::new(240.0, 0.1, -0.05);
+    let dt = 1e-5;
+    let slope = |exact: bool, x0: Vector5<f64>| {
+        let mut o = ts_observer(&m, ObserverParams::default(), x0);
+        if exact {
+            o = o.with_exact_model(m.clone());
+        }
+        assert_eq!(o.uses_exact_model(), exact);
+        let y = Vector5::new(f64::NAN, f64::NAN, f64::NAN, x0[3], x0[4]);
+        o.update_sensed(&y, Sensing::Gyros, &tau, dt).expect("predict");
+        (o.estimate().x_hat - x0) / dt
+    };
+    let f = m.f(&x0, &tau);
+    let rel = |a: &Vector5<f64>| (a - f).norm() / f.norm();
+    assert!(rel(&slope(true, x0)) < 1e-4, "exact: {} vs f {}", slope(true, x0), f);
+    assert!(rel(&slope(false, x0)) > 1e-3, "the blend is not exact inside the box: {} vs f {}", slope(false, x0), f);
+}
+
+/// [`ObserverParams::hold_filter_s`]: the unknown input is low-passed while measured; on the
+/// gyros-only steps that value drives the model, constant, and is what the estimate reports. On a
+/// noisy measurement it is much closer to the disturbance than the instantaneous τ̂_d.
+#[test]
+fn filtered_hold_averages_the_noise_out_of_the_held_unknown_input() {
+    let m = model();
+    let bad = |v: f64| {
+        TsObserver::new(
+            TsModel::build(&m, &PremiseRanges::default()),
+            RuleGains::pole_shift(&TsModel::build(&m, &PremiseRanges::default()), 0.5),
+            ObserverParams { hold_filter_s: v, ..Default::default() },
+            Vector5::zeros(),
+        )
+    };
+    assert!(matches!(bad(f64::NAN), Err(ObserverError::InvalidParam(_))));
+    assert!(matches!(bad(-1.0), Err(ObserverError::InvalidParam(_))));
+    let ts = TsModel::build(&m, &PremiseRanges::default());
+    let full = RuleGains::pole_shift(&ts, 0.5);
+    let c = Sensing::Gyros.c();
+    let gyros = RuleGains { p: full.p, l: full.l.iter().map(|l| l * c).collect(), alpha: 0.0 };
+    let x0 = Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0);
+    let params = ObserverParams { hold_filter_s: 30.0, ..Default::default() };
+    let mut obs = TsObserver::new(ts, full, params, x0).expect("observer").with_gyro_gains(&gyros).expect("gyro gains");
+    assert_eq!(obs.filtered_unknown_input(), None);
+    let d = Vector5::new(-0.02, 0.01, 0.0, 0.0, 0.0);
+    let dt = 0.02;
+    let mut x = x0;
+    let mut rng = SplitMix64(11);
+    let (mut inst, mut filt, mut n) = (0.0, 0.0, 0);
+    for k in 0..(200.0 / dt) as usize {
+        let t = k as f64 * dt;
+        let tau = input(t);
+        x = plant_step(&m, &x, &tau, &d, dt);
+        let mut y = x;
+        for i in 0..3 {
+            y[i] += 0.017 * (2.0 * rng.next_f64() - 1.0);
+        }
+        obs.update_sensed(&y, Sensing::Full, &tau, dt).expect("update");
+        if t > 100.0 && k % 50 == 0 {
+            let f = obs.filtered_unknown_input().expect("filtered");
+            inst += (obs.estimate().disturbance[0] - d[0]).powi(2);
+            filt += (f[0] - d[0]).powi(2);
+            n += 1;
+        }
+    }
+    let (inst, filt) = ((inst / n as f64).sqrt(), (filt / n as f64).sqrt());
+    eprintln!("surge unknown input vs d: instantaneous {inst:.5}, filtered {filt:.5} m/s²");
+    assert!(filt < 0.5 * inst, "filtered {filt} vs instantaneous {inst}");
+    // the gyros-only steps hold the filtered value, constant, Θ untouched
+    let held = obs.filtered_unknown_input().expect("filtered");
+    let theta = obs.adaptive_estimates();
+    for k in 0..100 {
+        let tau = input(200.0 + k as f64 * dt);
+        let y = Vector5::new(f64::NAN, f64::NAN, f64::NAN, x[3], x[4]);
+        let e = *obs.update_sensed(&y, Sensing::Gyros, &tau, dt).expect("gyros");
+        assert_eq!(e.disturbance, held);
+        assert_eq!(obs.filtered_unknown_input(), Some(held));
+    }
+    assert_eq!(obs.adaptive_estimates(), theta);
+}

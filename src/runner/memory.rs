@@ -12,6 +12,11 @@
 //!   as over UDP, then the run reads its port (MISSION_CURRENT, MISSION_ITEM_REACHED, STATUSTEXT, the
 //!   companion's NAMED_VALUE_FLOAT routed by the vehicle).
 //!
+//! The error-budget switch [`super::ActuatorFeed`] is applied here: after each SERVO_OUTPUT_RAW
+//! the companion handled, its τ is replaced by values read from the Sim at that tick (which the
+//! vehicle has not left yet: it waits for the tick's setpoint). A run whose feed could not be
+//! applied to every sample fails rather than pass for what it is not.
+//!
 //! One thread, no runtime: a control period costs the computation plus the framing, not two thread
 //! wake-ups and four system calls. The ground station's clock is the vehicle's simulated time
 //! (read directly, as the process owns it), so the stop time is exact.
@@ -25,9 +30,10 @@ use auv_mavlink::gcs::{Gcs, GcsError, GcsLink};
 use auv_sitl::vehicle::{MemoryVehicle, Poll};
 use mavlink::dialects::common::*;
 use mavlink::{MavHeader, MessageData};
+use nalgebra::Vector3;
 
 use super::udp::{companion_config, start_on, vehicle_config};
-use super::{EstimateLog, Prepared, RawRun, RunError, RunSpec};
+use super::{ActuatorFeed, EstimateLog, Prepared, RawRun, RunError, RunSpec};
 use crate::companion::{self, COMPANION_COMPID};
 use crate::link::FrameWriter;
 
@@ -47,10 +53,36 @@ struct Companion {
     out: Vec<MavMessage>,
     timer: Duration,
     next_timer: Instant,
+    /// The error-budget actuator feed, and SERVO_OUTPUT_RAW samples it replaced / could not.
+    feed: ActuatorFeed,
+    fed: u64,
+    feed_missed: u64,
+}
+
+/// τ = [X_prop N, δr rad, δs rad] of `feed` at the Sim's present tick (None for the servo feed).
+fn fed_tau(feed: ActuatorFeed, sim: &auv_sitl::sim::Sim) -> Option<Vector3<f64>> {
+    use auv_mavlink::servo::{FIN_FULL_SCALE_RAD, THRUST_FULL_SCALE_N};
+    match feed {
+        ActuatorFeed::Servo => None,
+        ActuatorFeed::Unquantised => {
+            // the vehicle's encoding (sitl/src/vehicle/messages.rs) without the rounding; its clamp kept
+            let m = sim.measurements();
+            let fin = |d: f64| d.clamp(-FIN_FULL_SCALE_RAD, FIN_FULL_SCALE_RAD);
+            Some(Vector3::new(
+                sim.plant().rpm_to_thrust(m.shaft_rpm).clamp(0.0, THRUST_FULL_SCALE_N),
+                fin(m.rudder_rad),
+                fin(m.stern_plane_rad),
+            ))
+        }
+        ActuatorFeed::Plant => {
+            let s = sim.truth();
+            Some(Vector3::new(sim.plant().propeller_force_n(s, sim.current()), s.delta_r, s.delta_s))
+        }
+    }
 }
 
 impl Companion {
-    fn attach(core: companion::Core, timer: Duration, v: &mut MemoryVehicle) -> Self {
+    fn attach(core: companion::Core, timer: Duration, feed: ActuatorFeed, v: &mut MemoryVehicle) -> Self {
         let port = v.add_port(COMPANION_LINK);
         let writer = FrameWriter::new(core.sysid(), COMPANION_COMPID, None);
         let now = Instant::now();
@@ -64,6 +96,9 @@ impl Companion {
             out: Vec::new(),
             timer,
             next_timer: now + timer,
+            feed,
+            fed: 0,
+            feed_missed: 0,
         };
         c.core.on_link_up(now, &mut c.out);
         c.flush(v);
@@ -80,7 +115,7 @@ impl Companion {
     fn exchange(&mut self, v: &mut MemoryVehicle) -> usize {
         let now = Instant::now();
         let mut n = 0;
-        let Companion { core, writer, port, scan, bytes, sent, out, .. } = self;
+        let Companion { core, writer, port, scan, bytes, sent, out, feed, fed, feed_missed, .. } = self;
         while v.recv_into(*port, bytes) {
             // scanned in place (CRC checked), as its link scans them
             FrameScanner::scan_datagram_with(bytes, scan, |f| {
@@ -93,6 +128,17 @@ impl Companion {
                     Ok(msg) => {
                         let header = MavHeader { system_id: u32::from(f.sysid), component_id: f.compid, sequence: f.seq };
                         core.on_frame(&header, &msg, now, out);
+                        if let MavMessage::SERVO_OUTPUT_RAW(sv) = &msg
+                            && let Some(tau) = fed_tau(*feed, v.sim())
+                        {
+                            // the sample is this tick's: the vehicle waits for its setpoint
+                            let here = v.sim().time_us() as u32 == sv.time_usec;
+                            if here && core.replace_actuators(sv.time_usec, tau) {
+                                *fed += 1;
+                            } else {
+                                *feed_missed += 1;
+                            }
+                        }
                     }
                     Err(_) => {
                         core.stats_mut().undecodable += 1;
@@ -259,9 +305,9 @@ pub(super) fn run(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> Re
     // the companion
     // (the URL is never opened: the companion's core is driven here)
     let ccfg = companion_config(spec, crate::link::ConnectUrl::UdpOut("in-process".into()));
-    let core = companion::build_core(&ccfg, prep.set.clone())?;
+    let core = super::build_companion(spec, &ccfg, prep)?;
     let World { mut vehicle, .. } = world;
-    let mut comp = Companion::attach(core, ccfg.timer, &mut vehicle);
+    let mut comp = Companion::attach(core, ccfg.timer, spec.actuator_feed, &mut vehicle);
 
     let last_seq = prep.geo.last_seq().unwrap_or(0);
     let wall0 = Instant::now();
@@ -301,6 +347,12 @@ pub(super) fn run(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> Re
         tracing::warn!("{name}: {dropped} frame(s) dropped from full memory port queues: this run is not comparable bit for bit");
     }
     result?;
+    if comp.feed != ActuatorFeed::Servo && (comp.feed_missed > 0 || comp.fed == 0) {
+        return Err(RunError::Config(format!(
+            "{name}: actuator feed {:?} replaced {} SERVO_OUTPUT_RAW samples and missed {}: not the run it claims to be",
+            comp.feed, comp.fed, comp.feed_missed
+        )));
+    }
     progress(summary.sim_time_us as f64 * 1e-6);
     Ok(RawRun {
         truth: summary.truth,

@@ -15,6 +15,15 @@
 //!
 //! Given the same spec, both give the same trajectory bit for bit (lockstep; no wall-clock value
 //! reaches the simulation): `tests/memory_link.rs` checks it.
+//!
+//! **Error-budget switches** (docs/observer-dvl.md, "The error budget"; all off by default, and off
+//! they change nothing): [`RunSpec::plant_form`] selects the plant's equations; with
+//! [`CompanionCurrent::Known`] the companion is told the plant's current instead of estimating it;
+//! [`ActuatorFeed`] replaces the τ the companion decodes from SERVO_OUTPUT_RAW by the values before
+//! the pulses' rounding, or by the plant's own propeller force and fin positions, taken from the Sim
+//! at the sample's tick (memory transport only: it reads the Sim in-process);
+//! [`RunSpec::sensor_noise`] sets the sensors' figures one by one; [`RunSpec::observer_options`]
+//! switches the T-S observer's exact f and filtered hold ([`companion::ObserverOptions`]).
 
 mod memory;
 pub mod udp;
@@ -47,6 +56,35 @@ pub enum Transport {
 pub struct Perturbation {
     pub seed: u64,
     pub rel: f64,
+}
+
+/// How the companion knows the current (an error-budget switch; [`RunSpec::companion_current`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CompanionCurrent {
+    /// From the observer's unknown input (the companion as it runs).
+    #[default]
+    Estimated,
+    /// The plant's current, exactly ([`companion::Core::set_known_current`]).
+    Known,
+}
+
+/// What the companion takes as τ = [X_prop, δr, δs] (an error-budget switch;
+/// [`RunSpec::actuator_feed`]). The vehicle's SERVO_OUTPUT_RAW is sent and checked as always; the
+/// other feeds replace the decoded values ([`companion::Core::replace_actuators`]) with numbers read
+/// from the Sim at the same tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ActuatorFeed {
+    /// SERVO_OUTPUT_RAW decoded: thrust at the measured shaft speed with no current, in 2 N steps
+    /// (1 µs of servo3), fins in 0.06° steps.
+    #[default]
+    Servo,
+    /// What the vehicle encodes, before the 1 µs rounding: the same measured shaft speed and fin
+    /// positions (noise included), not quantised.
+    Unquantised,
+    /// The plant's own: the propeller thrust X_prop acting on the true state, through the water
+    /// ([`auv_sitl::plant::Plant::propeller_force_n`], the current's effect on the propeller
+    /// included), and the true fin positions; no noise, no rounding.
+    Plant,
 }
 
 /// Everything one run needs (see [`RunSpec::new`] for the defaults).
@@ -89,6 +127,17 @@ pub struct RunSpec {
     /// The SITL's DVL (rate, range, dropout episodes); None: `SimConfig`'s default (5 Hz,
     /// 0.7–90 m, no dropouts).
     pub dvl: Option<auv_sitl::sensors::dvl::DvlConfig>,
+    /// Which equations the plant evaluates (`auv-sitl --plant-form`); default the physics form.
+    pub plant_form: auv_sitl::plant::PlantForm,
+    /// Error budget: how the companion knows the current (default: estimated).
+    pub companion_current: CompanionCurrent,
+    /// Error budget: what the companion takes as τ (default: SERVO_OUTPUT_RAW decoded).
+    pub actuator_feed: ActuatorFeed,
+    /// Error budget: the sensors' noise and bias figures (None: the SITL's defaults; ignored with
+    /// `truth_sensors`).
+    pub sensor_noise: Option<auv_sitl::sensors::SensorNoise>,
+    /// The T-S observer's switches outside the parameter table (default: none).
+    pub observer_options: companion::ObserverOptions,
 }
 
 impl RunSpec {
@@ -118,6 +167,11 @@ impl RunSpec {
             out_dir: None,
             tlog: true,
             dvl: None,
+            plant_form: auv_sitl::plant::PlantForm::Physics,
+            companion_current: CompanionCurrent::Estimated,
+            actuator_feed: ActuatorFeed::Servo,
+            sensor_noise: None,
+            observer_options: companion::ObserverOptions::default(),
         }
     }
 }
@@ -293,6 +347,9 @@ fn validate(spec: &RunSpec) -> Result<(), RunError> {
     if spec.mission.is_empty() {
         return bad("mission: no items".into());
     }
+    if spec.actuator_feed != ActuatorFeed::Servo && spec.transport != Transport::Memory {
+        return bad(format!("actuator feed {:?}: needs the memory transport (it reads the Sim in-process)", spec.actuator_feed));
+    }
     Ok(())
 }
 
@@ -324,6 +381,10 @@ fn prepare(spec: &RunSpec) -> Result<Prepared, RunError> {
     sim.seed = spec.seed;
     sim.truth_sensors = spec.truth_sensors;
     sim.current = spec.current;
+    sim.plant_form = spec.plant_form;
+    if let Some(n) = spec.sensor_noise {
+        sim.noise = n;
+    }
     if let Some(d) = &spec.dvl {
         sim.dvl = d.clone();
     }
@@ -335,6 +396,20 @@ fn prepare(spec: &RunSpec) -> Result<Prepared, RunError> {
     // the metrics' plant (X_prop sees the current in body axes) evaluates the Sim's equations
     let plant = plant.with_form(sim.plant_form);
     Ok(Prepared { set, speed, geo, plant, sim, paths })
+}
+
+/// The companion's core for `spec` ([`companion::build_core`]) with the error-budget switch
+/// [`RunSpec::companion_current`] applied.
+pub(crate) fn build_companion(spec: &RunSpec, ccfg: &companion::CompanionConfig, prep: &Prepared) -> Result<companion::Core, RunError> {
+    let mut core = companion::build_core(ccfg, prep.set.clone())?;
+    let known = match spec.companion_current {
+        CompanionCurrent::Estimated => None,
+        CompanionCurrent::Known => Some(spec.current.ned_mps()),
+    };
+    if !core.set_known_current(known) {
+        return Err(RunError::Config(format!("{}: known current {known:?}: must be finite", spec.name)));
+    }
+    Ok(core)
 }
 
 /// The truth rows as the report reads them from `truth.csv` ([`crate::report::data::read_truth`]):
@@ -406,4 +481,26 @@ pub fn run_mission(spec: &RunSpec, progress: &dyn Fn(f64)) -> Result<RunOutput, 
         manifest.save(&p.manifest())?;
     }
     Ok(RunOutput { manifest, truth, estimates: raw.estimates, metrics })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The error-budget switches default to the plain run, and the actuator feed that reads the
+    /// Sim in-process is refused over UDP.
+    #[test]
+    fn budget_switches_default_off_and_the_feed_needs_the_memory_transport() {
+        let items = auv_sitl::sim::table1_mission(&auv_sitl::sim::DEFAULT_HOME).expect("mission");
+        let mut spec = RunSpec::new(StrategyArg::Switching, items, "table1".into());
+        assert_eq!(spec.plant_form, auv_sitl::plant::PlantForm::Physics);
+        assert_eq!(spec.companion_current, CompanionCurrent::Estimated);
+        assert_eq!(spec.actuator_feed, ActuatorFeed::Servo);
+        assert!(validate(&spec).is_ok());
+        spec.actuator_feed = ActuatorFeed::Plant;
+        assert!(validate(&spec).is_ok(), "memory transport");
+        spec.transport = Transport::Udp;
+        let e = validate(&spec).expect_err("udp").to_string();
+        assert!(e.contains("memory transport"), "{e}");
+    }
 }

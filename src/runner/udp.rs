@@ -94,6 +94,7 @@ pub(crate) fn companion_config(spec: &RunSpec, url: ConnectUrl) -> CompanionConf
     let mut c = CompanionConfig::new(url);
     c.core = CoreConfig { sysid: Some(1), strategy: spec.strategy.into(), output: OutputMode::Thrust, lockstep: true };
     c.observer = spec.observer;
+    c.observer_options = spec.observer_options;
     c.vehicle = spec.vehicle.clone();
     c.gains = spec.gains.clone();
     c
@@ -122,7 +123,7 @@ async fn run_async(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> R
     // 3. the companion
     let url: ConnectUrl = crate::link::parse_connect_url(&format!("udpout:127.0.0.1:{}", comp_addr.port())).map_err(RunError::Url)?;
     let ccfg = companion_config(spec, url);
-    let core = companion::build_core(&ccfg, prep.set.clone())?;
+    let core = super::build_companion(spec, &ccfg, prep)?;
     let comp = companion::spawn_core(ccfg, core)?;
 
     // 4. listen until the last item is reached + tail, or the timeout

@@ -130,6 +130,31 @@ impl Default for SensorNoise {
     }
 }
 
+impl SensorNoise {
+    /// The first figure that is not finite and ≥ 0, by name (None: all valid).
+    pub fn invalid_field(&self) -> Option<&'static str> {
+        [
+            ("attitude_noise_rad", self.attitude_noise_rad),
+            ("attitude_bias_rad", self.attitude_bias_rad),
+            ("heading_noise_rad", self.heading_noise_rad),
+            ("heading_bias_rad", self.heading_bias_rad),
+            ("rate_noise_radps", self.rate_noise_radps),
+            ("rate_bias_radps", self.rate_bias_radps),
+            ("dvl_noise_mps", self.dvl_noise_mps),
+            ("dvl_bias_mps", self.dvl_bias_mps),
+            ("dvl_scale_bias", self.dvl_scale_bias),
+            ("depth_noise_m", self.depth_noise_m),
+            ("depth_bias_m", self.depth_bias_m),
+            ("fin_noise_rad", self.fin_noise_rad),
+            ("fin_bias_rad", self.fin_bias_rad),
+            ("shaft_noise_rpm", self.shaft_noise_rpm),
+        ]
+        .into_iter()
+        .find(|(_, v)| !(v.is_finite() && *v >= 0.0))
+        .map(|(n, _)| n)
+    }
+}
+
 /// The turn-on biases drawn for one run.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SensorBiases {
@@ -444,5 +469,21 @@ mod tests {
         }
         assert!((m.north_m - 20.0).abs() < 0.2, "{}", m.north_m);
         assert!(m.east_m.abs() < 0.3, "{}", m.east_m);
+    }
+
+    /// One sensor's figures at 0 change that sensor only: the draws are made all the same, so the
+    /// other channels are the same numbers (what the error budget relies on).
+    #[test]
+    fn a_zero_figure_leaves_the_other_channels_draw_for_draw() {
+        let s = PlantState { u: 2.0, v: 0.1, q: 0.01, r: 0.02, n_rpm: 800.0, ..PlantState::default() };
+        let quiet = SensorNoise { dvl_noise_mps: 0.0, dvl_bias_mps: 0.0, dvl_scale_bias: 0.0, ..SensorNoise::default() };
+        assert_eq!(quiet.invalid_field(), None);
+        assert_eq!(SensorNoise { fin_noise_rad: f64::NAN, ..quiet }.invalid_field(), Some("fin_noise_rad"));
+        let mut a = Sensors::new(SensorNoise::default(), 5, false, &s);
+        let mut b = Sensors::new(quiet, 5, false, &s);
+        for k in 1..20u64 {
+            let (ma, mb) = (a.measure(&s, k * 20_000, 0.02), b.measure(&s, k * 20_000, 0.02));
+            assert_eq!((ma.pitch_rate_radps, ma.yaw_rate_radps, ma.shaft_rpm), (mb.pitch_rate_radps, mb.yaw_rate_radps, mb.shaft_rpm));
+        }
     }
 }

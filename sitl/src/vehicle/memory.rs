@@ -181,6 +181,13 @@ impl MemoryVehicle {
         self.core.mission_complete
     }
 
+    /// The Sim, read-only: its truth, measurements and plant at the current tick (an in-process
+    /// caller's instrumentation, e.g. the error budget's exact actuator values; nothing read here
+    /// changes the run).
+    pub fn sim(&self) -> &crate::sim::Sim {
+        &self.core.sim
+    }
+
     /// The Sim's [`crate::sim::Sim::state_hash`].
     pub fn state_hash(&self) -> u64 {
         self.core.sim.state_hash()

@@ -393,6 +393,10 @@ impl Core {
         let model = self.current_model.as_ref()?;
         let att = [f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw)];
         let x = nalgebra::Vector5::from(snap.x_hat);
+        if let Some(ned) = self.known_current_ned {
+            // error budgets: the current as known (Core::set_known_current), not the fit
+            return Some(current::CurrentEstimate::from_ned(ned, att, x[0]));
+        }
         if snap.sensing == Some(Sensing::Full)
             && let Some(c) = current::from_unknown_input(model, &x, &self.step_tau, &self.observer.estimate().disturbance, att)
         {
