@@ -125,6 +125,10 @@ pub struct CompanionStats {
     pub link_losses: u64,
     pub reconnects: u64,
     pub strategy_switches: u64,
+    /// Of those, the switches before the vehicle's MISSION_CURRENT said the mission is complete
+    /// (the Table 2 row "strategy switches a mission": what the law does after the last waypoint,
+    /// on the final ascent, is not part of the mission).
+    pub mission_switches: u64,
     /// The DVL's ODOMETRY (component 158): accepted, unlocked, rejected, steps per C.
     pub dvl: DvlStats,
 }
@@ -193,6 +197,8 @@ pub struct Core {
     last_nvf_ms: Option<u32>,
     /// Vehicle time of the last current refresh ([`control::CURRENT_HZ`]).
     last_current_ms: Option<u32>,
+    /// The vehicle's last MISSION_CURRENT said MISSION_STATE_COMPLETE.
+    mission_complete: bool,
     last: Option<ControlSnapshot>,
     stats: CompanionStats,
     reject_logs: u64,
@@ -272,6 +278,7 @@ impl Core {
             last_sp_ms: None,
             last_nvf_ms: None,
             last_current_ms: None,
+            mission_complete: false,
             last: None,
             stats: CompanionStats::default(),
             reject_logs: 0,
@@ -572,6 +579,7 @@ impl Core {
             MavMessage::COMMAND_ACK(a) => {
                 tracing::debug!("COMMAND_ACK {:?}: {:?}", a.command, a.result);
             }
+            MavMessage::MISSION_CURRENT(c) => self.mission_complete = c.mission_state == MissionState::MISSION_STATE_COMPLETE,
             _ => {}
         }
     }

@@ -191,6 +191,9 @@ pub struct Preview {
     route: Option<Route>,
     home_deg: Option<(f64, f64)>,
     current_seq: Option<u16>,
+    /// MISSION_CURRENT.mission_state says the mission is not being flown (not started, paused,
+    /// complete): nothing is ahead. An autopilot that leaves the field 0 (unknown) is previewed.
+    mission_idle: bool,
     nco: Option<Nco>,
     nco_bad: bool,
     pos: Option<(u32, [f64; 3], [f64; 3])>,
@@ -214,6 +217,7 @@ impl Preview {
             route: None,
             home_deg: None,
             current_seq: None,
+            mission_idle: false,
             nco: None,
             nco_bad: false,
             pos: None,
@@ -305,6 +309,13 @@ impl Preview {
             }
             MavMessage::MISSION_CURRENT(c) => {
                 self.current_seq = Some(c.seq);
+                self.mission_idle = matches!(
+                    c.mission_state,
+                    MissionState::MISSION_STATE_NO_MISSION
+                        | MissionState::MISSION_STATE_NOT_STARTED
+                        | MissionState::MISSION_STATE_PAUSED
+                        | MissionState::MISSION_STATE_COMPLETE
+                );
                 let Some(m) = &self.mission else { return };
                 let n = m.items.len();
                 let changed = if c.total == u16::MAX {
@@ -416,6 +427,11 @@ impl Preview {
 
     fn ahead(&mut self, now_ms: u32, nav: &Nav) -> Ahead {
         let (Some(route), Some(seq)) = (&self.route, self.current_seq) else { return Ahead::default() };
+        // after the last waypoint the bearing to it points behind the vehicle: no "turn in progress"
+        if self.mission_idle {
+            self.level_off = None;
+            return Ahead::default();
+        }
         let Some((t_pos, pos, vel)) = self.pos else { return Ahead::default() };
         if now_ms.abs_diff(t_pos) > POS_FRESH_MS || !nav.u_mps.is_finite() || !nav.yaw_rad.is_finite() {
             return Ahead::default();

@@ -252,3 +252,28 @@ fn the_envelope_caps_before_and_in_the_turn_and_lets_go_after_it() {
     let want = params().coast_from_mps(u_turn, 40.0 - 15.0, 0.0);
     assert!((a.u_cap_mps.unwrap() - want).abs() < 0.05, "{a:?} {want}");
 }
+
+#[test]
+fn nothing_is_ahead_once_the_mission_is_complete_or_paused() {
+    let mut p = loaded();
+    let mut out = Vec::new();
+    let nav = Nav { u_mps: 2.0, yaw_rad: std::f64::consts::PI, current_ne_mps: None };
+    // past the last waypoint, pointing away from it: a "turn in progress" while the mission runs
+    p.on_message(&current(3, 3, 42), 100, &mut out);
+    p.on_message(&lpn(100, -10.0, 50.0, 0.0, [-2.0, 0.0, 0.0]), 100, &mut out);
+    assert!(p.tick(100, &nav, &mut out).yaw_rate_radps.is_some());
+    for state in [MissionState::MISSION_STATE_COMPLETE, MissionState::MISSION_STATE_PAUSED] {
+        let done = MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
+            seq: 3,
+            total: 3,
+            mission_id: 42,
+            mission_state: state,
+            ..Default::default()
+        });
+        p.on_message(&done, 110, &mut out);
+        assert!(p.tick(110, &nav, &mut out).is_empty(), "{state:?}");
+    }
+    // active again (or an autopilot that does not fill the field): previewed
+    p.on_message(&current(3, 3, 42), 120, &mut out);
+    assert!(!p.tick(120, &nav, &mut out).is_empty());
+}

@@ -38,7 +38,7 @@
 //!   log's uniform sampling), RMS and max cross-track error (horizontal distance from the line of the
 //!   leg in force, legs with a start waypoint only), observer RMS error of x̂ = [û, v̂, ŵ, q̂, r̂]
 //!   against the truth interpolated at the estimate times (within the window), and the number of
-//!   strategy switches (from the companion).
+//!   strategy switches (from the companion, until MISSION_CURRENT says the mission is complete).
 //!
 //! [`METRICS`] names every scalar of [`RunMetrics`] with a stable key, in the order of
 //! [`RunMetrics::values`], for the campaign code.

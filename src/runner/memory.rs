@@ -362,7 +362,7 @@ pub(super) fn run(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> Re
         sim_time_s: summary.sim_time_us as f64 * 1e-6,
         wall_s: wall0.elapsed().as_secs_f64(),
         lockstep_timeouts: summary.lockstep_timeouts,
-        strategy_switches: stats.strategy_switches,
+        strategy_switches: stats.mission_switches,
         setpoints_sent: stats.setpoints_sent,
     })
 }

@@ -317,6 +317,7 @@ pub(crate) struct RawRun {
     pub sim_time_s: f64,
     pub wall_s: f64,
     pub lockstep_timeouts: u64,
+    /// Strategy switches until the mission was complete (`CompanionStats::mission_switches`).
     pub strategy_switches: u64,
     pub setpoints_sent: u64,
 }

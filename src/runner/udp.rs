@@ -197,7 +197,7 @@ async fn run_async(spec: &RunSpec, prep: &Prepared, progress: &dyn Fn(f64)) -> R
         sim_time_s: summary.sim_time_us as f64 * 1e-6,
         wall_s: wall0.elapsed().as_secs_f64(),
         lockstep_timeouts: summary.lockstep_timeouts,
-        strategy_switches: stats.strategy_switches,
+        strategy_switches: stats.mission_switches,
         setpoints_sent: stats.setpoints_sent,
     })
 }

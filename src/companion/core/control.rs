@@ -336,6 +336,7 @@ impl Core {
         let o = self.speed.tick_ahead(input, ahead, dt);
         if o.switched {
             self.stats.strategy_switches += 1;
+            self.stats.mission_switches += u64::from(!self.mission_complete);
             tracing::info!("strategy switch → σ = {} ({:?}) at t = {:.2} s", o.strategy.sigma(), o.strategy, f64::from(t) * 1e-3);
         }
         ControlSnapshot { time_boot_ms: t, x_hat: [x[0], x[1], x[2], x[3], x[4]], out: o, ahead: *ahead, sensing: None, current: None }
