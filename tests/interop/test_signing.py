@@ -89,9 +89,12 @@ def test_vehicle_accepts_signed_setpoints_rejects_others_and_falls_back(procs, t
     # SPD_NVF_HZ low: in lockstep the companion's vehicle-time estimates would be thousands of NAMED_VALUE_FLOAT
     # per wall second on the GCS link, more than pymavlink (verifying every signature in Python) reads
     # before the kernel drops datagrams, this test's STATUSTEXT among them (seen once in five runs).
-    comp = procs.companion(f"udpout:127.0.0.1:{cport}", lockstep=True, extra=["--signing-key", key], params={"SPD_NVF_HZ": 0.1})
+    # The ground station listens before the companion starts: in lockstep at --speedup max the
+    # vehicle says "setpoints live" once, ~2 s simulated (milliseconds of wall time) after the
+    # companion's first setpoint, and a socket bound after that misses it (seen on a loaded machine).
     m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gport}", source_system=255)
     m.setup_signing(KEY, sign_outgoing=True, link_id=1)
+    comp = procs.companion(f"udpout:127.0.0.1:{cport}", lockstep=True, extra=["--signing-key", key], params={"SPD_NVF_HZ": 0.1})
     assert m.wait_heartbeat(timeout=10) is not None, "want a signed vehicle heartbeat"
     clock = SimClock(m)
     # 1. signed companion setpoints accepted: the vehicle reports them live
