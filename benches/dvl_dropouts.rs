@@ -84,7 +84,16 @@ const TS: Estimator = Estimator {
     fast_lag: false,
     plant_form: PlantForm::Physics,
     noise: None,
-    options: ObserverOptions { exact_f: false, hold_filter_s: 0.0 },
+    options: ObserverOptions { exact_f: false, hold_filter_s: None },
+};
+
+/// The budget's baseline: `ts` as it was measured, before `OBS_HOLD_TAU` (the budget's fix) became
+/// the default; every budget line starts from it, so the table of docs/observer-dvl.md §6 stays
+/// reproducible.
+const TS_BUDGET: Estimator = Estimator {
+    what: "nothing (the baseline: `ts` with OBS_HOLD_TAU 0, as the budget was measured)",
+    options: ObserverOptions { exact_f: false, hold_filter_s: Some(0.0) },
+    ..TS
 };
 
 /// The default sensor figures with some of them zeroed (`const`: `SensorNoise::default` is not).
@@ -111,7 +120,7 @@ const fn noise(dvl: bool, gyro: bool, attitude: bool, actuators: bool) -> Option
     })
 }
 
-const ESTIMATORS: [Estimator; 6] = [
+const ESTIMATORS: [Estimator; 7] = [
     TS,
     Estimator { label: "luenberger", observer: ObserverKind::Luenberger, ..TS },
     Estimator { label: "hold", observer: ObserverKind::Passthrough, ..TS },
@@ -119,69 +128,76 @@ const ESTIMATORS: [Estimator; 6] = [
     Estimator { label: "ts-locked", dropouts: false, ..TS },
     // the T-S observer without the state-multiplying unknown input Â_δ x̂ (γ_A = 0): â and B̂_δ τ̃ only
     Estimator { label: "ts-no-Ax", overrides: &[("OBS_GAMMA_A", 0.0)], ..TS },
+    // the T-S observer holding the laws' unknown input at the loss (OBS_HOLD_TAU 0, the earlier default)
+    Estimator { label: "ts-hold-0", options: ObserverOptions { exact_f: false, hold_filter_s: Some(0.0) }, ..TS },
 ];
 
 /// Everything the budget removes at once (what is left is the reduced model against the plant).
 const ALL_REMOVED: Estimator = Estimator {
     label: "all-removed",
     what: "all of the above at once: truth sensors, no current, the plant's thrust and fins, 0.01 s lag, exact f, OBS_ADAPT 0",
-    options: ObserverOptions { exact_f: true, hold_filter_s: 0.0 },
+    options: ObserverOptions { exact_f: true, hold_filter_s: Some(0.0) },
     overrides: &[("OBS_ADAPT", 0.0)],
     truth_sensors: true,
     no_current: true,
     actuator_feed: ActuatorFeed::Plant,
     fast_lag: true,
-    ..TS
+    ..TS_BUDGET
 };
 
 /// The error budget's lines (`--budget`): `ts` first (the reference of the pairing), then one
 /// source removed per line, then combinations.
 const BUDGET: [Estimator; 26] = [
-    TS,
-    Estimator { label: "truth-sensors", what: "sensor noise and biases (all sensors)", truth_sensors: true, ..TS },
-    Estimator { label: "no-dvl-noise", what: "the DVL's noise and biases only", noise: noise(false, true, true, true), ..TS },
-    Estimator { label: "no-gyro-noise", what: "the gyros' noise and biases only", noise: noise(true, false, true, true), ..TS },
+    TS_BUDGET,
+    Estimator { label: "truth-sensors", what: "sensor noise and biases (all sensors)", truth_sensors: true, ..TS_BUDGET },
+    Estimator { label: "no-dvl-noise", what: "the DVL's noise and biases only", noise: noise(false, true, true, true), ..TS_BUDGET },
+    Estimator { label: "no-gyro-noise", what: "the gyros' noise and biases only", noise: noise(true, false, true, true), ..TS_BUDGET },
     Estimator {
         label: "no-attitude-noise",
         what: "the AHRS attitude's noise and biases only",
         noise: noise(true, true, false, true),
-        ..TS
+        ..TS_BUDGET
     },
     Estimator {
         label: "no-actuator-noise",
         what: "the fin and shaft feedback's noise and biases only",
         noise: noise(true, true, true, false),
-        ..TS
+        ..TS_BUDGET
     },
-    Estimator { label: "no-current", what: "the current (the plant's set to 0)", no_current: true, ..TS },
+    Estimator { label: "no-current", what: "the current (the plant's set to 0)", no_current: true, ..TS_BUDGET },
     Estimator {
         label: "current-known",
         what: "the current's estimate (the companion told the plant's current)",
         companion_current: CompanionCurrent::Known,
-        ..TS
+        ..TS_BUDGET
     },
     Estimator {
         label: "thrust-unquantised",
         what: "SERVO_OUTPUT_RAW's 1 µs rounding (2 N of thrust, 0.06° of fin)",
         actuator_feed: ActuatorFeed::Unquantised,
-        ..TS
+        ..TS_BUDGET
     },
     Estimator {
         label: "thrust-plant",
         what: "the believed thrust: the plant's propeller force (through the water) and true fins",
         actuator_feed: ActuatorFeed::Plant,
-        ..TS
+        ..TS_BUDGET
     },
-    Estimator { label: "lag-0.01", what: "the actuator lag (fins and shaft, 0.1 → 0.01 s)", fast_lag: true, ..TS },
+    Estimator { label: "lag-0.01", what: "the actuator lag (fins and shaft, 0.1 → 0.01 s)", fast_lag: true, ..TS_BUDGET },
     Estimator {
         label: "exact-f",
         what: "the T-S blend (the exact nonlinear f of the same coefficients)",
-        options: ObserverOptions { exact_f: true, hold_filter_s: 0.0 },
-        ..TS
+        options: ObserverOptions { exact_f: true, hold_filter_s: Some(0.0) },
+        ..TS_BUDGET
     },
-    Estimator { label: "published", what: "the plant form: published instead of physics", plant_form: PlantForm::Published, ..TS },
-    Estimator { label: "no-adapt", what: "the adaptive laws (OBS_ADAPT 0: no unknown input)", overrides: &[("OBS_ADAPT", 0.0)], ..TS },
-    Estimator { label: "no-Ax", what: "the Â_δ x̂ law alone (OBS_GAMMA_A 0)", overrides: &[("OBS_GAMMA_A", 0.0)], ..TS },
+    Estimator { label: "published", what: "the plant form: published instead of physics", plant_form: PlantForm::Published, ..TS_BUDGET },
+    Estimator {
+        label: "no-adapt",
+        what: "the adaptive laws (OBS_ADAPT 0: no unknown input)",
+        overrides: &[("OBS_ADAPT", 0.0)],
+        ..TS_BUDGET
+    },
+    Estimator { label: "no-Ax", what: "the Â_δ x̂ law alone (OBS_GAMMA_A 0)", overrides: &[("OBS_GAMMA_A", 0.0)], ..TS_BUDGET },
     ALL_REMOVED,
     Estimator { label: "all-but-current", what: "all removed but the current", no_current: false, ..ALL_REMOVED },
     Estimator { label: "all-but-adapt", what: "all removed but the adaptive laws (defaults)", overrides: &[], ..ALL_REMOVED },
@@ -190,15 +206,15 @@ const BUDGET: [Estimator; 26] = [
     Estimator {
         label: "hold-lp-10",
         what: "(fix) hold the unknown input low-passed over 10 s",
-        options: ObserverOptions { exact_f: false, hold_filter_s: 10.0 },
-        ..TS
+        options: ObserverOptions { exact_f: false, hold_filter_s: Some(10.0) },
+        ..TS_BUDGET
     },
     HOLD_LP_30,
     Estimator {
         label: "hold-lp-100",
         what: "(fix) hold the unknown input low-passed over 100 s",
-        options: ObserverOptions { exact_f: false, hold_filter_s: 100.0 },
-        ..TS
+        options: ObserverOptions { exact_f: false, hold_filter_s: Some(100.0) },
+        ..TS_BUDGET
     },
     // what is left after the fix
     Estimator { label: "hold-lp-30-no-current", what: "(fix) `hold-lp-30` and no current", no_current: true, ..HOLD_LP_30 },
@@ -214,7 +230,7 @@ const BUDGET: [Estimator; 26] = [
         label: "luenberger",
         what: "(reference) the Luenberger baseline, nothing removed",
         observer: ObserverKind::Luenberger,
-        ..TS
+        ..TS_BUDGET
     },
 ];
 
@@ -222,8 +238,8 @@ const BUDGET: [Estimator; 26] = [
 const HOLD_LP_30: Estimator = Estimator {
     label: "hold-lp-30",
     what: "(fix) hold the unknown input low-passed over 30 s",
-    options: ObserverOptions { exact_f: false, hold_filter_s: 30.0 },
-    ..TS
+    options: ObserverOptions { exact_f: false, hold_filter_s: Some(30.0) },
+    ..TS_BUDGET
 };
 /// Index of `ts-locked`, the reference of the Table 2 differences.
 const LOCKED: usize = 4;

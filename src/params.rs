@@ -116,6 +116,8 @@ auv_mavlink::param_table! {
     // ---- the water, not the ground (issue 20), appended later
     SPD_SW_REL:     "SPD_SW_REL",     "enum",    0.0,     2.0,     1.0,      live,  "Velocity eq. (13)-(27) see, once the current is estimated: 0 over ground, 1 v,w through the water and the speed loop over ground, 2 all through the water";
     SPD_PV_ALAT:    "SPD_PV_ALAT",    "m/s^2",   0.0,     5.0,     0.22,     live,  "switching-preview: lateral acceleration allowed in a turn, caps u_com at sqrt(a*R) before and in it (0: no cap)";
+    // ---- DVL dropouts (docs/observer-dvl.md 6), appended later
+    OBS_HOLD_TAU:   "OBS_HOLD_TAU",   "s",       0.0,     600.0,   30.0,     start, "DVL lost: hold the unknown input low-passed over this time while locked (0: the laws' value at the loss)";
 }
 
 /// All parameters at their defaults.
@@ -153,6 +155,7 @@ pub fn observer_params(set: &ParamSet) -> ObserverParams {
         sigma_c: g(P::OBS_SIGMA_C),
         max_dt_s: g(P::OBS_MAX_DT),
         adaptive: g(P::OBS_ADAPT) >= 0.5,
+        hold_filter_s: g(P::OBS_HOLD_TAU),
         ..ObserverParams::default()
     }
 }
@@ -208,6 +211,7 @@ mod tests {
         let od = ObserverParams::default();
         assert!(close(op.gamma_a, od.gamma_a) && close(op.gamma_c, od.gamma_c) && close(op.sigma_b, od.sigma_b));
         assert_eq!(op.adaptive, od.adaptive);
+        assert!(close(op.hold_filter_s, od.hold_filter_s));
         let pr = premise_ranges(&set).as_array();
         let pd = PremiseRanges::default().as_array();
         for (a, b) in pr.iter().zip(pd.iter()) {

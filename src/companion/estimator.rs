@@ -20,8 +20,9 @@
 //! - `exact_f`: A(z), D(z) from the nonlinear eq. (2) of the same coefficients instead of the blend
 //!   of the 256 rule matrices ([`TsObserver::with_exact_model`]); what the T-S blend costs. The LMI
 //!   guarantee of eq. (12) is for the blend, not for this.
-//! - `hold_filter_s`: the gyros-only steps hold the unknown input low-passed over this time
-//!   constant instead of the laws' Θφ(x̂) ([`crate::observer::ObserverParams::hold_filter_s`]).
+//! - `hold_filter_s`: replaces `OBS_HOLD_TAU`, the time constant of the low-passed unknown input the
+//!   gyros-only steps hold ([`crate::observer::ObserverParams::hold_filter_s`]), for the budget's
+//!   lines that measure other time constants or the unfiltered hold.
 
 use std::path::Path;
 
@@ -68,8 +69,9 @@ pub enum ObserverKind {
 pub struct ObserverOptions {
     /// A(z), D(z) from the exact nonlinear f instead of the rule blend.
     pub exact_f: bool,
-    /// > 0: the gyros-only steps hold the unknown input low-passed over this many seconds.
-    pub hold_filter_s: f64,
+    /// Some: `OBS_HOLD_TAU` replaced (the gyros-only steps hold the unknown input low-passed over
+    /// this many seconds; 0 holds the laws' value at the loss).
+    pub hold_filter_s: Option<f64>,
 }
 
 /// A boxed estimator the companion can own and move to its task.
@@ -132,7 +134,10 @@ pub fn build_observer_with(
                 };
                 (g, gy)
             };
-            let op = crate::observer::ObserverParams { hold_filter_s: options.hold_filter_s, ..params::observer_params(set) };
+            let mut op = params::observer_params(set);
+            if let Some(t) = options.hold_filter_s {
+                op.hold_filter_s = t;
+            }
             let mut o = TsObserver::new(ts, full, op, x0)?;
             if dvl {
                 o = o.with_gyro_gains(&gyros)?;

@@ -39,14 +39,15 @@
 //!   the premise bounds for the others (|q|, |r|, u|u|), and it clamps premises outside their
 //!   ranges; the exact form isolates what that costs (the error budget of docs/observer-dvl.md).
 //!   Off by default: the LMI guarantee of eq. (12) is for the blend.
-//! * **Held unknown input, filtered (opt-in, [`ObserverParams::hold_filter_s`] > 0)**: while C = I
+//! * **Held unknown input, filtered ([`ObserverParams::hold_filter_s`] > 0, the default: `OBS_HOLD_TAU` 30 s)**: while C = I
 //!   the unknown input τ̂_d = M(Â_δ x̂ + B̂_δ τ̃ + â) is also low-passed, τ̄̇_d = (τ̂_d − τ̄_d)/T; on the
 //!   gyros-only steps ([`Sensing::Gyros`]) the model is driven by that τ̄_d, held constant, instead
 //!   of the held laws' Θφ(x̂). Why: the laws run on the DVL's noise (their loop with the observer has
 //!   a natural frequency of about √γ_c ≈ 1.4 rad/s), so the instantaneous τ̂_d at the loss carries
 //!   a noise-driven part of a few mm/s² in surge, and held for a minute against a surge damping of
 //!   ~20 s it moves the true speed (the speed law holds û) by 0.1–0.2 m/s; averaged over T ≫ 1 s
-//!   that part shrinks (docs/observer-dvl.md, "The error budget"). Off (0) by default: Θφ(x̂) held.
+//!   that part shrinks (docs/observer-dvl.md, "The error budget"). 0 holds Θφ(x̂) as the paper's
+//!   laws would (the earlier default).
 
 use nalgebra::{Matrix5, SMatrix, SVector, Vector3, Vector5};
 
@@ -113,7 +114,9 @@ pub struct ObserverParams {
     pub adaptive: bool,
     pub blend: BlendMode,
     /// Time constant T of the low-pass of the unknown input that the gyros-only steps hold instead
-    /// of Θφ(x̂), s (module docs, "Held unknown input, filtered"). Default 0: off.
+    /// of Θφ(x̂), s (module docs, "Held unknown input, filtered"); 0: off. Default 30 s
+    /// (`OBS_HOLD_TAU`): the error budget of docs/observer-dvl.md §6 found the surge error of a
+    /// dropout dominated by the DVL noise frozen into the laws at the loss; 10–30 s gave the least.
     pub hold_filter_s: f64,
 }
 
@@ -131,7 +134,7 @@ impl Default for ObserverParams {
             max_dt_s: 1.0,
             adaptive: true,
             blend: BlendMode::Collapsed,
-            hold_filter_s: 0.0,
+            hold_filter_s: 30.0,
         }
     }
 }

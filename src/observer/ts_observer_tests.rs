@@ -333,7 +333,10 @@ fn gyros_only_holds_the_adaptation_and_predicts_through_the_model() {
     let full = RuleGains::pole_shift(&ts, 0.5);
     let c = Sensing::Gyros.c();
     let gyros = RuleGains { p: full.p, l: full.l.iter().map(|l| l * c).collect(), alpha: 0.0 };
-    let mut obs = TsObserver::new(ts, full, ObserverParams::default(), Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0))
+    // the laws' Θφ(x̂) held (OBS_HOLD_TAU 0): on the noise-free model the laws are still converging
+    // at the loss, which a 30 s low-pass lags (the filtered hold has its own test below)
+    let params = ObserverParams { hold_filter_s: 0.0, ..ObserverParams::default() };
+    let mut obs = TsObserver::new(ts, full, params, Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0))
         .expect("observer")
         .with_gyro_gains(&gyros)
         .expect("gyro gains");
