@@ -362,6 +362,16 @@ impl Sim {
     pub fn sensors(&self) -> &Sensors {
         &self.sensors
     }
+    /// An external velocity for the autopilot's dead reckoning (the companion's through a DVL
+    /// dropout, `sensors::aiding`), rotated to NED with the attitude measured at this tick; it
+    /// changes the velocity from the next control tick on.
+    pub fn aid_velocity(
+        &mut self,
+        sample: &crate::sensors::aiding::AidSample,
+    ) -> Result<crate::sensors::aiding::AidOutcome, crate::sensors::aiding::AidRejection> {
+        let m = &self.meas;
+        self.sensors.aid_velocity(sample, m.roll_rad, m.pitch_rad, m.yaw_rad)
+    }
     /// The DVL ping of the current control tick, if it pinged at this tick (`sensors::dvl`).
     pub fn dvl_ping_now(&self) -> Option<&DvlPing> {
         self.sensors.dvl_ping().filter(|p| p.time_us == self.meas.time_us && self.meas.time_us == self.time_us)

@@ -39,6 +39,11 @@
 //! returns the velocity snaps back to the DVL-aided one (an INS velocity reset); the position keeps
 //! its drift. With `truth` sensors the velocity stays the plant's.
 //!
+//! While coasting, an external velocity (the companion's estimate, `docs/mavlink.md` §10.2) can be
+//! fused into v̂ ([`super::aiding`]): the dead reckoning keeps the variance an unaided INS would
+//! have, P(t) = σ_b² t² + σ_d² t per axis from P₀ at the loss, and a sample pulls v̂ by the Kalman
+//! gain P/(P + R). The variance is bookkeeping only: without a sample no velocity changes.
+//!
 //! # Determinism
 //! Every draw of this module comes from ChaCha8 streams of their own, seeded with the run's seed:
 //! [`DVL_STREAM`] (the per-episode biases and the noise while coasting) and [`SCHEDULE_STREAM`]
@@ -269,6 +274,11 @@ pub(super) struct Dvl {
     prev_true_ned: Option<[f64; 3]>,
     /// The velocity the last tick reported (v̂(t_loss) at a loss).
     last_out: Option<[f64; 3]>,
+    /// Coasting: the variance of the dead-reckoned velocity per NED axis [(m/s)²] and the time since
+    /// the loss [s], for the fusion of an aiding velocity ([`super::aiding`]). Bookkeeping only:
+    /// without an aiding sample they change no velocity.
+    ins_var: [f64; 3],
+    coast_s: f64,
 }
 
 impl Dvl {
@@ -289,6 +299,8 @@ impl Dvl {
             ins_bias: [0.0; 3],
             prev_true_ned: None,
             last_out: None,
+            ins_var: [super::aiding::P0; 3],
+            coast_s: 0.0,
         }
     }
 
@@ -331,6 +343,8 @@ impl Dvl {
                 self.ins_vel = self.last_out.unwrap_or(aided);
                 let n = &mut || ACCEL_BIAS_MPS2 * gauss(&mut self.rng);
                 self.ins_bias = [n(), n(), n()];
+                self.ins_var = [super::aiding::P0; 3];
+                self.coast_s = 0.0;
             }
             self.aided = aided_now;
             self.ping = Some(DvlPing {
@@ -353,12 +367,34 @@ impl Dvl {
                     let a = (true_ned[i] - prev[i]) / dt_s + self.ins_bias[i] + sd * gauss(&mut self.rng);
                     self.ins_vel[i] += a * dt_s;
                 }
+                // P(t) = σ_b² t² + σ_d² t of an unaided INS, advanced by one tick (`super::aiding`)
+                let t0 = self.coast_s;
+                self.coast_s += dt_s;
+                let dp = ACCEL_BIAS_MPS2 * ACCEL_BIAS_MPS2 * (self.coast_s * self.coast_s - t0 * t0)
+                    + ACCEL_NOISE_DENSITY * ACCEL_NOISE_DENSITY * dt_s;
+                self.ins_var.iter_mut().for_each(|p| *p += dp);
             }
             self.ins_vel
         };
         self.prev_true_ned = Some(true_ned);
         self.last_out = Some(out);
         out
+    }
+}
+
+impl Dvl {
+    /// An aiding velocity `z` (NED, variances `r`) for the dead reckoning: fused while coasting
+    /// ([`super::aiding::fuse`]), unused while the velocity is DVL-aided or the sensors are truth.
+    pub(super) fn aid(&mut self, z: [f64; 3], r: [f64; 3]) -> Result<super::aiding::AidOutcome, super::aiding::AidRejection> {
+        if self.aided || self.truth {
+            return Ok(super::aiding::AidOutcome::Unused);
+        }
+        super::aiding::fuse(&mut self.ins_vel, &mut self.ins_var, z, r)
+    }
+
+    /// Coasting: the dead-reckoned velocity's variances [(m/s)²] (None while aided).
+    pub(super) fn ins_variance(&self) -> Option<[f64; 3]> {
+        (!self.aided && !self.truth).then_some(self.ins_var)
     }
 }
 

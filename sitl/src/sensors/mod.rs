@@ -33,8 +33,12 @@
 //! pings' body-frame velocity, and the IMU dead reckoning of the velocity while the lock is lost) is
 //! [`dvl`]; its draws come from ChaCha8 streams of their own, so the draws above are unchanged by it.
 //!
+//! While it coasts, the dead reckoning can be aided by an external velocity (the companion's, issue
+//! 21 part 4): [`Sensors::aid_velocity`], checked and fused as [`aiding`] says.
+//!
 //! Not modelled: outliers, sensor latency and sound-speed errors of the DVL; water-track mode.
 
+pub mod aiding;
 pub mod dvl;
 
 use rand::SeedableRng;
@@ -224,6 +228,26 @@ impl Sensors {
     /// Whether the autopilot's velocity is DVL-aided (false: dead-reckoned from the IMU).
     pub fn velocity_aided(&self) -> bool {
         self.dvl.aided()
+    }
+
+    /// An external velocity for the dead reckoning ([`aiding`]): checked, rotated to NED with the
+    /// attitude `roll`, `pitch`, `yaw` [rad] (the vehicle's measured one), and fused while the
+    /// velocity is dead-reckoned (unused while DVL-aided).
+    pub fn aid_velocity(
+        &mut self,
+        sample: &aiding::AidSample,
+        roll: f64,
+        pitch: f64,
+        yaw: f64,
+    ) -> Result<aiding::AidOutcome, aiding::AidRejection> {
+        sample.check()?;
+        let (z, r) = sample.to_ned(roll, pitch, yaw);
+        self.dvl.aid(z, r)
+    }
+
+    /// While the velocity is dead-reckoned: its variances per NED axis [(m/s)²] ([`aiding`]).
+    pub fn dead_reckoning_variance(&self) -> Option<[f64; 3]> {
+        self.dvl.ins_variance()
     }
 
     pub fn dvl_config(&self) -> &dvl::DvlConfig {

@@ -13,6 +13,7 @@
 //! | `mission_proto.rs` | the mission microservice (§9) |
 //! | `params_proto.rs` | the vehicle's use of the shared parameter microservice (§8) |
 //! | `setpoints.rs` | SET_ATTITUDE_TARGET and MANUAL_CONTROL as speed setpoints (§11) |
+//! | `aiding.rs` | ODOMETRY from the companion: an aiding velocity for the dead reckoning (§10.2) |
 //! | `streams.rs` | telemetry streams, per-link message intervals (§10) |
 //! | `lockstep.rs` | the lockstep protocol (§11) |
 //! | `messages.rs` | message builders: HEARTBEAT, SYS_STATUS, ATTITUDE, ... (§6, §10) |
@@ -93,6 +94,8 @@ pub(super) struct Core {
     /// `None`: no signing key, nothing checked.
     pub(super) verifier: Option<Verifier>,
     pub(super) rejects: RejectLog,
+    /// What the aiding path (`aiding.rs`) has told already.
+    pub(super) aiding: super::aiding::AidingLog,
     pub(super) texts: TextOut,
     pub(super) streams: Streams,
     pub(super) mission: MissionProto,
@@ -186,6 +189,7 @@ impl Core {
             router: Router::default(),
             verifier,
             rejects: RejectLog::default(),
+            aiding: Default::default(),
             texts: TextOut::default(),
             streams: Streams::new(links, wall_cap),
             mission: MissionProto::default(),

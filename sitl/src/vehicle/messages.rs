@@ -125,7 +125,13 @@ impl Core {
                 errors_count1: sat16(stats.unsigned_rejected),
                 errors_count2: sat16(stats.bad_signature),
                 errors_count3: sat16(stats.replay_rejected),
-                errors_count4: sat16(stats.rejected_inputs.saturating_add(stats.setpoints_refused)),
+                errors_count4: sat16(
+                    stats
+                        .rejected_inputs
+                        .saturating_add(stats.setpoints_refused)
+                        .saturating_add(stats.aiding_rejected)
+                        .saturating_add(stats.aiding_refused),
+                ),
                 battery_remaining: 100,
                 ..Default::default()
             }),
@@ -283,13 +289,15 @@ mod tests {
         core.stats.replay_rejected.store(2, Relaxed);
         core.stats.rejected_inputs.store(4, Relaxed);
         core.stats.setpoints_refused.store(5, Relaxed);
+        core.stats.aiding_rejected.store(20, Relaxed);
+        core.stats.aiding_refused.store(300, Relaxed);
         core.stats.crc_errors.store(1, Relaxed);
         core.stats.udp_peers_refused.store(10, Relaxed);
         core.stats.queue_dropped.store(100, Relaxed);
         core.stats.unknown_dropped.store(1000, Relaxed);
         core.stats.inbound_dropped.store(10_000, Relaxed);
         let Some(MavMessage::SYS_STATUS(s)) = core.build(SYS_STATUS_DATA::ID) else { panic!() };
-        assert_eq!((s.errors_comm, s.errors_count1, s.errors_count2, s.errors_count3, s.errors_count4), (11_111, 3, 65_535, 2, 9));
+        assert_eq!((s.errors_comm, s.errors_count1, s.errors_count2, s.errors_count3, s.errors_count4), (11_111, 3, 65_535, 2, 329));
     }
 
     #[test]

@@ -175,6 +175,7 @@ pub mod tlog;
 pub mod wpl;
 
 // The vehicle core and its protocols, one concern a file (the table is in core.rs).
+mod aiding;
 mod commands;
 mod core;
 mod dvl_out;
@@ -709,6 +710,7 @@ pub async fn run(args: RunArgs) -> Result<(), VehicleError> {
 pub fn refusal_summary(s: &StatsSnapshot, lockstep_timeouts: u64) -> String {
     format!(
         "refused: {} unsigned, {} bad signature, {} replayed frames; {} invalid inputs, {} setpoints not from a companion; \
+         {} aiding velocities rejected, {} not from the companion ({} fused, {} unused while DVL-aided); \
          {} CRC errors, {} undecodable, {} STATUSTEXT dropped, {} lockstep timeouts; \
          {} datagrams from udpin sources beyond the peer cap, {} udpin peers expired, {} tcpin connections beyond the client cap, \
          {} frames dropped from full queues, {} on their way in; \
@@ -718,6 +720,10 @@ pub fn refusal_summary(s: &StatsSnapshot, lockstep_timeouts: u64) -> String {
         s.replay_rejected,
         s.rejected_inputs,
         s.setpoints_refused,
+        s.aiding_rejected,
+        s.aiding_refused,
+        s.aiding_fused,
+        s.aiding_unused,
         s.crc_errors,
         s.decode_errors,
         s.statustext_dropped,
@@ -761,6 +767,9 @@ mod tests {
         let line = refusal_summary(&s, 6);
         assert!(line.starts_with("refused: 1 unsigned, 2 bad signature, 3 replayed frames; 4 invalid inputs, 5 setpoints"), "{line}");
         assert!(line.contains("6 lockstep timeouts"), "{line}");
+        let s = StatsSnapshot { aiding_rejected: 1, aiding_refused: 2, aiding_fused: 3, aiding_unused: 4, ..Default::default() };
+        let line = refusal_summary(&s, 0);
+        assert!(line.contains("1 aiding velocities rejected, 2 not from the companion (3 fused, 4 unused while DVL-aided)"), "{line}");
         let s = StatsSnapshot {
             udp_peers_refused: 7,
             udp_peers_expired: 8,

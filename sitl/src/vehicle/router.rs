@@ -322,6 +322,7 @@ impl Core {
             }
             MavMessage::SET_ATTITUDE_TARGET(d) => self.handle_attitude_target(src, frame.version, &d),
             MavMessage::MANUAL_CONTROL(d) => self.handle_manual_control(src, &d),
+            MavMessage::ODOMETRY(d) => self.handle_odometry(src, &d),
             MavMessage::TIMESYNC(d) if d.tc1 == 0 => {
                 let m = MavMessage::TIMESYNC(TIMESYNC_DATA {
                     tc1: (self.now_us() as i64).saturating_mul(1000),

@@ -44,6 +44,16 @@ pub struct LinkStats {
     /// Speed setpoints (SET_ATTITUDE_TARGET, MANUAL_CONTROL) refused because they did not come from a
     /// companion component of this vehicle's system.
     pub setpoints_refused: AtomicU64,
+    /// Aiding velocities (ODOMETRY from the companion, `aiding.rs`) fused into the dead reckoning.
+    pub aiding_fused: AtomicU64,
+    /// Aiding velocities from the companion that were plausible but found the velocity DVL-aided.
+    pub aiding_unused: AtomicU64,
+    /// Aiding velocities from the companion rejected as implausible (NaN, covariance, frame, time,
+    /// speed, innovation gate).
+    pub aiding_rejected: AtomicU64,
+    /// ODOMETRY refused as aiding because it did not come from this vehicle's companion (sysid =
+    /// the vehicle's, compid 191).
+    pub aiding_refused: AtomicU64,
     /// Datagrams from a new source address refused because the `udpin` link's peer table was full
     /// ([`super::peers::UDPIN_MAX_PEERS`]).
     pub udp_peers_refused: AtomicU64,
@@ -86,6 +96,10 @@ pub struct StatsSnapshot {
     pub replay_rejected: u64,
     pub statustext_dropped: u64,
     pub setpoints_refused: u64,
+    pub aiding_fused: u64,
+    pub aiding_unused: u64,
+    pub aiding_rejected: u64,
+    pub aiding_refused: u64,
     pub udp_peers_refused: u64,
     pub tcp_clients_refused: u64,
     pub udp_peers_expired: u64,
@@ -114,6 +128,10 @@ impl LinkStats {
             replay_rejected: g(&self.replay_rejected),
             statustext_dropped: g(&self.statustext_dropped),
             setpoints_refused: g(&self.setpoints_refused),
+            aiding_fused: g(&self.aiding_fused),
+            aiding_unused: g(&self.aiding_unused),
+            aiding_rejected: g(&self.aiding_rejected),
+            aiding_refused: g(&self.aiding_refused),
             udp_peers_refused: g(&self.udp_peers_refused),
             tcp_clients_refused: g(&self.tcp_clients_refused),
             udp_peers_expired: g(&self.udp_peers_expired),
