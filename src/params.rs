@@ -26,6 +26,10 @@
 //!   component 158 (5 Hz in auv-sitl) with the gyros of ATTITUDE; while the DVL is locked and its
 //!   last sample is at most `SPD_DVL_TMO_S` old the observer runs with C = I, else on the gyros
 //!   alone with the gains of `observer_gains_gyros.toml` (docs/observer-dvl.md).
+//! - `SPD_AID`: with `SPD_VEL_SRC` 1, whether the companion aids the autopilot's dead reckoning
+//!   through a dropout with its estimate (ODOMETRY from component 191, docs/mavlink.md §10.2).
+//!   Off by default: it changes the vehicle's navigation, which its operator decides (and the
+//!   dropout figures of docs/observer-dvl.md §5–6 were flown without it).
 //! - `OBS_*`: the observer's adaptation gains and leakage (eq. 11) and its premise ranges (eq. 3,
 //!   8); defaults are [`crate::observer::ObserverParams::default`] and
 //!   [`crate::observer::PremiseRanges::default`] (checked by a unit test). They are read at start-up
@@ -116,6 +120,8 @@ auv_mavlink::param_table! {
     // ---- the water, not the ground (issue 20), appended later
     SPD_SW_REL:     "SPD_SW_REL",     "enum",    0.0,     2.0,     1.0,      live,  "Velocity eq. (13)-(27) see, once the current is estimated: 0 over ground, 1 v,w through the water and the speed loop over ground, 2 all through the water";
     SPD_PV_ALAT:    "SPD_PV_ALAT",    "m/s^2",   0.0,     5.0,     0.22,     live,  "switching-preview: lateral acceleration allowed in a turn, caps u_com at sqrt(a*R) before and in it (0: no cap)";
+    // ---- aiding the vehicle through a DVL dropout (issue 21), appended later
+    SPD_AID:        "SPD_AID",        "bool",    0.0,     1.0,     0.0,      live,  "SPD_VEL_SRC 1: while the DVL is not locked, send the velocity estimate to the autopilot as ODOMETRY (5 Hz, covariance growing with the time since the loss)";
 }
 
 /// All parameters at their defaults.

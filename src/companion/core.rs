@@ -43,10 +43,12 @@ use crate::speed::{SpeedController, SpeedError, SpeedInput, SpeedOutput, SpeedPa
 use super::estimator::BoxedObserver;
 use super::telemetry;
 
+mod aiding;
 mod control;
 mod dvl;
 mod param_raw;
 
+pub use aiding::AidStats;
 pub use dvl::{DVL_COMPID, DvlStats};
 
 /// Our component id: MAV_COMP_ID_ONBOARD_COMPUTER.
@@ -127,6 +129,8 @@ pub struct CompanionStats {
     pub strategy_switches: u64,
     /// The DVL's ODOMETRY (component 158): accepted, unlocked, rejected, steps per C.
     pub dvl: DvlStats,
+    /// `SPD_AID` 1: the aiding ODOMETRY sent to the autopilot through dropouts.
+    pub aid: AidStats,
 }
 
 /// What [`Core`] needs besides the parameters.
@@ -200,6 +204,8 @@ pub struct Core {
     preview: Option<crate::preview::Preview>,
     /// `SPD_VEL_SRC` = 1: the DVL's samples.
     dvl: dvl::DvlInput,
+    /// `SPD_AID` = 1: the velocity sent to the autopilot while the DVL is out.
+    aiding: aiding::Aiding,
     /// The observer model, for the current estimate ([`Core::with_current_model`]).
     current_model: Option<crate::model::ObserverModel>,
     /// The latest current estimate (NED part held while the DVL is not locked).
@@ -277,6 +283,7 @@ impl Core {
             reject_logs: 0,
             preview,
             dvl: dvl::DvlInput::default(),
+            aiding: aiding::Aiding::default(),
             current_model: None,
             current: None,
             step_tau: Vector3::zeros(),
@@ -326,6 +333,11 @@ impl Core {
     /// Whether u, v, w come from the DVL (`SPD_VEL_SRC` = 1).
     fn dvl_source(&self) -> bool {
         self.p(P::SPD_VEL_SRC) >= 0.5
+    }
+
+    /// Whether the estimate aids the autopilot through dropouts (`SPD_VEL_SRC` 1 and `SPD_AID` 1).
+    fn aid_enabled(&self) -> bool {
+        self.dvl_source() && self.p(P::SPD_AID) >= 0.5
     }
 
     /// Rebuilds the speed controller around the closed loop `a0` (the observer model's

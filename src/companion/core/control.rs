@@ -1,6 +1,7 @@
 //! The control path of [`Core`], steps 1–5 of the module docs of [`super`]: accept the ATTITUDE,
-//! advance vehicle time, build the measurement, estimate, run the speed controller, emit the
-//! setpoint and the NAMED_VALUE_FLOATs.
+//! advance vehicle time, build the measurement, estimate (and, through a DVL dropout with
+//! `SPD_AID` 1, send the estimate to the autopilot: [`super::aiding`]), run the speed controller,
+//! emit the setpoint and the NAMED_VALUE_FLOATs.
 //!
 //! **Lockstep under loss.** The step on tick k's ATTITUDE uses tick k−1's LOCAL_POSITION_NED and
 //! SERVO_OUTPUT_RAW (the vehicle sends ATTITUDE first). A lost copy of either used to go unnoticed:
@@ -87,6 +88,12 @@ impl Core {
         let sensing = y.map(|(_, s)| s);
         self.current_compensation(sensing, a, tau);
         let x = self.estimate(y, tau, dt, first);
+        // through a dropout, the estimate to the autopilot (before the setpoint: in lockstep the
+        // vehicle handles it before it advances)
+        if let Some(m) = self.aiding.step(self.aid_enabled(), t, sensing, &x) {
+            out.push(m);
+        }
+        self.stats.aid = self.aiding.stats;
         self.refresh_current(t, &x, sensing, a);
         let (input, to_loop) = self.speed_input(&x, a);
         let ahead = match self.preview.as_mut() {
@@ -487,6 +494,7 @@ impl Core {
         self.tick.held = None;
         self.time_jump = None;
         self.dvl.restart();
+        self.aiding.restart();
         self.current_fit = crate::observer::current::CurrentFit::new(CURRENT_WINDOW_S);
     }
 
