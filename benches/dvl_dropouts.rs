@@ -10,6 +10,7 @@
 //! | `autopilot` | passthrough | 0 | the autopilot's dead-reckoned velocity |
 //! | `ts-locked` | ts | 1 | (no dropouts: the reference for Table 2) |
 //! | `ts-no-Ax` | ts, `OBS_GAMMA_A` 0 | 1 | as `ts`, without the Â_δ x̂ part of the unknown input |
+//! | `ts-aided` | ts, `SPD_AID` 1 | 1 | as `ts`, and its estimate aids the autopilot's dead reckoning |
 //!
 //! Figures, each a mean over the conditions ± its 95 % interval (t, n − 1):
 //! * RMS and max error of û, v̂, ŵ (mm/s) and q̂, r̂ (deg/s) against the plant, during dropouts
@@ -31,6 +32,12 @@
 //! is always flown. Writes `DIR/budget.md`. The switches are `RunSpec`'s error-budget fields (the
 //! defaults change nothing) and two things done here: the plant's current set to 0 (`no-current`)
 //! and a copy of the vehicle file with a faster actuator lag (`lag-0.01`, written to `DIR`).
+//!
+//! **Aiding** (`--aiding`, issue 21 §4, docs/observer-dvl.md "Aiding the vehicle"): only the lines
+//! of [`AIDING`] — `ts`, `ts-locked`, `ts` with `SPD_AID` 1, and the same two with the filtered
+//! hold of the error budget's fix — and the Table 2 rows with dropouts minus without, each line
+//! paired by condition with `ts-locked`, and the aided lines with their unaided twins. Writes
+//! `DIR/aiding.md`.
 
 use std::path::PathBuf;
 use std::sync::Mutex;
@@ -111,7 +118,7 @@ const fn noise(dvl: bool, gyro: bool, attitude: bool, actuators: bool) -> Option
     })
 }
 
-const ESTIMATORS: [Estimator; 6] = [
+const ESTIMATORS: [Estimator; 7] = [
     TS,
     Estimator { label: "luenberger", observer: ObserverKind::Luenberger, ..TS },
     Estimator { label: "hold", observer: ObserverKind::Passthrough, ..TS },
@@ -119,6 +126,20 @@ const ESTIMATORS: [Estimator; 6] = [
     Estimator { label: "ts-locked", dropouts: false, ..TS },
     // the T-S observer without the state-multiplying unknown input Â_δ x̂ (γ_A = 0): â and B̂_δ τ̃ only
     Estimator { label: "ts-no-Ax", overrides: &[("OBS_GAMMA_A", 0.0)], ..TS },
+    TS_AIDED,
+];
+
+/// `ts` with its estimate aiding the autopilot's dead reckoning through the dropouts (`SPD_AID` 1).
+const TS_AIDED: Estimator = Estimator { label: "ts-aided", what: "ts, SPD_AID 1", overrides: &[("SPD_AID", 1.0)], ..TS };
+
+/// The lines of `--aiding`: the reference pair, the aided `ts`, and the same with the filtered hold
+/// of the error budget's fix (`hold_filter_s` 30 s), aided and not.
+const AIDING: [Estimator; 5] = [
+    TS,
+    Estimator { label: "ts-locked", what: "ts without dropouts (the reference)", dropouts: false, ..TS },
+    TS_AIDED,
+    Estimator { label: "hold-lp-30", what: "ts, the unknown input held low-passed over 30 s", ..HOLD_LP_30 },
+    Estimator { label: "hold-lp-30-aided", what: "hold-lp-30, SPD_AID 1", overrides: &[("SPD_AID", 1.0)], ..HOLD_LP_30 },
 ];
 
 /// Everything the budget removes at once (what is left is the reduced model against the plant).
@@ -367,6 +388,8 @@ struct Args {
     budget: bool,
     /// `--lines a,b`: only these budget lines (and `ts`, the reference).
     lines: Option<Vec<String>>,
+    /// `--aiding`: fly the lines of [`AIDING`] instead of [`ESTIMATORS`].
+    aiding: bool,
 }
 
 fn parse_args() -> Result<Args, String> {
@@ -379,6 +402,7 @@ fn parse_args() -> Result<Args, String> {
         jobs: 2,
         budget: false,
         lines: None,
+        aiding: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(k) = it.next() {
@@ -399,12 +423,16 @@ fn parse_args() -> Result<Args, String> {
             "--bench" => a.smoke = false,
             "--only" => a.only = Some(v()?),
             "--budget" => a.budget = true,
+            "--aiding" => a.aiding = true,
             "--lines" => a.lines = Some(v()?.split(',').map(|l| l.trim().to_string()).filter(|l| !l.is_empty()).collect()),
             s => return Err(format!("unknown argument {s}")),
         }
     }
     if a.seeds == 0 || a.jobs == 0 {
         return Err("--seeds and --jobs must be > 0".into());
+    }
+    if a.aiding && a.budget {
+        return Err("--aiding and --budget are two different sets of lines: one at a time".into());
     }
     if let Some(lines) = &a.lines {
         if !a.budget {
@@ -460,6 +488,8 @@ fn main() {
             .filter(|(i, b)| *i == 0 || args.lines.as_ref().is_none_or(|l| l.iter().any(|l| l == b.label)))
             .map(|(_, b)| *b)
             .collect()
+    } else if args.aiding {
+        AIDING.to_vec()
     } else {
         ESTIMATORS.to_vec()
     };
@@ -533,7 +563,13 @@ fn main() {
     let wall = t0.elapsed().as_secs_f64();
     eprintln!();
     let res = results.into_inner().unwrap_or_default();
-    let md = if args.budget { budget_summary(&args, &rows, &res, wall) } else { summary(&args, &conds, &res, wall) };
+    let md = if args.budget {
+        budget_summary(&args, &rows, &res, wall)
+    } else if args.aiding {
+        aiding_summary(&args, &rows, &res, wall)
+    } else {
+        summary(&args, &conds, &res, wall)
+    };
     println!("{md}");
     if args.smoke {
         let all = res.iter().flatten().all(|r| r.as_ref().is_some_and(|f| f.rms[1][0].is_finite()));
@@ -543,11 +579,119 @@ fn main() {
         }
         return;
     }
-    let file = if args.budget { "budget.md" } else { "summary.md" };
+    let file = if args.budget {
+        "budget.md"
+    } else if args.aiding {
+        "aiding.md"
+    } else {
+        "summary.md"
+    };
     if let Err(e) = std::fs::create_dir_all(&args.out).and_then(|_| std::fs::write(args.out.join(file), &md)) {
         eprintln!("dvl_dropouts: {}: {e}", args.out.display());
         std::process::exit(1);
     }
+}
+
+/// A Table 2 row: name, metric, scale, digits.
+type Table2Row = (&'static str, fn(&RunMetrics) -> Option<f64>, f64, usize);
+
+/// The Table 2 rows the dropout figures compare.
+const TABLE2: [Table2Row; 7] = [
+    ("Turn overshoot along x [m]", |m| m.turn_overshoot_x_m, 1.0, 2),
+    ("Turn overshoot along y [m]", |m| m.turn_overshoot_y_m, 1.0, 2),
+    ("Dive overshoot [m]", |m| m.dive_overshoot_m, 1.0, 3),
+    ("Max heel on survey legs [deg]", |m| m.max_heel_rad, 180.0 / std::f64::consts::PI, 2),
+    ("Mission time [s]", |m| Some(m.mission_time_s), 1.0, 1),
+    ("Propulsive energy [kJ]", |m| Some(m.propulsive_energy_j), 1e-3, 1),
+    ("RMS cross-track error [m]", |m| Some(m.rms_cross_track_m), 1.0, 3),
+];
+
+/// `--aiding`: the Table 2 rows of each line (row 1 is `ts-locked`, the reference), each line minus
+/// `ts-locked` paired by condition, and each aided line (`X-aided`) minus its unaided twin (`X`).
+fn aiding_summary(args: &Args, rows: &[Estimator], res: &[Vec<Option<Figures>>], wall_s: f64) -> String {
+    use std::fmt::Write;
+    const LOCKED_ROW: usize = 1;
+    let mut s = String::new();
+    let done = res.iter().flatten().filter(|r| r.is_some()).count();
+    let _ = writeln!(
+        s,
+        "# Aiding the vehicle through DVL dropouts: {} seeds × 5 currents, strategy `{}`, 3 × 60 s dropouts per mission\n\n{done} of {} runs completed in {wall_s:.0} s wall ({} jobs). Means over the conditions ± 95 % intervals (t, n − 1); differences paired by condition (seed, current).\n",
+        args.seeds,
+        args.strategy.name(),
+        res.len() * rows.len(),
+        args.jobs
+    );
+    let metric = |e: usize, get: fn(&RunMetrics) -> Option<f64>, scale: f64| -> Vec<f64> {
+        res.iter().filter_map(|r| r[e].as_ref()?.metrics.as_ref().and_then(get).map(|v| v * scale)).collect()
+    };
+    let paired = |a: usize, b: usize, get: fn(&RunMetrics) -> Option<f64>, scale: f64| -> Vec<f64> {
+        res.iter()
+            .filter_map(|r| {
+                let x = r[a].as_ref()?.metrics.as_ref().and_then(get)?;
+                let y = r[b].as_ref()?.metrics.as_ref().and_then(get)?;
+                Some((x - y) * scale)
+            })
+            .collect()
+    };
+    let _ = writeln!(s, "## The lines\n\n| line | what | runs |\n|---|---|---:|");
+    for (e, r) in rows.iter().enumerate() {
+        let _ = writeln!(s, "| `{}` | {} | {} |", r.label, r.what, res.iter().filter(|c| c[e].is_some()).count());
+    }
+    let _ = writeln!(
+        s,
+        "\n## Table 2 rows\n\n| metric | {} |\n|---|{}",
+        rows.iter().map(|r| format!("`{}`", r.label)).collect::<Vec<_>>().join(" | "),
+        "---:|".repeat(rows.len())
+    );
+    for (name, get, scale, dg) in TABLE2 {
+        let cells: Vec<String> = (0..rows.len()).map(|e| fmt(ci(&metric(e, get, scale)), dg)).collect();
+        let _ = writeln!(s, "| {name} | {} |", cells.join(" | "));
+    }
+    let with_drops: Vec<usize> = (0..rows.len()).filter(|e| *e != LOCKED_ROW).collect();
+    let _ = writeln!(
+        s,
+        "\n## With dropouts minus without (each line minus `ts-locked`)\n\n| metric | {} |\n|---|{}",
+        with_drops.iter().map(|e| format!("`{}` − locked", rows[*e].label)).collect::<Vec<_>>().join(" | "),
+        "---:|".repeat(with_drops.len())
+    );
+    for (name, get, scale, dg) in TABLE2 {
+        let cells: Vec<String> = with_drops.iter().map(|e| fmt(ci(&paired(*e, LOCKED_ROW, get, scale)), dg)).collect();
+        let _ = writeln!(s, "| {name} | {} |", cells.join(" | "));
+    }
+    // each aided line (`X-aided`) against its unaided twin (`X`)
+    let twins: Vec<(usize, usize)> = rows
+        .iter()
+        .enumerate()
+        .filter_map(|(a, r)| {
+            let base = r.label.strip_suffix("-aided")?;
+            Some((a, rows.iter().position(|t| t.label == base)?))
+        })
+        .collect();
+    let _ = writeln!(
+        s,
+        "\n## What aiding changes (each aided line minus its unaided twin)\n\n| metric | {} |\n|---|{}",
+        twins.iter().map(|(a, b)| format!("`{}` − `{}`", rows[*a].label, rows[*b].label)).collect::<Vec<_>>().join(" | "),
+        "---:|".repeat(twins.len())
+    );
+    for (name, get, scale, dg) in TABLE2 {
+        let cells: Vec<String> = twins.iter().map(|(a, b)| fmt(ci(&paired(*a, *b, get, scale)), dg)).collect();
+        let _ = writeln!(s, "| {name} | {} |", cells.join(" | "));
+    }
+    let _ = writeln!(
+        s,
+        "\nû RMS during the dropouts [mm/s]: {}.",
+        rows.iter()
+            .enumerate()
+            .filter(|(e, _)| *e != LOCKED_ROW)
+            .map(|(e, r)| format!(
+                "`{}` {}",
+                r.label,
+                fmt(ci(&res.iter().filter_map(|c| c[e].as_ref().map(|f| f.rms[0][0])).collect::<Vec<_>>()), 1)
+            ))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    s
 }
 
 fn summary(args: &Args, conds: &[Condition], res: &[Vec<Option<Figures>>], wall_s: f64) -> String {
@@ -609,16 +753,7 @@ fn summary(args: &Args, conds: &[Condition], res: &[Vec<Option<Figures>>], wall_
         );
     }
     let _ = writeln!(s, "\n## Table 2 with dropouts: each estimator minus `ts-locked` (no dropouts), paired by condition\n");
-    type Row = (&'static str, fn(&RunMetrics) -> Option<f64>, f64, usize);
-    let rows: [Row; 7] = [
-        ("Turn overshoot along x [m]", |m| m.turn_overshoot_x_m, 1.0, 2),
-        ("Turn overshoot along y [m]", |m| m.turn_overshoot_y_m, 1.0, 2),
-        ("Dive overshoot [m]", |m| m.dive_overshoot_m, 1.0, 3),
-        ("Max heel on survey legs [deg]", |m| m.max_heel_rad, 180.0 / std::f64::consts::PI, 2),
-        ("Mission time [s]", |m| Some(m.mission_time_s), 1.0, 1),
-        ("Propulsive energy [kJ]", |m| Some(m.propulsive_energy_j), 1e-3, 1),
-        ("RMS cross-track error [m]", |m| Some(m.rms_cross_track_m), 1.0, 3),
-    ];
+    let rows = TABLE2;
     let _ = writeln!(
         s,
         "| metric | `ts-locked` | {} |\n|---|---:|{}",
