@@ -6,7 +6,7 @@
 //!
 //! The `param_table!` invocation below (auv-mavlink's) is the only place a parameter is declared: it
 //! generates the [`TABLE`] (what PARAM_VALUE, the `.parm` loader, the defaults, the range checks and
-//! the README use) and the typed index [`P`] the companion reads. The order is
+//! docs/parameters.md use) and the typed index [`P`] the companion reads. The order is
 //! PARAM_VALUE.param_index and must only grow at the end.
 //!
 //! Groups:

@@ -195,7 +195,7 @@ impl ParamSet {
 }
 
 /// The table as a Markdown table (name, unit, range, default, when a PARAM_SET applies,
-/// description): what the README shows, generated rather than typed twice.
+/// description): what docs/parameters.md shows, generated rather than typed twice.
 pub fn markdown_table(table: &[ParamDef]) -> String {
     let mut s = String::from("| name | unit | range | default | applies | description |\n|---|---|---|---|---|---|\n");
     for d in table {
