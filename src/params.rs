@@ -30,6 +30,8 @@
 //!   through a dropout with its estimate (ODOMETRY from component 191, docs/mavlink.md §10.2).
 //!   Off by default: it changes the vehicle's navigation, which its operator decides (and the
 //!   dropout figures of docs/observer-dvl.md §5–6 were flown without it).
+//! - `SPD_RATE_SRC`: the q, r the speed law reads: the gyros (default) or the observer's estimate
+//!   (the paper's x̂), [`crate::companion`]'s `rates_for_law` says why.
 //! - `OBS_*`: the observer's adaptation gains and leakage (eq. 11) and its premise ranges (eq. 3,
 //!   8); defaults are [`crate::observer::ObserverParams::default`] and
 //!   [`crate::observer::PremiseRanges::default`] (checked by a unit test). They are read at start-up
@@ -124,6 +126,8 @@ auv_mavlink::param_table! {
     OBS_HOLD_TAU:   "OBS_HOLD_TAU",   "s",       0.0,     600.0,   30.0,     start, "DVL lost: hold the unknown input low-passed over this time while locked (0: the laws' value at the loss)";
     // ---- aiding the vehicle through a DVL dropout (issue 21), appended later
     SPD_AID:        "SPD_AID",        "bool",    0.0,     1.0,     0.0,      live,  "SPD_VEL_SRC 1: while the DVL is not locked, send the velocity estimate to the autopilot as ODOMETRY (5 Hz, covariance growing with the time since the loss)";
+    // ---- the gyros where the observer is worse than them (issue 21 part 2), appended later
+    SPD_RATE_SRC:   "SPD_RATE_SRC",   "enum",    0.0,     1.0,     1.0,      live,  "q, r the speed law reads (and SPD_Q/SPD_R report): 0 the observer's q, r estimate, 1 the gyros of this ATTITUDE";
 }
 
 /// All parameters at their defaults.

@@ -95,6 +95,7 @@ impl Core {
         }
         self.stats.aid = self.aiding.stats;
         self.refresh_current(t, &x, sensing, a);
+        let x = self.rates_for_law(x, a);
         let (input, to_loop) = self.speed_input(&x, a);
         let ahead = match self.preview.as_mut() {
             Some(p) => {
@@ -307,6 +308,21 @@ impl Core {
             }
         }
         self.observer.estimate().x_hat
+    }
+
+    /// The q, r the speed law reads (`SPD_RATE_SRC`): 1 (default) the gyros of this ATTITUDE in
+    /// place of x̂'s rate states. No navigation filter should be worse than its own sensor, and the
+    /// observer's q̂, r̂ are: their gains are ~1 s⁻¹ (eq. 12 with α ≤ 0.5), so they carry the
+    /// reduced model's rate errors, 2–4× the gyro noise with the velocity measured and ~10× on the
+    /// gyros alone (docs/observer-dvl.md §5). The observer itself still runs on its own x̂ (the
+    /// paper's eq. 5–11 are untouched); only what eq. (13)–(27) and SPD_Q/SPD_R read changes.
+    /// 0: x̂ as the paper has it.
+    fn rates_for_law(&self, mut x: Vector5<f64>, a: &ATTITUDE_DATA) -> Vector5<f64> {
+        if self.p(P::SPD_RATE_SRC) >= 0.5 {
+            x[3] = f64::from(a.pitchspeed);
+            x[4] = f64::from(a.yawspeed);
+        }
+        x
     }
 
     /// What eq. (13)–(27) see, and what to add to a speed through the water to give the speed the
