@@ -11,6 +11,8 @@
 //! | `ts-locked` | ts | 1 | (no dropouts: the reference for Table 2) |
 //! | `ts-no-Ax` | ts, `OBS_GAMMA_A` 0 | 1 | as `ts`, without the Â_δ x̂ part of the unknown input |
 //! | `ts-aided` | ts, `SPD_AID` 1 | 1 | as `ts`, and its estimate aids the autopilot's dead reckoning |
+//! | `ts-wt` | ts | 1 | the DVL's water track plus the held current estimate (C = I) |
+//! | `ts-wt-aided` | ts, `SPD_AID` 1 | 1 | as `ts-wt`, and the estimate aids the dead reckoning |
 //!
 //! Figures, each a mean over the conditions ± its 95 % interval (t, n − 1):
 //! * RMS and max error of û, v̂, ŵ (mm/s) and q̂, r̂ (deg/s) against the plant, during dropouts
@@ -74,6 +76,8 @@ struct Estimator {
     /// The sensors' figures (None: the defaults).
     noise: Option<SensorNoise>,
     options: ObserverOptions,
+    /// The DVL's water track on (`DvlConfig::water_track`; the companion's `SPD_DVL_WT` is 1 by default).
+    water_track: bool,
 }
 
 /// The `ts` estimator as the companion runs it; every other line starts from it.
@@ -92,6 +96,7 @@ const TS: Estimator = Estimator {
     plant_form: PlantForm::Physics,
     noise: None,
     options: ObserverOptions { exact_f: false, hold_filter_s: None },
+    water_track: false,
 };
 
 /// The budget's baseline: `ts` as it was measured, before `OBS_HOLD_TAU` (the budget's fix) became
@@ -127,7 +132,7 @@ const fn noise(dvl: bool, gyro: bool, attitude: bool, actuators: bool) -> Option
     })
 }
 
-const ESTIMATORS: [Estimator; 8] = [
+const ESTIMATORS: [Estimator; 10] = [
     TS,
     Estimator { label: "luenberger", observer: ObserverKind::Luenberger, ..TS },
     Estimator { label: "hold", observer: ObserverKind::Passthrough, ..TS },
@@ -138,6 +143,9 @@ const ESTIMATORS: [Estimator; 8] = [
     // the T-S observer holding the laws' unknown input at the loss (OBS_HOLD_TAU 0, the earlier default)
     TS_HOLD_0,
     TS_AIDED,
+    // the DVL falls back to its water track; the companion adds the held current estimate
+    Estimator { label: "ts-wt", what: "ts, DVL water track", water_track: true, ..TS },
+    Estimator { label: "ts-wt-aided", what: "ts, water track, SPD_AID 1", water_track: true, overrides: &[("SPD_AID", 1.0)], ..TS },
 ];
 
 /// `ts` with OBS_HOLD_TAU 0: the laws' unknown input held at the loss, as before the budget's fix.
@@ -567,6 +575,7 @@ fn main() {
                     spec.dvl = Some(auv_sitl::sensors::dvl::DvlConfig {
                         max_range_m: DVL_MAX_RANGE_M,
                         dropouts: if est.dropouts { dropouts(cond.seed) } else { Vec::new() },
+                        water_track: est.water_track,
                         ..Default::default()
                     });
                     let r = match run_mission(&spec, &|_| {}) {

@@ -30,6 +30,8 @@
 //!   through a dropout with its estimate (ODOMETRY from component 191, docs/mavlink.md §10.2).
 //!   Off by default: it changes the vehicle's navigation, which its operator decides (and the
 //!   dropout figures of docs/observer-dvl.md §5–6 were flown without it).
+//! - `SPD_DVL_WT`: with `SPD_VEL_SRC` 1, whether a water-track velocity (relative to the water)
+//!   plus the held current estimate stands in for the bottom track while bottom lock is lost.
 //! - `SPD_RATE_SRC`: the q, r the speed law reads: the gyros (default) or the observer's estimate
 //!   (the paper's x̂), [`crate::companion`]'s `rates_for_law` says why.
 //! - `OBS_*`: the observer's adaptation gains and leakage (eq. 11) and its premise ranges (eq. 3,
@@ -112,7 +114,7 @@ auv_mavlink::param_table! {
     SPD_PV_WP_RAD:  "SPD_PV_WP_RAD",  "m",       1.0,     1000.0,  15.0,     live,  "The autopilot's acceptance radius, where a turn begins (auv-sitl WP_RADIUS_M; an item's param2 > 0 wins)";
     SPD_PV_R_TURN:  "SPD_PV_R_TURN",  "m",       1.0,     1000.0,  12.9,     live,  "Full-rudder turn radius: a turn ahead demands r = u / this";
     SPD_PV_TURN:    "SPD_PV_TURN",    "deg",     0.0,     180.0,   30.0,     live,  "Smallest course change at a waypoint previewed as a turn";
-    SPD_PV_HDG:     "SPD_PV_HDG",     "deg",     1.0,     180.0,   20.0,     live,  "Heading error to the nav bearing above which a turn is still in progress";
+    SPD_PV_HDG:     "SPD_PV_HDG",     "deg",     1.0,     180.0,   45.0,     live,  "Heading error to the nav bearing above which a turn is still in progress";
     SPD_PV_LVL:     "SPD_PV_LVL",     "m",       0.0,     200.0,   20.0,     live,  "Depth error at which the autopilot's depth loop leaves its pitch bound (auv-sitl: about 18-21 m)";
     SPD_PV_TMO:     "SPD_PV_TMO",     "s",       0.1,     30.0,    1.0,      live,  "Mission download: vehicle time to wait for each answer (3 tries)";
     SPD_PV_RETRY:   "SPD_PV_RETRY",   "s",       1.0,     600.0,   10.0,     live,  "Vehicle time before a failed mission download (or HOME_POSITION request) is tried again";
@@ -128,6 +130,8 @@ auv_mavlink::param_table! {
     SPD_AID:        "SPD_AID",        "bool",    0.0,     1.0,     0.0,      live,  "SPD_VEL_SRC 1: while the DVL is not locked, send the velocity estimate to the autopilot as ODOMETRY (5 Hz, covariance growing with the time since the loss)";
     // ---- the gyros where the observer is worse than them (issue 21 part 2), appended later
     SPD_RATE_SRC:   "SPD_RATE_SRC",   "enum",    0.0,     1.0,     1.0,      live,  "q, r the speed law reads (and SPD_Q/SPD_R report): 0 the observer's q, r estimate, 1 the gyros of this ATTITUDE";
+    // ---- the DVL's water track (issue 21 part 2), appended later
+    SPD_DVL_WT:     "SPD_DVL_WT",     "bool",    0.0,     1.0,     1.0,      live,  "SPD_VEL_SRC 1, bottom lock lost: use the DVL's water track (ODOMETRY, estimator_type NAIVE) plus the current estimate as the velocity (C = I)";
 }
 
 /// All parameters at their defaults.

@@ -252,7 +252,8 @@ impl Sim {
         let plant = plant.map_err(|e| SimError::Setup(e.to_string()))?.with_form(cfg.plant_form);
         let state =
             initial_state(&plant, f64::from(crate::autopilot::params::TABLE[crate::autopilot::params::P::CRUISE_SPEED as usize].default));
-        let mut sensors = Sensors::with_dvl(cfg.noise, cfg.seed, cfg.truth_sensors, &state, cfg.dvl.clone(), cfg.bottom_depth_m);
+        let mut sensors = Sensors::with_dvl(cfg.noise, cfg.seed, cfg.truth_sensors, &state, cfg.dvl.clone(), cfg.bottom_depth_m)
+            .with_water_layer(cfg.current.ned_mps());
         let meas = sensors.measure(&state, 0, 0.0);
         let autopilot = Autopilot::new(cfg.home, &plant);
         let log = match &cfg.truth_log {
@@ -381,7 +382,8 @@ impl Sim {
     pub fn set_truth(&mut self, s: PlantState) {
         self.state = s;
         self.sensors =
-            Sensors::with_dvl(self.cfg.noise, self.cfg.seed, self.cfg.truth_sensors, &s, self.cfg.dvl.clone(), self.cfg.bottom_depth_m);
+            Sensors::with_dvl(self.cfg.noise, self.cfg.seed, self.cfg.truth_sensors, &s, self.cfg.dvl.clone(), self.cfg.bottom_depth_m)
+                .with_water_layer(self.cfg.current.ned_mps());
         self.meas = self.sensors.measure(&s, self.time_us, 0.0);
     }
     /// Runs one control period (`steps_per_control` physics steps): the lockstep unit, one companion

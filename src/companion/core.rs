@@ -220,6 +220,8 @@ pub struct Core {
     step_tau: Vector3<f64>,
     /// The body-axes current when the DVL was lost (the reference of the gyros-only offset).
     loss_body_current: Option<[f64; 3]>,
+    /// This step's velocity is the water track plus the current estimate (`SPD_DVL_WT`).
+    step_water: bool,
     /// The NED current across headings.
     current_fit: crate::observer::current::CurrentFit,
     /// Some: the current is taken as known, this NED vector [m/s], instead of the fit
@@ -295,6 +297,7 @@ impl Core {
             current: None,
             step_tau: Vector3::zeros(),
             loss_body_current: None,
+            step_water: false,
             current_fit: crate::observer::current::CurrentFit::new(control::CURRENT_WINDOW_S),
             known_current_ned: None,
         }
@@ -646,6 +649,13 @@ impl Core {
                 out.push(self.statustext(MavSeverity::MAV_SEVERITY_INFO, "auvspeed: DVL lock regained"));
             }
             dvl::Outcome::Regained => {}
+            dvl::Outcome::Water { rejected: Some((why, detail, first_of_kind)) } => {
+                self.reject(&detail);
+                if first_of_kind && says {
+                    out.push(self.statustext(MavSeverity::MAV_SEVERITY_WARNING, &format!("auvspeed: {}", why.water_text())));
+                }
+            }
+            dvl::Outcome::Water { rejected: None } => {}
             dvl::Outcome::Rejected { why, detail, first_of_kind } => {
                 self.reject(&detail);
                 if first_of_kind && says {

@@ -153,3 +153,82 @@ fn the_dvl_is_ignored_unless_it_is_the_velocity_source() {
     assert_eq!(c.stats().ignored_foreign, before + 1);
     assert_eq!(c.stats().dvl.samples, 0);
 }
+
+fn water(t_ms: u64, v: [f32; 3], quality: i8) -> MavMessage {
+    let mut o = odo(t_ms, v, quality);
+    o.estimator_type = MavEstimatorType::MAV_ESTIMATOR_TYPE_NAIVE;
+    MavMessage::ODOMETRY(o)
+}
+
+/// Bottom lock lost, a water-track sample and a current estimate: the step runs with C = I on the
+/// water track plus the current (0.3 m/s north at heading 0: +0.3 in surge); without the current,
+/// with `SPD_DVL_WT` 0, or once the water track says invalid, on the gyros. While locked the
+/// water track is not used.
+#[test]
+fn the_water_track_plus_the_current_stands_in_for_a_lost_bottom_track() {
+    let mut c = dvl_core(false);
+    let now = Instant::now();
+    let mut out = Vec::new();
+    let known = crate::observer::current::CurrentEstimate::from_ned([0.3, 0.0, 0.0], [0.0; 3], 0.0);
+    c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(odo(0, [2.0, 0.1, 0.0], 100)), now, &mut out);
+    c.on_frame(&hdr(DVL_COMPID), &water(0, [1.0, 0.0, 0.0], 100), now, &mut out);
+    c.current = Some(known);
+    c.on_frame(&hdr(1), &att(20, 0.0, 0.0), now, &mut out);
+    assert!((c.last_control().unwrap().x_hat[0] - 2.0).abs() < 1e-6, "locked: the bottom track");
+    c.on_frame(&hdr(DVL_COMPID), &MavMessage::ODOMETRY(odo(200, [f32::NAN; 3], -1)), now, &mut out);
+    c.on_frame(&hdr(DVL_COMPID), &water(200, [1.7, 0.1, 0.0], 100), now, &mut out);
+    c.current = Some(known);
+    c.on_frame(&hdr(1), &att(220, 0.0, 0.0), now, &mut out);
+    let s = c.last_control().unwrap();
+    assert_eq!(s.sensing, Some(Sensing::Full));
+    assert!((s.x_hat[0] - 2.0).abs() < 1e-6 && (s.x_hat[1] - 0.1).abs() < 1e-6, "{:?}", s.x_hat);
+    assert_eq!(c.stats().dvl.steps_water, 1);
+    // no current estimate: the water track alone would read the current as a velocity error
+    c.current = None;
+    c.on_frame(&hdr(1), &att(240, 0.0, 0.0), now, &mut out);
+    assert_eq!(c.last_control().unwrap().sensing, Some(Sensing::Gyros));
+    c.params.set("SPD_DVL_WT", 0.0).unwrap();
+    c.current = Some(known);
+    c.on_frame(&hdr(1), &att(260, 0.0, 0.0), now, &mut out);
+    assert_eq!(c.last_control().unwrap().sensing, Some(Sensing::Gyros));
+    c.params.set("SPD_DVL_WT", 1.0).unwrap();
+    c.on_frame(&hdr(DVL_COMPID), &water(400, [f32::NAN; 3], -1), now, &mut out);
+    c.current = Some(known);
+    c.on_frame(&hdr(1), &att(420, 0.0, 0.0), now, &mut out);
+    assert_eq!(c.last_control().unwrap().sensing, Some(Sensing::Gyros), "the water track said invalid");
+    let d = c.stats().dvl;
+    assert_eq!((d.water_samples, d.water_invalid, d.water_rejected, d.samples), (2, 1, 0, 1));
+}
+
+/// A water-track sample with NaN, a wrong frame, a negative variance, or its time going back is
+/// rejected and counted apart from the bottom track, one STATUSTEXT per kind.
+#[test]
+fn bad_water_track_samples_are_rejected_counted_and_announced_once() {
+    let mut c = dvl_core(false);
+    let now = Instant::now();
+    let mut out = Vec::new();
+    c.on_frame(&hdr(1), &att(0, 0.0, 0.0), now, &mut out);
+    c.on_frame(&hdr(DVL_COMPID), &water(100, [1.0, 0.0, 0.0], 100), now, &mut out);
+    out.clear();
+    let with = |f: &dyn Fn(&mut ODOMETRY_DATA)| {
+        let MavMessage::ODOMETRY(mut o) = water(300, [1.0, 0.0, 0.0], 100) else { unreachable!() };
+        f(&mut o);
+        MavMessage::ODOMETRY(o)
+    };
+    let bad = [
+        water(300, [f32::NAN, 0.0, 0.0], 100),
+        water(300, [0.0, f32::INFINITY, 0.0], 100),
+        with(&|o| o.child_frame_id = MavFrame::MAV_FRAME_LOCAL_NED),
+        with(&|o| o.velocity_covariance[11] = -1.0),
+        water(50, [1.0, 0.0, 0.0], 100),
+    ];
+    for b in &bad {
+        c.on_frame(&hdr(DVL_COMPID), b, now, &mut out);
+    }
+    let d = c.stats().dvl;
+    assert_eq!((d.water_rejected, d.water_samples, d.rejected, d.samples), (5, 1, 0, 0));
+    assert_eq!(c.stats().rejected_samples, 5);
+    let t = texts(&out);
+    assert_eq!(t.len(), 4, "one per kind: {t:?}");
+    assert!(t.iter().all(|s| s.starts_with("auvspeed: DVL water track rejected") && s.len() <= 50), "{t:?}");
+}

@@ -282,6 +282,10 @@ pub struct DvlTable {
     pub dropouts: Vec<(f64, f64)>,
     /// `dead_reckon_out_of_range`: out of range, the autopilot's velocity is dead-reckoned too.
     pub dead_reckon_out_of_range: Option<bool>,
+    /// `water_track`: every ping also measures the velocity relative to the water.
+    pub water_track: Option<bool>,
+    /// `water_noise_mps`: the water track's noise, 1σ per axis [m/s], 0 … 1.
+    pub water_noise_mps: Option<f64>,
 }
 
 /// A validated vehicle file.
@@ -484,16 +488,20 @@ fn read_dvl(s: &Section<'_>) -> Result<DvlTable> {
             dropouts.push((start, dur));
         }
     }
-    let dead_reckon_out_of_range = if s.has("dead_reckon_out_of_range") {
-        match s.get("dead_reckon_out_of_range")? {
-            Value::Boolean(b) => Some(*b),
-            _ => return Err(VehicleFileError::WrongType { key: s.key("dead_reckon_out_of_range"), expected: "true or false" }),
+    let flag = |k: &str| -> Result<Option<bool>> {
+        if !s.has(k) {
+            return Ok(None);
         }
-    } else {
-        None
+        match s.get(k)? {
+            Value::Boolean(b) => Ok(Some(*b)),
+            _ => Err(VehicleFileError::WrongType { key: s.key(k), expected: "true or false" }),
+        }
     };
+    let dead_reckon_out_of_range = flag("dead_reckon_out_of_range")?;
+    let water_track = flag("water_track")?;
+    let water_noise_mps = opt("water_noise_mps", 0.0, 1.0, "a water-track noise between 0 and 1 m/s")?;
     s.finish()?;
-    Ok(DvlTable { rate_hz, min_range_m, max_range_m, dropouts, dead_reckon_out_of_range })
+    Ok(DvlTable { rate_hz, min_range_m, max_range_m, dropouts, dead_reckon_out_of_range, water_track, water_noise_mps })
 }
 
 /// Sylvester's criterion on the 3×3 inertia tensor.
@@ -761,7 +769,10 @@ mod tests {
     fn dvl_table_is_optional_and_validated() {
         assert_eq!(VehicleFile::from_toml_str(&shipped_text()).unwrap().dvl, None);
         let with = |t: &str| VehicleFile::from_toml_str(&format!("{}\n[dvl]\n{t}\n", shipped_text()));
-        let v = with("rate_hz = 2\ndropouts = [[300, 60], [900.5, 30]]\ndead_reckon_out_of_range = true").unwrap();
+        let v = with(
+            "rate_hz = 2\ndropouts = [[300, 60], [900.5, 30]]\ndead_reckon_out_of_range = true\nwater_track = true\nwater_noise_mps = 0.03",
+        )
+        .unwrap();
         assert_eq!(
             v.dvl,
             Some(DvlTable {
@@ -769,7 +780,9 @@ mod tests {
                 min_range_m: None,
                 max_range_m: None,
                 dropouts: vec![(300.0, 60.0), (900.5, 30.0)],
-                dead_reckon_out_of_range: Some(true)
+                dead_reckon_out_of_range: Some(true),
+                water_track: Some(true),
+                water_noise_mps: Some(0.03),
             })
         );
         assert_eq!(with("").unwrap().dvl, Some(DvlTable::default()));
@@ -784,6 +797,9 @@ mod tests {
         assert_eq!(key("dropouts = [[5]]"), Some("dvl.dropouts[0]".into()));
         assert_eq!(key("dropouts = 5"), Some("dvl.dropouts".into()));
         assert_eq!(key("dead_reckon_out_of_range = 1"), Some("dvl.dead_reckon_out_of_range".into()));
+        assert_eq!(key("water_track = 1"), Some("dvl.water_track".into()));
+        assert_eq!(key("water_noise_mps = 2"), Some("dvl.water_noise_mps".into()));
+        assert_eq!(key("water_noise_mps = -0.01"), Some("dvl.water_noise_mps".into()));
         assert_eq!(key("rate = 5"), Some("dvl.rate".into()), "typos are unknown keys");
     }
 

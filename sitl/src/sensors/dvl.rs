@@ -22,6 +22,19 @@
 //! fish, aerated water under the hull): the schedule is given ([`DvlConfig::dropouts`]) or drawn
 //! ([`random_dropouts`], `--dvl-dropouts random:3x60`).
 //!
+//! # Water track
+//! With [`DvlConfig::water_track`] (default off, so runs without it are bit-identical to the
+//! model before it), every ping also measures the velocity relative to a water layer below the
+//! transducer, as ADCP-class DVLs (Teledyne RDI Workhorse, Nortek) do and fall back to when bottom
+//! lock is lost: body-frame `(ν − Rᵀ v_c) + N(0, σ_wt²)` per axis, with v_c the layer's velocity.
+//! The current here is uniform, so the layer moves with the vehicle's water (no shear). Valid
+//! while the altitude is at least `min_range_m` (there is water below to profile), in dropout
+//! episodes too: soft mud or fish that break bottom lock leave the water column readable. σ_wt
+//! default 0.02 m/s: a single-ping water-track velocity is noisier than bottom track (ADCP
+//! single-ping standard deviations are cm/s; our choice of figure, not a datasheet's). No bias:
+//! the instrument's bias is the bottom track's ([`super::SensorBiases::dvl_mps`]), which the
+//! figures of the water track do not include. Draws from their own stream ([`WATER_STREAM`]).
+//!
 //! # The autopilot's velocity without the DVL
 //! While navigation is unaided (in an episode; out of range too when
 //! [`DvlConfig::dead_reckon_out_of_range`]), the 50 Hz NED velocity is dead-reckoned from the IMU, as
@@ -65,6 +78,10 @@ use rand_distr::{Distribution, StandardNormal, StandardUniform};
 pub const DVL_STREAM: u64 = 1;
 /// ChaCha8 stream of [`random_dropouts`].
 pub const SCHEDULE_STREAM: u64 = 2;
+/// ChaCha8 stream of the water-track noise.
+pub const WATER_STREAM: u64 = 3;
+/// Default single-ping water-track noise, 1σ per axis [m/s] (module docs).
+pub const WATER_NOISE_MPS: f64 = 0.02;
 /// Default bottom depth [m]: the floor under Table 1 (`docs/vehicle.md` §6).
 pub const DEFAULT_BOTTOM_DEPTH_M: f64 = 200.0;
 /// Accelerometer residual bias, 1σ per axis [m/s²]: 1 mg (module docs).
@@ -87,11 +104,23 @@ pub struct DvlConfig {
     pub dropouts: Vec<(f64, f64)>,
     /// Out of range, the autopilot dead-reckons too (default false: module docs).
     pub dead_reckon_out_of_range: bool,
+    /// Water track on every ping (module docs). Default false.
+    pub water_track: bool,
+    /// Water-track noise, 1σ per axis [m/s]; 0 … 1. Default [`WATER_NOISE_MPS`].
+    pub water_noise_mps: f64,
 }
 
 impl Default for DvlConfig {
     fn default() -> Self {
-        Self { rate_hz: 5.0, min_range_m: 0.7, max_range_m: 90.0, dropouts: Vec::new(), dead_reckon_out_of_range: false }
+        Self {
+            rate_hz: 5.0,
+            min_range_m: 0.7,
+            max_range_m: 90.0,
+            dropouts: Vec::new(),
+            dead_reckon_out_of_range: false,
+            water_track: false,
+            water_noise_mps: WATER_NOISE_MPS,
+        }
     }
 }
 
@@ -120,6 +149,8 @@ impl DvlConfig {
                 max_range_m: t.max_range_m.unwrap_or(d.max_range_m),
                 dropouts: t.dropouts.clone(),
                 dead_reckon_out_of_range: t.dead_reckon_out_of_range.unwrap_or(d.dead_reckon_out_of_range),
+                water_track: t.water_track.unwrap_or(d.water_track),
+                water_noise_mps: t.water_noise_mps.unwrap_or(d.water_noise_mps),
             },
         }
     }
@@ -139,6 +170,9 @@ impl DvlConfig {
                 self.max_range_m,
                 format!("must exceed min_range_m ({}) and be at most 655 m (DISTANCE_SENSOR's u16 cm)", self.min_range_m),
             ));
+        }
+        if !(self.water_noise_mps.is_finite() && (0.0..=1.0).contains(&self.water_noise_mps)) {
+            return Err(bad("dvl.water_noise_mps", self.water_noise_mps, "must be within 0 … 1 m/s"));
         }
         check_dropouts("dvl.dropouts", &self.dropouts)
     }
@@ -249,6 +283,9 @@ pub struct DvlPing {
     pub locked: bool,
     /// Measured velocity over ground in body FRD axes [m/s]; NaN when not locked.
     pub vel_body_mps: [f64; 3],
+    /// Water track on: the measured velocity relative to the water layer in body FRD axes [m/s],
+    /// None when off or with no water below to profile.
+    pub water_vel_body_mps: Option<[f64; 3]>,
     /// True altitude above the bottom [m].
     pub altitude_m: f64,
     /// Lock re-acquisitions so far (wrapping).
@@ -263,6 +300,8 @@ pub(super) struct Dvl {
     /// Truth sensors: no draws, the velocity stays the plant's.
     truth: bool,
     rng: ChaCha8Rng,
+    /// The water-track noise ([`WATER_STREAM`]).
+    water_rng: ChaCha8Rng,
     last_k: Option<i64>,
     locked: bool,
     aided: bool,
@@ -285,11 +324,14 @@ impl Dvl {
     pub(super) fn new(cfg: DvlConfig, bottom_depth_m: f64, seed: u64, truth: bool) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(DVL_STREAM);
+        let mut water_rng = ChaCha8Rng::seed_from_u64(seed);
+        water_rng.set_stream(WATER_STREAM);
         Dvl {
             cfg,
             bottom_depth_m,
             truth,
             rng,
+            water_rng,
             last_k: None,
             locked: true,
             aided: true,
@@ -320,11 +362,22 @@ impl Dvl {
         self.ping.as_ref()
     }
 
-    /// One control tick: a ping if one is due (lock from the true depth `z_m`, velocity `body`), then
+    /// One control tick: a ping if one is due (lock from the true depth `z_m`, velocity `body`; with
+    /// water track, `water_body` the true body velocity relative to the water), then
     /// the NED velocity the autopilot gets — `aided` (the DVL rotated to NED) while aided, else the
     /// dead-reckoned one (`true_ned`: the plant's true NED velocity now). Truth sensors: no draws,
     /// the velocity stays `aided` (which is then the plant's).
-    pub(super) fn tick(&mut self, time_us: u64, dt_s: f64, z_m: f64, body: [f64; 3], aided: [f64; 3], true_ned: [f64; 3]) -> [f64; 3] {
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn tick(
+        &mut self,
+        time_us: u64,
+        dt_s: f64,
+        z_m: f64,
+        body: [f64; 3],
+        water_body: [f64; 3],
+        aided: [f64; 3],
+        true_ned: [f64; 3],
+    ) -> [f64; 3] {
         let truth = self.truth;
         let k = ((time_us as f64) * self.cfg.rate_hz / 1e6).floor() as i64;
         if self.last_k != Some(k) {
@@ -347,10 +400,15 @@ impl Dvl {
                 self.coast_s = 0.0;
             }
             self.aided = aided_now;
+            let water_vel_body_mps = (self.cfg.water_track && altitude_m >= self.cfg.min_range_m).then(|| {
+                let sd = if truth { 0.0 } else { self.cfg.water_noise_mps };
+                water_body.map(|v| v + sd * gauss(&mut self.water_rng))
+            });
             self.ping = Some(DvlPing {
                 time_us,
                 locked,
                 vel_body_mps: if locked { body } else { [f64::NAN; 3] },
+                water_vel_body_mps,
                 altitude_m,
                 reset_counter: self.reset_counter,
             });
@@ -455,11 +513,41 @@ mod tests {
         assert_eq!(field(DvlConfig { min_range_m: 90.0, ..ok.clone() }), "dvl.max_range_m");
         assert_eq!(field(DvlConfig { dropouts: vec![(10.0, 5.0), (14.0, 1.0)], ..ok.clone() }), "dvl.dropouts[1]");
         assert_eq!(field(DvlConfig { dropouts: vec![(f64::NAN, 5.0)], ..ok.clone() }), "dvl.dropouts[0]");
+        assert_eq!(field(DvlConfig { water_noise_mps: -0.01, ..ok.clone() }), "dvl.water_noise_mps");
+        assert_eq!(field(DvlConfig { water_noise_mps: f64::INFINITY, ..ok.clone() }), "dvl.water_noise_mps");
         assert!(DvlConfig { rate_hz: 50.0, ..ok }.validate(50).is_ok());
     }
 
+    #[test]
+    fn water_track_is_relative_to_the_water_in_episodes_too_and_off_by_default() {
+        let ping_at = |d: &mut Dvl, k: u64, z: f64| {
+            tick_at(d, k, z);
+            *d.last_ping().unwrap()
+        };
+        let mut off = Dvl::new(DvlConfig::default(), 200.0, 1, false);
+        assert_eq!(ping_at(&mut off, 0, 150.0).water_vel_body_mps, None, "off by default");
+        let cfg = DvlConfig { water_track: true, dropouts: vec![(1.0, 1.0)], ..DvlConfig::default() };
+        let mut d = Dvl::new(cfg.clone(), 200.0, 1, false);
+        let mut e = Vec::new();
+        for k in (0..5000u64).step_by(10) {
+            let p = ping_at(&mut d, k, 150.0);
+            let w = p.water_vel_body_mps.expect("valid at 50 m altitude, locked or not");
+            if (50..100).contains(&k) {
+                assert!(!p.locked, "in the episode the bottom track is lost, the water track is not");
+            }
+            e.push(w[0] - 0.75);
+        }
+        let n = e.len() as f64;
+        let mean = e.iter().sum::<f64>() / n;
+        let sd = (e.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n).sqrt();
+        assert!(mean.abs() < 0.004 && (sd / WATER_NOISE_MPS - 1.0).abs() < 0.1, "mean {mean}, σ {sd}");
+        // no water below the transducer to profile: none; truth sensors: exact
+        assert_eq!(ping_at(&mut Dvl::new(cfg.clone(), 200.0, 1, false), 0, 199.5).water_vel_body_mps, None);
+        assert_eq!(ping_at(&mut Dvl::new(cfg, 200.0, 1, true), 0, 150.0).water_vel_body_mps, Some([0.75, 0.0, 0.0]));
+    }
+
     fn tick_at(d: &mut Dvl, k: u64, z: f64) -> [f64; 3] {
-        d.tick(k * 20_000, 0.02, z, [1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0])
+        d.tick(k * 20_000, 0.02, z, [1.0, 0.0, 0.0], [0.75, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0])
     }
 
     #[test]

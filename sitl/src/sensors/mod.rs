@@ -185,6 +185,8 @@ pub struct Sensors {
     dr_east_m: f64,
     last_vel_ne: Option<(f64, f64)>,
     dvl: dvl::Dvl,
+    /// The water layer's velocity in NED [m/s] (the current: uniform), for the DVL's water track.
+    layer_ned_mps: [f64; 3],
 }
 
 impl Sensors {
@@ -212,7 +214,26 @@ impl Sensors {
             }
         };
         let dvl = dvl::Dvl::new(dvl, bottom_depth_m, seed, truth);
-        Self { noise, truth, rng, bias, dr_north_m: initial.x, dr_east_m: initial.y, last_vel_ne: None, dvl }
+        Self { noise, truth, rng, bias, dr_north_m: initial.x, dr_east_m: initial.y, last_vel_ne: None, dvl, layer_ned_mps: [0.0; 3] }
+    }
+
+    /// The water layer the DVL's water track measures against (NED, m/s): the run's current.
+    pub fn with_water_layer(mut self, ned_mps: [f64; 3]) -> Self {
+        self.layer_ned_mps = ned_mps;
+        self
+    }
+
+    /// The true body velocity relative to the water layer: ν − Rᵀ v_c (true attitude).
+    fn water_body(&self, s: &PlantState) -> [f64; 3] {
+        let [cn, ce, cd] = self.layer_ned_mps;
+        // Rᵀ is body_to_ned's transpose: rotate by the inverse attitude
+        let (sf, cf) = s.phi.sin_cos();
+        let (st, ct) = s.theta.sin_cos();
+        let (sp, cp) = s.psi.sin_cos();
+        let cu = cp * ct * cn + sp * ct * ce - st * cd;
+        let cv = (-sp * cf + cp * st * sf) * cn + (cp * cf + sf * st * sp) * ce + ct * sf * cd;
+        let cw = (sp * sf + cp * cf * st) * cn + (-cp * sf + st * sp * cf) * ce + ct * cf * cd;
+        [s.u - cu, s.v - cv, s.w - cw]
     }
 
     /// The DVL's latest ping (the one of the current tick when its time is the tick's).
@@ -276,7 +297,8 @@ impl Sensors {
     pub fn measure(&mut self, s: &PlantState, time_us: u64, dt_s: f64) -> Measurements {
         if self.truth {
             let (vn, ve, vd) = body_to_ned(s.phi, s.theta, s.psi, s.u, s.v, s.w);
-            self.dvl.tick(time_us, dt_s, s.z, [s.u, s.v, s.w], [vn, ve, vd], [vn, ve, vd]);
+            let water = self.water_body(s);
+            self.dvl.tick(time_us, dt_s, s.z, [s.u, s.v, s.w], water, [vn, ve, vd], [vn, ve, vd]);
             return Measurements {
                 time_us,
                 roll_rad: s.phi,
@@ -319,7 +341,8 @@ impl Sensors {
         let (vn, ve, vd) = body_to_ned(roll, pitch, yaw, du, dv, dw);
         // the DVL's ping and lock; the velocity dead-reckoned from the IMU while unaided
         let (tn, te, td) = body_to_ned(s.phi, s.theta, s.psi, s.u, s.v, s.w);
-        let [vn, ve, vd] = self.dvl.tick(time_us, dt_s, s.z, [du, dv, dw], [vn, ve, vd], [tn, te, td]);
+        let water = self.water_body(s);
+        let [vn, ve, vd] = self.dvl.tick(time_us, dt_s, s.z, [du, dv, dw], water, [vn, ve, vd], [tn, te, td]);
         if dt_s.is_finite() && dt_s > 0.0 {
             let (pn, pe) = self.last_vel_ne.unwrap_or((vn, ve));
             self.dr_north_m += 0.5 * (pn + vn) * dt_s;

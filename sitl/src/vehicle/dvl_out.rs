@@ -7,6 +7,13 @@
 //! (`max_stream_wall_hz`). No HEARTBEAT from compid 158: pymavlink's `wait_heartbeat` takes the
 //! first heartbeat of any component as its target, and a peripheral's would steal it from compid 1.
 //!
+//! With water track on (`--dvl-water-track`, `sensors::dvl`), each ping sends a second ODOMETRY:
+//! the velocity relative to the water, marked `estimator_type` = MAV_ESTIMATOR_TYPE_NAIVE (the
+//! bottom track's is UNKNOWN). No MAVLink field says "relative to the water" (MAV_FRAME has no
+//! water frame, MAV_ESTIMATOR_TYPE no DVL): NAIVE, "an estimator without covariance feedback",
+//! is the nearest honest label for one instrument's raw ping, and a companion that does not know
+//! the convention must not read it as over ground — `auvspeed` does (docs/mavlink.md §10.1).
+//!
 //! Common dialect only: VISION_POSITION_DELTA (what BlueOS's DVL extension sends ArduSub) is in
 //! ardupilotmega. ODOMETRY carries a body-frame velocity with its covariance, a validity (`quality`)
 //! and a reset counter; VISION_SPEED_ESTIMATE is a velocity in the local (NED) frame, which is not
@@ -25,6 +32,17 @@ pub(super) const DVL_COMPID: u8 = 158;
 
 /// ODOMETRY of `ping`: body-frame velocity over ground, NaN when not locked; σ = `sigma_mps` per axis.
 pub(super) fn odometry(ping: &DvlPing, sigma_mps: f64) -> MavMessage {
+    let v = ping.vel_body_mps.map(|v| if ping.locked { v as f32 } else { f32::NAN });
+    body_velocity(ping, v, sigma_mps, MavEstimatorType::MAV_ESTIMATOR_TYPE_UNKNOWN, if ping.locked { 100 } else { -1 })
+}
+
+/// The water-track ODOMETRY of `ping` (water track on and valid), σ = `sigma_mps` per axis.
+pub(super) fn water_odometry(ping: &DvlPing, sigma_mps: f64) -> Option<MavMessage> {
+    let w = ping.water_vel_body_mps?;
+    Some(body_velocity(ping, w.map(|v| v as f32), sigma_mps, MavEstimatorType::MAV_ESTIMATOR_TYPE_NAIVE, 100))
+}
+
+fn body_velocity(ping: &DvlPing, [vx, vy, vz]: [f32; 3], sigma_mps: f64, estimator_type: MavEstimatorType, quality: i8) -> MavMessage {
     let nan = f32::NAN;
     let var = (sigma_mps * sigma_mps) as f32;
     // upper-right triangle of the 6×6 diag(σ², σ², σ², NaN…) row-major: diagonal entries at 0, 6, 11
@@ -36,7 +54,6 @@ pub(super) fn odometry(ping: &DvlPing, sigma_mps: f64) -> MavMessage {
     cov[15] = nan;
     cov[18] = nan;
     cov[20] = nan;
-    let [vx, vy, vz] = ping.vel_body_mps.map(|v| if ping.locked { v as f32 } else { nan });
     let mut pose_covariance = [0.0f32; 21];
     pose_covariance[0] = nan;
     MavMessage::ODOMETRY(ODOMETRY_DATA {
@@ -56,8 +73,8 @@ pub(super) fn odometry(ping: &DvlPing, sigma_mps: f64) -> MavMessage {
         frame_id: MavFrame::MAV_FRAME_LOCAL_FRD,
         child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
         reset_counter: ping.reset_counter,
-        estimator_type: MavEstimatorType::MAV_ESTIMATOR_TYPE_UNKNOWN,
-        quality: if ping.locked { 100 } else { -1 },
+        estimator_type,
+        quality,
     })
 }
 
@@ -88,6 +105,7 @@ impl Core {
         let Some(ping) = self.sim.dvl_ping_now().copied() else { return };
         let sensors = self.sim.sensors();
         let sigma = if sensors.is_truth() { 0.0 } else { sensors.noise().dvl_noise_mps };
+        let water_sigma = if sensors.is_truth() { 0.0 } else { sensors.dvl_config().water_noise_mps };
         let (min_m, max_m) = (sensors.dvl_config().min_range_m, sensors.dvl_config().max_range_m);
         let wall = Instant::now();
         let mut links: Vec<usize> = self.router.eps.values().map(|e| e.link).collect();
@@ -112,6 +130,9 @@ impl Core {
             return;
         }
         self.send_dvl_to_links(&links, &odometry(&ping, sigma));
+        if let Some(w) = water_odometry(&ping, water_sigma) {
+            self.send_dvl_to_links(&links, &w);
+        }
         self.send_dvl_to_links(&links, &distance_sensor(&ping, min_m, max_m));
     }
 }
@@ -125,6 +146,7 @@ mod tests {
             time_us: 1_234_567,
             locked,
             vel_body_mps: if locked { [1.5, -0.1, 0.02] } else { [f64::NAN; 3] },
+            water_vel_body_mps: None,
             altitude_m: 30.004,
             reset_counter: 3,
         }
@@ -145,6 +167,21 @@ mod tests {
         let MavMessage::ODOMETRY(o) = odometry(&ping(false), 0.01) else { panic!() };
         assert!(o.vx.is_nan() && o.vy.is_nan() && o.vz.is_nan());
         assert_eq!(o.quality, -1);
+    }
+
+    #[test]
+    fn water_track_is_a_second_odometry_marked_naive() {
+        assert!(water_odometry(&ping(true), 0.02).is_none(), "water track off");
+        let p = DvlPing { water_vel_body_mps: Some([1.25, 0.5, -0.25]), ..ping(false) };
+        let Some(MavMessage::ODOMETRY(o)) = water_odometry(&p, 0.02) else { panic!() };
+        assert_eq!((o.vx, o.vy, o.vz), (1.25, 0.5, -0.25));
+        assert_eq!(
+            (o.estimator_type, o.quality, o.child_frame_id),
+            (MavEstimatorType::MAV_ESTIMATOR_TYPE_NAIVE, 100, MavFrame::MAV_FRAME_BODY_FRD)
+        );
+        assert_eq!(o.velocity_covariance[0], (0.02f64 * 0.02) as f32);
+        let MavMessage::ODOMETRY(b) = odometry(&p, 0.01) else { panic!() };
+        assert_eq!((b.estimator_type, b.quality), (MavEstimatorType::MAV_ESTIMATOR_TYPE_UNKNOWN, -1), "the bottom track still says lost");
     }
 
     #[test]

@@ -361,6 +361,11 @@ pub struct RunArgs {
     /// velocity is dead-reckoned from the IMU (changes default runs: Table 1 starts out of range).
     #[arg(long)]
     pub dvl_dead_reckon_out_of_range: bool,
+    /// The DVL's water track: every ping also sends the velocity relative to the water (ODOMETRY
+    /// with estimator_type NAIVE, docs/mavlink.md §10.1), what a DVL falls back to when bottom lock
+    /// is lost. Also `[dvl] water_track` of the vehicle file.
+    #[arg(long)]
+    pub dvl_water_track: bool,
 }
 
 /// MAVLink 2 signing of a vehicle (see "Signing" in the module docs).
@@ -493,6 +498,7 @@ impl RunArgs {
             sim.dvl.dropouts = crate::sensors::dvl::parse_dropouts(spec, self.seed).map_err(|e| VehicleError::Config(e.to_string()))?;
         }
         sim.dvl.dead_reckon_out_of_range |= self.dvl_dead_reckon_out_of_range;
+        sim.dvl.water_track |= self.dvl_water_track;
         sim.bottom_depth_m = self.bottom_depth_m;
         if !(self.bottom_depth_m.is_finite() && self.bottom_depth_m > 0.0 && self.bottom_depth_m <= 11_000.0) {
             return Err(VehicleError::Config(format!("--bottom-depth-m {}: want > 0 … 11 000 m", self.bottom_depth_m)));

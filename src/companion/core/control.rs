@@ -88,13 +88,16 @@ impl Core {
         let sensing = y.map(|(_, s)| s);
         self.current_compensation(sensing, a, tau);
         let x = self.estimate(y, tau, dt, first);
+        // On a water-track step the velocity is through the water plus the held current: for the
+        // autopilot (aiding) and the current fit it is a dropout (no ground reference).
+        let bottom = if self.step_water { Some(Sensing::Gyros) } else { sensing };
         // through a dropout, the estimate to the autopilot (before the setpoint: in lockstep the
         // vehicle handles it before it advances)
-        if let Some(m) = self.aiding.step(self.aid_enabled(), t, sensing, &x) {
+        if let Some(m) = self.aiding.step(self.aid_enabled(), t, bottom, &x) {
             out.push(m);
         }
         self.stats.aid = self.aiding.stats;
-        self.refresh_current(t, &x, sensing, a);
+        self.refresh_current(t, &x, bottom, a);
         let x = self.rates_for_law(x, a);
         let (input, to_loop) = self.speed_input(&x, a);
         let ahead = match self.preview.as_mut() {
@@ -233,9 +236,13 @@ impl Core {
     /// * `SPD_VEL_SRC` 0: the latest LOCAL_POSITION_NED velocity rotated with this attitude, if at
     ///   most `SPD_MEAS_TMO_S` old; C = I.
     /// * `SPD_VEL_SRC` 1: the gyros of this ATTITUDE, with the DVL's body velocity when it is locked
-    ///   and its sample at most `SPD_DVL_TMO_S` old (C = I), else gyros only (u, v, w NaN).
+    ///   and its sample at most `SPD_DVL_TMO_S` old (C = I); else, with `SPD_DVL_WT` 1, its
+    ///   water-track velocity plus the current estimate rotated into this attitude (C = I: the
+    ///   same output matrix, so the same LMI gains; the offset is a known input, not a state —
+    ///   docs/observer-dvl.md §8); else gyros only (u, v, w NaN).
     fn measurement(&mut self, a: &ATTITUDE_DATA, t: u32) -> (Option<Sensed>, Option<Vector3<f64>>) {
         let (y, tau) = self.measurement_lpn(a, t);
+        self.step_water = false;
         if !self.dvl_source() {
             return (y.map(|y| (y, Sensing::Full)), tau);
         }
@@ -246,13 +253,34 @@ impl Core {
                 self.dvl.stats.steps_full += 1;
                 (Vector5::new(u, v, w, q, r), Sensing::Full)
             }
-            None => {
-                self.dvl.stats.steps_gyros += 1;
-                (Vector5::new(f64::NAN, f64::NAN, f64::NAN, q, r), Sensing::Gyros)
-            }
+            None => match self.water_over_ground(a, t, tmo_ms) {
+                Some([u, v, w]) => {
+                    self.dvl.stats.steps_water += 1;
+                    self.step_water = true;
+                    (Vector5::new(u, v, w, q, r), Sensing::Full)
+                }
+                None => {
+                    self.dvl.stats.steps_gyros += 1;
+                    (Vector5::new(f64::NAN, f64::NAN, f64::NAN, q, r), Sensing::Gyros)
+                }
+            },
         };
         self.stats.dvl = self.dvl.stats;
         (Some(y), tau)
+    }
+
+    /// `SPD_DVL_WT` 1: the water-track velocity (relative to the water) plus the current estimate
+    /// in body axes, ν ≈ ν_r + Rᵀ v̂_c: a velocity over ground again, with the current's error in
+    /// it. None without a fresh water-track sample or without a current estimate (the water track
+    /// alone would read the current as a velocity error).
+    fn water_over_ground(&self, a: &ATTITUDE_DATA, t: u32, tmo_ms: f64) -> Option<[f64; 3]> {
+        if self.p(P::SPD_DVL_WT) < 0.5 {
+            return None;
+        }
+        let w = self.dvl.water_velocity(t, self.cfg.lockstep, tmo_ms)?;
+        let c = self.current?;
+        let c = telemetry::ned_to_body(c.ned_mps, f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw));
+        Some([w[0] + c[0], w[1] + c[1], w[2] + c[2]])
     }
 
     fn measurement_lpn(&self, a: &ATTITUDE_DATA, t: u32) -> (Option<Vector5<f64>>, Option<Vector3<f64>>) {
@@ -414,7 +442,14 @@ impl Core {
                 push("SPD_UW", c.u_water_mps);
             }
             if self.dvl_source() {
-                push("SPD_DVL", if snap.sensing == Some(Sensing::Full) { 1.0 } else { 0.0 });
+                push(
+                    "SPD_DVL",
+                    match snap.sensing {
+                        Some(Sensing::Full) if self.step_water => 2.0,
+                        Some(Sensing::Full) => 1.0,
+                        _ => 0.0,
+                    },
+                );
             }
         }
         snap.current = self.current;

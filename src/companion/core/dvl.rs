@@ -14,6 +14,12 @@
 //! counted, the observer runs on the gyros through it, and one STATUSTEXT per kind of rejection
 //! says so. A lost lock (quality −1, what a DVL sends over soft ground or out of range) is not an
 //! error: it is counted, and a STATUSTEXT says when the lock is lost and when it is back.
+//!
+//! **Water track.** An ODOMETRY from the same component with `estimator_type` =
+//! MAV_ESTIMATOR_TYPE_NAIVE is the DVL's velocity relative to the water (auv-sitl's
+//! `--dvl-water-track`, docs/mavlink.md §10.1): the same checks (its own counters and its own
+//! STATUSTEXT per kind, "DVL water track rejected: …"), kept apart from the bottom track, and used
+//! only when the bottom track is not (`SPD_DVL_WT`, `Core::measurement`).
 
 use mavlink::dialects::common::{MavFrame, ODOMETRY_DATA};
 
@@ -34,6 +40,12 @@ pub struct DvlStats {
     /// Control steps with C = I (DVL used) and with C = gyros only.
     pub steps_full: u64,
     pub steps_gyros: u64,
+    /// Water-track samples accepted, marked invalid (quality −1), and rejected (malformed).
+    pub water_samples: u64,
+    pub water_invalid: u64,
+    pub water_rejected: u64,
+    /// Control steps on the water track plus the current estimate (C = I, bottom lock lost).
+    pub steps_water: u64,
 }
 
 /// Why a DVL sample was not used.
@@ -49,6 +61,16 @@ pub(super) enum Rejection {
 impl Rejection {
     fn bit(self) -> u8 {
         1 << (self as u8)
+    }
+    /// ≤ 50 characters with the "auvspeed: " prefix (one STATUSTEXT chunk), water track.
+    pub(super) fn water_text(self) -> &'static str {
+        match self {
+            Rejection::NonFinite => "DVL water track rejected: NaN",
+            Rejection::Frame => "DVL water track rejected: frame",
+            Rejection::NegativeVariance => "DVL water track rejected: variance",
+            Rejection::TimeBack => "DVL water track rejected: time back",
+            Rejection::OffTimeline => "DVL water track rejected: timeline",
+        }
     }
     /// ≤ 50 characters with the "auvspeed: " prefix (one STATUSTEXT chunk).
     pub(super) fn text(self) -> &'static str {
@@ -66,9 +88,31 @@ impl Rejection {
 #[derive(Debug, Clone, PartialEq)]
 pub(super) enum Outcome {
     Used,
-    Unlocked { lost_now: bool },
+    Unlocked {
+        lost_now: bool,
+    },
     Regained,
-    Rejected { why: Rejection, detail: String, first_of_kind: bool },
+    Rejected {
+        why: Rejection,
+        detail: String,
+        first_of_kind: bool,
+    },
+    /// A water-track sample (accepted, invalid or rejected: see the stats); `rejected` carries
+    /// the rejection when there was one.
+    Water {
+        rejected: Option<(Rejection, String, bool)>,
+    },
+}
+
+/// Water-track samples: the newest two accepted, and the newest time seen.
+#[derive(Debug, Default)]
+struct WaterTrack {
+    last: Option<(u64, [f64; 3])>,
+    prev: Option<(u64, [f64; 3])>,
+    newest_us: Option<u64>,
+    /// Valid as of the newest sample (quality ≥ 0).
+    valid: bool,
+    announced: u8,
 }
 
 #[derive(Debug, Default)]
@@ -81,11 +125,35 @@ pub(super) struct DvlInput {
     /// Lock as of the newest sample, and since when it is lost (time_us of the first unlocked one).
     lost_since_us: Option<u64>,
     announced: u8,
+    water: WaterTrack,
     pub(super) stats: DvlStats,
+}
+
+/// The checks every DVL velocity gets (frame, finite, variances), or the rejection.
+fn check(o: &ODOMETRY_DATA) -> Result<[f64; 3], (Rejection, String)> {
+    if o.child_frame_id != MavFrame::MAV_FRAME_BODY_FRD {
+        return Err((Rejection::Frame, format!("ODOMETRY.child_frame_id = {:?}, expected MAV_FRAME_BODY_FRD", o.child_frame_id)));
+    }
+    if let Some((name, v)) = [("vx", o.vx), ("vy", o.vy), ("vz", o.vz)].into_iter().find(|(_, v)| !v.is_finite()) {
+        return Err((Rejection::NonFinite, format!("ODOMETRY.{name} = {v} with quality {}", o.quality)));
+    }
+    // the diagonal of the upper-right triangle, row-major: entries 0, 6, 11
+    if let Some((i, v)) = [0usize, 6, 11].into_iter().map(|i| (i, o.velocity_covariance[i])).find(|(_, v)| *v < 0.0) {
+        return Err((Rejection::NegativeVariance, format!("ODOMETRY.velocity_covariance[{i}] = {v} < 0")));
+    }
+    Ok([f64::from(o.vx), f64::from(o.vy), f64::from(o.vz)])
+}
+
+/// The newest of `last`, `prev` a step at `t_us` may use (lockstep: strictly older than it).
+fn pick(last: Option<(u64, [f64; 3])>, prev: Option<(u64, [f64; 3])>, t_us: u64, lockstep: bool) -> Option<(u64, [f64; 3])> {
+    if lockstep { [last, prev].into_iter().flatten().find(|(ts, _)| *ts < t_us) } else { last }
 }
 
 impl DvlInput {
     pub(super) fn on_odometry(&mut self, o: &ODOMETRY_DATA, last_ctrl_ms: Option<u32>) -> Outcome {
+        if o.estimator_type == mavlink::dialects::common::MavEstimatorType::MAV_ESTIMATOR_TYPE_NAIVE {
+            return Outcome::Water { rejected: self.on_water(o, last_ctrl_ms) };
+        }
         let t = o.time_usec;
         let reject = |s: &mut Self, why: Rejection, detail: String| {
             s.stats.rejected += 1;
@@ -113,27 +181,70 @@ impl DvlInput {
             }
             return Outcome::Unlocked { lost_now };
         }
-        if o.child_frame_id != MavFrame::MAV_FRAME_BODY_FRD {
-            return reject(
-                self,
-                Rejection::Frame,
-                format!("ODOMETRY.child_frame_id = {:?}, expected MAV_FRAME_BODY_FRD", o.child_frame_id),
-            );
-        }
-        if let Some((name, v)) = [("vx", o.vx), ("vy", o.vy), ("vz", o.vz)].into_iter().find(|(_, v)| !v.is_finite()) {
-            return reject(self, Rejection::NonFinite, format!("ODOMETRY.{name} = {v} with quality {}", o.quality));
-        }
-        // the diagonal of the upper-right triangle, row-major: entries 0, 6, 11
-        if let Some((i, v)) = [0usize, 6, 11].into_iter().map(|i| (i, o.velocity_covariance[i])).find(|(_, v)| *v < 0.0) {
-            return reject(self, Rejection::NegativeVariance, format!("ODOMETRY.velocity_covariance[{i}] = {v} < 0"));
-        }
+        let v = match check(o) {
+            Ok(v) => v,
+            Err((why, detail)) => return reject(self, why, detail),
+        };
         self.newest_us = Some(t);
         if self.last.is_none_or(|(lt, _)| lt != t) {
             self.prev = self.last;
         }
-        self.last = Some((t, [f64::from(o.vx), f64::from(o.vy), f64::from(o.vz)]));
+        self.last = Some((t, v));
         self.stats.samples += 1;
         if self.lost_since_us.take().is_some() { Outcome::Regained } else { Outcome::Used }
+    }
+
+    /// A water-track sample: the bottom track's checks against its own timeline; the rejection
+    /// (and whether it is the first of its kind) if there was one.
+    fn on_water(&mut self, o: &ODOMETRY_DATA, last_ctrl_ms: Option<u32>) -> Option<(Rejection, String, bool)> {
+        let t = o.time_usec;
+        let w = &mut self.water;
+        let checked = if let Some(c) = last_ctrl_ms
+            && (t / 1000).abs_diff(u64::from(c)) > u64::from(super::control::TIME_JUMP_MS)
+        {
+            Err((Rejection::OffTimeline, format!("water-track ODOMETRY.time_usec = {t} is off the ATTITUDE timeline ({c} ms)")))
+        } else if let Some(n) = w.newest_us
+            && t < n
+        {
+            Err((Rejection::TimeBack, format!("water-track ODOMETRY.time_usec = {t} went back from {n}")))
+        } else if o.quality < 0 {
+            w.newest_us = Some(t);
+            w.valid = false;
+            self.stats.water_invalid += 1;
+            return None;
+        } else {
+            check(o).map_err(|(why, d)| (why, format!("water-track {d}")))
+        };
+        match checked {
+            Ok(v) => {
+                w.newest_us = Some(t);
+                w.valid = true;
+                if w.last.is_none_or(|(lt, _)| lt != t) {
+                    w.prev = w.last;
+                }
+                w.last = Some((t, v));
+                self.stats.water_samples += 1;
+                None
+            }
+            Err((why, detail)) => {
+                self.stats.water_rejected += 1;
+                let first = w.announced & why.bit() == 0;
+                w.announced |= why.bit();
+                Some((why, detail, first))
+            }
+        }
+    }
+
+    /// The water-track velocity (relative to the water, body axes) a step at `t_ms` may use: the
+    /// newest accepted sample at most `tmo_ms` old (lockstep: strictly older than the step), unless
+    /// a newer one said it is invalid.
+    pub(super) fn water_velocity(&self, t_ms: u32, lockstep: bool, tmo_ms: f64) -> Option<[f64; 3]> {
+        let t_us = u64::from(t_ms) * 1000;
+        let (ts, v) = pick(self.water.last, self.water.prev, t_us, lockstep)?;
+        if !self.water.valid && self.water.newest_us.is_some_and(|n| n > ts && (!lockstep || n < t_us)) {
+            return None;
+        }
+        ((t_us.abs_diff(ts) as f64) * 1e-3 <= tmo_ms).then_some(v)
     }
 
     /// The DVL velocity a step at `t_ms` uses, or None (gyros only): the newest locked sample at
@@ -141,7 +252,7 @@ impl DvlInput {
     /// samples — unless a newer sample said the lock is lost.
     pub(super) fn velocity(&self, t_ms: u32, lockstep: bool, tmo_ms: f64) -> Option<[f64; 3]> {
         let t_us = u64::from(t_ms) * 1000;
-        let sample = if lockstep { [self.last, self.prev].into_iter().flatten().find(|(ts, _)| *ts < t_us) } else { self.last };
+        let sample = pick(self.last, self.prev, t_us, lockstep);
         let (ts, v) = sample?;
         if self.lost_since_us.is_some_and(|l| l > ts && (!lockstep || l < t_us)) {
             return None;
@@ -154,5 +265,6 @@ impl DvlInput {
         self.last = None;
         self.prev = None;
         self.newest_us = None;
+        self.water = WaterTrack { announced: self.water.announced, ..WaterTrack::default() };
     }
 }
