@@ -165,3 +165,66 @@ fn a_run_that_times_out_is_a_failed_row_and_the_campaign_goes_on() {
     let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(summary.contains("## Failed runs") && summary.contains("switching/seed003/c0.00-000"), "{summary}");
 }
+
+/// A DVL plan on the short mission: two 15 s dropouts between 30 s and 150 s.
+const DVL_BODY: &str = "strategies = [\"switching\"]\nestimators = [\"ts\", \"ts-locked\"]\nseeds = [1]\nestimates_hz = 5\n\
+                        [current]\nspeeds_mps = [0.3]\ndirections_deg = [90]\n\
+                        [dvl]\ncount = 2\nlength_s = 15.0\nfrom_s = 30.0\nto_s = 150.0\nmin_gap_s = 10.0\nmax_range_m = 300.0\n";
+
+#[test]
+fn a_dvl_plan_runs_through_the_engine_and_its_summary_has_the_dropout_rows() {
+    let d = dir("campaign-dvl");
+    let plan = write_plan(&d, DVL_BODY);
+    let out = d.join("out");
+    let (p, o) = (plan.display().to_string(), out.display().to_string());
+    let report = campaign::main(&args(&[&p, "--quiet", "--no-figures", "--jobs", "1", "--out", &o])).unwrap();
+    assert!(report.contains("2 of 2 runs") && report.contains("0 failed"), "{report}");
+    let text = csv(&out);
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let col = |k: &str| header.iter().position(|h| *h == k).unwrap();
+    let rows: Vec<Vec<&str>> = text.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 2, "{text}");
+    assert_eq!(rows[0][0], "switching:ts/seed001/c0.30-090");
+    assert_eq!(rows[1][0], "switching:ts-locked/seed001/c0.30-090");
+    // `ts` lost the DVL for 2 × 15 s, `ts-locked` never: it has no error during dropouts
+    let dropout_s: f64 = rows[0][col("dvl_dropout_s")].parse().unwrap();
+    assert!((dropout_s - 30.0).abs() <= 0.5, "{dropout_s}");
+    assert_eq!(rows[1][col("dvl_dropout_s")], "0");
+    let u: f64 = rows[0][col("dropout_rms_u_mps")].parse().unwrap();
+    assert!(u.is_finite() && u > 0.0, "{u}");
+    assert_eq!(rows[1][col("dropout_rms_u_mps")], "");
+    assert!(rows[1][col("locked_rms_u_mps")].parse::<f64>().unwrap() > 0.0);
+    let summary = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    for want in [
+        "## DVL dropouts",
+        "RMS error during the dropouts:",
+        "| `ts` | ",
+        "RMS error while locked",
+        "| `ts-locked` | ",
+        "Table 2 rows with dropouts minus without (each estimator minus `ts-locked`)",
+        "| Mission time [s] | ",
+    ] {
+        assert!(summary.contains(want), "no `{want}` in\n{summary}");
+    }
+    // it resumes like any campaign: nothing to do, the same rows
+    let again = campaign::main(&args(&[&p, "--quiet", "--no-figures", "--out", &o])).unwrap();
+    assert!(again.starts_with("0 runs"), "{again}");
+    assert_eq!(csv(&out), text);
+}
+
+#[test]
+fn a_bad_dvl_plan_is_refused_before_anything_runs_naming_the_key() {
+    let d = dir("campaign-dvl-bad");
+    for (bad, key) in [
+        (DVL_BODY.replace("length_s = 15.0", "length_s = -15.0"), "`dvl.length_s`"),
+        (DVL_BODY.replace("\"ts-locked\"", "\"ts-magic\""), "`estimators`"),
+        (DVL_BODY.replace("to_s = 150.0", "to_s = 1600.0"), "`dvl.to_s`"),
+    ] {
+        let plan = write_plan(&d, &bad);
+        let out = d.join("out");
+        let e =
+            campaign::main(&args(&[&plan.display().to_string(), "--quiet", "--out", &out.display().to_string()])).unwrap_err().to_string();
+        assert!(e.contains(key), "{key}: {e}");
+        assert!(!out.exists(), "an output folder was made for a refused plan");
+    }
+}

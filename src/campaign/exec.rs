@@ -28,7 +28,8 @@ pub fn spec(e: &Expanded, job: &Job, transport: Transport) -> RunSpec {
     s.overrides = c.overrides.clone();
     s.vehicle = p.vehicle.clone();
     s.gains = p.gains.clone();
-    s.observer = e.observer;
+    s.observer = c.observer;
+    s.observer_options = c.observer_options;
     s.seed = job.cond.seed;
     s.truth_sensors = p.truth_sensors;
     s.current = auv_sitl::plant::Current {
@@ -40,8 +41,16 @@ pub fn spec(e: &Expanded, job: &Job, transport: Transport) -> RunSpec {
     s.transport = transport;
     s.timeout_s = p.timeout_s;
     s.log_hz = p.log_hz;
-    // the observer's RMS error needs the estimates; 1 Hz is plenty for an RMS over ~50 min
-    s.estimates_hz = 1.0;
+    // the observer's RMS error needs the estimates; 1 Hz (the default) is plenty for an RMS over
+    // ~50 min; a DVL plan may ask for more (its dropouts are a minute long)
+    s.estimates_hz = e.estimates_hz;
+    if let Some(d) = &p.dvl {
+        s.dvl = Some(auv_sitl::sensors::dvl::DvlConfig {
+            max_range_m: d.max_range_m,
+            dropouts: if c.dropouts { e.schedules.get(&job.cond.seed).cloned().unwrap_or_default() } else { Vec::new() },
+            ..Default::default()
+        });
+    }
     s.out_dir = None;
     s.tlog = false;
     s
@@ -61,12 +70,16 @@ fn row(e: &Expanded, job: &Job, result: Result<crate::runner::RunOutput, String>
         perturbation_rel: e.plan.perturbation.as_ref().map_or(0.0, |p| p.rel),
         ok: false,
         reason: String::new(),
-        values: vec![None; crate::report::metrics::METRICS.len()],
+        values: vec![None; super::rows::metrics(e.has_dvl()).len()],
     };
     match result {
         Ok(out) => {
             r.ok = true;
             r.values = out.metrics.values();
+            if e.has_dvl() {
+                let f = super::dvl::figures(&out.truth, &out.estimates, job.cond.current_mps, job.cond.current_dir_deg);
+                r.values.extend(f.values());
+            }
         }
         Err(reason) => r.reason = reason,
     }

@@ -6,6 +6,7 @@
 //! | file | concern |
 //! |---|---|
 //! | [`plan`] | `PLAN.toml`: checked in full before anything runs; configurations × conditions → jobs; `--shard K/N` |
+//! | [`dvl`] | `[dvl]` and `estimators`: the DVL's dropout schedule, the estimators, their errors in `runs.csv` |
 //! | `exec` | worker threads, one mission each ([`crate::runner`]), progress in simulated time; a failed run is a row |
 //! | [`rows`] | `runs.csv`: a row per run, appended as it ends (resumable; deterministic, so shards merge exactly) |
 //! | [`stats`] | means, Student-t intervals, interpolation on the frontier, verdicts |
@@ -18,6 +19,7 @@
 //! again skips the runs already in `runs.csv` (`--retry-failed` runs the failed ones again).
 //! `auvspeed campaign merge DIR… --out DIR` joins the folders of `--shard` runs.
 
+pub mod dvl;
 pub mod exec;
 pub mod figures;
 pub mod plan;
@@ -164,7 +166,6 @@ fn write_summary(dir: &Path, e: &Expanded, rows: &[Row], title: &str, no_figures
 pub fn run_campaign(args: &CampaignArgs) -> Result<String, CampaignError> {
     let Some(plan_path) = &args.plan else { return Err(CampaignError::Data("no plan given".into())) };
     let plan = Plan::load(plan_path)?;
-    let e = plan.expand()?;
     let stem = plan_path.file_stem().map_or_else(|| "campaign".to_string(), |s| s.to_string_lossy().into_owned());
     let out = args.out.clone().unwrap_or_else(|| {
         let name = match args.shard {
@@ -173,10 +174,18 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String, CampaignError> {
         };
         PathBuf::from("out/campaign").join(name)
     });
+    run_plan(&plan, &plan_path.display().to_string(), &out, args)
+}
+
+/// Runs (or resumes) the campaign of `plan` into `out` (what `auvspeed campaign` does once it has
+/// read the plan; `name` titles the summary). `args.plan` and `args.out` are not read.
+pub fn run_plan(plan: &Plan, name: &str, out: &Path, args: &CampaignArgs) -> Result<String, CampaignError> {
+    let e = plan.expand()?;
+    let out = out.to_path_buf();
     std::fs::create_dir_all(&out).map_err(|err| CampaignError::io(&out, err))?;
     check_plan_file(&out, &e)?;
     let runs_csv = out.join("runs.csv");
-    let mut existing = in_plan_order(&e, rows::read(&runs_csv)?, &runs_csv)?;
+    let mut existing = in_plan_order(&e, rows::read(&runs_csv, e.has_dvl())?, &runs_csv)?;
     if args.retry_failed {
         existing.retain(|r| r.ok);
     }
@@ -189,7 +198,7 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String, CampaignError> {
         .map(|(_, j)| j)
         .collect();
     let skipped = done.len();
-    let mut appender = rows::Appender::open(&runs_csv, &existing)?;
+    let mut appender = rows::Appender::open(&runs_csv, &existing, e.has_dvl())?;
     let timing_csv = out.join("timing.csv");
     let mut timing =
         std::fs::OpenOptions::new().create(true).append(true).open(&timing_csv).map_err(|err| CampaignError::io(&timing_csv, err))?;
@@ -206,12 +215,12 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String, CampaignError> {
     let result = exec::run_jobs(&e, &todo, workers, args.link, args.quiet, &mut sink);
     let wall_s = wall0.elapsed().as_secs_f64();
     // whatever happened, the finished rows are on disk; put them in plan order
-    let all = in_plan_order(&e, rows::read(&runs_csv)?, &runs_csv)?;
-    rows::write_all(&runs_csv, &all)?;
+    let all = in_plan_order(&e, rows::read(&runs_csv, e.has_dvl())?, &runs_csv)?;
+    rows::write_all(&runs_csv, &all, e.has_dvl())?;
     result?;
     let title = match args.shard {
-        Some(s) => format!("{} (shard {} of {})", plan_path.display(), s.k, s.n),
-        None => plan_path.display().to_string(),
+        Some(s) => format!("{name} (shard {} of {})", s.k, s.n),
+        None => name.to_string(),
     };
     let summary = write_summary(&out, &e, &all, &title, args.no_figures)?;
     let failed = all.iter().filter(|r| !r.ok).count();
@@ -227,7 +236,6 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String, CampaignError> {
 /// Joins shard folders of one plan.
 pub fn merge(args: &MergeArgs) -> Result<String, CampaignError> {
     let mut plan_text: Option<(String, &Path)> = None;
-    let mut rows_by_key: BTreeMap<String, (Row, PathBuf)> = BTreeMap::new();
     for d in &args.dirs {
         let p = d.join("plan.toml");
         let text = std::fs::read_to_string(&p).map_err(|err| CampaignError::io(&p, err))?;
@@ -242,8 +250,14 @@ pub fn merge(args: &MergeArgs) -> Result<String, CampaignError> {
             }
             Some(_) => {}
         }
+    }
+    let Some((text, _)) = plan_text else { return Err(CampaignError::Data("no folders given".into())) };
+    let plan = Plan::parse(&text)?;
+    let e = plan.expand()?;
+    let mut rows_by_key: BTreeMap<String, (Row, PathBuf)> = BTreeMap::new();
+    for d in &args.dirs {
         let csv = d.join("runs.csv");
-        for r in rows::read(&csv)? {
+        for r in rows::read(&csv, e.has_dvl())? {
             match rows_by_key.get(&r.key) {
                 Some((old, from)) if *old != r => {
                     return Err(CampaignError::Data(format!("run `{}` differs between {} and {}", r.key, from.display(), d.display())));
@@ -255,14 +269,11 @@ pub fn merge(args: &MergeArgs) -> Result<String, CampaignError> {
             }
         }
     }
-    let Some((text, _)) = plan_text else { return Err(CampaignError::Data("no folders given".into())) };
-    let plan = Plan::parse(&text)?;
-    let e = plan.expand()?;
     std::fs::create_dir_all(&args.out).map_err(|err| CampaignError::io(&args.out, err))?;
     check_plan_file(&args.out, &e)?;
     let all = in_plan_order(&e, rows_by_key.into_values().map(|(r, _)| r).collect(), &args.out)?;
     let runs_csv = args.out.join("runs.csv");
-    rows::write_all(&runs_csv, &all)?;
+    rows::write_all(&runs_csv, &all, e.has_dvl())?;
     let dirs: Vec<String> = args.dirs.iter().map(|d| d.display().to_string()).collect();
     let title = format!("{} merged ({})", args.out.display(), dirs.join(", "));
     let summary = write_summary(&args.out, &e, &all, &title, args.no_figures)?;

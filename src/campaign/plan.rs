@@ -11,6 +11,13 @@
 //! Perturbation: with `[perturbation] rel = ε`, each of the plant's hydrodynamic derivatives is
 //! scaled by (1 + e), e uniform in ±ε, drawn from the condition's seed, while the companion keeps
 //! the nominal model: the mismatch the observer's adaptation is meant to absorb.
+//!
+//! DVL dropouts ([`super::dvl`]): with a `[dvl]` table every run flies the long-range DVL with the
+//! seed's dropout schedule and adds its estimation errors to `runs.csv`; with `estimators = [...]`
+//! as well, each strategy is flown with each estimator (a configuration `strategy:estimator`), the
+//! estimator setting the observer, `SPD_VEL_SRC`, its overrides and whether the DVL drops out. The
+//! keys a plan without them did not have are written back only when set, so such a plan's
+//! `plan.toml`, jobs and `runs.csv` are what they were before.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -18,7 +25,8 @@ use std::path::{Path, PathBuf};
 use clap::ValueEnum;
 use serde::{Deserialize, Serialize};
 
-use crate::companion::{ObserverKind, StrategyArg};
+use super::dvl::{self, DvlPlan};
+use crate::companion::{ObserverKind, ObserverOptions, StrategyArg};
 
 /// Errors of a plan: each names the key and the reason.
 #[derive(Debug, thiserror::Error)]
@@ -115,10 +123,16 @@ pub struct Plan {
     /// Strategies under test: `pid` (SPD_CRUISE), `thrust` (THR_CRUISE = trim thrust at
     /// SPD_CRUISE), `switching`.
     pub strategies: Vec<String>,
+    /// DVL estimators ([`dvl::ESTIMATORS`]), crossed with the strategies; needs `[dvl]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimators: Option<Vec<String>>,
     pub seeds: Seeds,
     pub current: CurrentSet,
     pub frontier: Option<Frontier>,
     pub perturbation: Option<PerturbationPlan>,
+    /// The DVL and its dropout schedule.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dvl: Option<DvlPlan>,
     /// Noise-free sensors.
     #[serde(default)]
     pub truth_sensors: bool,
@@ -128,22 +142,34 @@ pub struct Plan {
     /// Truth sampling rate of the metrics [Hz] (a divisor of 100, at most 50).
     #[serde(default = "default_log_hz")]
     pub log_hz: u32,
+    /// SPD_NVF_HZ, the rate of the companion's estimates the observer's errors are taken from
+    /// [Hz] (default 1; with `[dvl]` a whole number dividing `log_hz`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimates_hz: Option<f64>,
     /// Parameters set for every run, after `params` (name = value).
     #[serde(default)]
     pub overrides: BTreeMap<String, f64>,
 }
 
-/// One configuration of the plan: a strategy under test or one constant-speed run of the frontier.
+/// One configuration of the plan: a strategy under test (with an estimator when the plan has an
+/// `estimators` axis) or one constant-speed run of the frontier.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Config {
-    /// `pid`, `thrust`, `switching`, or `const-2.10` for the frontier.
+    /// `pid`, `thrust`, `switching`, `const-2.10` for the frontier, `switching:ts` with estimators.
     pub label: String,
     pub strategy: StrategyArg,
     pub frontier: bool,
     pub spd_cruise_mps: f64,
     pub thr_cruise_n: f64,
-    /// The plan's overrides plus SPD_CRUISE / THR_CRUISE of this configuration.
+    /// The plan's overrides plus SPD_CRUISE / THR_CRUISE of this configuration (with an
+    /// estimator: plus SPD_VEL_SRC and the estimator's).
     pub overrides: Vec<(String, f64)>,
+    /// The estimator of the `estimators` axis (None: the plan's `observer`).
+    pub estimator: Option<&'static dvl::Estimator>,
+    pub observer: ObserverKind,
+    pub observer_options: ObserverOptions,
+    /// With `[dvl]`: the DVL drops out on the seed's schedule.
+    pub dropouts: bool,
 }
 
 /// One condition: the same for every configuration that meets it.
@@ -182,6 +208,17 @@ pub struct Expanded {
     /// Conditions outer, configurations inner: the order of `runs.csv` and of the shards.
     pub jobs: Vec<Job>,
     pub mission_items: Vec<auv_sitl::mission::MissionItem>,
+    /// SPD_NVF_HZ of every run.
+    pub estimates_hz: f64,
+    /// With `[dvl]`: each seed's dropout episodes, (start, length) [s].
+    pub schedules: BTreeMap<u64, Vec<(f64, f64)>>,
+}
+
+impl Expanded {
+    /// The plan has `[dvl]`: its rows carry [`dvl::DVL_METRICS`].
+    pub fn has_dvl(&self) -> bool {
+        self.plan.dvl.is_some()
+    }
 }
 
 fn finite_in(key: &str, v: f64, lo: f64, hi: f64) -> Result<f64, PlanError> {
@@ -295,6 +332,9 @@ impl Plan {
         {
             return Err(invalid("perturbation.rel", format!("{} must be in (0, 1)", p.rel)));
         }
+        let estimators = self.check_estimators()?;
+        let estimates_hz = self.check_estimates_hz()?;
+        let schedules = self.check_dvl(&seeds)?;
 
         // parameters: the file, then the plan's overrides, each checked against the table
         let mut base = crate::params::defaults();
@@ -312,32 +352,54 @@ impl Plan {
         }
         let mission_items = auv_sitl::vehicle::wpl::load_wpl(&self.mission).map_err(|e| invalid("mission", e.to_string()))?;
         let plan_overrides: Vec<(String, f64)> = self.overrides.iter().map(|(k, v)| (k.clone(), *v)).collect();
-        let with = |extra: &[(&str, f64)]| -> Result<Vec<(String, f64)>, PlanError> {
+        let with = |key: &str, extra: &[(&str, f64)]| -> Result<Vec<(String, f64)>, PlanError> {
             let mut o = plan_overrides.clone();
             for (k, v) in extra {
                 let mut check = base.clone();
-                check.set(k, *v as f32).map_err(|e| invalid("frontier.speeds_mps", format!("{k} = {v}: {e}")))?;
+                check.set(k, *v as f32).map_err(|e| invalid(key, format!("{k} = {v}: {e}")))?;
                 o.push(((*k).to_string(), *v));
             }
             Ok(o)
         };
         let mut configs = Vec::new();
+        let dropouts = self.dvl.is_some();
         for &s in &strategies {
-            let (thr, overrides) = match s {
+            let (thr, extra) = match s {
                 StrategyArg::Thrust => {
                     let t = crate::demo::trim_thrust_n(&plant, sp.spd_cruise_mps);
-                    (t, with(&[("THR_CRUISE", t)])?)
+                    (t, vec![("THR_CRUISE", t)])
                 }
-                _ => (sp.thr_cruise_n, with(&[])?),
+                _ => (sp.thr_cruise_n, vec![]),
             };
-            configs.push(Config {
+            let plain = Config {
                 label: s.name().to_string(),
                 strategy: s,
                 frontier: false,
                 spd_cruise_mps: sp.spd_cruise_mps,
                 thr_cruise_n: thr,
-                overrides,
-            });
+                overrides: with("frontier.speeds_mps", &extra)?,
+                estimator: None,
+                observer,
+                observer_options: ObserverOptions::default(),
+                dropouts,
+            };
+            for est in &estimators {
+                let mut extra = extra.clone();
+                extra.push(("SPD_VEL_SRC", if est.dvl_source { 1.0 } else { 0.0 }));
+                extra.extend(est.overrides.iter().copied());
+                configs.push(Config {
+                    label: format!("{}:{}", s.name(), est.name),
+                    overrides: with("estimators", &extra)?,
+                    estimator: Some(est),
+                    observer: est.observer,
+                    observer_options: est.options,
+                    dropouts: dropouts && est.dropouts,
+                    ..plain.clone()
+                });
+            }
+            if estimators.is_empty() {
+                configs.push(plain);
+            }
         }
         if let Some(f) = &self.frontier {
             for u in expand_speeds("frontier.speeds_mps", &f.speeds_mps)? {
@@ -348,7 +410,11 @@ impl Plan {
                     frontier: true,
                     spd_cruise_mps: u,
                     thr_cruise_n: t,
-                    overrides: with(&[("SPD_CRUISE", u), ("THR_CRUISE", t)])?,
+                    overrides: with("frontier.speeds_mps", &[("SPD_CRUISE", u), ("THR_CRUISE", t)])?,
+                    estimator: None,
+                    observer,
+                    observer_options: ObserverOptions::default(),
+                    dropouts,
                 });
             }
         }
@@ -374,7 +440,115 @@ impl Plan {
                 configs.iter().enumerate().map(move |(i, c)| Job { key: format!("{}/{}", c.label, cond.key()), config: i, cond: *cond })
             })
             .collect();
-        Ok(Expanded { plan: self.clone(), strategies, observer, configs, conditions, jobs, mission_items })
+        Ok(Expanded { plan: self.clone(), strategies, observer, configs, conditions, jobs, mission_items, estimates_hz, schedules })
+    }
+
+    /// The `estimators` axis: known names, none repeated, with `[dvl]`, without a frontier.
+    fn check_estimators(&self) -> Result<Vec<&'static dvl::Estimator>, PlanError> {
+        let Some(names) = &self.estimators else { return Ok(Vec::new()) };
+        if names.is_empty() {
+            return Err(invalid("estimators", "empty (leave the key out for the plan's `observer`)"));
+        }
+        let mut out: Vec<&'static dvl::Estimator> = Vec::new();
+        for n in names {
+            let e = dvl::estimator(n).ok_or_else(|| invalid("estimators", format!("`{n}`: expected one of {}", dvl::names())))?;
+            if out.iter().any(|o| o.name == e.name) {
+                return Err(invalid("estimators", format!("`{n}` is repeated")));
+            }
+            out.push(e);
+        }
+        if self.dvl.is_none() {
+            return Err(invalid("estimators", "needs a [dvl] table (the DVL and its dropout schedule)"));
+        }
+        if self.frontier.is_some() {
+            return Err(invalid(
+                "estimators",
+                "a plan with an estimator axis has no [frontier] (its constant-speed runs would need an estimator each); run the frontier in a plan of its own",
+            ));
+        }
+        if self.observer != default_observer() {
+            return Err(invalid(
+                "observer",
+                format!("`{}`: with `estimators` each estimator sets the observer; leave `observer` out", self.observer),
+            ));
+        }
+        Ok(out)
+    }
+
+    /// `estimates_hz`: in (0, 50]; with `[dvl]` a whole number dividing `log_hz`, so that every
+    /// estimate has a truth sample at its time.
+    fn check_estimates_hz(&self) -> Result<f64, PlanError> {
+        let Some(hz) = self.estimates_hz else { return Ok(1.0) };
+        if !(hz.is_finite() && hz > 0.0 && hz <= 50.0) {
+            return Err(invalid("estimates_hz", format!("{hz} must be in (0, 50]")));
+        }
+        if self.dvl.is_some() && !(hz.fract() == 0.0 && self.log_hz.is_multiple_of(hz as u32)) {
+            return Err(invalid(
+                "estimates_hz",
+                format!("{hz}: with [dvl], a whole number dividing log_hz ({}), so that each estimate meets a truth sample", self.log_hz),
+            ));
+        }
+        Ok(hz)
+    }
+
+    /// `[dvl]`: every value, and each seed's schedule drawn (so a schedule that cannot be placed
+    /// is refused before anything runs).
+    fn check_dvl(&self, seeds: &[u64]) -> Result<BTreeMap<u64, Vec<(f64, f64)>>, PlanError> {
+        let Some(d) = &self.dvl else { return Ok(BTreeMap::new()) };
+        if d.count > 100 {
+            return Err(invalid("dvl.count", format!("{} dropouts per mission: at most 100", d.count)));
+        }
+        if !(d.length_s.is_finite() && d.length_s > 0.0) {
+            return Err(invalid("dvl.length_s", format!("{} must be > 0", d.length_s)));
+        }
+        if !(d.from_s.is_finite() && d.from_s >= 0.0) {
+            return Err(invalid("dvl.from_s", format!("{} must be >= 0", d.from_s)));
+        }
+        if !(d.to_s.is_finite() && d.to_s > d.from_s) {
+            return Err(invalid("dvl.to_s", format!("{} must be > from_s ({})", d.to_s, d.from_s)));
+        }
+        if d.to_s > self.timeout_s {
+            return Err(invalid("dvl.to_s", format!("{} is beyond the mission timeout, timeout_s = {}", d.to_s, self.timeout_s)));
+        }
+        if !(d.min_gap_s.is_finite() && d.min_gap_s >= 0.0) {
+            return Err(invalid("dvl.min_gap_s", format!("{} must be >= 0", d.min_gap_s)));
+        }
+        let min_range = auv_sitl::sensors::dvl::DvlConfig::default().min_range_m;
+        if !(d.max_range_m.is_finite() && d.max_range_m > min_range && d.max_range_m <= 655.0) {
+            return Err(invalid(
+                "dvl.max_range_m",
+                format!("{} must exceed the DVL's minimum range ({min_range} m) and be at most 655 m", d.max_range_m),
+            ));
+        }
+        let n = f64::from(d.count);
+        let need = n * d.length_s + (n - 1.0).max(0.0) * d.min_gap_s;
+        if need > d.to_s - d.from_s {
+            return Err(invalid(
+                "dvl.count",
+                format!(
+                    "{} × length_s + {} × min_gap_s = {need} s do not fit in [from_s, to_s] = [{}, {}]",
+                    d.count,
+                    d.count.saturating_sub(1),
+                    d.from_s,
+                    d.to_s
+                ),
+            ));
+        }
+        let mut out = BTreeMap::new();
+        for &seed in seeds {
+            let s = dvl::schedule(d, seed).ok_or_else(|| {
+                invalid(
+                    "dvl",
+                    format!(
+                        "seed {seed}: {} dropouts not placed in {} draws; widen [from_s, to_s] or shorten min_gap_s",
+                        d.count,
+                        dvl::MAX_DRAWS
+                    ),
+                )
+            })?;
+            out.insert(seed, s);
+        }
+        Ok(out)
     }
 }
 
@@ -474,6 +648,68 @@ mod tests {
         assert!(e.contains("perturbation.rel"), "{e}");
         let e = refused(&format!("{GOOD}[overrides]\nSPD_NOPE = 1.0\n"));
         assert!(e.contains("overrides.SPD_NOPE"), "{e}");
+    }
+
+    const DVL: &str = "strategies = [\"switching\"]\nestimators = [\"ts\", \"autopilot\", \"ts-locked\"]\nseeds = { first = 1, count = 2 }\n\
+                       estimates_hz = 5\n[current]\nspeeds_mps = [0.0, 0.25]\ndirections_deg = [0, 90]\n\
+                       [dvl]\ncount = 3\nlength_s = 60.0\nfrom_s = 300.0\nto_s = 2700.0\nmin_gap_s = 120.0\nmax_range_m = 300.0\n";
+
+    #[test]
+    fn a_dvl_plan_crosses_strategies_with_estimators_and_draws_each_seeds_dropouts() {
+        let e = Plan::parse(&plan(DVL)).unwrap().expand().unwrap();
+        assert!(e.has_dvl());
+        let labels: Vec<&str> = e.configs.iter().map(|c| c.label.as_str()).collect();
+        assert_eq!(labels, ["switching:ts", "switching:autopilot", "switching:ts-locked"]);
+        assert_eq!(e.jobs.len(), 3 * 2 * 3);
+        assert_eq!(e.jobs[1].key, "switching:autopilot/seed001/c0.00-000");
+        let ap = &e.configs[1];
+        assert_eq!(ap.observer, ObserverKind::Passthrough);
+        assert!(ap.overrides.iter().any(|(k, v)| k == "SPD_VEL_SRC" && *v == 0.0));
+        assert!(e.configs[0].overrides.iter().any(|(k, v)| k == "SPD_VEL_SRC" && *v == 1.0));
+        assert_eq!(e.configs.iter().map(|c| c.dropouts).collect::<Vec<_>>(), [true, true, false]);
+        assert_eq!(e.estimates_hz, 5.0);
+        assert_eq!(e.schedules.len(), 2);
+        assert_eq!(e.schedules[&1], dvl::schedule(e.plan.dvl.as_ref().unwrap(), 1).unwrap());
+        assert_ne!(e.schedules[&1], e.schedules[&2]);
+        // the keys of a plan without them are not written back, so its plan.toml is what it was
+        let old = Plan::parse(&plan(GOOD)).unwrap();
+        let c = old.canonical();
+        assert!(!c.contains("estimators") && !c.contains("[dvl]") && !c.contains("estimates_hz"), "{c}");
+        let e = old.expand().unwrap();
+        assert!(!e.has_dvl() && e.estimates_hz == 1.0 && e.configs.iter().all(|c| c.estimator.is_none()));
+        // and a DVL plan reads back as written
+        let p = Plan::parse(&plan(DVL)).unwrap();
+        assert_eq!(Plan::parse(&p.canonical()).unwrap(), p);
+    }
+
+    #[test]
+    fn bad_dvl_plans_are_refused_with_the_key_and_the_reason() {
+        let e = refused(&DVL.replace("length_s = 60.0", "length_s = -60.0"));
+        assert!(e.contains("`dvl.length_s`") && e.contains("-60 must be > 0"), "{e}");
+        let e = refused(&DVL.replace("\"autopilot\"", "\"kalman\""));
+        assert!(e.contains("`estimators`") && e.contains("`kalman`") && e.contains("ts-locked"), "{e}");
+        let e = refused(&format!("timeout_s = 2000\n{DVL}"));
+        assert!(e.contains("`dvl.to_s`") && e.contains("timeout_s = 2000"), "{e}");
+        let e = refused(&DVL.replace("from_s = 300.0", "from_s = 2800.0"));
+        assert!(e.contains("`dvl.to_s`") && e.contains("must be > from_s"), "{e}");
+        let e = refused(&DVL.replace("count = 3", "count = 20"));
+        assert!(e.contains("`dvl.count`") && e.contains("do not fit"), "{e}");
+        let e = refused(&DVL.replace("max_range_m = 300.0", "max_range_m = 1000.0"));
+        assert!(e.contains("`dvl.max_range_m`"), "{e}");
+        let e = refused(&DVL.replace("min_gap_s = 120.0", "min_gap_s = 120.0\nrate_hz = 5"));
+        assert!(e.contains("unknown field `rate_hz`"), "{e}");
+        let e = refused(&DVL.replace("min_gap_s = 120.0\n", ""));
+        assert!(e.contains("missing field `min_gap_s`"), "{e}");
+        let e = refused(&DVL.replace("estimates_hz = 5", "estimates_hz = 3"));
+        assert!(e.contains("`estimates_hz`") && e.contains("dividing log_hz"), "{e}");
+        let e = refused(&DVL.replace("\"ts-locked\"]", "\"ts\"]"));
+        assert!(e.contains("`estimators`") && e.contains("`ts` is repeated"), "{e}");
+        let e = refused(&format!("{DVL}[frontier]\nspeeds_mps = [2.0]\n"));
+        assert!(e.contains("`estimators`") && e.contains("[frontier]"), "{e}");
+        let e = refused(DVL.split("[dvl]").next().unwrap());
+        assert!(e.contains("`estimators`") && e.contains("needs a [dvl] table"), "{e}");
+        let e = refused(&format!("observer = \"luenberger\"\n{DVL}"));
+        assert!(e.contains("`observer`"), "{e}");
     }
 
     #[test]

@@ -4,12 +4,18 @@
 //! wall time of a run, and the simulated time at which the runner stopped it — decided on its ground
 //! station's receipt of telemetry — go to `timing.csv`), so a sharded campaign merges into the same file, byte for byte, as an unsharded
 //! one. Numbers are written in Rust's shortest round-trip form, so a row reads back bit-exact.
+//!
+//! A plan with `[dvl]` adds the estimation errors of [`DVL_METRICS`] after the metrics; a plan
+//! without it has the columns it always had, so its folders written before resume as they were. A
+//! file whose header is not the plan's (other columns: an older or newer auvspeed, or the other
+//! kind of plan) is refused with a message naming it, never appended to.
 
 use std::io::Write;
 use std::path::Path;
 
 use super::CampaignError;
-use crate::report::metrics::METRICS;
+use super::dvl::DVL_METRICS;
+use crate::report::metrics::{METRICS, MetricInfo};
 
 /// The columns before the metrics.
 const FIXED: [&str; 11] = [
@@ -26,9 +32,16 @@ const FIXED: [&str; 11] = [
     "reason",
 ];
 
+/// The metric columns of a plan: [`METRICS`], then with `[dvl]` ([`super::plan::Expanded::has_dvl`])
+/// [`DVL_METRICS`].
+pub fn metrics(dvl: bool) -> Vec<&'static MetricInfo> {
+    let extra: &'static [MetricInfo] = if dvl { DVL_METRICS } else { &[] };
+    METRICS.iter().chain(extra.iter()).collect()
+}
+
 /// The header line of `runs.csv`.
-pub fn header() -> String {
-    FIXED.iter().copied().chain(METRICS.iter().map(|m| m.key)).collect::<Vec<_>>().join(",")
+pub fn header(dvl: bool) -> String {
+    FIXED.iter().copied().chain(metrics(dvl).iter().map(|m| m.key)).collect::<Vec<_>>().join(",")
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -47,14 +60,14 @@ pub struct Row {
     pub ok: bool,
     /// Why a run failed (empty when it did not).
     pub reason: String,
-    /// In [`METRICS`] order; `None` where undefined or failed.
+    /// In [`metrics`] order; `None` where undefined or failed.
     pub values: Vec<Option<f64>>,
 }
 
 impl Row {
-    /// The value of metric `key`.
+    /// The value of metric `key` (of [`METRICS`] or [`DVL_METRICS`]).
     pub fn metric(&self, key: &str) -> Option<f64> {
-        let i = METRICS.iter().position(|m| m.key == key)?;
+        let i = METRICS.iter().chain(DVL_METRICS.iter()).position(|m| m.key == key)?;
         self.values.get(i).copied().flatten()
     }
 
@@ -78,9 +91,11 @@ impl Row {
         f.join(",")
     }
 
-    pub fn parse(line: &str) -> Result<Row, String> {
+    /// A line of a file with `dvl`'s columns ([`metrics`]).
+    pub fn parse(line: &str, dvl: bool) -> Result<Row, String> {
         let f = split(line)?;
-        let want = FIXED.len() + METRICS.len();
+        let columns = metrics(dvl);
+        let want = FIXED.len() + columns.len();
         if f.len() != want {
             return Err(format!("{} fields, expected {want}", f.len()));
         }
@@ -90,8 +105,8 @@ impl Row {
             "failed" => false,
             s => return Err(format!("status `{s}`: expected ok or failed")),
         };
-        let mut values = Vec::with_capacity(METRICS.len());
-        for (k, m) in METRICS.iter().enumerate() {
+        let mut values = Vec::with_capacity(columns.len());
+        for (k, m) in columns.iter().enumerate() {
             let s = &f[FIXED.len() + k];
             values.push(if s.is_empty() { None } else { Some(s.parse::<f64>().map_err(|_| format!("{} `{s}` is not a number", m.key))?) });
         }
@@ -133,8 +148,8 @@ fn split(line: &str) -> Result<Vec<String>, String> {
 
 /// The rows of `runs.csv`. A last line that does not parse (a run cut off while being written) is
 /// dropped with a warning, so an interrupted campaign resumes; a bad line elsewhere, or a header of
-/// other columns, is an error naming the file and line. No file: no rows.
-pub fn read(path: &Path) -> Result<Vec<Row>, CampaignError> {
+/// other columns than `dvl`'s ([`header`]), is an error naming the file and line. No file: no rows.
+pub fn read(path: &Path, dvl: bool) -> Result<Vec<Row>, CampaignError> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
@@ -142,8 +157,18 @@ pub fn read(path: &Path) -> Result<Vec<Row>, CampaignError> {
     };
     let lines: Vec<&str> = text.lines().collect();
     let Some(first) = lines.first() else { return Ok(Vec::new()) };
-    if *first != header() {
-        return Err(CampaignError::Data(format!("{}: written with other columns (an older auvspeed?); use a new --out", path.display())));
+    if *first != header(dvl) {
+        let other = if first.split(',').any(|c| c == DVL_METRICS[0].key) == dvl {
+            ""
+        } else if dvl {
+            " (a plan without [dvl])"
+        } else {
+            " (a plan with [dvl])"
+        };
+        return Err(CampaignError::Data(format!(
+            "{}: written with other columns{other} than this plan's (an older or newer auvspeed?); use a new --out",
+            path.display()
+        )));
     }
     // rows are written whole with their line end: a last line without one was cut off while being
     // written, even when what remains happens to parse (a number cut short still is one)
@@ -154,15 +179,15 @@ pub fn read(path: &Path) -> Result<Vec<Row>, CampaignError> {
             tracing::warn!("{}:{}: an unfinished last row is dropped and its run done again", path.display(), i + 1);
             break;
         }
-        rows.push(Row::parse(l).map_err(|e| CampaignError::Data(format!("{}:{}: {e}", path.display(), i + 1)))?);
+        rows.push(Row::parse(l, dvl).map_err(|e| CampaignError::Data(format!("{}:{}: {e}", path.display(), i + 1)))?);
     }
     Ok(rows)
 }
 
 /// Writes `rows` as a whole file (header first), through a temporary file renamed into place.
-pub fn write_all(path: &Path, rows: &[Row]) -> Result<(), CampaignError> {
+pub fn write_all(path: &Path, rows: &[Row], dvl: bool) -> Result<(), CampaignError> {
     let tmp = path.with_extension("csv.tmp");
-    let mut text = header();
+    let mut text = header(dvl);
     text.push('\n');
     for r in rows {
         text.push_str(&r.to_line());
@@ -181,8 +206,8 @@ pub struct Appender {
 impl Appender {
     /// Opens `path` for appending (rewriting it first from `existing`, which drops an unfinished
     /// last row).
-    pub fn open(path: &Path, existing: &[Row]) -> Result<Appender, CampaignError> {
-        write_all(path, existing)?;
+    pub fn open(path: &Path, existing: &[Row], dvl: bool) -> Result<Appender, CampaignError> {
+        write_all(path, existing, dvl)?;
         let file = std::fs::OpenOptions::new().append(true).open(path).map_err(|e| CampaignError::io(path, e))?;
         Ok(Appender { file, path: path.to_path_buf() })
     }
@@ -217,12 +242,12 @@ mod tests {
     #[test]
     fn rows_read_back_bit_exact() {
         let r = row("switching/seed007/c0.25-090");
-        assert_eq!(Row::parse(&r.to_line()).unwrap(), r);
+        assert_eq!(Row::parse(&r.to_line(), false).unwrap(), r);
         let mut f = row("x");
         f.ok = false;
         f.reason = "timeout, \"seq\" 4\nafter 8000 s".into();
         f.values = vec![None; METRICS.len()];
-        let back = Row::parse(&f.to_line()).unwrap();
+        let back = Row::parse(&f.to_line(), false).unwrap();
         assert!(!back.ok);
         assert_eq!(back.reason, "timeout, 'seq' 4 after 8000 s");
     }
@@ -233,15 +258,26 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("runs.csv");
         let (a, b) = (row("a"), row("b"));
-        let full = format!("{}\n{}\n{}\n", header(), a.to_line(), b.to_line());
+        let full = format!("{}\n{}\n{}\n", header(false), a.to_line(), b.to_line());
         std::fs::write(&p, &full[..full.len() - 10]).unwrap();
-        assert_eq!(read(&p).unwrap(), vec![a.clone()]);
-        std::fs::write(&p, format!("{}\nnot,a,row\n{}\n", header(), b.to_line())).unwrap();
-        let e = read(&p).unwrap_err().to_string();
+        assert_eq!(read(&p, false).unwrap(), vec![a.clone()]);
+        std::fs::write(&p, format!("{}\nnot,a,row\n{}\n", header(false), b.to_line())).unwrap();
+        let e = read(&p, false).unwrap_err().to_string();
         assert!(e.contains("runs.csv:2"), "{e}");
-        let mut app = Appender::open(&p, std::slice::from_ref(&a)).unwrap();
+        let mut app = Appender::open(&p, std::slice::from_ref(&a), false).unwrap();
         app.push(&b).unwrap();
-        assert_eq!(read(&p).unwrap(), vec![a, b]);
+        assert_eq!(read(&p, false).unwrap(), vec![a.clone(), b]);
+        // a DVL plan does not resume into a folder of the other kind, nor the other way round
+        let e = read(&p, true).unwrap_err().to_string();
+        assert!(e.contains("other columns (a plan without [dvl])"), "{e}");
+        let mut d = a.clone();
+        d.values.extend((0..DVL_METRICS.len()).map(|i| Some(i as f64 * 0.7)));
+        write_all(&p, std::slice::from_ref(&d), true).unwrap();
+        assert_eq!(read(&p, true).unwrap(), vec![d.clone()]);
+        assert_eq!(d.metric("current_dir_rms_deg"), Some((DVL_METRICS.len() - 1) as f64 * 0.7));
+        assert_eq!(a.metric("current_dir_rms_deg"), None);
+        let e = read(&p, false).unwrap_err().to_string();
+        assert!(e.contains("(a plan with [dvl])"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -10,6 +10,11 @@
 //! takes as long) when the whole interval is on the good side of 0, above when on the bad side, on
 //! the frontier when it contains 0. The same polyline through (mission time, speed) gives each run's
 //! *equivalent constant speed*.
+//!
+//! A plan with `[dvl]` gets a section of its own after these ([`dvl`]): the estimation errors in and
+//! out of the dropouts per estimator, and the Table 2 rows with dropouts minus without.
+
+mod dvl;
 
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -326,6 +331,7 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
             group_table(&mut s, rows, l);
         }
     }
+    dvl::section(&mut s, e, rows);
     if !failed.is_empty() {
         let _ = writeln!(s, "## Failed runs\n");
         for r in failed {
