@@ -132,6 +132,8 @@ auv_mavlink::param_table! {
     SPD_RATE_SRC:   "SPD_RATE_SRC",   "enum",    0.0,     1.0,     1.0,      live,  "q, r the speed law reads (and SPD_Q/SPD_R report): 0 the observer's q, r estimate, 1 the gyros of this ATTITUDE";
     // ---- the DVL's water track (issue 21 part 2), appended later
     SPD_DVL_WT:     "SPD_DVL_WT",     "bool",    0.0,     1.0,     1.0,      live,  "SPD_VEL_SRC 1, bottom lock lost: use the DVL's water track (ODOMETRY, estimator_type NAIVE) plus the current estimate as the velocity (C = I)";
+    // ---- the preview's cap in a cross current (issue 20), appended later
+    SPD_PV_CRAB:    "SPD_PV_CRAB",    "deg",     0.0,     60.0,    15.0,     live,  "switching-preview: near and in a turn, u_com is at least |c_cross| / sin(this), the speed that holds the crab angle in the current across its legs to this (0: off)";
 }
 
 /// All parameters at their defaults.

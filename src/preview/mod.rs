@@ -32,6 +32,11 @@
 //!   a dive, < 0 out of a climb); [`LEVEL_OFF_HEAVE_MPS`] of that sign replaces ŵ in χ and in f2,
 //!   so the vertical strategy decelerates before the level-off instead of during it. Once begun, the
 //!   level-off demand holds until the vehicle is within 1 m of the target depth.
+//! - **The envelope** (after σ, whatever the strategy; docs/speed.md §5): a cap, the coast-down
+//!   curve to the turn's speed sqrt(`SPD_PV_ALAT`·R) before a turn and that speed in it; and a
+//!   floor near and in a turn, |c⊥|/sin(`SPD_PV_CRAB`) with c⊥ the larger current across the turn's
+//!   legs: a slow vehicle crabs by asin(c⊥/u) into a cross current, and a 90° corner off that leg
+//!   becomes 90° + β of heading (our extension: the paper flies in still water). The floor wins.
 //!
 //! Distances come from NAV_CONTROLLER_OUTPUT (wp_dist, alt_error) when one arrived within
 //! [`NCO_FRESH_MS`] of vehicle time and says the autopilot navigates (wp_dist > 0), else from the
@@ -85,6 +90,8 @@ pub struct PreviewParams {
     pub u_min_mps: f64,
     /// Lateral acceleration allowed in a turn, m/s² (0: no speed cap).
     pub turn_accel_mps2: f64,
+    /// Largest crab angle a turn's speed may leave in the current across its legs, rad (0: off).
+    pub crab_max_rad: f64,
 }
 
 impl PreviewParams {
@@ -102,6 +109,7 @@ impl PreviewParams {
             retry_s: g(P::SPD_PV_RETRY),
             u_min_mps: g(P::SPD_U_MIN),
             turn_accel_mps2: g(P::SPD_PV_ALAT),
+            crab_max_rad: g(P::SPD_PV_CRAB).to_radians(),
         }
     }
 
@@ -118,6 +126,15 @@ impl PreviewParams {
         let between = std::f64::consts::PI - angle_rad.abs().min(std::f64::consts::PI);
         let r = (radius_m * (0.5 * between).tan()).max(self.turn_radius_m);
         Some((self.turn_accel_mps2 * r).sqrt().max(self.u_min_mps))
+    }
+
+    /// With `SPD_PV_CRAB`, the speed through the water at which a current `cross_mps` across a
+    /// turn's legs is held with a crab angle of at most β_max: u ≥ |c⊥| / sin β_max. A slow vehicle
+    /// in a cross current crabs into it by asin(c⊥/u), and a 90° turn off that leg is 90° + β of
+    /// heading: the turn lasts longer and carries further past the new leg's line. None when off
+    /// or without a usable current.
+    pub fn crab_floor_mps(&self, cross_mps: f64) -> Option<f64> {
+        (self.crab_max_rad > 0.0 && cross_mps.is_finite() && cross_mps != 0.0).then(|| cross_mps.abs() / self.crab_max_rad.sin())
     }
 
     /// The highest speed (through the water) from which coasting with zero thrust reaches `u_end`
@@ -460,12 +477,19 @@ impl Preview {
         // start, and the turn's speed while it lasts (the turn just begun at the previous
         // waypoint, or the heading error itself when there is none).
         let mut cap = f64::INFINITY;
+        // the floor: the larger current across the two legs of the turn near or in progress
+        let mut floor: Option<f64> = None;
+        let across =
+            |legs: [Option<f64>; 2]| legs.iter().flatten().map(|&course| cross(nav.current_ne_mps, course).abs()).fold(0.0, f64::max);
         if let Some(turn) = turn_ahead
             && let Some(u_turn) = self.p.turn_speed_mps(turn.angle_rad, radius_m)
         {
             let course = route.leg_course_rad(i, here).unwrap_or(nav.yaw_rad);
             let along = nav.current_ne_mps.map_or(0.0, |[n, e]| n * course.cos() + e * course.sin());
             cap = cap.min(self.p.coast_from_mps(u_turn, wp_dist_m - radius_m, along));
+            if wp_dist_m - radius_m <= coast_m {
+                floor = self.p.crab_floor_mps(across([Some(course), route.leg_course_rad(i + 1, here)]));
+            }
         }
         if err.abs() > self.p.heading_rad {
             let angle = match i.checked_sub(1).and_then(|k| route.turn_at(k, here)) {
@@ -476,7 +500,16 @@ impl Preview {
             if let Some(u_turn) = self.p.turn_speed_mps(angle, prev_radius) {
                 cap = cap.min(u_turn);
             }
+            let legs = [i.checked_sub(1).and_then(|k| route.leg_course_rad(k, here)), route.leg_course_rad(i, here)];
+            if let Some(f) = self.p.crab_floor_mps(across(legs)) {
+                floor = Some(floor.map_or(f, |g| g.max(f)));
+            }
         }
+        // the floor wins over the cap: in a current across the legs, track is bought with heel
+        if let Some(f) = floor {
+            cap = cap.max(f);
+        }
+        ahead.u_floor_mps = floor;
         ahead.u_cap_mps = cap.is_finite().then_some(cap);
         // depth still to go toward the target (+ down); alt_error = target altitude − altitude
         let to_go_m = nco.map_or(target.depth_m - pos[2], |n| -n.alt_error_m);
@@ -493,6 +526,11 @@ impl Preview {
         }
         ahead
     }
+}
+
+/// The current's component across a leg of course `course_rad` (to its right, m/s; 0 without one).
+fn cross(current_ne_mps: Option<[f64; 2]>, course_rad: f64) -> f64 {
+    current_ne_mps.map_or(0.0, |[n, e]| -n * course_rad.sin() + e * course_rad.cos())
 }
 
 /// MAV_CMD_REQUEST_MESSAGE(HOME_POSITION) to the autopilot.

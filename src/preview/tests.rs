@@ -277,3 +277,48 @@ fn nothing_is_ahead_once_the_mission_is_complete_or_paused() {
     p.on_message(&current(3, 3, 42), 120, &mut out);
     assert!(!p.tick(120, &nav, &mut out).is_empty());
 }
+
+#[test]
+fn the_crab_floor_holds_the_crab_angle_in_a_cross_current() {
+    let p = PreviewParams { crab_max_rad: 15f64.to_radians(), ..params() };
+    // 0.5 m/s across: u ≥ 0.5 / sin 15° = 1.932 m/s, above the 90° turn's 1.817
+    let u = p.crab_floor_mps(0.5).unwrap();
+    assert!((u - 0.5 / 15f64.to_radians().sin()).abs() < 1e-9, "{u}");
+    assert_eq!(p.crab_floor_mps(-0.5), Some(u), "either side of the leg");
+    assert_eq!(p.crab_floor_mps(0.0), None, "no current across: no floor");
+    assert_eq!(p.crab_floor_mps(f64::NAN), None, "no usable estimate: no floor");
+    let off = PreviewParams { crab_max_rad: 0.0, ..p };
+    assert_eq!(off.crab_floor_mps(0.5), None, "SPD_PV_CRAB 0: off");
+    // the cross component is to the right of the course
+    assert!((super::cross(Some([0.0, 0.5]), 0.0) - 0.5).abs() < 1e-12, "east current, northbound leg");
+    assert!((super::cross(Some([0.5, 0.0]), std::f64::consts::FRAC_PI_2) + 0.5).abs() < 1e-12);
+    assert_eq!(super::cross(None, 0.3), 0.0);
+}
+
+#[test]
+fn the_floor_comes_near_and_in_a_turn_off_a_leg_with_a_current_across_it() {
+    let mut p = loaded();
+    let mut out = Vec::new();
+    // 0.5 m/s towards the west: across the northbound leg, along the eastbound one
+    let west = Some([0.0, -0.5]);
+    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: west };
+    let floor = 0.5 / params().crab_max_rad.sin();
+    let mut floors = Vec::new();
+    for (t, north) in [(20, 125.0), (60, 185.0)] {
+        p.on_message(&lpn(t, north, 0.0, 170.0, [2.5, 0.0, 0.0]), t, &mut out);
+        let a = p.tick(t, &nav, &mut out);
+        assert!(a.u_cap_mps.is_some_and(|c| c >= floor - 1e-12), "the cap never below the floor: {a:?}");
+        floors.push(a.u_floor_mps);
+    }
+    assert_eq!(floors[0], None, "60 m before the turn, beyond the coast-down distance");
+    assert!(floors[1].is_some_and(|f| (f - floor).abs() < 1e-9), "{floors:?}");
+    // the turn in progress, 66° off the new leg: the leg it came off has the current across it
+    p.on_message(&current(2, 3, 42), 100, &mut out);
+    p.on_message(&lpn(100, 190.0, 2.0, 170.0, [2.0, 0.5, 0.0]), 100, &mut out);
+    let a = p.tick(100, &Nav { u_mps: 2.0, yaw_rad: 0.2, current_ne_mps: west }, &mut out);
+    assert!(a.u_floor_mps.is_some_and(|f| (f - floor).abs() < 1e-9), "{a:?}");
+    assert_eq!(a.u_cap_mps, a.u_floor_mps, "the floor wins over the turn's speed");
+    // without a current estimate there is no floor
+    let a = p.tick(100, &Nav { u_mps: 2.0, yaw_rad: 0.2, current_ne_mps: None }, &mut out);
+    assert_eq!(a.u_floor_mps, None);
+}

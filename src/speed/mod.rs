@@ -65,6 +65,10 @@ pub struct Ahead {
     /// The speed envelope of the route ahead, m/s: u_com ≤ this after the switching law, whatever
     /// strategy is in force (a turn ahead or in progress, [`crate::preview`]).
     pub u_cap_mps: Option<f64>,
+    /// The envelope's floor, m/s: u_com ≥ this (at most u_max) after the cap, so a turn in a cross
+    /// current is not flown so slowly that the crab angle adds to the turn ([`crate::preview`]).
+    #[serde(default)]
+    pub u_floor_mps: Option<f64>,
 }
 
 impl Ahead {
@@ -80,7 +84,7 @@ impl Ahead {
 
     /// Nothing is ahead.
     pub fn is_empty(&self) -> bool {
-        self.yaw_rate_radps.is_none() && self.heave_mps.is_none() && self.u_cap_mps.is_none()
+        self.yaw_rate_radps.is_none() && self.heave_mps.is_none() && self.u_cap_mps.is_none() && self.u_floor_mps.is_none()
     }
 }
 
@@ -331,6 +335,11 @@ impl SpeedController {
                     && let Some(cap) = ahead.u_cap_mps.filter(|c| c.is_finite())
                 {
                     self.u_com_mps = self.u_com_mps.min(cap.max(p.u_min_mps));
+                }
+                if self.kind == StrategyKind::SwitchingPreview
+                    && let Some(floor) = ahead.u_floor_mps.filter(|f| f.is_finite())
+                {
+                    self.u_com_mps = self.u_com_mps.max(floor.min(p.u_max_mps));
                 }
                 // (15)/(19)/(21): e(t) = u_com(t+1) − û(t), then (16)
                 let o = self.pid.update(self.u_com_mps, input.u_mps, dt);

@@ -309,3 +309,31 @@ fn the_preview_envelope_caps_u_com_whatever_the_strategy() {
     let o = c.tick_ahead(&level(2.0), &low, 0.05);
     assert_eq!(o.u_com_mps, SpeedParams::default().u_min_mps);
 }
+
+#[test]
+fn the_preview_floor_holds_u_com_up_in_a_turn_and_wins_over_the_cap() {
+    // a hard turn: the lever plane brings u_com down towards u_min; a floor of 1.93 m/s (0.5 m/s
+    // across the legs, SPD_PV_CRAB 15°) holds it there under switching-preview only
+    let turning = |u: f64| SpeedInput { u_mps: u, r_radps: 8f64.to_radians(), ..Default::default() };
+    let ahead = Ahead { u_floor_mps: Some(1.93), u_cap_mps: Some(1.82), ..Default::default() };
+    for (kind, floored) in [(StrategyKind::SwitchingPreview, true), (StrategyKind::Switching, false)] {
+        let mut c = SpeedController::new(SpeedParams::default(), kind).unwrap();
+        let (mut u, mut last) = (2.3, None);
+        for _ in 0..1200 {
+            let o = c.tick_ahead(&turning(u), &ahead, 0.05);
+            u = surge_step(u, o.thrust_n, 0.05);
+            last = Some(o);
+        }
+        let o = last.unwrap();
+        if floored {
+            assert_eq!(o.u_com_mps, 1.93, "{kind:?}: {o:?}");
+        } else {
+            assert!(o.u_com_mps < 1.9, "{kind:?}: the floor is the preview's only: {o:?}");
+        }
+    }
+    // a floor above u_max is held at u_max
+    let mut c = SpeedController::new(SpeedParams::default(), StrategyKind::SwitchingPreview).unwrap();
+    let high = Ahead { u_floor_mps: Some(9.0), ..Default::default() };
+    let o = c.tick_ahead(&level(2.0), &high, 0.05);
+    assert_eq!(o.u_com_mps, SpeedParams::default().u_max_mps);
+}
