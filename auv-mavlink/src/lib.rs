@@ -15,6 +15,7 @@
 //! | [`servo`] | SERVO_OUTPUT_RAW scaling both ways: fins `1500 + 500·δ/30°` µs, thrust `1000 + 1000·T/2000 N` µs, clamped to 1000..2000 (the vehicle encodes, the companion decodes) |
 //! | [`signing_key`] | MAVLink 2 signing key files (`--signing-key`): 64 hex digits or 32 raw bytes |
 //! | [`ftp`] | the immediate MAVLink FTP NAK of a component without files (no 11 s MAVProxy stall) |
+//! | [`input`] | input files read with a bound on their size (16 MiB: `/dev/zero` is refused, not read until out of memory) |
 //! | [`tlog`] | MAVProxy-compatible `.tlog` writer and reader (8-byte big-endian µs timestamp + raw frame; the low 2 bits carry a link number) |
 //!
 //! Everything is REAL32 on the wire (see `docs/mavlink.md` §8: integer
@@ -24,6 +25,7 @@ pub mod backoff;
 pub mod frame;
 pub mod ftp;
 pub mod gcs;
+pub mod input;
 pub mod link_url;
 pub mod param_proto;
 pub mod params;

@@ -120,7 +120,7 @@ impl ParamSet {
     /// Reads and applies a `.parm` file (see [`ParamSet::apply_parm_str`]).
     pub fn load_parm_file(&mut self, path: &Path) -> Result<usize, ParmError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ParmError::Io { origin: origin.clone(), source })?;
+        let text = crate::input::read_capped_string(path).map_err(|source| ParmError::Io { origin: origin.clone(), source })?;
         self.apply_parm_str(&text, &origin)
     }
 

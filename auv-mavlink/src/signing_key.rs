@@ -22,7 +22,7 @@ pub fn parse_signing_key(bytes: &[u8]) -> Result<[u8; 32], String> {
 
 /// Reads and parses a key file; the error is the reason only (callers add the path).
 pub fn read_signing_key(path: &Path) -> Result<[u8; 32], String> {
-    let bytes = std::fs::read(path).map_err(|e| e.to_string())?;
+    let bytes = crate::input::read_capped(path).map_err(|e| e.to_string())?;
     parse_signing_key(&bytes)
 }
 

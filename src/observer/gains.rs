@@ -278,7 +278,7 @@ impl ObserverGains {
     pub fn load(path: impl AsRef<Path>) -> Result<Self, GainsError> {
         let path = path.as_ref();
         let ps = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| GainsError::Io { path: ps.clone(), source })?;
+        let text = auv_mavlink::input::read_capped_string(path).map_err(|source| GainsError::Io { path: ps.clone(), source })?;
         Self::parse(&text, path)
     }
 

@@ -303,12 +303,26 @@ pub struct VehicleFile {
     pub dvl: Option<DvlTable>,
 }
 
+/// The largest vehicle file read, 16 MiB (as `auv_mavlink::input::MAX_INPUT_BYTES`; the shipped one
+/// is ~10 kB): `/dev/zero` or a huge file given by mistake is refused, not read until out of memory.
+pub const MAX_FILE_BYTES: u64 = 16 << 20;
+
+fn read_capped(path: &Path) -> std::io::Result<String> {
+    use std::io::{Error, ErrorKind, Read};
+    let mut buf = Vec::new();
+    std::fs::File::open(path)?.take(MAX_FILE_BYTES + 1).read_to_end(&mut buf)?;
+    if buf.len() as u64 > MAX_FILE_BYTES {
+        return Err(Error::new(ErrorKind::FileTooLarge, format!("larger than {} MiB, the bound on an input file", MAX_FILE_BYTES >> 20)));
+    }
+    String::from_utf8(buf)
+        .map_err(|e| Error::new(ErrorKind::InvalidData, format!("not UTF-8 text (byte {})", e.utf8_error().valid_up_to())))
+}
+
 impl VehicleFile {
     /// Reads and validates `path`. Errors carry the path ([`VehicleFileError::InFile`]) around the
     /// reason; [`VehicleFileError::key`] gives the key.
     pub fn load(path: &Path) -> Result<Self> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| VehicleFileError::Io { path: path.display().to_string(), reason: e.to_string() })?;
+        let text = read_capped(path).map_err(|e| VehicleFileError::Io { path: path.display().to_string(), reason: e.to_string() })?;
         Self::from_toml_str(&text).map_err(|e| VehicleFileError::InFile { path: path.display().to_string(), source: Box::new(e) })
     }
 

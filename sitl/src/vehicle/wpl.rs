@@ -70,7 +70,7 @@ pub fn parse_wpl(text: &str) -> Result<Vec<MissionItem>, WplError> {
 }
 
 pub fn load_wpl(path: &Path) -> Result<Vec<MissionItem>, WplError> {
-    let text = std::fs::read_to_string(path).map_err(|source| WplError::Io { path: path.display().to_string(), source })?;
+    let text = auv_mavlink::input::read_capped_string(path).map_err(|source| WplError::Io { path: path.display().to_string(), source })?;
     parse_wpl(&text)
 }
 
