@@ -77,9 +77,15 @@ fn main() -> ExitCode {
         },
         #[cfg(feature = "sim")]
         Command::Campaign(args) => match auvspeed::campaign::main(&args) {
-            Ok(report) => {
+            Ok(report) if report.complete() => {
                 print!("{report}");
                 ExitCode::SUCCESS
+            }
+            Ok(report) => {
+                // the folder is written and summarised, but the campaign is not whole
+                print!("{report}");
+                eprintln!("auvspeed campaign: incomplete: {} runs failed, {} missing", report.failed, report.missing);
+                ExitCode::from(2)
             }
             Err(e) => {
                 eprintln!("auvspeed campaign: {e}");

@@ -3,7 +3,10 @@
 //! strategies and a two-speed frontier × two seeds × two currents, run whole and as three shards that
 //! are merged; the merged `runs.csv` must equal the unsharded one byte for byte (the rows depend on
 //! simulated time only). Also: an interrupted campaign resumes without redoing finished runs, and a
-//! bad plan is refused before anything runs.
+//! bad plan is refused before anything runs. The tests of issue 25 (two writers on one folder,
+//! hand-edited rows, plans and input files past their bounds, `--jobs`) and of issue 24 §2 (a
+//! frontier outside [u_min, u_max], the exit status of an incomplete campaign or merge) run the
+//! real binary.
 
 use std::path::{Path, PathBuf};
 
@@ -118,7 +121,7 @@ fn three_shards_merged_equal_the_whole_campaign_row_for_row() {
 
     // resuming a finished campaign runs nothing and keeps every row
     let again = campaign::main(&args(&[&p, "--quiet", "--no-figures", "--out", &w])).unwrap();
-    assert!(again.starts_with("0 runs"), "{again}");
+    assert!(again.text.starts_with("0 runs"), "{again}");
     assert_eq!(csv(&whole), text);
 
     // an interrupted campaign: cut the file inside its last row; only that run is done again,
@@ -126,7 +129,7 @@ fn three_shards_merged_equal_the_whole_campaign_row_for_row() {
     let cut = &text[..text.len() - 7];
     std::fs::write(whole.join("runs.csv"), cut).unwrap();
     let resumed = campaign::main(&args(&[&p, "--quiet", "--no-figures", "--out", &w])).unwrap();
-    assert!(resumed.starts_with("1 runs"), "{resumed}");
+    assert!(resumed.text.starts_with("1 runs"), "{resumed}");
     assert_eq!(csv(&whole), text);
 }
 
@@ -157,7 +160,8 @@ fn a_run_that_times_out_is_a_failed_row_and_the_campaign_goes_on() {
     let out = d.join("out");
     let report =
         campaign::main(&args(&[&plan.display().to_string(), "--quiet", "--no-figures", "--out", &out.display().to_string()])).unwrap();
-    assert!(report.contains("4 of 4 runs") && report.contains("4 failed"), "{report}");
+    assert!(report.text.contains("4 of 4 runs") && report.text.contains("4 failed"), "{report}");
+    assert!(!report.complete() && report.failed == 4 && report.missing == 0, "{report:?}");
     let rows = csv(&out);
     let failed: Vec<&str> = rows.lines().skip(1).filter(|l| l.contains(",failed,")).collect();
     assert_eq!(failed.len(), rows.lines().count() - 1, "{rows}");
@@ -178,7 +182,8 @@ fn a_dvl_plan_runs_through_the_engine_and_its_summary_has_the_dropout_rows() {
     let out = d.join("out");
     let (p, o) = (plan.display().to_string(), out.display().to_string());
     let report = campaign::main(&args(&[&p, "--quiet", "--no-figures", "--jobs", "1", "--out", &o])).unwrap();
-    assert!(report.contains("2 of 2 runs") && report.contains("0 failed"), "{report}");
+    assert!(report.text.contains("2 of 2 runs") && report.text.contains("0 failed"), "{report}");
+    assert!(report.complete(), "{report:?}");
     let text = csv(&out);
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let col = |k: &str| header.iter().position(|h| *h == k).unwrap();
@@ -208,7 +213,7 @@ fn a_dvl_plan_runs_through_the_engine_and_its_summary_has_the_dropout_rows() {
     }
     // it resumes like any campaign: nothing to do, the same rows
     let again = campaign::main(&args(&[&p, "--quiet", "--no-figures", "--out", &o])).unwrap();
-    assert!(again.starts_with("0 runs"), "{again}");
+    assert!(again.text.starts_with("0 runs"), "{again}");
     assert_eq!(csv(&out), text);
 }
 
@@ -227,4 +232,176 @@ fn a_bad_dvl_plan_is_refused_before_anything_runs_naming_the_key() {
         assert!(e.contains(key), "{key}: {e}");
         assert!(!out.exists(), "an output folder was made for a refused plan");
     }
+}
+
+/// The `auvspeed` binary: this build's, or `AUVSPEED_BIN` (another build's, e.g. to show that these
+/// tests fail on one without the fixes).
+fn exe() -> String {
+    std::env::var("AUVSPEED_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_auvspeed").to_string())
+}
+
+/// Runs the `auvspeed` binary with `args` from the repository root: (exit code, stdout, stderr).
+fn bin(args: &[&str]) -> (i32, String, String) {
+    let out = std::process::Command::new(exe()).args(args).current_dir(ROOT).output().unwrap();
+    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// Two strategies, one seed, one current: 2 runs.
+const TWO: &str = "strategies = [\"switching\", \"thrust\"]\nseeds = [1]\n[current]\nspeeds_mps = [0.3]\ndirections_deg = [90]\n";
+
+#[test]
+fn a_second_writer_on_a_folder_is_refused_naming_the_holder_and_a_stale_lock_is_taken() {
+    let d = dir("campaign-lock");
+    // 4 configurations × 2 seeds × 2 currents on one worker: long enough to be caught running
+    let plan = write_plan(&d, BODY);
+    let out = d.join("out");
+    let (p, o) = (plan.display().to_string(), out.display().to_string());
+    let first = std::process::Command::new(exe())
+        .args(["campaign", &p, "--quiet", "--no-figures", "--jobs", "1", "--out", &o])
+        .current_dir(ROOT)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = first.id().to_string();
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(out.join(campaign::LOCK_FILE)).unwrap_or_default().trim() != pid {
+        assert!(t0.elapsed().as_secs() < 30, "the first campaign never took the lock");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let (code, _, err) = bin(&["campaign", &p, "--quiet", "--no-figures", "--jobs", "1", "--out", &o]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains(&o) && err.contains("in use by another campaign") && err.contains(&format!("pid {pid}")), "{err}");
+    // a merge into the folder is refused the same way, and so is a merge reading it while it is written
+    let m = d.join("merged").display().to_string();
+    let (code, _, err) = bin(&["campaign", "merge", &m, "--no-figures", "--out", &o]);
+    assert!(code == 1 && err.contains(&format!("pid {pid}")), "{code} {err}");
+    let (code, _, err) = bin(&["campaign", "merge", &o, "--no-figures", "--out", &m]);
+    assert!(code == 1 && err.contains(&format!("pid {pid}")), "{code} {err}");
+    let done = first.wait_with_output().unwrap();
+    assert!(done.status.success(), "{}", String::from_utf8_lossy(&done.stderr));
+    // every finished run is in runs.csv: the refused writer lost none
+    assert_eq!(csv(&out).lines().count(), 1 + 16, "{}", csv(&out));
+    // the lock file is left behind, but its lock went with the process: the next writer goes on
+    assert!(out.join(campaign::LOCK_FILE).exists());
+    let (code, text, err) = bin(&["campaign", &p, "--quiet", "--no-figures", "--out", &o]);
+    assert!(code == 0 && text.starts_with("0 runs"), "{code} {text} {err}");
+}
+
+#[test]
+fn hand_edited_rows_are_refused_naming_the_file_line_and_field() {
+    let d = dir("campaign-edited");
+    let plan = write_plan(&d, TWO);
+    let out = d.join("out");
+    let (p, o) = (plan.display().to_string(), out.display().to_string());
+    let (code, text, err) = bin(&["campaign", &p, "--quiet", "--no-figures", "--jobs", "2", "--out", &o]);
+    assert_eq!(code, 0, "{text} {err}");
+    let good = csv(&out);
+    let lines: Vec<&str> = good.lines().collect();
+    assert_eq!(lines.len(), 3, "{good}");
+    let header: Vec<&str> = lines[0].split(',').collect();
+    let col = |k: &str| header.iter().position(|h| *h == k).unwrap();
+    let edit = |line: &str, k: &str, v: &str| -> String {
+        let mut f: Vec<String> = line.split(',').map(String::from).collect();
+        f[col(k)] = v.to_string();
+        f.join(",")
+    };
+    let runs = out.join("runs.csv").display().to_string();
+    for (bad, want) in [
+        // the same row twice: "3 of 2 runs" before
+        (format!("{good}{}\n", lines[1]), format!("{runs}:4: run `switching/seed001/c0.30-090` is on line 2 too")),
+        // a conflicting duplicate
+        (format!("{good}{}\n", edit(lines[1], "mission_time_s", "99999")), format!("{runs}:4:")),
+        // fields the key determines
+        (good.replace(lines[2], &edit(lines[2], "seed", "9")), format!("{runs}:3: field seed of run `thrust/seed001/c0.30-090` is 9")),
+        (good.replace(lines[1], &edit(lines[1], "current_mps", "0.5")), format!("{runs}:2: field current_mps")),
+        (good.replace(lines[1], &edit(lines[1], "current_dir_deg", "180")), format!("{runs}:2: field current_dir_deg")),
+        // metrics that would drop out of every mean unseen
+        (good.replace(lines[1], &edit(lines[1], "energy_j", "inf")), format!("{runs}:2: field energy_j `inf` is not finite")),
+        (good.replace(lines[2], &edit(lines[2], "mission_time_s", "NaN")), format!("{runs}:3: field mission_time_s `NaN` is not finite")),
+    ] {
+        std::fs::write(out.join("runs.csv"), &bad).unwrap();
+        let (code, text, err) = bin(&["campaign", &p, "--quiet", "--no-figures", "--out", &o]);
+        assert_eq!(code, 1, "{want}: {text} {err}");
+        assert!(err.contains(&want), "want `{want}` in {err}");
+        // refused before anything ran or was rewritten
+        assert_eq!(csv(&out), bad);
+        // and merge reads rows the same way
+        let m = d.join("merged");
+        let (code, _, err) = bin(&["campaign", "merge", &o, "--no-figures", "--out", &m.display().to_string()]);
+        assert!(code == 1 && err.contains(&want), "merge, want `{want}` in {err}");
+        let _ = std::fs::remove_dir_all(&m);
+    }
+    std::fs::write(out.join("runs.csv"), &good).unwrap();
+    let (code, text, err) = bin(&["campaign", &p, "--quiet", "--no-figures", "--out", &o]);
+    assert!(code == 0 && text.starts_with("0 runs") && text.contains("2 of 2 runs"), "{code} {text} {err}");
+}
+
+#[test]
+fn plans_and_input_files_past_their_bounds_are_refused_before_anything_is_allocated() {
+    let d = dir("campaign-bounds");
+    let out = d.join("out");
+    let o = out.display().to_string();
+    // 1e8 seeds: out of memory after ~2.4 GB before; now refused from the counts
+    let plan = write_plan(&d, &TWO.replace("seeds = [1]", "seeds = { first = 1, count = 100000000 }"));
+    let t0 = std::time::Instant::now();
+    let (code, _, err) = bin(&["campaign", &plan.display().to_string(), "--quiet", "--out", &o]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("`seeds`") && err.contains("200000000 runs: at most 1000000"), "{err}");
+    assert!(t0.elapsed().as_secs() < 10, "{:?}", t0.elapsed());
+    // a plan at the bound is not refused for its size (here: for its frontier, checked later)
+    let plan =
+        write_plan(&d, &format!("{}[frontier]\nspeeds_mps = [9.0]\n", TWO.replace("seeds = [1]", "seeds = { first = 1, count = 333333 }")));
+    let (_, _, err) = bin(&["campaign", &plan.display().to_string(), "--quiet", "--out", &o]);
+    assert!(!err.contains("at most 1000000") && err.contains("frontier.speeds_mps"), "{err}");
+    assert!(!out.exists());
+    // an endless input file: read to 16 MiB and refused, naming the key and the file
+    let text = std::fs::read_to_string(write_plan(&d, TWO)).unwrap();
+    for key in ["params", "vehicle", "gains", "mission"] {
+        let mut lines: Vec<String> = text.lines().filter(|l| !l.starts_with(&format!("{key} ="))).map(String::from).collect();
+        lines.insert(0, format!("{key} = \"/dev/zero\""));
+        let plan = d.join(format!("zero-{key}.toml"));
+        std::fs::write(&plan, lines.join("\n") + "\n").unwrap();
+        let (code, _, err) = bin(&["campaign", &plan.display().to_string(), "--quiet", "--out", &o]);
+        assert_eq!(code, 1, "{key}: {err}");
+        assert!(err.contains(&format!("`{key}`")) && err.contains("/dev/zero") && err.contains("larger than 16 MiB"), "{key}: {err}");
+        assert!(!err.contains("no such file"), "{key}: {err}");
+    }
+    // --jobs 100000 started 100000 workers
+    let plan = write_plan(&d, TWO).display().to_string();
+    let (code, _, err) = bin(&["campaign", &plan, "--quiet", "--jobs", "100000", "--out", &o]);
+    assert!(code == 1 && err.contains("--jobs 100000: at most"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn a_frontier_outside_u_min_u_max_is_refused_and_incomplete_campaigns_exit_non_zero() {
+    let d = dir("campaign-exit");
+    let out = d.join("out");
+    let o = out.display().to_string();
+    // SPD_U_MAX is 2.5 m/s: each run at 2.6 would fail, and the campaign exit 0
+    let plan = write_plan(&d, &format!("{TWO}[frontier]\nspeeds_mps = [1.8, 2.6]\n"));
+    let (code, _, err) = bin(&["campaign", &plan.display().to_string(), "--quiet", "--out", &o]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("`frontier.speeds_mps`") && err.contains("SPD_CRUISE = 2.6") && err.contains("SPD_U_MAX = 2.5"), "{err}");
+    assert!(!out.exists());
+    // failed runs (60 s cannot fly the mission): the folder is written, the exit status is 2
+    let plan = write_plan(&d, TWO);
+    let text = std::fs::read_to_string(&plan).unwrap().replace("timeout_s = 1500", "timeout_s = 60");
+    std::fs::write(&plan, text).unwrap();
+    let p = plan.display().to_string();
+    let (code, text, err) = bin(&["campaign", &p, "--quiet", "--no-figures", "--out", &o]);
+    assert_eq!(code, 2, "{text} {err}");
+    assert!(
+        text.contains("2 of 2 runs") && text.contains("2 failed") && err.contains("incomplete: 2 runs failed, 0 missing"),
+        "{text} {err}"
+    );
+    // a merge of 1 of 2 shards: 1 missing, exit 2
+    let s1 = d.join("s1").display().to_string();
+    let (code, _, err) = bin(&["campaign", &p, "--quiet", "--no-figures", "--shard", "1/2", "--out", &s1]);
+    assert_eq!(code, 2, "{err}");
+    let m = d.join("m").display().to_string();
+    let (code, text, err) = bin(&["campaign", "merge", &s1, "--no-figures", "--out", &m]);
+    assert_eq!(code, 2, "{text} {err}");
+    assert!(text.contains("1 of 2 runs merged") && text.contains("1 missing") && err.contains("1 missing"), "{text} {err}");
 }

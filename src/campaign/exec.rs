@@ -57,9 +57,11 @@ pub fn spec(e: &Expanded, job: &Job, transport: Transport) -> RunSpec {
     s
 }
 
-fn row(e: &Expanded, job: &Job, result: Result<crate::runner::RunOutput, String>) -> Row {
+/// The row of `job` before it has run: the fields its key determines, `failed` with no metrics (what
+/// a row read back from `runs.csv` is checked against).
+pub fn expected_row(e: &Expanded, job: &Job) -> Row {
     let c = &e.configs[job.config];
-    let mut r = Row {
+    Row {
         key: job.key.clone(),
         config: c.label.clone(),
         strategy: c.strategy.name().to_string(),
@@ -72,11 +74,16 @@ fn row(e: &Expanded, job: &Job, result: Result<crate::runner::RunOutput, String>
         ok: false,
         reason: String::new(),
         values: vec![None; super::rows::metrics(e.has_dvl()).len()],
-    };
+    }
+}
+
+fn row(e: &Expanded, job: &Job, result: Result<crate::runner::RunOutput, String>) -> Row {
+    let mut r = expected_row(e, job);
     match result {
         Ok(out) => {
             r.ok = true;
-            r.values = out.metrics.values();
+            // an undefined metric is an empty field, never inf or NaN (which `runs.csv` refuses)
+            r.values = out.metrics.values().into_iter().map(|v| v.filter(|x| x.is_finite())).collect();
             if e.has_dvl() {
                 let f = super::dvl::figures(&out.truth, &out.estimates, job.cond.current_mps, job.cond.current_dir_deg);
                 r.values.extend(f.values());

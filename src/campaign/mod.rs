@@ -46,6 +46,111 @@ pub enum CampaignError {
     Data(String),
     #[error(transparent)]
     Report(#[from] crate::report::ReportError),
+    /// The output folder is being written by another campaign (or merge).
+    #[error(
+        "{dir}: in use by another campaign or merge (pid {pid}, lock {lock}); wait for it to end or use another --out",
+        dir = dir.display(),
+        lock = dir.join(LOCK_FILE).display()
+    )]
+    Busy { dir: PathBuf, pid: String },
+    /// `--jobs` past [`max_jobs`].
+    #[error(
+        "--jobs {jobs}: at most {max} ({MAX_JOBS_PER_CORE} per core of the {cores} here); a worker is a mission on a core, more only share them"
+    )]
+    TooManyJobs { jobs: usize, max: usize, cores: usize },
+}
+
+/// The lock file of an output folder: held (an OS advisory lock, [`std::fs::File::try_lock`]) by the
+/// campaign or merge writing the folder, released when it exits, however it exits; it holds the
+/// writer's pid. A second writer is refused with [`CampaignError::Busy`].
+pub const LOCK_FILE: &str = "campaign.lock";
+
+/// Workers per core `--jobs` may ask for (a mission over the in-memory link is one thread).
+pub const MAX_JOBS_PER_CORE: usize = 4;
+
+/// The cores of this machine (2 when unknown).
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(2, |n| n.get())
+}
+
+/// The largest `--jobs`: [`MAX_JOBS_PER_CORE`] × the cores.
+pub fn max_jobs() -> usize {
+    MAX_JOBS_PER_CORE * cores()
+}
+
+/// An output folder locked by this process ([`LOCK_FILE`]) until dropped.
+#[derive(Debug)]
+pub struct FolderLock {
+    _file: std::fs::File,
+}
+
+/// The pid written in a lock file ("unknown" when it cannot be read, or is not written yet).
+fn lock_holder(f: &mut std::fs::File) -> String {
+    use std::io::{Read, Seek};
+    let mut s = String::new();
+    let _ = f.rewind().and_then(|_| f.take(64).read_to_string(&mut s));
+    let pid = s.trim();
+    if pid.is_empty() || !pid.chars().all(|c| c.is_ascii_digit()) { "unknown".into() } else { pid.to_string() }
+}
+
+/// Takes `dir`'s lock for writing, or refuses: [`CampaignError::Busy`] with the holder's pid.
+pub fn lock_folder(dir: &Path) -> Result<FolderLock, CampaignError> {
+    use std::io::Write;
+    let p = dir.join(LOCK_FILE);
+    let mut f = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&p)
+        .map_err(|err| CampaignError::io(&p, err))?;
+    match f.try_lock() {
+        Ok(()) => {
+            f.set_len(0).and_then(|_| writeln!(f, "{}", std::process::id())).map_err(|err| CampaignError::io(&p, err))?;
+            Ok(FolderLock { _file: f })
+        }
+        Err(std::fs::TryLockError::WouldBlock) => Err(CampaignError::Busy { dir: dir.to_path_buf(), pid: lock_holder(&mut f) }),
+        Err(std::fs::TryLockError::Error(err)) => Err(CampaignError::io(&p, err)),
+    }
+}
+
+/// Refuses to read a shard folder another process is still writing (a shared lock on its
+/// [`LOCK_FILE`], held only while reading; a folder without one was never locked).
+fn check_not_busy(dir: &Path) -> Result<Option<std::fs::File>, CampaignError> {
+    let p = dir.join(LOCK_FILE);
+    let mut f = match std::fs::File::open(&p) {
+        Ok(f) => f,
+        Err(err) if err.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(err) => return Err(CampaignError::io(&p, err)),
+    };
+    match f.try_lock_shared() {
+        Ok(()) => Ok(Some(f)),
+        Err(std::fs::TryLockError::WouldBlock) => Err(CampaignError::Busy { dir: dir.to_path_buf(), pid: lock_holder(&mut f) }),
+        Err(std::fs::TryLockError::Error(err)) => Err(CampaignError::io(&p, err)),
+    }
+}
+
+/// What a campaign or merge did: the report printed, and what it lacks. `auvspeed campaign` exits
+/// non-zero when a run failed or is missing ([`Report::complete`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Report {
+    pub text: String,
+    /// Failed rows in the folder (this shard's, for a shard).
+    pub failed: usize,
+    /// Runs of the plan (of this shard) without a row.
+    pub missing: usize,
+}
+
+impl Report {
+    pub fn complete(&self) -> bool {
+        self.failed == 0 && self.missing == 0
+    }
+}
+
+impl std::fmt::Display for Report {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.text)
+    }
 }
 
 impl CampaignError {
@@ -126,7 +231,7 @@ pub(crate) fn path_length_m(e: &Expanded) -> f64 {
 fn check_plan_file(dir: &Path, e: &Expanded) -> Result<(), CampaignError> {
     let p = dir.join("plan.toml");
     let canonical = e.plan.canonical();
-    match std::fs::read_to_string(&p) {
+    match auv_mavlink::input::read_capped_string(&p) {
         Ok(old) if old == canonical => Ok(()),
         Ok(_) => Err(CampaignError::Data(format!(
             "{}: the folder holds the runs of another plan (plan.toml differs); use another --out",
@@ -137,15 +242,48 @@ fn check_plan_file(dir: &Path, e: &Expanded) -> Result<(), CampaignError> {
     }
 }
 
-/// The rows in plan order; refuses a row whose key the plan does not have.
-fn in_plan_order(e: &Expanded, rows: Vec<Row>, origin: &Path) -> Result<Vec<Row>, CampaignError> {
+/// The rows of `origin` (with their line numbers) checked against the plan and put in its order. A
+/// row is refused, naming the file, line and field, when its key is not the plan's, when its key is
+/// on an earlier line too, when a field the key determines (configuration, strategy, seed, current,
+/// SPD_CRUISE, THR_CRUISE, perturbation) is not the plan's for that run, or when its status and
+/// metrics disagree (an `ok` row with a reason, a `failed` row with metrics). Non-finite numbers
+/// are refused when the row is read ([`rows::read_numbered`]).
+fn checked_rows(e: &Expanded, rows: Vec<(usize, Row)>, origin: &Path) -> Result<Vec<Row>, CampaignError> {
     let order: BTreeMap<&str, usize> = e.jobs.iter().enumerate().map(|(i, j)| (j.key.as_str(), i)).collect();
+    let mut first_line: BTreeMap<usize, usize> = BTreeMap::new();
     let mut keyed = Vec::with_capacity(rows.len());
-    for r in rows {
-        let Some(i) = order.get(r.key.as_str()) else {
-            return Err(CampaignError::Data(format!("{}: run `{}` is not in the plan", origin.display(), r.key)));
+    for (line, r) in rows {
+        let at = |what: String| CampaignError::Data(format!("{}:{line}: {what}", origin.display()));
+        let Some(&i) = order.get(r.key.as_str()) else {
+            return Err(at(format!("run `{}` is not in the plan", r.key)));
         };
-        keyed.push((*i, r));
+        if let Some(first) = first_line.insert(i, line) {
+            return Err(at(format!(
+                "run `{}` is on line {first} too: a run has one row (remove one, or the folder's runs.csv was edited)",
+                r.key
+            )));
+        }
+        let want = exec::expected_row(e, &e.jobs[i]);
+        let fields: [(&str, String, String); 8] = [
+            ("config", r.config.clone(), want.config.clone()),
+            ("strategy", r.strategy.clone(), want.strategy.clone()),
+            ("seed", r.seed.to_string(), want.seed.to_string()),
+            ("current_mps", r.current_mps.to_string(), want.current_mps.to_string()),
+            ("current_dir_deg", r.current_dir_deg.to_string(), want.current_dir_deg.to_string()),
+            ("spd_cruise_mps", r.spd_cruise_mps.to_string(), want.spd_cruise_mps.to_string()),
+            ("thr_cruise_n", r.thr_cruise_n.to_string(), want.thr_cruise_n.to_string()),
+            ("perturbation_rel", r.perturbation_rel.to_string(), want.perturbation_rel.to_string()),
+        ];
+        if let Some((name, got, want)) = fields.iter().find(|(_, got, want)| got != want) {
+            return Err(at(format!("field {name} of run `{}` is {got}, the plan's run has {want} (edited by hand?)", r.key)));
+        }
+        if r.ok && !r.reason.is_empty() {
+            return Err(at(format!("field reason of run `{}`: an ok run has none", r.key)));
+        }
+        if !r.ok && r.values.iter().any(Option::is_some) {
+            return Err(at(format!("run `{}` failed but has metrics", r.key)));
+        }
+        keyed.push((i, r));
     }
     keyed.sort_by_key(|(i, _)| *i);
     Ok(keyed.into_iter().map(|(_, r)| r).collect())
@@ -163,7 +301,7 @@ fn write_summary(dir: &Path, e: &Expanded, rows: &[Row], title: &str, no_figures
 }
 
 /// Runs (or resumes) a campaign; returns a short report.
-pub fn run_campaign(args: &CampaignArgs) -> Result<String, CampaignError> {
+pub fn run_campaign(args: &CampaignArgs) -> Result<Report, CampaignError> {
     let Some(plan_path) = &args.plan else { return Err(CampaignError::Data("no plan given".into())) };
     let plan = Plan::load(plan_path)?;
     let stem = plan_path.file_stem().map_or_else(|| "campaign".to_string(), |s| s.to_string_lossy().into_owned());
@@ -179,13 +317,19 @@ pub fn run_campaign(args: &CampaignArgs) -> Result<String, CampaignError> {
 
 /// Runs (or resumes) the campaign of `plan` into `out` (what `auvspeed campaign` does once it has
 /// read the plan; `name` titles the summary). `args.plan` and `args.out` are not read.
-pub fn run_plan(plan: &Plan, name: &str, out: &Path, args: &CampaignArgs) -> Result<String, CampaignError> {
+pub fn run_plan(plan: &Plan, name: &str, out: &Path, args: &CampaignArgs) -> Result<Report, CampaignError> {
     let e = plan.expand()?;
+    let workers = match args.jobs {
+        Some(j) if j > max_jobs() => return Err(CampaignError::TooManyJobs { jobs: j, max: max_jobs(), cores: cores() }),
+        Some(j) => j.max(1),
+        None => cores(),
+    };
     let out = out.to_path_buf();
     std::fs::create_dir_all(&out).map_err(|err| CampaignError::io(&out, err))?;
+    let _lock = lock_folder(&out)?;
     check_plan_file(&out, &e)?;
     let runs_csv = out.join("runs.csv");
-    let mut existing = in_plan_order(&e, rows::read(&runs_csv, e.has_dvl())?, &runs_csv)?;
+    let mut existing = checked_rows(&e, rows::read_numbered(&runs_csv, e.has_dvl())?, &runs_csv)?;
     if args.retry_failed {
         existing.retain(|r| r.ok);
     }
@@ -202,7 +346,6 @@ pub fn run_plan(plan: &Plan, name: &str, out: &Path, args: &CampaignArgs) -> Res
     let timing_csv = out.join("timing.csv");
     let mut timing =
         std::fs::OpenOptions::new().create(true).append(true).open(&timing_csv).map_err(|err| CampaignError::io(&timing_csv, err))?;
-    let workers = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(2, |n| n.get())).max(1);
     let wall0 = Instant::now();
     let mut ran = 0usize;
     let mut sink = |r: Row, t: exec::Timing| -> Result<(), CampaignError> {
@@ -215,7 +358,7 @@ pub fn run_plan(plan: &Plan, name: &str, out: &Path, args: &CampaignArgs) -> Res
     let result = exec::run_jobs(&e, &todo, workers, args.link, args.quiet, &mut sink);
     let wall_s = wall0.elapsed().as_secs_f64();
     // whatever happened, the finished rows are on disk; put them in plan order
-    let all = in_plan_order(&e, rows::read(&runs_csv, e.has_dvl())?, &runs_csv)?;
+    let all = checked_rows(&e, rows::read_numbered(&runs_csv, e.has_dvl())?, &runs_csv)?;
     rows::write_all(&runs_csv, &all, e.has_dvl())?;
     result?;
     let title = match args.shard {
@@ -224,21 +367,36 @@ pub fn run_plan(plan: &Plan, name: &str, out: &Path, args: &CampaignArgs) -> Res
     };
     let summary = write_summary(&out, &e, &all, &title, args.no_figures)?;
     let failed = all.iter().filter(|r| !r.ok).count();
-    Ok(format!(
+    let keys: BTreeSet<&str> = all.iter().map(|r| r.key.as_str()).collect();
+    let missing =
+        e.jobs.iter().enumerate().filter(|(i, j)| args.shard.is_none_or(|s| s.owns(*i)) && !keys.contains(j.key.as_str())).count();
+    let text = format!(
         "{ran} runs in {wall_s:.1} s wall on {workers} workers ({skipped} already done); {} of {} runs in {}, {failed} failed\nsummary: {}\n",
         all.len(),
         e.jobs.len(),
         runs_csv.display(),
         summary.display()
-    ))
+    );
+    Ok(Report { text, failed, missing })
 }
 
 /// Joins shard folders of one plan.
-pub fn merge(args: &MergeArgs) -> Result<String, CampaignError> {
+pub fn merge(args: &MergeArgs) -> Result<Report, CampaignError> {
+    std::fs::create_dir_all(&args.out).map_err(|err| CampaignError::io(&args.out, err))?;
+    let _lock = lock_folder(&args.out)?;
+    // the shards are read under a shared lock each: one still being written is refused
+    let out_id = std::fs::canonicalize(&args.out).ok();
+    let mut _shard_locks = Vec::new();
+    for d in &args.dirs {
+        if out_id.is_some() && std::fs::canonicalize(d).ok() == out_id {
+            continue;
+        }
+        _shard_locks.push(check_not_busy(d)?);
+    }
     let mut plan_text: Option<(String, &Path)> = None;
     for d in &args.dirs {
         let p = d.join("plan.toml");
-        let text = std::fs::read_to_string(&p).map_err(|err| CampaignError::io(&p, err))?;
+        let text = auv_mavlink::input::read_capped_string(&p).map_err(|err| CampaignError::io(&p, err))?;
         match &plan_text {
             None => plan_text = Some((text, d)),
             Some((t, first)) if *t != text => {
@@ -257,7 +415,7 @@ pub fn merge(args: &MergeArgs) -> Result<String, CampaignError> {
     let mut rows_by_key: BTreeMap<String, (Row, PathBuf)> = BTreeMap::new();
     for d in &args.dirs {
         let csv = d.join("runs.csv");
-        for r in rows::read(&csv, e.has_dvl())? {
+        for r in checked_rows(&e, rows::read_numbered(&csv, e.has_dvl())?, &csv)? {
             match rows_by_key.get(&r.key) {
                 Some((old, from)) if *old != r => {
                     return Err(CampaignError::Data(format!("run `{}` differs between {} and {}", r.key, from.display(), d.display())));
@@ -269,26 +427,29 @@ pub fn merge(args: &MergeArgs) -> Result<String, CampaignError> {
             }
         }
     }
-    std::fs::create_dir_all(&args.out).map_err(|err| CampaignError::io(&args.out, err))?;
     check_plan_file(&args.out, &e)?;
-    let all = in_plan_order(&e, rows_by_key.into_values().map(|(r, _)| r).collect(), &args.out)?;
+    let order: BTreeMap<&str, usize> = e.jobs.iter().enumerate().map(|(i, j)| (j.key.as_str(), i)).collect();
+    let mut all: Vec<Row> = rows_by_key.into_values().map(|(r, _)| r).collect();
+    all.sort_by_key(|r| order.get(r.key.as_str()).copied().unwrap_or(usize::MAX));
     let runs_csv = args.out.join("runs.csv");
     rows::write_all(&runs_csv, &all, e.has_dvl())?;
     let dirs: Vec<String> = args.dirs.iter().map(|d| d.display().to_string()).collect();
     let title = format!("{} merged ({})", args.out.display(), dirs.join(", "));
     let summary = write_summary(&args.out, &e, &all, &title, args.no_figures)?;
     let missing = e.jobs.len() - all.len();
-    Ok(format!(
-        "{} of {} runs merged into {} ({missing} missing)\nsummary: {}\n",
+    let failed = all.iter().filter(|r| !r.ok).count();
+    let text = format!(
+        "{} of {} runs merged into {} ({missing} missing, {failed} failed)\nsummary: {}\n",
         all.len(),
         e.jobs.len(),
         runs_csv.display(),
         summary.display()
-    ))
+    );
+    Ok(Report { text, failed, missing })
 }
 
 /// `auvspeed campaign …`.
-pub fn main(args: &CampaignArgs) -> Result<String, CampaignError> {
+pub fn main(args: &CampaignArgs) -> Result<Report, CampaignError> {
     match &args.command {
         Some(CampaignCommand::Merge(m)) => merge(m),
         None => run_campaign(args),

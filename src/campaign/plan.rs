@@ -28,6 +28,10 @@ use serde::{Deserialize, Serialize};
 use super::dvl::{self, DvlPlan};
 use crate::companion::{ObserverKind, ObserverOptions, StrategyArg};
 
+/// The most runs a plan may have: 10⁶, ~25 core-days of the ADCP/SSS mission, expanded in ~2 s and
+/// ~120 MB (docs/campaign.md, "How big a plan"). A plan past it is refused before it is expanded.
+pub const MAX_RUNS: usize = 1_000_000;
+
 /// Errors of a plan: each names the key and the reason.
 #[derive(Debug, thiserror::Error)]
 pub enum PlanError {
@@ -260,7 +264,7 @@ pub fn expand_speeds(key: &str, s: &Speeds) -> Result<Vec<f64>, PlanError> {
 
 impl Plan {
     pub fn load(path: &Path) -> Result<Plan, PlanError> {
-        let text = std::fs::read_to_string(path).map_err(|e| PlanError::Io { path: path.to_path_buf(), source: e })?;
+        let text = auv_mavlink::input::read_capped_string(path).map_err(|e| PlanError::Io { path: path.to_path_buf(), source: e })?;
         Plan::parse(&text).map_err(|e| match e {
             PlanError::Toml { reason, .. } => PlanError::Toml { path: path.to_path_buf(), reason },
             e => e,
@@ -295,6 +299,7 @@ impl Plan {
         }
         let observer = ObserverKind::from_str(&self.observer, false)
             .map_err(|_| invalid("observer", format!("`{}`: expected ts, ts-pole-shift, luenberger or passthrough", self.observer)))?;
+        self.check_size()?;
         let seeds: Vec<u64> = match &self.seeds {
             Seeds::List(v) => v.clone(),
             Seeds::Range { first, count } => (0..*count).map(|i| first.saturating_add(i)).collect(),
@@ -345,20 +350,33 @@ impl Plan {
         let sp = crate::speed::SpeedParams::from_set(&base);
         let vf = vehicle_file::VehicleFile::load(&self.vehicle).map_err(|e| invalid("vehicle", e.to_string()))?;
         let plant = auv_sitl::plant::Plant::new(&vf).map_err(|e| invalid("vehicle", e.to_string()))?;
-        for (key, p) in [("gains", &self.gains), ("mission", &self.mission)] {
-            if !p.is_file() {
-                return Err(invalid(key, format!("{}: no such file", p.display())));
-            }
-        }
+        // read whole (bounded, auv_mavlink::input): a missing, unreadable or endless file is named
+        // with the reason the system gives, here rather than in every run
+        auv_mavlink::input::read_capped(&self.gains).map_err(|e| invalid("gains", format!("{}: {e}", self.gains.display())))?;
         let mission_items = auv_sitl::vehicle::wpl::load_wpl(&self.mission).map_err(|e| invalid("mission", e.to_string()))?;
         let plan_overrides: Vec<(String, f64)> = self.overrides.iter().map(|(k, v)| (k.clone(), *v)).collect();
+        // each configuration's parameters as its companion will check them at start (e.g. SPD_CRUISE
+        // within [SPD_U_MIN, SPD_U_MAX]): a configuration it would refuse is refused here, before
+        // every run of it fails
         let with = |key: &str, extra: &[(&str, f64)]| -> Result<Vec<(String, f64)>, PlanError> {
             let mut o = plan_overrides.clone();
+            let mut check = base.clone();
             for (k, v) in extra {
-                let mut check = base.clone();
                 check.set(k, *v as f32).map_err(|e| invalid(key, format!("{k} = {v}: {e}")))?;
                 o.push(((*k).to_string(), *v));
             }
+            let sp = crate::speed::SpeedParams::from_set(&check);
+            sp.validate().map_err(|e| {
+                let set: Vec<String> = extra.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+                let with = if set.is_empty() { String::new() } else { format!(" with {}", set.join(", ")) };
+                invalid(
+                    key,
+                    format!(
+                        "the speed law's parameters{with} are refused: {e} (SPD_U_MIN = {}, SPD_U_MAX = {} m/s)",
+                        sp.u_min_mps, sp.u_max_mps
+                    ),
+                )
+            })?;
             Ok(o)
         };
         let mut configs = Vec::new();
@@ -377,7 +395,7 @@ impl Plan {
                 frontier: false,
                 spd_cruise_mps: sp.spd_cruise_mps,
                 thr_cruise_n: thr,
-                overrides: with("frontier.speeds_mps", &extra)?,
+                overrides: with(if extra.is_empty() { "overrides" } else { "strategies" }, &extra)?,
                 estimator: None,
                 observer,
                 observer_options: ObserverOptions::default(),
@@ -441,6 +459,34 @@ impl Plan {
             })
             .collect();
         Ok(Expanded { plan: self.clone(), strategies, observer, configs, conditions, jobs, mission_items, estimates_hz, schedules })
+    }
+
+    /// The number of runs, counted from the plan's sets before any is expanded: at most
+    /// [`MAX_RUNS`] (the count of a `seeds` range is only a number; `{ first = 1, count = 1e8 }`
+    /// would otherwise be expanded into jobs until out of memory).
+    fn check_size(&self) -> Result<(), PlanError> {
+        let seeds = match &self.seeds {
+            Seeds::List(v) => v.len() as u128,
+            Seeds::Range { count, .. } => u128::from(*count),
+        };
+        let dirs = self.current.directions_deg.len() as u128;
+        let per_seed: u128 = self.current.speeds_mps.iter().map(|c| if *c == 0.0 { 1 } else { dirs }).sum();
+        let frontier = match &self.frontier {
+            Some(f) => expand_speeds("frontier.speeds_mps", &f.speeds_mps)?.len() as u128,
+            None => 0,
+        };
+        let estimators = self.estimators.as_ref().map_or(1, |v| v.len().max(1)) as u128;
+        let configs = self.strategies.len() as u128 * estimators + frontier;
+        let runs = seeds * per_seed * configs;
+        if runs > MAX_RUNS as u128 {
+            return Err(invalid(
+                "seeds",
+                format!(
+                    "{seeds} seeds × {per_seed} currents × {configs} configurations = {runs} runs: at most {MAX_RUNS} (see docs/campaign.md, \"How big a plan\"); split it into plans, or use fewer seeds"
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// The `estimators` axis: known names, none repeated, with `[dvl]`, without a frontier.
@@ -648,6 +694,22 @@ mod tests {
         assert!(e.contains("perturbation.rel"), "{e}");
         let e = refused(&format!("{GOOD}[overrides]\nSPD_NOPE = 1.0\n"));
         assert!(e.contains("overrides.SPD_NOPE"), "{e}");
+        // in SPD_CRUISE's range, but outside [SPD_U_MIN, SPD_U_MAX]: every run of it would fail
+        let e = refused(&GOOD.replace("to = 2.5", "to = 2.6"));
+        assert!(e.contains("`frontier.speeds_mps`") && e.contains("SPD_CRUISE = 2.6") && e.contains("u_max"), "{e}");
+        // past MAX_RUNS, counted before anything is expanded (1e8 seeds ran out of memory)
+        let e = refused(&GOOD.replace("count = 3", "count = 100000000"));
+        assert!(e.contains("`seeds`") && e.contains("3000000000 runs: at most 1000000"), "{e}");
+        let e = refused(&GOOD.replace("count = 3", "count = 18446744073709551615"));
+        assert!(e.contains("at most 1000000"), "{e}");
+        for key in ["params", "vehicle", "gains", "mission"] {
+            let text: Vec<String> = plan(GOOD)
+                .lines()
+                .map(|l| if l.starts_with(&format!("{key} =")) { format!("{key} = \"/dev/zero\"") } else { l.to_string() })
+                .collect();
+            let e = Plan::parse(&text.join("\n")).unwrap().expand().unwrap_err().to_string();
+            assert!(e.contains(&format!("`{key}`")) && e.contains("/dev/zero") && e.contains("16 MiB"), "{key}: {e}");
+        }
     }
 
     const DVL: &str = "strategies = [\"switching\"]\nestimators = [\"ts\", \"autopilot\", \"ts-locked\"]\nseeds = { first = 1, count = 2 }\n\

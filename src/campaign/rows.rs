@@ -99,7 +99,7 @@ impl Row {
         if f.len() != want {
             return Err(format!("{} fields, expected {want}", f.len()));
         }
-        let num = |i: usize| -> Result<f64, String> { f[i].parse::<f64>().map_err(|_| format!("{} `{}` is not a number", FIXED[i], f[i])) };
+        let num = |i: usize| -> Result<f64, String> { finite(FIXED[i], &f[i]) };
         let ok = match f[9].as_str() {
             "ok" => true,
             "failed" => false,
@@ -108,13 +108,13 @@ impl Row {
         let mut values = Vec::with_capacity(columns.len());
         for (k, m) in columns.iter().enumerate() {
             let s = &f[FIXED.len() + k];
-            values.push(if s.is_empty() { None } else { Some(s.parse::<f64>().map_err(|_| format!("{} `{s}` is not a number", m.key))?) });
+            values.push(if s.is_empty() { None } else { Some(finite(m.key, s)?) });
         }
         Ok(Row {
             key: f[0].clone(),
             config: f[1].clone(),
             strategy: f[2].clone(),
-            seed: f[3].parse().map_err(|_| format!("seed `{}` is not a number", f[3]))?,
+            seed: f[3].parse().map_err(|_| format!("field seed `{}` is not a whole number", f[3]))?,
             current_mps: num(4)?,
             current_dir_deg: num(5)?,
             spd_cruise_mps: num(6)?,
@@ -124,6 +124,16 @@ impl Row {
             reason: f[10].clone(),
             values,
         })
+    }
+}
+
+/// A number of field `name`: finite (the engine writes an undefined metric as an empty field, never
+/// inf or NaN, so one of those was written by hand and would drop out of every mean unseen).
+fn finite(name: &str, s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() => Ok(x),
+        Ok(_) => Err(format!("field {name} `{s}` is not finite (an undefined value is an empty field)")),
+        Err(_) => Err(format!("field {name} `{s}` is not a number")),
     }
 }
 
@@ -150,6 +160,11 @@ fn split(line: &str) -> Result<Vec<String>, String> {
 /// dropped with a warning, so an interrupted campaign resumes; a bad line elsewhere, or a header of
 /// other columns than `dvl`'s ([`header`]), is an error naming the file and line. No file: no rows.
 pub fn read(path: &Path, dvl: bool) -> Result<Vec<Row>, CampaignError> {
+    Ok(read_numbered(path, dvl)?.into_iter().map(|(_, r)| r).collect())
+}
+
+/// [`read`], each row with its line number (1-based; the header is line 1).
+pub fn read_numbered(path: &Path, dvl: bool) -> Result<Vec<(usize, Row)>, CampaignError> {
     let text = match std::fs::read_to_string(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
@@ -179,7 +194,7 @@ pub fn read(path: &Path, dvl: bool) -> Result<Vec<Row>, CampaignError> {
             tracing::warn!("{}:{}: an unfinished last row is dropped and its run done again", path.display(), i + 1);
             break;
         }
-        rows.push(Row::parse(l, dvl).map_err(|e| CampaignError::Data(format!("{}:{}: {e}", path.display(), i + 1)))?);
+        rows.push((i + 1, Row::parse(l, dvl).map_err(|e| CampaignError::Data(format!("{}:{}: {e}", path.display(), i + 1)))?));
     }
     Ok(rows)
 }
@@ -250,6 +265,14 @@ mod tests {
         let back = Row::parse(&f.to_line(), false).unwrap();
         assert!(!back.ok);
         assert_eq!(back.reason, "timeout, 'seq' 4 after 8000 s");
+        // the engine never writes inf or NaN (an undefined metric is empty): a row with one is refused
+        for bad in ["inf", "-inf", "NaN", "1e999"] {
+            let line = r.to_line().replace(",0.1,", &format!(",{bad},"));
+            let e = Row::parse(&line, false).unwrap_err();
+            assert!(e.contains("field turn_overshoot_x_m") && e.contains("not finite"), "{bad}: {e}");
+        }
+        let e = Row::parse(&r.to_line().replace(",0.25,", ",inf,"), false).unwrap_err();
+        assert!(e.contains("field current_mps `inf` is not finite"), "{e}");
     }
 
     #[test]
