@@ -39,7 +39,7 @@ async fn signed_links_accept_the_right_key_and_refuse_a_wrong_one() {
     let dir = std::env::temp_dir().join(format!("auvspeed-sign-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let tlog_path = dir.join("c.tlog");
-    let tlog = auvspeed::link::create_tlog(&tlog_path).expect("tlog");
+    let tlog = auvspeed::link::create_tlog(&tlog_path, auv_mavlink::tlog::DEFAULT_MAX_BYTES).expect("tlog");
     let (ctx, mut crx) = mpsc::channel(64);
     let url_out: ConnectUrl = format!("udpout:127.0.0.1:{port}").parse().expect("url");
     let mut comp = Link::open(&url_out, 1, 191, Some(key), Some(tlog.clone()), ctx).await.expect("companion link");

@@ -13,16 +13,32 @@ pub const LINK_OUTGOING: u8 = 3;
 /// Link number of frames received on the first link.
 pub const LINK_INCOMING: u8 = 0;
 
-/// A buffered `.tlog` file.
+/// The default bound on a `.tlog`'s size, 1 GiB (`--tlog-max-mb 1024`): at 50× with lockstep the
+/// vehicle's log grew by 84 MB in 2 min of wall time, so a forgotten long run filled the disk.
+pub const DEFAULT_MAX_BYTES: u64 = 1 << 30;
+
+/// A buffered `.tlog` file, of at most `max_bytes`: the record that would pass the bound is not
+/// written, the write that finds it returns an error of kind [`std::io::ErrorKind::FileTooLarge`]
+/// once (the caller logs it), and every later record is dropped and counted ([`Self::dropped`]).
+/// The file stays a valid `.tlog` (whole records only).
 #[derive(Debug)]
 pub struct TlogWriter {
     out: BufWriter<File>,
     records: u64,
+    bytes: u64,
+    max_bytes: u64,
+    dropped: u64,
 }
 
 impl TlogWriter {
+    /// A `.tlog` of at most [`DEFAULT_MAX_BYTES`].
     pub fn create(path: &Path) -> std::io::Result<Self> {
-        Ok(Self { out: BufWriter::new(File::create(path)?), records: 0 })
+        Self::create_capped(path, DEFAULT_MAX_BYTES)
+    }
+
+    /// A `.tlog` of at most `max_bytes`.
+    pub fn create_capped(path: &Path, max_bytes: u64) -> std::io::Result<Self> {
+        Ok(Self { out: BufWriter::new(File::create(path)?), records: 0, bytes: 0, max_bytes, dropped: 0 })
     }
 
     /// Appends one frame stamped now.
@@ -34,7 +50,23 @@ impl TlogWriter {
     /// Appends one frame with an explicit timestamp (µs since the epoch; its low 2 bits are replaced
     /// by `link & 3`).
     pub fn write_at(&mut self, unix_us: u64, link: u8, frame: &[u8]) -> std::io::Result<()> {
+        let len = 8 + frame.len() as u64;
+        if self.dropped > 0 || self.bytes + len > self.max_bytes {
+            self.dropped += 1;
+            if self.dropped == 1 {
+                self.out.flush()?;
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::FileTooLarge,
+                    format!(
+                        "the .tlog reached its bound of {} MiB (--tlog-max-mb): recording stops, the file keeps what it has",
+                        self.max_bytes >> 20
+                    ),
+                ));
+            }
+            return Ok(());
+        }
         let ts = (unix_us & !3) | u64::from(link & 3);
+        self.bytes += len;
         self.out.write_all(&ts.to_be_bytes())?;
         self.out.write_all(frame)?;
         self.records += 1;
@@ -43,6 +75,11 @@ impl TlogWriter {
 
     pub fn records(&self) -> u64 {
         self.records
+    }
+
+    /// Records not written because the file reached its bound.
+    pub fn dropped(&self) -> u64 {
+        self.dropped
     }
 
     pub fn flush(&mut self) -> std::io::Result<()> {
@@ -114,5 +151,29 @@ mod tests {
         assert_eq!(r[1].link, 0);
         assert_eq!(r[1].frame, frame);
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_tlog_stops_at_its_bound_with_one_error_and_whole_records() {
+        let dir = std::env::temp_dir().join(format!("auv-mavlink-tlog-cap-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("t.tlog");
+        let frame = [0xFDu8, 0, 0, 0, 0, 1, 1, 0, 0, 0, 0, 0];
+        let mut errors = 0;
+        {
+            // room for 10 records of 8 + 12 bytes, and a bit
+            let mut w = TlogWriter::create_capped(&p, 10 * 20 + 7).unwrap();
+            for i in 0..100u64 {
+                if let Err(e) = w.write_at(i * 1000, LINK_OUTGOING, &frame) {
+                    assert_eq!(e.kind(), std::io::ErrorKind::FileTooLarge);
+                    assert!(e.to_string().contains("--tlog-max-mb"), "{e}");
+                    errors += 1;
+                }
+            }
+            assert_eq!((w.records(), w.dropped()), (10, 90));
+        }
+        assert_eq!(errors, 1);
+        assert_eq!(std::fs::metadata(&p).unwrap().len(), 200);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -114,6 +114,9 @@ pub struct RunArgs {
     /// Record both directions as a MAVProxy-compatible .tlog.
     #[arg(long, value_name = "PATH")]
     pub tlog: Option<PathBuf>,
+    /// Bound on the .tlog's size [MiB]: past it recording stops, with a warning in the log.
+    #[arg(long, value_name = "MiB", default_value_t = auv_mavlink::tlog::DEFAULT_MAX_BYTES >> 20, value_parser = clap::value_parser!(u64).range(1..=1 << 30))]
+    pub tlog_max_mb: u64,
     /// Answer every ATTITUDE at once (auv-sitl --lockstep).
     #[arg(long)]
     pub lockstep: bool,
@@ -136,6 +139,8 @@ pub struct CompanionConfig {
     pub params: Option<PathBuf>,
     pub signing_key: Option<[u8; 32]>,
     pub tlog: Option<PathBuf>,
+    /// Bound on the .tlog's size [bytes].
+    pub tlog_max_bytes: u64,
     pub observer: ObserverKind,
     /// The T-S observer's switches outside the parameter table (default: none).
     pub observer_options: ObserverOptions,
@@ -155,6 +160,7 @@ impl CompanionConfig {
             params: None,
             signing_key: None,
             tlog: None,
+            tlog_max_bytes: auv_mavlink::tlog::DEFAULT_MAX_BYTES,
             observer: ObserverKind::TsPoleShift,
             observer_options: ObserverOptions::default(),
             vehicle: PathBuf::from("params/vehicles/nps_auv.toml"),
@@ -176,6 +182,7 @@ impl RunArgs {
         c.params = self.params.clone();
         c.signing_key = signing_key;
         c.tlog = self.tlog.clone();
+        c.tlog_max_bytes = self.tlog_max_mb << 20;
         c.observer = self.observer;
         c.vehicle = self.vehicle.clone();
         c.gains = self.gains.clone();
@@ -253,7 +260,7 @@ pub fn build_core(cfg: &CompanionConfig, set: auv_mavlink::ParamSet) -> Result<C
 /// Starts `core` on `cfg`'s link on the current tokio runtime.
 pub fn spawn_core(cfg: CompanionConfig, core: Core) -> Result<CompanionHandle, CompanionError> {
     let tlog = match &cfg.tlog {
-        Some(p) => Some(create_tlog(p)?),
+        Some(p) => Some(create_tlog(p, cfg.tlog_max_bytes)?),
         None => None,
     };
     let shared = Arc::new(Mutex::new(Shared::default()));

@@ -97,9 +97,10 @@ type Conn = mavlink::AsyncConnection<MavMessage>;
 /// Shared `.tlog` (both directions).
 pub type SharedTlog = Arc<Mutex<TlogWriter>>;
 
-/// Opens a `.tlog` for [`Link::open`].
-pub fn create_tlog(path: &Path) -> Result<SharedTlog, LinkError> {
-    let w = TlogWriter::create(path).map_err(|source| LinkError::Tlog { path: path.display().to_string(), source })?;
+/// Opens a `.tlog` of at most `max_bytes` for [`Link::open`] (past it, one warning and no more
+/// records).
+pub fn create_tlog(path: &Path, max_bytes: u64) -> Result<SharedTlog, LinkError> {
+    let w = TlogWriter::create_capped(path, max_bytes).map_err(|source| LinkError::Tlog { path: path.display().to_string(), source })?;
     Ok(Arc::new(Mutex::new(w)))
 }
 

@@ -156,7 +156,7 @@ impl Core {
         let period_us = (1e6 * f64::from(sim.steps_per_control().max(1)) / f64::from(physics_hz)).round() as u64;
         let epoch_us = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_micros() as u64).unwrap_or(0);
         let tlog = match &cfg.tlog {
-            Some(p) => Some(Tlog::create(p, epoch_us).map_err(VehicleError::Tlog)?),
+            Some(p) => Some(Tlog::create(p, epoch_us, cfg.tlog_max_bytes).map_err(VehicleError::Tlog)?),
             None => None,
         };
         let wall_cap = cfg.max_stream_wall_hz.filter(|h| h.is_finite() && *h > 0.0).map(|h| Duration::from_secs_f64(1.0 / h));

@@ -309,6 +309,9 @@ pub struct RunArgs {
     /// Write a MAVProxy-compatible .tlog of every link (both directions).
     #[arg(long, value_name = "PATH")]
     pub tlog: Option<PathBuf>,
+    /// Bound on the .tlog's size [MiB]: past it recording stops, with an error in the log.
+    #[arg(long, value_name = "MiB", default_value_t = auv_mavlink::tlog::DEFAULT_MAX_BYTES >> 20, value_parser = clap::value_parser!(u64).range(1..=1 << 30))]
+    pub tlog_max_mb: u64,
     /// Vehicle coefficient file.
     #[arg(long, default_value = "params/vehicles/nps_auv.toml", value_name = "PATH")]
     pub vehicle: PathBuf,
@@ -398,6 +401,8 @@ pub struct VehicleConfig {
     pub duration_s: Option<f64>,
     pub exit_on_complete: bool,
     pub tlog: Option<PathBuf>,
+    /// Bound on the .tlog's size [bytes] ([`auv_mavlink::tlog::DEFAULT_MAX_BYTES`] by default).
+    pub tlog_max_bytes: u64,
     /// Mission loaded before the first step.
     pub mission: Option<Vec<crate::mission::MissionItem>>,
     /// Arm and switch to Mission at t = 0.
@@ -424,6 +429,7 @@ impl VehicleConfig {
             duration_s: None,
             exit_on_complete: false,
             tlog: None,
+            tlog_max_bytes: auv_mavlink::tlog::DEFAULT_MAX_BYTES,
             mission: None,
             start_mission: false,
             max_stream_wall_hz: None,
@@ -523,6 +529,7 @@ impl RunArgs {
         cfg.duration_s = self.duration_s;
         cfg.exit_on_complete = self.exit_on_complete;
         cfg.tlog = self.tlog.clone();
+        cfg.tlog_max_bytes = self.tlog_max_mb << 20;
         cfg.mission = mission;
         cfg.start_mission = self.start_mission;
         cfg.max_stream_wall_hz = if pace == Pace::Max { Some(50.0) } else { None };

@@ -8,7 +8,8 @@
 //! frame, not per destination). Forwarded frames are logged once, as received.
 
 //! The record format is `auv-mavlink`'s [`TlogWriter`], shared with the companion; this wrapper adds
-//! the simulated-time stamping and stops logging (once, loudly) on the first write error.
+//! the simulated-time stamping and stops logging (once, loudly) on the first write error, or when the
+//! file reaches its bound (`--tlog-max-mb`, 1 GiB by default).
 
 use std::path::Path;
 
@@ -21,8 +22,9 @@ pub struct Tlog {
 }
 
 impl Tlog {
-    pub fn create(path: &Path, epoch_us: u64) -> std::io::Result<Self> {
-        Ok(Self { w: TlogWriter::create(path)?, epoch_us, failed: false })
+    /// A `.tlog` of at most `max_bytes` (`--tlog-max-mb`): past it logging stops as on a write error.
+    pub fn create(path: &Path, epoch_us: u64, max_bytes: u64) -> std::io::Result<Self> {
+        Ok(Self { w: TlogWriter::create_capped(path, max_bytes)?, epoch_us, failed: false })
     }
 
     /// `link`: the receiving link, or `None` for frames this vehicle sends.
