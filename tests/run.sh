@@ -19,6 +19,9 @@ export OPENBLAS_NUM_THREADS=1
 echo "== formatting and lints (rustfmt.toml, [workspace.lints], clippy -D warnings)"
 cargo fmt --all --check
 cargo clippy --workspace --locked --all-targets --all-features -- -D warnings
+# the fuzz crate is a workspace of its own (fuzz/Cargo.toml): neither of the above reaches it. Linted
+# on stable without the coverage flags of tests/fuzz.sh (a check needs no instrumentation).
+cargo clippy --manifest-path fuzz/Cargo.toml --locked --all-targets -- -D warnings
 
 echo "== cargo test (workspace, with the LMI design feature), then the doc tests"
 cargo test --workspace --locked --all-targets --features auvspeed/design

@@ -275,6 +275,49 @@ mod tests {
         assert!(e.contains("field current_mps `inf` is not finite"), "{e}");
     }
 
+    /// What a fuzz target would check (the fuzz crate builds auvspeed without `sim`, where the
+    /// campaign lives): every line one edit away from a real row (a byte replaced by one of a few
+    /// characters that matter to the format, or the line cut) parses or is refused without a panic;
+    /// one that parses has finite numbers and writes back to a line that parses to the same row.
+    #[test]
+    fn lines_one_edit_from_a_row_parse_or_are_refused_without_panic() {
+        let mut f = row("switching/seed001/c0.25-090");
+        let lines = [row("switching/seed001/c0.25-090").to_line(), {
+            f.ok = false;
+            f.reason = "timeout, 'seq' 4".into();
+            f.values = vec![None; METRICS.len()];
+            f.to_line()
+        }];
+        let (mut parsed, mut refused) = (0, 0);
+        for line in &lines {
+            let chars: Vec<char> = line.chars().collect();
+            let mut variants: Vec<String> = (0..=chars.len()).map(|n| chars[..n].iter().collect()).collect();
+            for i in 0..chars.len() {
+                for c in [',', '"', 'x', 'e', '-', '.', '\0', 'é', ' '] {
+                    let mut v = chars.clone();
+                    v[i] = c;
+                    variants.push(v.into_iter().collect());
+                }
+            }
+            for v in variants {
+                match Row::parse(&v, false) {
+                    Ok(r) => {
+                        parsed += 1;
+                        let nums = [r.current_mps, r.current_dir_deg, r.spd_cruise_mps, r.thr_cruise_n, r.perturbation_rel];
+                        assert!(nums.iter().chain(r.values.iter().flatten()).all(|x| x.is_finite()), "{v}");
+                        let back = Row::parse(&r.to_line(), false).unwrap_or_else(|e| panic!("{v}: written back, refused: {e}"));
+                        assert_eq!(back.to_line(), r.to_line(), "{v}");
+                    }
+                    Err(e) => {
+                        refused += 1;
+                        assert!(!e.is_empty());
+                    }
+                }
+            }
+        }
+        assert!(parsed > 100 && refused > 100, "{parsed} parsed, {refused} refused");
+    }
+
     #[test]
     fn an_unfinished_last_row_is_dropped_and_a_bad_middle_row_is_an_error() {
         let dir = std::env::temp_dir().join(format!("auvspeed-rows-{}", std::process::id()));
