@@ -192,3 +192,59 @@ async fn sys_status_publishes_what_the_vehicle_refused() {
     assert_eq!(counts, Some((4, 0, 0, 0)), "errors_count1 = unsigned frames refused");
     v.shutdown().await.expect("stops");
 }
+
+/// Issue 25 §0 over real sockets: compid 191 of system 2 is refused on every path that trusts the
+/// companion (DO_CHANGE_SPEED as COMMAND_LONG and COMMAND_INT: DENIED, where it was ACCEPTED and
+/// set the speed setpoint; SET_ATTITUDE_TARGET; MANUAL_CONTROL; the aiding ODOMETRY), each counted;
+/// this vehicle's companion (1, 191) is still taken.
+#[tokio::test]
+async fn another_systems_companion_is_refused_on_every_path() {
+    init_tracing();
+    let mut foreign = Client::bind(2, 191).await;
+    let mut companion = Client::bind(1, 191).await;
+    let v = start(config(&[&foreign, &companion])).await;
+    foreign.connect().await;
+    companion.connect().await;
+    let speed = [1.0, 1.5, -1.0, 0.0, 0.0, 0.0, 0.0];
+    let denied = MavResult::MAV_RESULT_DENIED as u8;
+    assert_eq!(foreign.command(MavCmd::MAV_CMD_DO_CHANGE_SPEED, speed).await, Some(denied), "COMMAND_LONG from 2/191");
+    let int = MavMessage::COMMAND_INT(COMMAND_INT_DATA {
+        command: MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+        param1: 1.0,
+        param2: 1.5,
+        param3: -1.0,
+        target_system: 1,
+        target_component: 1,
+        ..Default::default()
+    });
+    foreign.send(&int).await;
+    assert_eq!(foreign.wait_ack(178).await, Some(denied), "COMMAND_INT from 2/191");
+    foreign
+        .send(&MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+            type_mask: THRUST_BODY_ONLY,
+            thrust_body: [1.0, 0.0, 0.0],
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        }))
+        .await;
+    foreign.send(&MavMessage::MANUAL_CONTROL(MANUAL_CONTROL_DATA { x: 1000, target: 1, ..Default::default() })).await;
+    foreign
+        .send(&MavMessage::ODOMETRY(ODOMETRY_DATA {
+            vx: 2.0,
+            frame_id: MavFrame::MAV_FRAME_LOCAL_FRD,
+            child_frame_id: MavFrame::MAV_FRAME_BODY_FRD,
+            ..Default::default()
+        }))
+        .await;
+    let t0 = Instant::now();
+    while (v.stats().setpoints_refused < 4 || v.stats().aiding_refused < 1) && t0.elapsed() < WAIT {
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    let s = v.stats();
+    assert_eq!((s.setpoints_refused, s.aiding_refused), (4, 1), "{s:?}");
+    // this vehicle's companion: accepted
+    assert_eq!(companion.command(MavCmd::MAV_CMD_DO_CHANGE_SPEED, speed).await, Some(MavResult::MAV_RESULT_ACCEPTED as u8));
+    assert_eq!(v.stats().setpoints_refused, 4, "{:?}", v.stats());
+    v.shutdown().await.expect("stops");
+}

@@ -6,7 +6,9 @@
 //! (body FRD velocity with its variances). Only **this vehicle's companion** may aid the
 //! navigation: sysid = the vehicle's, compid 191 (MAV_COMP_ID_ONBOARD_COMPUTER, the component
 //! `auvspeed run` speaks as). An ODOMETRY from anyone else — a GCS, another system's companion,
-//! a second onboard computer 192..194 — is refused and counted (`aiding_refused`): a navigation
+//! a second onboard computer 192..194 — is refused and counted (`aiding_refused`). The rule is the
+//! one every path uses (`core::is_companion`: a companion component of this system), narrowed to
+//! compid 191 here: a navigation
 //! input is more dangerous than a setpoint, as it moves where the vehicle believes it is. The
 //! message is still routed on like any broadcast (§13): refusing it here does not hide it from
 //! the other peers.
@@ -75,7 +77,8 @@ impl Core {
     /// An ODOMETRY addressed to this vehicle (a broadcast): an aiding velocity if it is the
     /// companion's (module docs).
     pub(super) fn handle_odometry(&mut self, src: (u8, u8), d: &ODOMETRY_DATA) {
-        if src != (self.sysid, AIDING_COMPID) {
+        // the companion rule of every path, narrowed to compid 191 (module docs)
+        if !(super::core::is_companion(self.sysid, src) && src.1 == AIDING_COMPID) {
             bump(&self.stats.aiding_refused);
             if !std::mem::replace(&mut self.aiding.refused_told, true) {
                 tracing::warn!(

@@ -14,7 +14,7 @@ use mavlink::MessageData;
 use mavlink::dialects::common::*;
 use num_traits::FromPrimitive;
 
-use super::core::{COMPANION_COMPIDS, Core};
+use super::core::{COMPANION_COMPIDS, Core, is_companion};
 use super::link::EndpointId;
 use super::modes::{mode_from_base, mode_from_main_sub};
 use super::send::clip;
@@ -200,7 +200,10 @@ impl Core {
         accepted_if(self.set_mode(Mode::Mission, cmd.kind()))
     }
 
-    /// From a companion a speed setpoint (and a lockstep release), from anyone else the cruise speed.
+    /// From this vehicle's companion ([`is_companion`]) a speed setpoint (and a lockstep release);
+    /// from a companion component of another system DENIED and counted as a refused setpoint (as
+    /// SET_ATTITUDE_TARGET from it is: it claims the companion's role, which only ours has); from
+    /// anyone else (a ground station) the cruise speed.
     fn cmd_change_speed(&mut self, src: (u8, u8), cmd: &Cmd) -> Outcome {
         let p1 = self.need(cmd, 0)?;
         let p2 = self.need(cmd, 1)?;
@@ -213,7 +216,11 @@ impl Core {
         if p2 <= 0.0 || p2 > 10.0 {
             return Err(self.deny(cmd, format_args!("param2 = {p2} m/s (0 < speed <= 10)")));
         }
-        if COMPANION_COMPIDS.contains(&src.1) {
+        if COMPANION_COMPIDS.contains(&src.1) && !self.has_speed_authority(src) {
+            self.setpoint_refused(if cmd.is_int { "DO_CHANGE_SPEED (COMMAND_INT)" } else { "DO_CHANGE_SPEED (COMMAND_LONG)" }, src);
+            return Err(MavResult::MAV_RESULT_DENIED);
+        }
+        if self.has_speed_authority(src) {
             let now = self.now_us();
             self.sim.autopilot_mut().companion_setpoint(SpeedSetpoint::SpeedMps(f64::from(p2)), now);
             self.companion_setpoint_arrived();
@@ -262,7 +269,7 @@ impl Core {
         };
         let now = self.now_us();
         let link = self.cmd_link;
-        let from_companion = src.0 == self.sysid && COMPANION_COMPIDS.contains(&src.1);
+        let from_companion = is_companion(self.sysid, src);
         match self.streams.set_interval(link, mid, p2, now, from_companion) {
             Ok((interval, true)) => {
                 tracing::info!(
@@ -366,6 +373,36 @@ mod tests {
         assert!(!core.lockstep.released());
         assert_eq!(on_link_0(&mut core, COMPANION, long(178, [1.0, 1.5, -1.0, 0., 0., 0., 0.])), Ok(vec![]));
         assert!(core.lockstep.released());
+    }
+
+    /// Issue 25 §0: DO_CHANGE_SPEED from compid 191 of system 2 was ACCEPTED, set the speed
+    /// setpoint and released the lockstep tick, with nothing counted (the path checked the compid
+    /// alone). Now: DENIED and counted as a refused setpoint, as COMMAND_LONG and as COMMAND_INT.
+    #[test]
+    fn do_change_speed_from_another_systems_companion_is_denied() {
+        let mut core = Core::for_tests(1);
+        let cruise0 = core.sim.autopilot().cruise_speed_mps();
+        for (src, is_int) in [((2, 191), false), ((2, 191), true), ((2, 194), false), ((255, 191), true)] {
+            let cmd = Cmd { command: 178, p: [1.0, 1.5, -1.0, 0., 0., 0., 0.], is_int };
+            assert_eq!(on_link_0(&mut core, src, cmd), Err(MavResult::MAV_RESULT_DENIED), "{src:?} int {is_int}");
+        }
+        assert!(core.sim.autopilot().last_companion_setpoint().is_none(), "no speed setpoint taken");
+        assert!(!core.lockstep.released(), "no tick released");
+        assert_eq!(core.sim.autopilot().cruise_speed_mps(), cruise0, "nor the cruise speed changed");
+        let s = core.stats.snapshot();
+        assert_eq!((s.setpoints_refused, s.rejected_inputs), (4, 0), "{s:?}");
+        // this vehicle's companion still sets it, by either command
+        let int = Cmd { command: 178, p: [1.0, 1.5, -1.0, 0., 0., 0., 0.], is_int: true };
+        assert_eq!(on_link_0(&mut core, (1, 192), int), Ok(vec![]));
+        assert!(core.lockstep.released());
+        assert!(core.sim.autopilot().last_companion_setpoint().is_some());
+    }
+
+    /// The one rule (`core::is_companion`) every path asks.
+    #[test]
+    fn the_companion_rule_needs_this_system_and_a_companion_compid() {
+        assert!(is_companion(1, (1, 191)) && is_companion(1, (1, 194)));
+        assert!(!is_companion(1, (2, 191)) && !is_companion(1, (1, 190)) && !is_companion(1, (1, 195)) && !is_companion(2, (1, 191)));
     }
 
     #[test]

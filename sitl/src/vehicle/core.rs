@@ -51,6 +51,16 @@ pub(super) const COMPID: u8 = 1;
 /// Companion computers (MAV_COMP_ID_ONBOARD_COMPUTER..4).
 pub(super) const COMPANION_COMPIDS: RangeInclusive<u8> = 191..=194;
 
+/// Who is this vehicle's companion, the one rule of every path that trusts it (issue 25 §0):
+/// a companion component ([`COMPANION_COMPIDS`]) **of this vehicle's own system** `sysid`. Speed
+/// setpoints (SET_ATTITUDE_TARGET, MANUAL_CONTROL, DO_CHANGE_SPEED as COMMAND_LONG or COMMAND_INT),
+/// the lockstep release they carry, the aiding ODOMETRY, the companion's hold on a stream rate and
+/// the links that get the lockstep streams all ask this and nothing else (compid 191 of system 2
+/// took the speed by DO_CHANGE_SPEED, the command path checking the compid alone).
+pub(super) fn is_companion(sysid: u8, src: (u8, u8)) -> bool {
+    src.0 == sysid && COMPANION_COMPIDS.contains(&src.1)
+}
+
 pub(crate) fn run_thread(
     cfg: VehicleConfig,
     rx: InboundRx,

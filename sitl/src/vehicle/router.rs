@@ -26,7 +26,7 @@ use mavlink::MessageData;
 use mavlink::dialects::common::*;
 
 use super::commands::Cmd;
-use super::core::{COMPANION_COMPIDS, COMPID, Core};
+use super::core::{COMPID, Core, is_companion};
 use super::link::{EndpointId, EpTx, Inbound};
 use super::stats::bump;
 use super::throttle::Throttle;
@@ -51,7 +51,8 @@ pub(super) struct Router {
     pub(super) eps: BTreeMap<EndpointId, Ep>,
     /// (sysid, compid) → the endpoints it was seen on; at most [`MAX_ROUTES`] keys.
     routes: BTreeMap<(u8, u8), BTreeSet<EndpointId>>,
-    /// Links on which a companion (compid 191..=194) has been seen: they get the lockstep streams.
+    /// Links on which this vehicle's companion ([`is_companion`]) has been seen: they get the
+    /// lockstep streams.
     pub(super) companion_links: BTreeSet<usize>,
     full_log: Throttle,
     unknown_log: Throttle,
@@ -83,13 +84,14 @@ impl Router {
         self.eps.remove(&ep)
     }
 
-    /// Remembers that `src` speaks through `ep` (on `link`), unless it is new and the table is full.
-    fn learn(&mut self, src: (u8, u8), ep: EndpointId, link: Option<usize>) -> Learned {
+    /// Remembers that `src` speaks through `ep` (on `link`), unless it is new and the table is full;
+    /// `own_sysid` is the vehicle's (whose companion makes a companion link).
+    fn learn(&mut self, src: (u8, u8), ep: EndpointId, link: Option<usize>, own_sysid: u8) -> Learned {
         if self.routes.len() >= MAX_ROUTES && !self.routes.contains_key(&src) {
             return Learned::TableFull;
         }
         self.routes.entry(src).or_default().insert(ep);
-        Learned::Yes(COMPANION_COMPIDS.contains(&src.1) && link.is_some_and(|l| self.companion_links.insert(l)))
+        Learned::Yes(is_companion(own_sysid, src) && link.is_some_and(|l| self.companion_links.insert(l)))
     }
 
     /// Learned (sysid, compid) (for the fuzz targets' bound check).
@@ -238,7 +240,7 @@ impl Core {
                 return;
             }
         } else {
-            match self.router.learn(src, ep, link) {
+            match self.router.learn(src, ep, link, self.sysid) {
                 Learned::Yes(true) => tracing::info!(
                     "companion {}/{} seen on link {}: lockstep streams go to companion links only",
                     src.0,
@@ -378,8 +380,8 @@ mod tests {
     #[test]
     fn addressed_frames_follow_the_learned_routes() {
         let mut r = router(&[(1, 0), (2, 1), (3, 2)]);
-        r.learn((255, 190), 1, Some(0));
-        r.learn((1, 191), 3, Some(2));
+        r.learn((255, 190), 1, Some(0), OWN.0);
+        r.learn((1, 191), 3, Some(2), OWN.0);
         // the GCS talks to the companion's parameters through us: only the companion's endpoint
         assert_eq!(r.route(Some((1, 191)), OWN, 1), Route { forward: set(&[3]), local: false });
         // to us alone: nothing forwarded
@@ -394,9 +396,9 @@ mod tests {
     #[test]
     fn a_closed_endpoint_is_forgotten_and_companion_links_are_learned_once() {
         let mut r = router(&[(1, 0), (2, 1)]);
-        assert_eq!(r.learn((255, 190), 1, Some(0)), Learned::Yes(false), "a GCS does not make a companion link");
-        assert_eq!(r.learn((1, 191), 2, Some(1)), Learned::Yes(true));
-        assert_eq!(r.learn((1, 191), 2, Some(1)), Learned::Yes(false));
+        assert_eq!(r.learn((255, 190), 1, Some(0), OWN.0), Learned::Yes(false), "a GCS does not make a companion link");
+        assert_eq!(r.learn((1, 191), 2, Some(1), OWN.0), Learned::Yes(true));
+        assert_eq!(r.learn((1, 191), 2, Some(1), OWN.0), Learned::Yes(false));
         assert!(r.down(2).is_some());
         assert_eq!(r.route(Some((1, 191)), OWN, 1), Route::default());
         assert_eq!(r.route(None, OWN, 1).forward, set(&[]));

@@ -5,7 +5,7 @@
 //! form, is a command (`commands.rs`). Invalid values are rejected; the previous setpoint stays.
 //!
 //! Authority: only a companion component (compid 191..=194) of this vehicle's own system sets the
-//! speed, as DO_CHANGE_SPEED from a companion already did. A setpoint from anyone else (a GCS at
+//! speed ([`is_companion`], the rule DO_CHANGE_SPEED and every other path use too). A setpoint from anyone else (a GCS at
 //! 255/190 streaming `thrust_body[0] = 1` took the vehicle to full thrust) is refused, counted in
 //! `setpoints_refused` and reported at most every 2 s per source (`rejects.rs`). A MAVLink 1
 //! SET_ATTITUDE_TARGET with THRUST_BODY_SET is refused too: v1 frames carry no extension fields, so
@@ -14,7 +14,7 @@
 use mavlink::MavlinkVersion;
 use mavlink::dialects::common::{AttitudeTargetTypemask, MANUAL_CONTROL_DATA, SET_ATTITUDE_TARGET_DATA};
 
-use super::core::{COMPANION_COMPIDS, Core};
+use super::core::{Core, is_companion};
 use crate::autopilot::SpeedSetpoint;
 
 /// The normalised thrust a SET_ATTITUDE_TARGET carries and the name of its field, if any.
@@ -52,9 +52,9 @@ impl Core {
         }
     }
 
-    /// Whether `src` may set the speed: a companion component of this system.
-    fn has_speed_authority(&self, src: (u8, u8)) -> bool {
-        src.0 == self.sysid && COMPANION_COMPIDS.contains(&src.1)
+    /// Whether `src` may set the speed: this vehicle's companion ([`is_companion`]).
+    pub(super) fn has_speed_authority(&self, src: (u8, u8)) -> bool {
+        is_companion(self.sysid, src)
     }
 
     pub(super) fn handle_attitude_target(&mut self, src: (u8, u8), version: MavlinkVersion, d: &SET_ATTITUDE_TARGET_DATA) {
