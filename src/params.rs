@@ -32,6 +32,8 @@
 //!   dropout figures of docs/observer-dvl.md §5–6 were flown without it).
 //! - `SPD_DVL_WT`: with `SPD_VEL_SRC` 1, whether a water-track velocity (relative to the water)
 //!   plus the held current estimate stands in for the bottom track while bottom lock is lost.
+//! - `SPD_DVL_QMIN`: with `SPD_VEL_SRC` 1, the lowest ODOMETRY `quality` (1..100, worst..best)
+//!   taken; a sample below it is rejected, as ArduPilot and PX4 do, not weighed.
 //! - `SPD_RATE_SRC`: the q, r the speed law reads: the gyros (default) or the observer's estimate
 //!   (the paper's x̂), [`crate::companion`]'s `rates_for_law` says why.
 //! - `OBS_*`: the observer's adaptation gains and leakage (eq. 11) and its premise ranges (eq. 3,
@@ -45,7 +47,9 @@
 //! rebuilds the speed controller, so its PID restarts bumplessly from `THR_CRUISE` and u_com from
 //! `SPD_CRUISE`, and a set that makes the speed parameters inconsistent (e.g. `SPD_U_MIN` ≥
 //! `SPD_U_MAX`) is refused and the old value echoed. Rows marked `start` are stored and echoed but
-//! read at the next start.
+//! read at the next start, as ArduPilot does with its "reboot required" parameters: the running
+//! companion reads them from the set it started with (`Core::p`), and a STATUSTEXT says a restart
+//! applies the new value. An `enum` or `bool` row takes whole numbers only (PARAM_SET and `.parm`).
 
 use auv_mavlink::ParamSet;
 
@@ -132,6 +136,8 @@ auv_mavlink::param_table! {
     SPD_RATE_SRC:   "SPD_RATE_SRC",   "enum",    0.0,     1.0,     1.0,      live,  "q, r the speed law reads (and SPD_Q/SPD_R report): 0 the observer's q, r estimate, 1 the gyros of this ATTITUDE";
     // ---- the DVL's water track (issue 21 part 2), appended later
     SPD_DVL_WT:     "SPD_DVL_WT",     "bool",    0.0,     1.0,     1.0,      live,  "SPD_VEL_SRC 1, bottom lock lost: use the DVL's water track (ODOMETRY, estimator_type NAIVE) plus the current estimate as the velocity (C = I)";
+    // ---- hardening the DVL input (issue 25), appended later
+    SPD_DVL_QMIN:   "SPD_DVL_QMIN",   "%",       0.0,     100.0,   0.0,      live,  "SPD_VEL_SRC 1: a DVL ODOMETRY with quality 0..this (exclusive) is rejected, not fused (ArduPilot VISO_QUAL_MIN, PX4 EKF2_EV_QMIN; 0: every quality, unknown too)";
 }
 
 /// All parameters at their defaults.

@@ -90,6 +90,11 @@ impl ParamDef {
     pub fn applies(&self) -> &'static str {
         if self.live { "at once" } else { "next start" }
     }
+    /// Whether the value must be a whole number: unit `enum` or `bool` (checked by
+    /// [`ParamSet::set_index`], so by PARAM_SET and the `.parm` loader alike).
+    pub fn is_integral(&self) -> bool {
+        matches!(self.unit, "enum" | "bool")
+    }
 }
 
 impl fmt::Display for ParamDef {
@@ -105,6 +110,8 @@ pub enum ParamError {
     Unknown(String),
     #[error("{name} = {value} is outside [{min}, {max}]")]
     OutOfRange { name: &'static str, value: f32, min: f32, max: f32 },
+    #[error("{name} = {value}: an {unit} takes whole numbers only")]
+    NotAnInteger { name: &'static str, value: f32, unit: &'static str },
 }
 
 /// Checks a table once (tests and start-up): names ≤ 16 chars of `A-Z0-9_`, unique, finite
@@ -185,6 +192,10 @@ impl ParamSet {
         if !(value >= d.min && value <= d.max) {
             return Err(ParamError::OutOfRange { name: d.name, value, min: d.min, max: d.max });
         }
+        // an enum or a bool is one of its values: 0.5 of SPD_VEL_SRC was taken and read as 1
+        if d.is_integral() && value.fract() != 0.0 {
+            return Err(ParamError::NotAnInteger { name: d.name, value, unit: d.unit });
+        }
         self.values[index] = value;
         Ok(value)
     }
@@ -238,6 +249,24 @@ mod tests {
         assert_eq!(s.set("NOPE", 1.0), Err(ParamError::Unknown("NOPE".into())));
         assert_eq!(s.def(2), None);
         assert!(s.value(9usize).is_nan());
+    }
+
+    /// Issue 25 §6: `SPD_VEL_SRC` (an enum) took 0.5.
+    #[test]
+    fn enums_and_bools_take_whole_numbers_only() {
+        static E: &[ParamDef] = &[
+            ParamDef { name: "SRC", unit: "enum", min: 0.0, max: 2.0, default: 0.0, live: false, description: "source" },
+            ParamDef { name: "ON", unit: "bool", min: 0.0, max: 1.0, default: 0.0, live: true, description: "switch" },
+        ];
+        let mut s = ParamSet::new(E);
+        for (name, bad) in [("SRC", 0.5), ("SRC", 1.999), ("ON", 0.25), ("ON", 1e-7)] {
+            assert!(matches!(s.set(name, bad), Err(ParamError::NotAnInteger { .. })), "{name} = {bad}");
+        }
+        assert_eq!((s.get(0), s.get(1)), (Some(0.0), Some(0.0)), "nothing set");
+        let e = s.set("SRC", 0.5).unwrap_err().to_string();
+        assert_eq!(e, "SRC = 0.5: an enum takes whole numbers only");
+        assert_eq!((s.set("SRC", 2.0), s.set("ON", 1.0)), (Ok(2.0), Ok(1.0)));
+        assert!(s.def(0).is_some_and(ParamDef::is_integral) && !T[0].is_integral());
     }
 
     mod generated {

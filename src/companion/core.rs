@@ -47,9 +47,10 @@ mod aiding;
 mod control;
 mod dvl;
 mod param_raw;
+mod timegate;
 
 pub use aiding::AidStats;
-pub use dvl::{DVL_COMPID, DvlStats};
+pub use dvl::{BOUND_TOP_SPEEDS, DEFAULT_BOUND_MPS, DVL_COMPID, DvlStats, physical_bound_mps, top_speed_mps};
 
 /// Our component id: MAV_COMP_ID_ONBOARD_COMPUTER.
 pub const COMPANION_COMPID: u8 = 191;
@@ -172,6 +173,9 @@ struct Rate {
 pub struct Core {
     cfg: CoreConfig,
     params: ParamSet,
+    /// The set as it was at start: what `start` rows are read from ([`Core::p`]; a PARAM_SET of
+    /// one is stored in `params`, reported, and read at the next start).
+    start_params: ParamSet,
     observer: BoxedObserver,
     speed: SpeedController,
     /// A_0 of the switching law (SI χ coordinates); None: the default LinearPlant's.
@@ -187,6 +191,10 @@ pub struct Core {
     slow_checks: u32,
     rates: [Rate; 3],
     last_ctrl_ms: Option<u32>,
+    /// The time between the last two ATTITUDEs stepped on [ms] (the time gate's tolerance).
+    last_att_period_ms: Option<u32>,
+    /// The physical bound of a DVL velocity component [m/s] ([`Core::with_velocity_bound`]).
+    dvl_bound_mps: f64,
     /// A timeline jump being confirmed: (last time on it, samples so far).
     time_jump: Option<(u32, u32)>,
     lpn: Option<(u32, [f64; 3])>,
@@ -265,6 +273,7 @@ impl Core {
             sysid: cfg.sysid.unwrap_or(1),
             sysid_known: cfg.sysid.is_some(),
             cfg,
+            start_params: params.clone(),
             params,
             observer,
             speed,
@@ -277,6 +286,8 @@ impl Core {
             slow_checks: 0,
             rates: [rate(), rate(), rate()],
             last_ctrl_ms: None,
+            last_att_period_ms: None,
+            dvl_bound_mps: dvl::DEFAULT_BOUND_MPS,
             time_jump: None,
             lpn: None,
             lpn_prev: None,
@@ -340,6 +351,23 @@ impl Core {
         self
     }
 
+    /// The physical bound of a DVL velocity component [m/s] ([`physical_bound_mps`] of the vehicle
+    /// file; [`DEFAULT_BOUND_MPS`] without one): a sample beyond it is rejected naming the field.
+    pub fn with_velocity_bound(mut self, bound_mps: f64) -> Self {
+        if bound_mps.is_finite() && bound_mps > 0.0 {
+            self.dvl_bound_mps = bound_mps;
+        }
+        self
+    }
+
+    /// The vehicle's clock as the time gate reads it ([`timegate`]).
+    fn clock(&self) -> timegate::Clock {
+        timegate::Clock {
+            now_ms: self.last_ctrl_ms,
+            ahead_ms: timegate::ahead_tolerance_ms(self.last_att_period_ms, self.p(P::SPD_CTRL_HZ)),
+        }
+    }
+
     /// Whether u, v, w come from the DVL (`SPD_VEL_SRC` = 1).
     fn dvl_source(&self) -> bool {
         self.p(P::SPD_VEL_SRC) >= 0.5
@@ -393,8 +421,11 @@ impl Core {
         self.observer.name()
     }
 
+    /// A parameter as the running companion uses it: a `live` row's current value, a `start`
+    /// row's value at start (a PARAM_SET of it applies at the next start: issue 25 §6,
+    /// `SPD_VEL_SRC` applied at once, without the gyros-only gains it needs).
     fn p(&self, p: P) -> f64 {
-        params::get(&self.params, p)
+        if p.def().live { params::get(&self.params, p) } else { params::get(&self.start_params, p) }
     }
 
     // ------------------------------------------------------------------ timers
@@ -515,6 +546,9 @@ impl Core {
                 );
             }
             out.extend(values.into_iter().map(MavMessage::PARAM_VALUE));
+            if let Some(text) = reply.changed.and_then(|i| self.start_row_notice(i)) {
+                out.push(self.statustext(MavSeverity::MAV_SEVERITY_NOTICE, &text));
+            }
             return;
         }
         // MAVLink FTP addressed to us (MAVProxy's `param fetch` with target_component 191 tries
@@ -606,25 +640,28 @@ impl Core {
             self.reject(&format!("LOCAL_POSITION_NED.{name} = {v}"));
             return;
         }
-        // off the ATTITUDE timeline by more than a jump: an outlier (one sample far in the future
-        // used to make every later real one look as if it went back in time, until a restart)
-        if let Some(t) = self.last_ctrl_ms
-            && l.time_boot_ms.abs_diff(t) > control::TIME_JUMP_MS
-        {
-            self.reject(&format!("LOCAL_POSITION_NED.time_boot_ms = {} is off the ATTITUDE timeline ({t} ms)", l.time_boot_ms));
-            return;
-        }
-        if let Some((t, _)) = self.lpn
-            && l.time_boot_ms < t
-        {
-            self.reject(&format!("LOCAL_POSITION_NED.time_boot_ms = {} went back from {t}", l.time_boot_ms));
-            return;
+        // the time gate of every timestamped input (`timegate`): one sample far in the future used
+        // to make every later real one look as if it went back in time, until a restart
+        let v = [f64::from(l.vx), f64::from(l.vy), f64::from(l.vz)];
+        let same = self.lpn.is_some_and(|(t, lv)| t == l.time_boot_ms && lv == v);
+        let newest_us = self.lpn.map(|(t, _)| u64::from(t) * 1000);
+        match timegate::check(u64::from(l.time_boot_ms) * 1000, self.clock(), newest_us, same) {
+            Ok(timegate::Pass::New) => {}
+            Ok(timegate::Pass::Repeat) => return,
+            Err(why) => {
+                let why = match why {
+                    timegate::Refusal::Back { newest_us } => format!("went back from {}", newest_us / 1000),
+                    other => other.why(),
+                };
+                self.reject(&format!("LOCAL_POSITION_NED.time_boot_ms = {} {why}", l.time_boot_ms));
+                return;
+            }
         }
         self.note_rate(LOCAL_POSITION_NED_DATA::ID, l.time_boot_ms);
         if self.lpn.is_none_or(|(t, _)| t != l.time_boot_ms) {
             self.lpn_prev = self.lpn;
         }
-        self.lpn = Some((l.time_boot_ms, [f64::from(l.vx), f64::from(l.vy), f64::from(l.vz)]));
+        self.lpn = Some((l.time_boot_ms, v));
         // the preview's position: only a sample the control path accepted
         if let Some(p) = self.preview.as_mut() {
             p.on_message(msg, self.last_ctrl_ms.unwrap_or(0), out);
@@ -634,11 +671,12 @@ impl Core {
     /// An ODOMETRY from the DVL ([`dvl`]): kept, counted, or rejected; STATUSTEXTs (when the DVL
     /// is the velocity source) on the first rejection of each kind and on lock lost / regained.
     fn on_dvl(&mut self, o: &ODOMETRY_DATA, out: &mut Vec<MavMessage>) {
-        let outcome = self.dvl.on_odometry(o, self.last_ctrl_ms);
+        let limits = dvl::Limits { clock: self.clock(), quality_min: self.p(P::SPD_DVL_QMIN), bound_mps: self.dvl_bound_mps };
+        let outcome = self.dvl.on_odometry(o, &limits);
         self.stats.dvl = self.dvl.stats;
         let says = self.dvl_source();
         match outcome {
-            dvl::Outcome::Used => {}
+            dvl::Outcome::Used | dvl::Outcome::Repeat => {}
             dvl::Outcome::Unlocked { lost_now: true } if says => {
                 tracing::warn!("DVL bottom lock lost at {} µs: the observer runs on the gyros alone", o.time_usec);
                 out.push(self.statustext(MavSeverity::MAV_SEVERITY_WARNING, "auvspeed: DVL lock lost, observer on gyros"));
@@ -684,13 +722,27 @@ impl Core {
     /// at once (rates and timeouts are read where they are used; a row the speed controller reads
     /// rebuilds it), `start` rows at the next start. Err: the new set is inconsistent and must be
     /// reverted.
+    /// After a PARAM_SET of `index`: for a `start` row whose stored value now differs from the one
+    /// the companion runs on, the STATUSTEXT that says a restart applies it (ArduPilot stores such
+    /// a value and its ground stations say "reboot required"; ours have no metadata to tell them).
+    fn start_row_notice(&self, index: usize) -> Option<String> {
+        let def = self.params.def(index)?;
+        let (now, running) = (self.params.get(index)?, self.start_params.get(index)?);
+        (!def.live && now.to_bits() != running.to_bits()).then(|| format!("auvspeed: {} set, restart to apply", def.name))
+    }
+
     fn apply_param_change(&mut self, index: usize) -> Result<(), SpeedError> {
         let Some(def) = self.params.def(index) else { return Ok(()) };
         if let Some(p) = self.preview.as_mut() {
             p.set_params(crate::preview::PreviewParams::from_set(&self.params));
         }
         if !def.live {
-            tracing::info!("{} takes effect at the next start", def.name);
+            tracing::info!(
+                "{} = {} stored: takes effect at the next start (running on {})",
+                def.name,
+                self.params.value(index),
+                self.start_params.value(index)
+            );
         } else if SpeedParams::reads(index) {
             let sp = SpeedParams::from_set(&self.params);
             self.speed = self.build_speed(sp)?;

@@ -63,8 +63,10 @@ fn only_the_configured_vehicle_is_used_and_bad_samples_are_rejected() {
     c.on_frame(&hdr(1, 190), &att(20, 0.0), now, &mut out); // a GCS on our sysid
     assert_eq!(c.stats().ignored_foreign, 2);
     assert!(out.is_empty());
-    c.on_frame(&hdr(1, 1), &lpn(20, 2.0), now, &mut out);
+    // the tick's ATTITUDE first (the vehicle's order): a velocity before any ATTITUDE has no clock
+    // to be judged by (`timegate`)
     c.on_frame(&hdr(1, 1), &att(20, 0.0), now, &mut out);
+    c.on_frame(&hdr(1, 1), &lpn(20, 2.0), now, &mut out);
     assert_eq!(setpoints(&out).len(), 1);
     c.on_frame(&hdr(1, 1), &att(40, f32::NAN), now, &mut out);
     c.on_frame(&hdr(1, 1), &lpn(40, f32::INFINITY), now, &mut out);
@@ -220,7 +222,11 @@ fn param_sets_apply_as_the_table_row_says() {
     };
     // a `start` row: stored and echoed, the running observer keeps what it read
     c.on_frame(&hdr(255, 190), &set("OBS_GAMMA_A", 0.4), Instant::now(), &mut out);
-    assert!(matches!(&out[..], [MavMessage::PARAM_VALUE(p)] if (p.param_value - 0.4).abs() < 1e-6), "{out:?}");
+    assert!(
+        matches!(&out[..], [MavMessage::PARAM_VALUE(p), MavMessage::STATUSTEXT(t)]
+            if (p.param_value - 0.4).abs() < 1e-6 && t.text.to_str() == Ok("auvspeed: OBS_GAMMA_A set, restart to apply")),
+        "{out:?}"
+    );
     assert!(!P::OBS_GAMMA_A.def().live);
     // a live speed row rebuilds the controller with the new value
     out.clear();
@@ -266,8 +272,8 @@ fn one_spoofed_time_jump_is_rejected_and_a_restart_needs_three_samples() {
     let now = Instant::now();
     let mut out = Vec::new();
     for t in [5000, 5020, 5040] {
-        c.on_frame(&hdr(1, 1), &lpn(t, 2.0), now, &mut out);
         c.on_frame(&hdr(1, 1), &att(t, 0.0), now, &mut out);
+        c.on_frame(&hdr(1, 1), &lpn(t, 2.0), now, &mut out);
     }
     assert_eq!(c.stats().control_steps, 3);
     // one ATTITUDE far ahead (the red-team probe's 4e9): rejected, the timeline goes on
@@ -483,4 +489,69 @@ fn budget_hooks_replace_only_what_they_name() {
     assert_eq!(c.known_current_ned, Some([0.5, 0.0, 0.0]));
     assert!(c.set_known_current(None));
     assert_eq!(c.known_current_ned, None);
+}
+
+/// The LOCAL_POSITION_NED path passes the same time gate as the DVL's (`timegate`): a sample
+/// before the first ATTITUDE (u32::MAX ms) or dated ahead of the clock is rejected and does not
+/// become the reference; the same time with other values is a duplicate, rejected.
+#[test]
+fn local_position_passes_the_time_gate() {
+    let mut c = core(OutputMode::Thrust, false);
+    let now = Instant::now();
+    let mut out = Vec::new();
+    c.on_frame(&hdr(1, 1), &lpn(u32::MAX, 9.0), now, &mut out);
+    c.on_frame(&hdr(1, 1), &att(1000, 0.0), now, &mut out);
+    c.on_frame(&hdr(1, 1), &lpn(1990, 9.0), now, &mut out);
+    assert_eq!(c.stats().rejected_samples, 2);
+    c.on_frame(&hdr(1, 1), &lpn(1000, 2.0), now, &mut out);
+    c.on_frame(&hdr(1, 1), &lpn(1000, 2.0), now, &mut out); // a repeat: nothing
+    c.on_frame(&hdr(1, 1), &lpn(1000, 3.0), now, &mut out); // a duplicate: rejected
+    assert_eq!(c.stats().rejected_samples, 3);
+    c.on_frame(&hdr(1, 1), &att(1020, 0.0), now, &mut out);
+    assert!((c.last_control().unwrap().x_hat[0] - 2.0).abs() < 1e-6, "{:?}", c.last_control());
+}
+
+/// Issue 25 §6: `SPD_VEL_SRC` is a `start` row but a PARAM_SET applied it at once (thrust jumped
+/// 326 N, the gyros-only gains never loaded), and 0.5 was taken for an enum. Now: stored and
+/// reported, a STATUSTEXT says a restart applies it, the running companion keeps its source; 0.5
+/// is refused and the stored value echoed. A live row still applies at once.
+#[test]
+fn a_start_row_set_over_mavlink_applies_at_the_next_start() {
+    let mut c = core(OutputMode::Thrust, false);
+    let now = Instant::now();
+    let mut out = Vec::new();
+    let set = |name: &str, v: f32| {
+        MavMessage::PARAM_SET(PARAM_SET_DATA {
+            param_value: v,
+            target_system: 1,
+            target_component: COMPANION_COMPID,
+            param_id: CharArray::from(name),
+            param_type: MavParamType::MAV_PARAM_TYPE_REAL32,
+        })
+    };
+    c.on_frame(&hdr(255, 190), &set("SPD_VEL_SRC", 1.0), now, &mut out);
+    assert!(
+        matches!(&out[..], [MavMessage::PARAM_VALUE(p), MavMessage::STATUSTEXT(t)]
+            if p.param_value == 1.0 && t.text.to_str() == Ok("auvspeed: SPD_VEL_SRC set, restart to apply")),
+        "{out:?}"
+    );
+    assert_eq!(c.params().get(P::SPD_VEL_SRC as usize), Some(1.0), "stored");
+    assert!(!c.dvl_source(), "the running companion keeps the autopilot's velocity");
+    // it still flies on LOCAL_POSITION_NED, and the DVL is not fused
+    c.on_frame(&hdr(1, 1), &att(1000, 0.0), now, &mut out);
+    c.on_frame(&hdr(1, 1), &lpn(1000, 2.0), now, &mut out);
+    c.on_frame(&hdr(1, 1), &att(1020, 0.0), now, &mut out);
+    assert!((c.last_control().unwrap().x_hat[0] - 2.0).abs() < 1e-6);
+    // an enum takes whole numbers: 0.5 refused, the stored value echoed
+    out.clear();
+    c.on_frame(&hdr(255, 190), &set("SPD_VEL_SRC", 0.5), now, &mut out);
+    assert!(matches!(&out[..], [MavMessage::PARAM_VALUE(p)] if p.param_value == 1.0), "{out:?}");
+    assert_eq!(c.stats().param_sets_refused, 1);
+    // set back to the running value: nothing to restart for
+    out.clear();
+    c.on_frame(&hdr(255, 190), &set("SPD_VEL_SRC", 0.0), now, &mut out);
+    assert!(matches!(&out[..], [MavMessage::PARAM_VALUE(p)] if p.param_value == 0.0), "{out:?}");
+    // a live row: at once
+    c.on_frame(&hdr(255, 190), &set("SPD_DVL_QMIN", 30.0), now, &mut out);
+    assert_eq!(c.p(P::SPD_DVL_QMIN), 30.0);
 }

@@ -243,7 +243,11 @@ pub fn build_core(cfg: &CompanionConfig, set: auv_mavlink::ParamSet) -> Result<C
         Ok(model) => {
             let u0 = crate::params::get_decimal(core.params(), crate::params::P::SPD_CRUISE);
             let a0 = crate::speed::switching::closed_loop_from_model(&model, &crate::speed::LinearPlant::default(), u0);
-            core = core.with_speed_closed_loop(a0)?.with_current_model(model);
+            let bound = match vehicle_file::VehicleFile::load(&cfg.vehicle) {
+                Ok(vf) => self::core::physical_bound_mps(&vf, model.dimensional().x_uu),
+                Err(_) => self::core::DEFAULT_BOUND_MPS,
+            };
+            core = core.with_speed_closed_loop(a0)?.with_current_model(model).with_velocity_bound(bound);
         }
         Err(e) => tracing::warn!("switching law: observer model unavailable ({e}); A_0 of the default LinearPlant"),
     }

@@ -226,6 +226,7 @@ impl Core {
             Some(prev) => f64::from(t - prev) * 1e-3,
             None => 1.0 / self.p(P::SPD_CTRL_HZ),
         };
+        self.last_att_period_ms = self.last_ctrl_ms.map(|prev| t - prev);
         self.last_ctrl_ms = Some(t);
         self.stats.control_steps += 1;
         (dt, first)
@@ -536,6 +537,7 @@ impl Core {
 
     pub(super) fn restart_time_base(&mut self) {
         self.last_ctrl_ms = None;
+        self.last_att_period_ms = None;
         self.last_sp_ms = None;
         self.last_nvf_ms = None;
         self.last_current_ms = None;
