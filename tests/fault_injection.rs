@@ -162,6 +162,72 @@ async fn lockstep_recovers_lost_frames_by_resending_the_tick() {
     }
 }
 
+/// Issue 25 §5: with `SPD_VEL_SRC` 1 lockstep was not bit for bit under loss: a resent tick
+/// carried ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW but not the DVL's ODOMETRY, so a lost
+/// tick lost its sample (5 % loss: 82 samples, up to 75 N of thrust). Now the whole tick is resent:
+/// the companion takes every DVL sample the lossless run takes (a copy it already has is a
+/// repeat), and the final state hash is the lossless run's.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn lockstep_with_the_dvl_resends_its_odometry_and_stays_bit_for_bit() {
+    let parm = std::env::temp_dir().join(format!("auvspeed-dvl-loss-{}.parm", std::process::id()));
+    std::fs::write(&parm, "SPD_VEL_SRC 1\n").unwrap();
+    // 10.1 s: the last ping (10.0 s) is in a tick that is answered, so resent until it is
+    let sim_s = 10.1;
+    let mut runs = Vec::new();
+    for loss in [0.0, 0.05, 0.30] {
+        let links = vec![LinkSpec::UdpIn("127.0.0.1:0".into())];
+        let mut sim = VehicleConfig::default_sim(vehicle_file());
+        sim.dvl.max_range_m = 300.0; // bottom lock all along (Table 1's floor is deeper than the default range)
+        let home = sim.home;
+        let mut vcfg = VehicleConfig::new(links, sim);
+        vcfg.pace = Pace::Max;
+        vcfg.lockstep = Some(Duration::from_millis(200));
+        vcfg.duration_s = Some(sim_s);
+        vcfg.mission = Some(auv_sitl::sim::table1_mission(&home).expect("Table 1 mission"));
+        vcfg.start_mission = true;
+        let vehicle = auv_sitl::vehicle::spawn(vcfg).await.expect("vehicle spawn");
+        let upstream = vehicle.local_addr(0).expect("vehicle port");
+        let faults = Faults { loss, ..Default::default() };
+        let p = proxy::start(upstream, faults, faults, 11).await;
+        let mut cfg = CompanionConfig::new(format!("udpout:{}", p.addr).parse().expect("url"));
+        cfg.vehicle = vehicle_file();
+        cfg.params = Some(parm.clone());
+        cfg.core.lockstep = true;
+        let comp = companion::spawn(cfg).await.expect("companion spawn");
+        let summary = tokio::time::timeout(Duration::from_secs(120), vehicle.wait()).await.expect("bounded").expect("summary");
+        tokio::time::sleep(Duration::from_millis(300)).await; // the last tick's frames in flight
+        let d = comp.stats().dvl;
+        println!(
+            "lockstep, SPD_VEL_SRC 1, {:.0} % loss: {} + {} datagrams dropped, {} ticks ended by the bound, {} resends; DVL {} samples, {} unlocked, {} repeats, {} rejected; state hash {:016x}",
+            loss * 100.0,
+            p.stats[0].dropped.load(Ordering::Relaxed),
+            p.stats[1].dropped.load(Ordering::Relaxed),
+            summary.lockstep_timeouts,
+            summary.lockstep_resends,
+            d.samples,
+            d.unlocked,
+            d.repeats,
+            d.rejected,
+            summary.state_hash
+        );
+        assert!(summary.sim_time_us >= 10_000_000, "{summary:?}");
+        assert_eq!(d.rejected, 0, "{d:?}");
+        runs.push((summary.lockstep_timeouts, summary.state_hash, d.samples + d.unlocked));
+        comp.shutdown().await.expect("shutdown");
+    }
+    let _ = std::fs::remove_file(&parm);
+    assert!(runs[0].2 >= 50, "10 s of a 5 Hz DVL: {} samples", runs[0].2);
+    let mut compared = 0;
+    for (k, loss) in [(1, "5 %"), (2, "30 %")] {
+        if runs[k].0 == 0 {
+            assert_eq!(runs[k].2, runs[0].2, "{loss} loss: DVL samples lost");
+            assert_eq!(runs[k].1, runs[0].1, "{loss} loss: the final state differs from the lossless run's");
+            compared += 1;
+        }
+    }
+    assert!(compared > 0, "every lossy run waited out a bound: {runs:?}");
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn free_run_through_10_percent_duplication_and_reordering() {
     // a datagram held back arrives after the next one: an ATTITUDE behind a newer one is rejected

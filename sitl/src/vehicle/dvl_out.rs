@@ -102,11 +102,7 @@ pub(super) fn distance_sensor(ping: &DvlPing, min_m: f64, max_m: f64) -> MavMess
 impl Core {
     /// After a tick's streams: the DVL's ping of this tick, if it pinged, to every link.
     pub(super) fn emit_dvl(&mut self, lockstep: bool) {
-        let Some(ping) = self.sim.dvl_ping_now().copied() else { return };
-        let sensors = self.sim.sensors();
-        let sigma = if sensors.is_truth() { 0.0 } else { sensors.noise().dvl_noise_mps };
-        let water_sigma = if sensors.is_truth() { 0.0 } else { sensors.dvl_config().water_noise_mps };
-        let (min_m, max_m) = (sensors.dvl_config().min_range_m, sensors.dvl_config().max_range_m);
+        let Some(frames) = self.dvl_frames_now() else { return };
         let wall = Instant::now();
         let mut links: Vec<usize> = self.router.eps.values().map(|e| e.link).collect();
         links.sort_unstable();
@@ -129,11 +125,24 @@ impl Core {
         if links.is_empty() {
             return;
         }
-        self.send_dvl_to_links(&links, &odometry(&ping, sigma));
-        if let Some(w) = water_odometry(&ping, water_sigma) {
-            self.send_dvl_to_links(&links, &w);
+        for m in &frames {
+            self.send_dvl_to_links(&links, m);
         }
-        self.send_dvl_to_links(&links, &distance_sensor(&ping, min_m, max_m));
+    }
+
+    /// The DVL's messages of the current tick, if it pinged at this tick: the bottom-track
+    /// ODOMETRY, the water-track one (water track on and valid), DISTANCE_SENSOR. Built from the
+    /// ping, so a lockstep resend of the tick (`lockstep.rs`) sends the very same frames.
+    pub(super) fn dvl_frames_now(&self) -> Option<Vec<MavMessage>> {
+        let ping = self.sim.dvl_ping_now().copied()?;
+        let sensors = self.sim.sensors();
+        let sigma = if sensors.is_truth() { 0.0 } else { sensors.noise().dvl_noise_mps };
+        let water_sigma = if sensors.is_truth() { 0.0 } else { sensors.dvl_config().water_noise_mps };
+        let (min_m, max_m) = (sensors.dvl_config().min_range_m, sensors.dvl_config().max_range_m);
+        let mut out = vec![odometry(&ping, sigma)];
+        out.extend(water_odometry(&ping, water_sigma));
+        out.push(distance_sensor(&ping, min_m, max_m));
+        Some(out)
     }
 }
 

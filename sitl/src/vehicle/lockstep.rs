@@ -11,7 +11,8 @@
 //!
 //! **Loss** (a lost ATTITUDE or setpoint used to cost the whole `--lockstep-wait-ms`, 200 ms, per
 //! frame): once the companion has joined, a tick not answered within the retransmission timeout is
-//! sent again (its ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW; a tick's frames to a companion
+//! sent again (its ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW, and the DVL's frames when it
+//! pinged at that tick; a tick's frames to a companion
 //! link go out as one write, one UDP datagram: `send.rs`), up to the wait's bound. The
 //! timeout adapts to the answer time as TCP's does (RFC 6298's smoothed mean and mean deviation,
 //! over ticks answered without a resend: Karn's rule), but tighter ([`Lockstep::rto`]), within
@@ -263,13 +264,13 @@ impl Core {
             return None;
         }
         if w.joining && now >= w.resend {
-            self.resend_tick_telemetry();
+            self.resend_tick_telemetry(false);
             // a companion link known (its heartbeat came): it is starting; resend at the
             // retransmission timeout, not every 100 ms (at 30 % loss the join took ~0.4 s)
             w.resend = now + if self.router.companion_links.is_empty() { JOIN_RESEND } else { w.rto };
         } else if !w.joining && self.lockstep.resend && !self.router.companion_links.is_empty() && now >= w.resend {
             // not answered within the retransmission timeout: the frame or its answer was lost
-            self.resend_tick_telemetry();
+            self.resend_tick_telemetry(true);
             // Doubling after the first resends, to 8 RTOs: a companion that is slow rather than
             // lossy (a loaded machine) gets a copy every 8 RTOs, not one every 0.2 ms (its slow
             // answers teach the smoothed answer time nothing: they come after a resend, Karn's rule).
@@ -326,7 +327,8 @@ impl Core {
         self.lockstep.enabled() && self.lockstep.waiting && !self.lockstep.joined
     }
 
-    /// ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW of the current tick to endpoint `ep`.
+    /// ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW of the current tick to endpoint `ep` (a
+    /// newcomer while t = 0 is held; not the DVL's t = 0 ping: [`Self::resend_tick_telemetry`]).
     pub(super) fn tick_telemetry_to(&mut self, ep: super::link::EndpointId) {
         for mid in [ATTITUDE_DATA::ID, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID] {
             if let Some(m) = self.build(mid) {
@@ -335,15 +337,28 @@ impl Core {
         }
     }
 
-    /// ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW of the current tick again, to the links that
-    /// get the tick streams (a companion that has just started answers the ATTITUDE).
-    fn resend_tick_telemetry(&mut self) {
+    /// The tick again, to the links that get the tick streams (a companion that has just started
+    /// answers the ATTITUDE): ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW and, once the companion
+    /// has joined (`with_dvl`) and if the DVL pinged at this tick, its ODOMETRY (bottom and water
+    /// track) and DISTANCE_SENSOR. Without the DVL's frames a lost tick lost its sample for good:
+    /// with `SPD_VEL_SRC` 1, 5 % loss lost 82 samples and moved the thrust by up to 75 N (issue 25
+    /// §5); a copy the companion already has is the same sample again and changes nothing
+    /// (`src/companion/core/dvl.rs`). The t = 0 hold repeats the three streams only, as it always
+    /// has and as a newcomer gets them ([`Self::tick_telemetry_to`]): a companion that joins meets
+    /// the vehicle after that tick's emit, so whether it has the t = 0 ping must not depend on how
+    /// many join resends it took (a lossless and a lossy run differed by that one sample).
+    fn resend_tick_telemetry(&mut self, with_dvl: bool) {
         let links: Vec<usize> =
             self.router.eps.values().map(|e| e.link).filter(|l| gets_tick_streams(*l, &self.router.companion_links)).collect();
         self.cork(links.clone());
         for mid in [ATTITUDE_DATA::ID, LOCAL_POSITION_NED_DATA::ID, SERVO_OUTPUT_RAW_DATA::ID] {
             if let Some(m) = self.build(mid) {
                 self.send_to_links(&links, &m);
+            }
+        }
+        if with_dvl {
+            for m in self.dvl_frames_now().unwrap_or_default() {
+                self.send_dvl_to_links(&links, &m);
             }
         }
         self.uncork();
