@@ -391,3 +391,34 @@ fn absurd_finite_velocities_are_rejected_naming_the_field() {
     );
     assert!(t.iter().all(|s| s.len() <= 50));
 }
+
+/// The DVL seeds of the `companion_frames` fuzz target (`fuzz/seeds_dvl.py`) are frames this path
+/// takes: every ODOMETRY decodes and is accepted (locked, then lock lost, then the water track),
+/// none is rejected, so the fuzzer starts from inputs that reach the DVL code.
+#[test]
+fn the_fuzz_seeds_of_the_dvl_path_are_accepted_frames() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz/corpus/companion_frames");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let data = std::fs::read(entry.unwrap().path()).unwrap();
+        if data.len() < 2 || data[0] >> 2 & 3 != 3 {
+            continue;
+        }
+        seen += 1;
+        let mut c = dvl_core(data[0] & 0x10 != 0);
+        c.params.set("SPD_DVL_WT", 1.0).unwrap();
+        let (now, mut out) = (Instant::now(), Vec::new());
+        let mut rest = &data[1..];
+        while let [_tag, len, r @ ..] = rest {
+            let (bytes, r) = r.split_at(usize::from(*len).min(r.len()));
+            rest = r;
+            let mut reader = mavlink::MavlinkReader::new(bytes);
+            let (h, m) = reader.read_any_message::<MavMessage>().expect("a whole, CRC-valid frame per record");
+            c.on_frame(&h, &m, now, &mut out);
+        }
+        let d = c.stats().dvl;
+        assert!(d.samples >= 10 && d.unlocked >= 4 && d.rejected == 0, "{d:?}");
+        assert_eq!(d.water_rejected, 0, "{d:?}");
+    }
+    assert!(seen >= 3, "the seeds of fuzz/seeds_dvl.py are in {}", dir.display());
+}
