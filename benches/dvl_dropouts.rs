@@ -412,7 +412,7 @@ fn budget(args: &Args, root: &Path) -> Result<(), String> {
         .map_err(|_| format!("--strategy {}: switching, switching-preview, pid or thrust", args.strategy))?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/dvl"));
     let mission_file = root.join("params/missions/adcp_sss.waypoints");
-    let mission = auv_sitl::vehicle::wpl::load_wpl(&mission_file).map_err(|e| format!("{}: {e}", mission_file.display()))?;
+    let mission = auv_sitl::vehicle::wpl::load_wpl(&mission_file).map_err(|e| e.to_string())?;
     let mut conds = Vec::new();
     let seeds = if args.smoke { 1 } else { args.seeds };
     for seed in 1..=seeds {

@@ -3,7 +3,10 @@
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+use clap::parser::ValueSource;
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 /// T-S fuzzy observer + state-driven speed switching for AUVs (Wang et al.), as a MAVLink companion.
 #[derive(Debug, Parser)]
@@ -38,8 +41,64 @@ fn init_logging(default: &str) {
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
 }
 
+/// The source tree this binary was built from: where the shipped `params/…` files are found when
+/// the working directory has none (`auv_mavlink::shipped`).
+const SOURCE_ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// Resolves the options of `m` still at their default (not typed) that name shipped files; returns
+/// the hints of those found nowhere.
+fn shipped_defaults(m: Option<&clap::ArgMatches>, fields: &mut [(&str, &mut PathBuf)]) -> Vec<String> {
+    let mut hints = Vec::new();
+    let Some(m) = m else { return hints };
+    for (id, path) in fields.iter_mut() {
+        if m.value_source(id) != Some(ValueSource::DefaultValue) {
+            continue;
+        }
+        let s = auv_mavlink::shipped::resolve(path, std::path::Path::new(SOURCE_ROOT), &format!("--{}", id.replace('_', "-")));
+        **path = s.path().to_path_buf();
+        hints.extend(s.hint().map(str::to_owned));
+    }
+    hints
+}
+
+/// Prints `error`, then the hint of every missing shipped default the error names.
+fn report_error(prefix: &str, error: &dyn std::fmt::Display, hints: &[String]) {
+    let text = error.to_string();
+    eprintln!("{prefix}: {text}");
+    for h in hints {
+        if h.split(' ').next().is_some_and(|path| text.contains(path)) {
+            eprintln!("  hint: {h}");
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let matches = Cli::command().get_matches();
+    let mut cli = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
+    let sub = matches.subcommand().map(|(_, m)| m);
+    let hints = match &mut cli.command {
+        Command::Run(a) => shipped_defaults(sub, &mut [("vehicle", &mut a.vehicle), ("gains", &mut a.gains)]),
+        Command::Design(a) => {
+            let mut hints = shipped_defaults(sub, &mut [("vehicle", &mut a.vehicle)]);
+            if a.check && a.out.is_none() {
+                // --check reads the shipped gains file: found like the other defaults
+                let s = auv_mavlink::shipped::resolve(&a.out_path(), std::path::Path::new(SOURCE_ROOT), "--out");
+                a.out = Some(s.path().to_path_buf());
+                hints.extend(s.hint().map(str::to_owned));
+            }
+            hints
+        }
+        #[cfg(feature = "sim")]
+        Command::Demo(a) => shipped_defaults(
+            sub,
+            &mut [("mission", &mut a.mission), ("params", &mut a.params), ("vehicle", &mut a.vehicle), ("gains", &mut a.gains)],
+        ),
+        #[cfg(feature = "sim")]
+        _ => Vec::new(),
+    };
     // demo/report: warnings only by default (the SITL and companion log every switch at info level)
     init_logging(if matches!(cli.command, Command::Run(_) | Command::Design(_)) { "info" } else { "warn" });
     match cli.command {
@@ -49,7 +108,7 @@ fn main() -> ExitCode {
                 ExitCode::SUCCESS
             }
             Err(e) => {
-                eprintln!("auvspeed design: {e}");
+                report_error("auvspeed design", &e, &hints);
                 ExitCode::FAILURE
             }
         },
@@ -60,7 +119,7 @@ fn main() -> ExitCode {
                 ExitCode::SUCCESS
             }
             Err(e) => {
-                eprintln!("auvspeed demo: {e}");
+                report_error("auvspeed demo", &e, &hints);
                 ExitCode::FAILURE
             }
         },
@@ -71,7 +130,7 @@ fn main() -> ExitCode {
                 ExitCode::SUCCESS
             }
             Err(e) => {
-                eprintln!("auvspeed report: {e}");
+                report_error("auvspeed report", &e, &hints);
                 ExitCode::FAILURE
             }
         },
@@ -88,7 +147,7 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
             Err(e) => {
-                eprintln!("auvspeed campaign: {e}");
+                report_error("auvspeed campaign", &e, &hints);
                 ExitCode::FAILURE
             }
         },
@@ -103,7 +162,7 @@ fn main() -> ExitCode {
             match rt.block_on(auvspeed::companion::run(args)) {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
-                    eprintln!("auvspeed run: {e}");
+                    report_error("auvspeed run", &e, &hints);
                     ExitCode::FAILURE
                 }
             }

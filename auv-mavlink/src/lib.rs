@@ -31,6 +31,7 @@ pub mod param_proto;
 pub mod params;
 pub mod parm;
 pub mod servo;
+pub mod shipped;
 pub mod signing;
 pub mod signing_key;
 pub mod tlog;

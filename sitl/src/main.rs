@@ -6,7 +6,10 @@
 use std::io::{BufWriter, Write};
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use std::path::{Path, PathBuf};
+
+use clap::parser::ValueSource;
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 /// A software-in-the-loop AUV: the nonlinear 6-DOF NPS AUV (Healey & Lienard 1993) with IMU, DVL and
 /// pressure sensors and a basic autopilot (waypoint missions, LOS heading, depth and speed control)
@@ -41,7 +44,7 @@ fn init_logging() {
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
 }
 
-fn run_vehicle(args: auv_sitl::vehicle::RunArgs) -> ExitCode {
+fn run_vehicle(args: auv_sitl::vehicle::RunArgs, hints: &[String]) -> ExitCode {
     let rt = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
         Ok(rt) => rt,
         Err(e) => {
@@ -52,25 +55,62 @@ fn run_vehicle(args: auv_sitl::vehicle::RunArgs) -> ExitCode {
     match rt.block_on(auv_sitl::vehicle::run(args)) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("auv-sitl: {e}");
+            report_error("auv-sitl", &e, hints);
             ExitCode::FAILURE
         }
     }
 }
 
+/// The repository this binary was built from (sitl/..): where the shipped `params/…` files are found
+/// when the working directory has none (`auv_mavlink::shipped`).
+const SOURCE_ROOT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
+
+/// Resolves `--vehicle` when it is still at its default (not typed); returns the hint when the
+/// shipped file is found nowhere.
+fn shipped_vehicle(m: &clap::ArgMatches, vehicle: &mut PathBuf) -> Vec<String> {
+    if m.value_source("vehicle") != Some(ValueSource::DefaultValue) {
+        return Vec::new();
+    }
+    let s = auv_mavlink::shipped::resolve(vehicle, Path::new(SOURCE_ROOT), "--vehicle");
+    *vehicle = s.path().to_path_buf();
+    s.hint().map(str::to_owned).into_iter().collect()
+}
+
+/// Prints `error`, then the hints of the missing shipped defaults it names.
+fn report_error(prefix: &str, error: &dyn std::fmt::Display, hints: &[String]) {
+    let text = error.to_string();
+    eprintln!("{prefix}: {text}");
+    for h in hints {
+        if h.split(' ').next().is_some_and(|path| text.contains(path)) {
+            eprintln!("  hint: {h}");
+        }
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let matches = Cli::command().get_matches();
+    let mut cli = match Cli::from_arg_matches(&matches) {
+        Ok(c) => c,
+        Err(e) => e.exit(),
+    };
+    let hints = match (&mut cli.command, matches.subcommand()) {
+        (None, _) => shipped_vehicle(&matches, &mut cli.run.vehicle),
+        (Some(Command::Run(a)), Some((_, m))) => shipped_vehicle(m, &mut a.vehicle),
+        (Some(Command::Xdot(a)), Some((_, m))) => shipped_vehicle(m, &mut a.vehicle),
+        (Some(Command::Maneuver(a)), Some((_, m))) => shipped_vehicle(m, &mut a.vehicle),
+        _ => Vec::new(),
+    };
     init_logging();
     match cli.command {
-        None => run_vehicle(cli.run),
-        Some(Command::Run(args)) => run_vehicle(args),
+        None => run_vehicle(cli.run, &hints),
+        Some(Command::Run(args)) => run_vehicle(args, &hints),
         Some(Command::Maneuver(args)) => match auv_sitl::maneuver::run_maneuver(&args) {
             Ok(report) => {
                 print!("{report}");
                 ExitCode::SUCCESS
             }
             Err(e) => {
-                eprintln!("auv-sitl maneuver: {e}");
+                report_error("auv-sitl maneuver", &e, &hints);
                 ExitCode::FAILURE
             }
         },
@@ -81,7 +121,7 @@ fn main() -> ExitCode {
             match r {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => {
-                    eprintln!("auv-sitl xdot: {e}");
+                    report_error("auv-sitl xdot", &e, &hints);
                     ExitCode::FAILURE
                 }
             }

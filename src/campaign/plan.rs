@@ -91,14 +91,21 @@ pub struct PerturbationPlan {
     pub rel: f64,
 }
 
+/// A shipped default of the plan: relative to the working directory, else in the source tree the
+/// binary was built from (`auv_mavlink::shipped`); a path the plan names is taken as written.
+fn shipped(default: &str, key: &str) -> PathBuf {
+    auv_mavlink::shipped::resolve(Path::new(default), Path::new(env!("CARGO_MANIFEST_DIR")), &format!("the plan key `{key}`"))
+        .path()
+        .to_path_buf()
+}
 fn default_params() -> PathBuf {
-    PathBuf::from("params/speed.parm")
+    shipped("params/speed.parm", "params")
 }
 fn default_vehicle() -> PathBuf {
-    PathBuf::from("params/vehicles/nps_auv.toml")
+    shipped("params/vehicles/nps_auv.toml", "vehicle")
 }
 fn default_gains() -> PathBuf {
-    PathBuf::from("params/observer_gains.toml")
+    shipped("params/observer_gains.toml", "gains")
 }
 fn default_observer() -> String {
     "ts".into()

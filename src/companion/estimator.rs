@@ -37,12 +37,9 @@ use crate::params::{self, P};
 /// Why the estimator could not be built (the companion does not start).
 #[derive(Debug, thiserror::Error)]
 pub enum EstimatorError {
-    #[error("{path}: {source}")]
-    VehicleFile {
-        path: String,
-        #[source]
-        source: vehicle_file::VehicleFileError,
-    },
+    /// The vehicle file's errors already name the file ([`vehicle_file::VehicleFile::load`]).
+    #[error(transparent)]
+    VehicleFile(#[from] vehicle_file::VehicleFileError),
     #[error("observer model: {0}")]
     Model(#[from] ModelError),
     #[error("premise ranges: {0}")]
@@ -79,8 +76,7 @@ pub type BoxedObserver = Box<dyn StateObserver + Send>;
 
 /// The observer model of eq. (1)–(2) from the vehicle file.
 pub fn load_model(vehicle: &Path) -> Result<ObserverModel, EstimatorError> {
-    let vf = vehicle_file::VehicleFile::load(vehicle)
-        .map_err(|source| EstimatorError::VehicleFile { path: vehicle.display().to_string(), source })?;
+    let vf = vehicle_file::VehicleFile::load(vehicle)?;
     Ok(ObserverModel::from_vehicle(&vf)?)
 }
 

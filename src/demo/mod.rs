@@ -237,10 +237,9 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
     if args.strategies.is_empty() {
         return Err(DemoError::Config("--strategies: none given".into()));
     }
-    let items =
-        auv_sitl::vehicle::wpl::load_wpl(&args.mission).map_err(|e| DemoError::Config(format!("{}: {e}", args.mission.display())))?;
+    let items = auv_sitl::vehicle::wpl::load_wpl(&args.mission).map_err(|e| DemoError::Config(e.to_string()))?;
     let geo = runner::geometry(&items, &auv_sitl::sim::DEFAULT_HOME);
-    let vf = vehicle_file::VehicleFile::load(&args.vehicle).map_err(|e| DemoError::Config(format!("{}: {e}", args.vehicle.display())))?;
+    let vf = vehicle_file::VehicleFile::load(&args.vehicle).map_err(|e| DemoError::Config(e.to_string()))?;
     let plant = auv_sitl::plant::Plant::new(&vf)?;
     std::fs::create_dir_all(&args.out).map_err(|e| ReportError::io(&args.out, e))?;
     let base = {

@@ -363,8 +363,7 @@ fn prepare(spec: &RunSpec) -> Result<Prepared, RunError> {
         set.set(name, *v as f32).map_err(|e| RunError::Config(format!("{}: {name} = {v}: {e}", spec.name)))?;
     }
     let speed = crate::speed::SpeedParams::from_set(&set);
-    let vf = vehicle_file::VehicleFile::load(&spec.vehicle)
-        .map_err(|e| RunError::Config(format!("{}: {}: {e}", spec.name, spec.vehicle.display())))?;
+    let vf = vehicle_file::VehicleFile::load(&spec.vehicle).map_err(|e| RunError::Config(format!("{}: {e}", spec.name)))?;
     let plant = auv_sitl::plant::Plant::new(&vf)?;
     let geo = geometry(&spec.mission, &auv_sitl::sim::DEFAULT_HOME);
     let paths = spec.out_dir.as_ref().map(|d| RunPaths { dir: d.clone() });

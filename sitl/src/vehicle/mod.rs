@@ -515,7 +515,7 @@ impl RunArgs {
             tracing::info!("DVL dropouts (start:duration s): {}", list.join(","));
         }
         let mission = match &self.mission {
-            Some(p) => Some(wpl::load_wpl(p).map_err(|e| VehicleError::Mission(format!("{}: {e}", p.display())))?),
+            Some(p) => Some(wpl::load_wpl(p).map_err(|e| VehicleError::Mission(e.to_string()))?),
             None => None,
         };
         let mut cfg = VehicleConfig::new(links, sim);

@@ -14,6 +14,9 @@ pub enum WplError {
     Io { path: String, source: std::io::Error },
     #[error("line {line}: {reason}")]
     Parse { line: usize, reason: String },
+    /// An error of the file's content, with the file's path ([`load_wpl`]).
+    #[error("{path}: {source}")]
+    InFile { path: String, source: Box<WplError> },
 }
 
 /// Parses the text of a WPL file.
@@ -71,7 +74,7 @@ pub fn parse_wpl(text: &str) -> Result<Vec<MissionItem>, WplError> {
 
 pub fn load_wpl(path: &Path) -> Result<Vec<MissionItem>, WplError> {
     let text = auv_mavlink::input::read_capped_string(path).map_err(|source| WplError::Io { path: path.display().to_string(), source })?;
-    parse_wpl(&text)
+    parse_wpl(&text).map_err(|e| WplError::InFile { path: path.display().to_string(), source: Box::new(e) })
 }
 
 #[cfg(test)]
