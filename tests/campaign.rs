@@ -92,6 +92,13 @@ fn three_shards_merged_equal_the_whole_campaign_row_for_row() {
     let summary = std::fs::read_to_string(whole.join("summary.md")).unwrap();
     assert!(summary.contains("Against the frontier at equal mission time"), "{summary}");
     assert!(summary.contains("### switching") && summary.contains("Equivalent constant speed"), "{summary}");
+    // the README's units (issue 24 §2); runs.csv stays SI
+    assert!(summary.contains("| Propulsive energy [kJ] |") && !summary.contains("[J]"), "{summary}");
+    assert!(summary.contains("| Observer RMS error u [mm/s] |") && summary.contains("| Observer RMS error q [°/s] |"), "{summary}");
+    assert!(text.lines().next().unwrap().contains("energy_j"), "{text}");
+    let timing = std::fs::read_to_string(whole.join("timing.csv")).unwrap();
+    assert_eq!(timing.lines().next(), Some("key,wall_s,sim_s"), "{timing}");
+    assert_eq!(timing.lines().count(), 1 + 16, "{timing}");
 
     let mut shards = Vec::new();
     for k in 1..=3 {
@@ -126,11 +133,16 @@ fn three_shards_merged_equal_the_whole_campaign_row_for_row() {
 
     // an interrupted campaign: cut the file inside its last row; only that run is done again,
     // and it comes out the same
+    // (and a timing.csv of an older version, rows without a header, gets the header in front)
     let cut = &text[..text.len() - 7];
     std::fs::write(whole.join("runs.csv"), cut).unwrap();
+    let headless: String = timing.lines().skip(1).map(|l| format!("{l}\n")).collect();
+    std::fs::write(whole.join("timing.csv"), &headless).unwrap();
     let resumed = campaign::main(&args(&[&p, "--quiet", "--no-figures", "--out", &w])).unwrap();
     assert!(resumed.text.starts_with("1 runs"), "{resumed}");
     assert_eq!(csv(&whole), text);
+    let timing = std::fs::read_to_string(whole.join("timing.csv")).unwrap();
+    assert_eq!(timing, format!("key,wall_s,sim_s\n{headless}{}", timing.lines().last().unwrap().to_owned() + "\n"));
 }
 
 #[test]

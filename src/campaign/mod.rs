@@ -14,7 +14,7 @@
 //! | [`figures`] | each metric against mission time: the frontier as a band, each strategy a point with CI bars |
 //!
 //! Output folder (`--out`, default `out/campaign/<plan name>`): `plan.toml` (the plan as read; a
-//! resumed or merged campaign must have the same), `runs.csv`, `timing.csv` (key, wall seconds,
+//! resumed or merged campaign must have the same), `runs.csv`, `timing.csv` (header `key,wall_s,sim_s`: key, wall seconds,
 //! simulated seconds at stop, per run: what depends on the machine, kept apart), `summary.md`, `figures/`. Running the same command
 //! again skips the runs already in `runs.csv` (`--retry-failed` runs the failed ones again).
 //! `auvspeed campaign merge DIR… --out DIR` joins the folders of `--shard` runs.
@@ -289,6 +289,27 @@ fn checked_rows(e: &Expanded, rows: Vec<(usize, Row)>, origin: &Path) -> Result<
     Ok(keyed.into_iter().map(|(_, r)| r).collect())
 }
 
+/// The header of `timing.csv` (nothing reads the file back: it is for people and scripts).
+pub const TIMING_HEADER: &str = "key,wall_s,sim_s";
+
+/// Opens `timing.csv` for appending, with [`TIMING_HEADER`] on its first line: a new file gets it,
+/// a file of an older version (rows only) gets it put in front of its rows.
+fn open_timing(path: &Path) -> Result<std::fs::File, CampaignError> {
+    use std::io::Write;
+    let old = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(err) if err.kind() == std::io::ErrorKind::NotFound => String::new(),
+        Err(err) => return Err(CampaignError::io(path, err)),
+    };
+    if old.lines().next() != Some(TIMING_HEADER) {
+        let sep = if old.is_empty() || old.ends_with('\n') { "" } else { "\n" };
+        std::fs::write(path, format!("{TIMING_HEADER}\n{old}{sep}")).map_err(|err| CampaignError::io(path, err))?;
+    }
+    let mut f = std::fs::OpenOptions::new().append(true).open(path).map_err(|err| CampaignError::io(path, err))?;
+    f.flush().map_err(|err| CampaignError::io(path, err))?;
+    Ok(f)
+}
+
 /// summary.md and the figures of a folder's rows.
 fn write_summary(dir: &Path, e: &Expanded, rows: &[Row], title: &str, no_figures: bool) -> Result<PathBuf, CampaignError> {
     let md = summary::markdown(e, rows, title);
@@ -344,8 +365,7 @@ pub fn run_plan(plan: &Plan, name: &str, out: &Path, args: &CampaignArgs) -> Res
     let skipped = done.len();
     let mut appender = rows::Appender::open(&runs_csv, &existing, e.has_dvl())?;
     let timing_csv = out.join("timing.csv");
-    let mut timing =
-        std::fs::OpenOptions::new().create(true).append(true).open(&timing_csv).map_err(|err| CampaignError::io(&timing_csv, err))?;
+    let mut timing = open_timing(&timing_csv)?;
     let wall0 = Instant::now();
     let mut ran = 0usize;
     let mut sink = |r: Row, t: exec::Timing| -> Result<(), CampaignError> {

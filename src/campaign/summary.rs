@@ -58,6 +58,23 @@ pub fn resolution(unit: &str) -> f64 {
     }
 }
 
+/// The unit a metric is shown in by `summary.md` and the factor from its SI column in `runs.csv`
+/// (which stays SI): energy in kJ, the observer's velocity errors in mm/s and rate errors in °/s,
+/// as the README and the DVL section print them; everything else as stored.
+pub fn shown(m: &MetricInfo) -> (&'static str, f64) {
+    match (m.unit, m.key.starts_with("observer_")) {
+        ("J", _) => ("kJ", 1e-3),
+        ("m/s", true) => ("mm/s", 1e3),
+        ("rad/s", true) => ("°/s", 180.0 / std::f64::consts::PI),
+        (u, _) => (u, 1.0),
+    }
+}
+
+/// `c` scaled by `k` (mean and half-width).
+fn scaled(c: Option<Ci>, k: f64) -> Option<Ci> {
+    c.map(|c| Ci { n: c.n, mean: c.mean * k, half: c.half * k })
+}
+
 /// The frontier of one condition for metric `key`: (mission time, metric) of its constant-speed runs.
 fn frontier_points(rows: &[&Row], key: &str) -> Vec<(f64, f64)> {
     rows.iter().filter_map(|r| Some((r.metric(TIME_KEY)?, r.metric(key)?))).collect()
@@ -272,8 +289,9 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
     let _ = writeln!(s, "| metric | {} |", strategies.join(" | "));
     let _ = writeln!(s, "|---|{}", "---|".repeat(strategies.len()));
     for m in METRICS {
-        let cells: Vec<String> = strategies.iter().map(|l| fmt_ci(config_ci(rows, l, m.key))).collect();
-        let _ = writeln!(s, "| {} [{}] | {} |", m.title, m.unit, cells.join(" | "));
+        let (unit, k) = shown(m);
+        let cells: Vec<String> = strategies.iter().map(|l| fmt_ci(scaled(config_ci(rows, l, m.key), k))).collect();
+        let _ = writeln!(s, "| {} [{unit}] | {} |", m.title, cells.join(" | "));
     }
 
     if !frontier.is_empty() {
@@ -282,8 +300,9 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
             writeln!(s, "| metric | {} |", frontier.iter().map(|c| format!("{:.2} m/s", c.spd_cruise_mps)).collect::<Vec<_>>().join(" | "));
         let _ = writeln!(s, "|---|{}", "---|".repeat(frontier.len()));
         for m in METRICS {
-            let cells: Vec<String> = frontier.iter().map(|c| fmt_ci(config_ci(rows, &c.label, m.key))).collect();
-            let _ = writeln!(s, "| {} [{}] | {} |", m.title, m.unit, cells.join(" | "));
+            let (unit, k) = shown(m);
+            let cells: Vec<String> = frontier.iter().map(|c| fmt_ci(scaled(config_ci(rows, &c.label, m.key), k))).collect();
+            let _ = writeln!(s, "| {} [{unit}] | {} |", m.title, cells.join(" | "));
         }
         let _ = writeln!(s, "\n## How each metric depends on speed\n");
         let _ = writeln!(
@@ -298,10 +317,11 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
         );
         let _ = writeln!(s, "|---|---|---|---|");
         for m in METRICS.iter().filter(|m| m.key != "strategy_switches") {
-            let c = frontier_slope(rows, m.key);
+            let (unit, k) = shown(m);
+            let c = scaled(frontier_slope(rows, m.key), k);
             let span = frontier.last().map_or(0.0, |l| l.spd_cruise_mps) - frontier.first().map_or(0.0, |f| f.spd_cruise_mps);
-            let whole = c.map_or("—".to_string(), |c| format!("{} {}", sig(c.mean * span), m.unit));
-            let _ = writeln!(s, "| {} [{}] | {} | {} | {whole} |", m.title, m.unit, fmt_ci(c), c.map_or(0, |c| c.n));
+            let whole = c.map_or("—".to_string(), |c| format!("{} {unit}", sig(c.mean * span)));
+            let _ = writeln!(s, "| {} [{unit}] | {} | {} | {whole} |", m.title, fmt_ci(c), c.map_or(0, |c| c.n));
         }
         let _ = writeln!(s, "\n## Against the frontier at equal mission time\n");
         let _ = writeln!(
@@ -315,15 +335,15 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
             let _ = writeln!(s, "| metric | d = {l} − frontier | pairs | out of range | resolution | verdict |");
             let _ = writeln!(s, "|---|---|---|---|---|---|");
             for p in paired {
+                let (unit, k) = shown(p.metric);
                 let _ = writeln!(
                     s,
-                    "| {} [{}] | {} | {} | {} | {} | {} |",
+                    "| {} [{unit}] | {} | {} | {} | {} | {} |",
                     p.metric.title,
-                    p.metric.unit,
-                    fmt_ci(p.diff),
+                    fmt_ci(scaled(p.diff, k)),
                     p.diff.map_or(0, |d| d.n),
                     p.out_of_range,
-                    resolution(p.metric.unit),
+                    if k == 1.0 { resolution(p.metric.unit).to_string() } else { sig(resolution(p.metric.unit) * k) },
                     p.verdict.text()
                 );
             }
@@ -362,6 +382,7 @@ fn group_table(s: &mut String, rows: &[Row], l: &str) {
     let _ = writeln!(s, "| metric | {} | in every group | worst group |", heads.join(" | "));
     let _ = writeln!(s, "|---|{}---|---|", "---|".repeat(gs.len()));
     for v in &by_group {
+        let (unit, k) = shown(v.metric);
         let cells: Vec<String> = v
             .per_group
             .iter()
@@ -371,11 +392,11 @@ fn group_table(s: &mut String, rows: &[Row], l: &str) {
                     Verdict::Above => " ✗",
                     _ => "",
                 };
-                format!("{}{mark}", fmt_ci(*d))
+                format!("{}{mark}", fmt_ci(scaled(*d, k)))
             })
             .collect();
         let worst = v.worst.map_or("—".into(), |g| g.label());
-        let _ = writeln!(s, "| {} [{}] | {} | {} | {worst} |", v.metric.title, v.metric.unit, cells.join(" | "), v.every.text());
+        let _ = writeln!(s, "| {} [{unit}] | {} | {} | {worst} |", v.metric.title, cells.join(" | "), v.every.text());
     }
     let switches: Vec<String> = gs
         .iter()
@@ -394,6 +415,18 @@ fn group_table(s: &mut String, rows: &[Row], l: &str) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_summary_shows_kj_mm_per_s_and_deg_per_s_as_the_readme() {
+        let by = |k: &str| METRICS.iter().find(|m| m.key == k).unwrap();
+        assert_eq!(shown(by("energy_j")), ("kJ", 1e-3));
+        assert_eq!(shown(by("observer_rms_u_mps")), ("mm/s", 1e3));
+        assert_eq!(shown(by("observer_rms_r_radps")).0, "°/s");
+        assert_eq!(shown(by("mean_surge_mps")), ("m/s", 1.0));
+        assert_eq!(shown(by("mission_time_s")), ("s", 1.0));
+        let c = scaled(Some(Ci { n: 3, mean: 2500.0, half: 100.0 }), 1e-3).unwrap();
+        assert_eq!(fmt_ci(Some(c)), "2.500 ± 0.1000");
+    }
 
     fn row(config: &str, cond: &str, u: f64, time_s: f64, x_m: f64) -> Row {
         let mut values = vec![None; METRICS.len()];
