@@ -47,6 +47,7 @@ mod aiding;
 mod control;
 mod dvl;
 mod param_raw;
+mod summary;
 mod timegate;
 
 pub use aiding::AidStats;

@@ -273,7 +273,12 @@ pub fn spawn_core(cfg: CompanionConfig, core: Core) -> Result<CompanionHandle, C
     Ok(CompanionHandle { stop: Some(stop_tx), task, shared })
 }
 
-/// `auvspeed run`: until Ctrl-C.
+/// Each line of `text` indented by two spaces.
+fn indent(text: &str) -> String {
+    text.lines().map(|l| format!("  {l}")).collect::<Vec<_>>().join("\n")
+}
+
+/// `auvspeed run`: until Ctrl-C; prints the counters ([`CompanionStats`]'s `Display`) when it stops.
 pub async fn run(args: RunArgs) -> Result<(), CompanionError> {
     let cfg = args.to_config()?;
     tracing::info!(
@@ -296,7 +301,8 @@ pub async fn run(args: RunArgs) -> Result<(), CompanionError> {
     }
     let stats = handle.stats();
     let r = handle.shutdown().await;
-    tracing::info!("stopped: {stats:?}");
+    tracing::debug!("stopped: {stats:?}");
+    eprintln!("auvspeed run: stopped\n{}", indent(&stats.to_string()));
     r
 }
 
