@@ -360,7 +360,7 @@ impl Plan {
         // read whole (bounded, auv_mavlink::input): a missing, unreadable or endless file is named
         // with the reason the system gives, here rather than in every run
         auv_mavlink::input::read_capped(&self.gains).map_err(|e| invalid("gains", format!("{}: {e}", self.gains.display())))?;
-        let mission_items = auv_sitl::vehicle::wpl::load_wpl(&self.mission).map_err(|e| invalid("mission", e.to_string()))?;
+        let mission_items = auv_sitl::vehicle::wpl::load_mission(&self.mission).map_err(|e| invalid("mission", e.to_string()))?;
         let plan_overrides: Vec<(String, f64)> = self.overrides.iter().map(|(k, v)| (k.clone(), *v)).collect();
         // each configuration's parameters as its companion will check them at start (e.g. SPD_CRUISE
         // within [SPD_U_MIN, SPD_U_MAX]): a configuration it would refuse is refused here, before
@@ -648,6 +648,23 @@ mod tests {
     const GOOD: &str = "strategies = [\"pid\", \"switching\"]\nseeds = { first = 1, count = 3 }\n\
                         [current]\nspeeds_mps = [0.0, 0.25]\ndirections_deg = [0, 90]\n\
                         [frontier]\nspeeds_mps = { from = 1.8, to = 2.5, step = 0.1 }\n";
+
+    #[test]
+    fn a_plan_takes_the_qgc_plan_of_the_mission_and_names_the_item_it_refuses() {
+        let wpl = Plan::parse(&plan(GOOD)).unwrap().expand().unwrap();
+        let text = plan(GOOD).replace("adcp_sss.waypoints", "adcp_sss.plan");
+        let qgc = Plan::parse(&text).unwrap().expand().unwrap();
+        assert_eq!(qgc.mission_items, wpl.mission_items);
+        let d = std::env::temp_dir().join(format!("auvspeed-plan-complex-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let bad = d.join("survey.plan");
+        let json = std::fs::read_to_string(format!("{ROOT}/params/missions/adcp_sss.plan")).unwrap();
+        std::fs::write(&bad, json.replacen("\"SimpleItem\"", "\"ComplexItem\", \"complexItemType\": \"survey\"", 3)).unwrap();
+        let text = plan(GOOD).replace(&format!("{ROOT}/params/missions/adcp_sss.waypoints"), &bad.display().to_string());
+        let e = Plan::parse(&text).unwrap().expand().unwrap_err().to_string();
+        assert!(e.contains("mission") && e.contains("survey.plan: mission.items[0]: a ComplexItem (`survey`)"), "{e}");
+        std::fs::remove_dir_all(&d).ok();
+    }
 
     #[test]
     fn a_plan_expands_to_configurations_times_conditions() {

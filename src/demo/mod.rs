@@ -76,7 +76,7 @@ impl std::str::FromStr for ThrustBaseline {
 /// `auvspeed demo` options.
 #[derive(Debug, Clone, clap::Args)]
 pub struct DemoArgs {
-    /// Mission (QGC WPL 110) uploaded over MAVLink.
+    /// Mission (QGC WPL 110, or a QGroundControl .plan of SimpleItems) uploaded over MAVLink.
     #[arg(long, default_value = "params/missions/adcp_sss.waypoints", value_name = "FILE")]
     pub mission: PathBuf,
     /// Current speed towards +x (north) [m/s], 0 … 5 as auv-sitl's --current-mps (paper: 0.25).
@@ -237,7 +237,7 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
     if args.strategies.is_empty() {
         return Err(DemoError::Config("--strategies: none given".into()));
     }
-    let items = auv_sitl::vehicle::wpl::load_wpl(&args.mission).map_err(|e| DemoError::Config(e.to_string()))?;
+    let items = auv_sitl::vehicle::wpl::load_mission(&args.mission).map_err(|e| DemoError::Config(e.to_string()))?;
     let geo = runner::geometry(&items, &auv_sitl::sim::DEFAULT_HOME);
     let vf = vehicle_file::VehicleFile::load(&args.vehicle).map_err(|e| DemoError::Config(e.to_string()))?;
     let plant = auv_sitl::plant::Plant::new(&vf)?;

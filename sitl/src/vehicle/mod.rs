@@ -168,6 +168,7 @@ pub mod inbound;
 pub mod fuzzing;
 pub mod link;
 pub mod memory;
+pub mod qgc_plan;
 pub mod stats;
 pub mod statustext;
 mod throttle;
@@ -355,7 +356,8 @@ pub struct RunArgs {
     /// Exit once the mission is complete (last MISSION_ITEM_REACHED).
     #[arg(long)]
     pub exit_on_complete: bool,
-    /// Load this QGC WPL 110 mission at start (a file that does not parse, or an item the vehicle
+    /// Load this mission at start: QGC WPL 110, or a QGroundControl .plan of SimpleItems (a file
+    /// that does not parse, a ComplexItem, or an item the vehicle
     /// cannot fly, stops the start with the file, the item and the field).
     #[arg(long, value_name = "PATH")]
     pub mission: Option<PathBuf>,
@@ -532,7 +534,7 @@ impl RunArgs {
             tracing::info!("DVL dropouts (start:duration s): {}", list.join(","));
         }
         let mission = match &self.mission {
-            Some(p) => Some(wpl::load_wpl(p).map_err(|e| VehicleError::Mission(e.to_string()))?),
+            Some(p) => Some(wpl::load_mission(p).map_err(|e| VehicleError::Mission(e.to_string()))?),
             None => None,
         };
         let mut cfg = VehicleConfig::new(links, sim);

@@ -2,7 +2,8 @@
 //! a `QGC WPL 110` header line, then one tab- (or space-) separated line per item:
 //! `seq current frame command p1 p2 p3 p4 x/lat y/lon z/alt autocontinue`, lat/lon in degrees
 //! (truncated to 1e-7° like pymavlink), z in metres in the item's frame (depth is negative).
-//! Used by `--mission` and by the tests' ground-station client.
+//! Used by `--mission` and by the tests' ground-station client. [`load_mission`] also reads
+//! QGroundControl `.plan` files ([`super::qgc_plan`]).
 
 use std::path::Path;
 
@@ -14,6 +15,9 @@ pub enum WplError {
     Io { path: String, source: std::io::Error },
     #[error("line {line}: {reason}")]
     Parse { line: usize, reason: String },
+    /// A QGroundControl `.plan` file ([`super::qgc_plan`]): `at` names the item and field.
+    #[error("{at}: {reason}")]
+    Plan { at: String, reason: String },
     /// An error of the file's content, with the file's path ([`load_wpl`]).
     #[error("{path}: {source}")]
     InFile { path: String, source: Box<WplError> },
@@ -75,6 +79,15 @@ pub fn parse_wpl(text: &str) -> Result<Vec<MissionItem>, WplError> {
 pub fn load_wpl(path: &Path) -> Result<Vec<MissionItem>, WplError> {
     let text = auv_mavlink::input::read_capped_string(path).map_err(|source| WplError::Io { path: path.display().to_string(), source })?;
     parse_wpl(&text).map_err(|e| WplError::InFile { path: path.display().to_string(), source: Box::new(e) })
+}
+
+/// Reads a mission file: a QGroundControl `.plan` (JSON: the file's first character other than
+/// white space is `{`) or a WPL 110 file. Errors name the file, then the line (WPL) or the item and
+/// field (`.plan`).
+pub fn load_mission(path: &Path) -> Result<Vec<MissionItem>, WplError> {
+    let text = auv_mavlink::input::read_capped_string(path).map_err(|source| WplError::Io { path: path.display().to_string(), source })?;
+    let items = if text.trim_start().starts_with('{') { super::qgc_plan::parse_plan(&text) } else { parse_wpl(&text) };
+    items.map_err(|e| WplError::InFile { path: path.display().to_string(), source: Box::new(e) })
 }
 
 #[cfg(test)]
