@@ -168,6 +168,7 @@ pub mod inbound;
 pub mod fuzzing;
 pub mod link;
 pub mod memory;
+pub mod qgc_plan;
 pub mod stats;
 pub mod statustext;
 mod throttle;
@@ -258,6 +259,23 @@ impl std::str::FromStr for Pace {
     }
 }
 
+/// The least wall time a companion's setpoint stream may pause before the vehicle calls it stale,
+/// when the simulation is paced by the wall clock (`--speedup N` without `--lockstep`).
+pub const STREAM_TIMEOUT_WALL_FLOOR_S: f64 = 0.25;
+
+/// The floor of the setpoint-stream timeout in simulated seconds (`SP_TIMEOUT_S` is raised to it):
+/// at `--speedup N` without lockstep the 1 s of simulated time would be 1/N s of wall time (50 ms
+/// at 20, less than a loaded machine's scheduling hiccup: the companion was reported flapping), so
+/// the timeout is at least [`STREAM_TIMEOUT_WALL_FLOOR_S`] of wall time, N × 0.25 s simulated. In
+/// lockstep (and `--speedup max`, nothing to wait for) no floor: simulated time only, so lockstep
+/// runs stay the same bit for bit.
+pub fn stream_timeout_floor_s(pace: Pace, lockstep: bool) -> f64 {
+    match (pace, lockstep) {
+        (Pace::RealTime(n), false) => STREAM_TIMEOUT_WALL_FLOOR_S * n,
+        _ => 0.0,
+    }
+}
+
 /// What `--speedup max` without `--lockstep` does to a companion, logged once at start. Warned, not
 /// refused: `--speedup max` without a companion (a mission flown by the vehicle's own speed control,
 /// `--start-mission`) is a normal use, and the default links always include the companion's
@@ -338,7 +356,8 @@ pub struct RunArgs {
     /// Exit once the mission is complete (last MISSION_ITEM_REACHED).
     #[arg(long)]
     pub exit_on_complete: bool,
-    /// Load this QGC WPL 110 mission at start (a file that does not parse, or an item the vehicle
+    /// Load this mission at start: QGC WPL 110, or a QGroundControl .plan of SimpleItems (a file
+    /// that does not parse, a ComplexItem, or an item the vehicle
     /// cannot fly, stops the start with the file, the item and the field).
     #[arg(long, value_name = "PATH")]
     pub mission: Option<PathBuf>,
@@ -515,7 +534,7 @@ impl RunArgs {
             tracing::info!("DVL dropouts (start:duration s): {}", list.join(","));
         }
         let mission = match &self.mission {
-            Some(p) => Some(wpl::load_wpl(p).map_err(|e| VehicleError::Mission(format!("{}: {e}", p.display())))?),
+            Some(p) => Some(wpl::load_mission(p).map_err(|e| VehicleError::Mission(e.to_string()))?),
             None => None,
         };
         let mut cfg = VehicleConfig::new(links, sim);
