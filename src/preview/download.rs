@@ -5,16 +5,30 @@
 //! Timeouts run on **vehicle time** (the `time_boot_ms` of the ATTITUDE stream, passed in as
 //! `now_ms`), as the control path does: in lockstep the download then completes at the same
 //! simulated instant on every run, so the trajectory stays reproducible bit for bit. Each request is
-//! sent again after `timeout_ms` without its answer, at most [`TRIES`] times; then the download fails.
+//! sent again after `timeout_ms` without progress, at most [`TRIES`] times; then the download fails.
 //! A MISSION_ACK other than ACCEPTED during a download (the vehicle's NAK) and a MISSION_COUNT of 0
-//! fail it at once. An item out of sequence is ignored (the request is repeated on its timeout);
-//! an item with a non-finite position or parameter fails the download (the vehicle should never send
-//! one; the preview must not fly on it).
+//! fail it at once.
+//!
+//! **Pipelined**: up to [`WINDOW`] MISSION_REQUEST_INT are outstanding, and each item that comes in
+//! is answered at once with the request [`WINDOW`] items further on. A vehicle that answers every
+//! request it reads in one poll (auv-sitl does, once per tick in lockstep) then moves [`WINDOW`]
+//! items per tick instead of one. An item ahead of the first missing one is kept; one not requested,
+//! or already in, is ignored; on a timeout the missing items of the window are asked again.
+//!
+//! What is checked is what the preview reads: x, y (latitude, longitude within ±90°, ±180°) and z of
+//! NAV_WAYPOINT items must be finite; an item that fails fails the download (the preview must not
+//! fly on it). param1..param4 are not checked: MAVSDK sends NaN for the unused ones and the spec
+//! reads NaN as "unused"; a NaN acceptance radius (param2) is the autopilot's default
+//! ([`super::route`]).
 
 use mavlink::dialects::common::*;
 
 /// Sends of one request before the download fails.
 pub const TRIES: u32 = 3;
+/// MISSION_REQUEST_INT outstanding at once.
+pub const WINDOW: u16 = 32;
+/// MAV_CMD_NAV_WAYPOINT: the items whose position the preview reads.
+const CMD_NAV_WAYPOINT: u32 = 16;
 
 /// One downloaded item: what the preview needs of MISSION_ITEM_INT.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -24,7 +38,7 @@ pub struct Item {
     pub frame: u8,
     /// MAV_CMD as sent.
     pub command: u16,
-    /// NAV_WAYPOINT: acceptance radius, m (0: the autopilot's default).
+    /// NAV_WAYPOINT: acceptance radius, m (0 or NaN: the autopilot's default).
     pub param2: f32,
     /// Latitude ×1e7 (global frames).
     pub x: i32,
@@ -52,8 +66,22 @@ pub enum Outcome {
 #[derive(Debug, Clone, PartialEq)]
 enum State {
     Idle,
-    Count { sent_ms: u32, tries: u32 },
-    Items { count: u16, opaque_id: u32, items: Vec<Item>, sent_ms: u32, tries: u32 },
+    Count {
+        sent_ms: u32,
+        tries: u32,
+    },
+    Items {
+        count: u16,
+        opaque_id: u32,
+        /// Items 0..len, in sequence.
+        items: Vec<Item>,
+        /// Items received ahead of the first missing one.
+        ahead: std::collections::BTreeMap<u16, Item>,
+        /// Items below this one have been requested.
+        next_req: u16,
+        sent_ms: u32,
+        tries: u32,
+    },
 }
 
 /// The download state machine (no I/O: messages out through `out`).
@@ -148,11 +176,16 @@ impl Download {
         }
         *tries += 1;
         *sent_ms = now_ms;
-        let m = match &self.state {
-            State::Items { items, .. } => self.request_item(items.len() as u16),
-            _ => self.request_list(),
-        };
-        out.push(m);
+        match &self.state {
+            State::Items { items, ahead, next_req, .. } => {
+                for seq in items.len() as u16..*next_req {
+                    if !ahead.contains_key(&seq) {
+                        out.push(self.request_item(seq));
+                    }
+                }
+            }
+            _ => out.push(self.request_list()),
+        }
         None
     }
 
@@ -163,47 +196,55 @@ impl Download {
                 if c.count == 0 {
                     return self.fail("MISSION_COUNT 0".to_string());
                 }
+                let first = c.count.min(WINDOW);
                 self.state = State::Items {
                     count: c.count,
                     opaque_id: c.opaque_id,
                     items: Vec::with_capacity(usize::from(c.count)),
+                    ahead: std::collections::BTreeMap::new(),
+                    next_req: first,
                     sent_ms: now_ms,
                     tries: 1,
                 };
-                out.push(self.request_item(0));
+                for seq in 0..first {
+                    out.push(self.request_item(seq));
+                }
                 None
             }
-            (MavMessage::MISSION_ITEM_INT(it), State::Items { count, opaque_id, items, sent_ms, tries })
+            (MavMessage::MISSION_ITEM_INT(it), State::Items { count, opaque_id, items, ahead, next_req, sent_ms, tries })
                 if it.mission_type == MavMissionType::MAV_MISSION_TYPE_MISSION =>
             {
-                if usize::from(it.seq) != items.len() {
-                    return None;
+                if usize::from(it.seq) < items.len() || it.seq >= *next_req || ahead.contains_key(&it.seq) {
+                    return None; // a repeat, or not asked for
                 }
-                let fields = [("param1", it.param1), ("param2", it.param2), ("param3", it.param3), ("param4", it.param4), ("z", it.z)];
-                if let Some((name, v)) = fields.iter().find(|(_, v)| !v.is_finite()) {
-                    let why = format!("item {} {name} = {v}", it.seq);
+                if let Err(why) = check_item(it) {
                     out.push(self.ack(MavMissionResult::MAV_MISSION_ERROR));
                     return self.fail(why);
                 }
-                items.push(Item {
-                    seq: it.seq,
-                    frame: it.frame as u8,
-                    command: it.command as u16,
-                    param2: it.param2,
-                    x: it.x,
-                    y: it.y,
-                    z: it.z,
-                });
-                *sent_ms = now_ms;
-                *tries = 1;
+                let item =
+                    Item { seq: it.seq, frame: it.frame as u8, command: it.command as u16, param2: it.param2, x: it.x, y: it.y, z: it.z };
+                ahead.insert(it.seq, item);
+                let before = items.len();
+                while let Some(next) = ahead.remove(&(items.len() as u16)) {
+                    items.push(next);
+                }
+                if items.len() > before {
+                    *sent_ms = now_ms;
+                    *tries = 1;
+                }
                 if items.len() == usize::from(*count) {
                     let mission = Mission { items: std::mem::take(items), opaque_id: *opaque_id };
                     self.state = State::Idle;
                     out.push(self.ack(MavMissionResult::MAV_MISSION_ACCEPTED));
                     return Some(Outcome::Loaded(mission));
                 }
-                let next = items.len() as u16;
-                out.push(self.request_item(next));
+                // keep WINDOW requests outstanding past the first missing item
+                let limit = (items.len() + usize::from(WINDOW)).min(usize::from(*count)) as u16;
+                let from = *next_req;
+                *next_req = limit.max(from);
+                for seq in from..limit {
+                    out.push(self.request_item(seq));
+                }
                 None
             }
             (MavMessage::MISSION_ACK(a), State::Count { .. } | State::Items { .. })
@@ -214,6 +255,26 @@ impl Download {
             _ => None,
         }
     }
+}
+
+/// The fields of an item the preview reads: x, y and z of a NAV_WAYPOINT.
+fn check_item(it: &MISSION_ITEM_INT_DATA) -> Result<(), String> {
+    if it.command as u32 != CMD_NAV_WAYPOINT {
+        return Ok(());
+    }
+    if !it.z.is_finite() {
+        return Err(format!("item {} z = {}", it.seq, it.z));
+    }
+    if !matches!(it.frame as u8, 0 | 3 | 5 | 6) {
+        return Ok(()); // not a global position: the route refuses the frame itself
+    }
+    if it.x.unsigned_abs() > 900_000_000 {
+        return Err(format!("item {} x = {} beyond ±90° of latitude", it.seq, it.x));
+    }
+    if it.y.unsigned_abs() > 1_800_000_000 {
+        return Err(format!("item {} y = {} beyond ±180° of longitude", it.seq, it.y));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -236,6 +297,10 @@ mod tests {
         MavMessage::MISSION_COUNT(MISSION_COUNT_DATA { count: n, opaque_id: 77, ..Default::default() })
     }
 
+    fn requests(out: &mut Vec<MavMessage>) -> Vec<u16> {
+        out.drain(..).filter_map(|m| if let MavMessage::MISSION_REQUEST_INT(r) = m { Some(r.seq) } else { None }).collect()
+    }
+
     #[test]
     fn downloads_in_sequence_and_acks() {
         let mut d = Download::new((1, 1), 1.0);
@@ -243,18 +308,83 @@ mod tests {
         d.start(0, &mut out);
         assert!(matches!(out.pop(), Some(MavMessage::MISSION_REQUEST_LIST(r)) if r.target_system == 1 && r.target_component == 1));
         assert_eq!(d.on_message(&count(2), 10, &mut out), None);
-        assert!(matches!(out.pop(), Some(MavMessage::MISSION_REQUEST_INT(r)) if r.seq == 0));
-        // out of order: ignored
+        assert_eq!(requests(&mut out), [0, 1], "both items asked at once");
+        // ahead of the first missing one: kept
         assert_eq!(d.on_message(&item(1), 20, &mut out), None);
         assert!(out.is_empty());
-        assert_eq!(d.on_message(&item(0), 30, &mut out), None);
-        assert!(matches!(out.pop(), Some(MavMessage::MISSION_REQUEST_INT(r)) if r.seq == 1));
-        let Some(Outcome::Loaded(m)) = d.on_message(&item(1), 40, &mut out) else { panic!("not loaded") };
+        assert_eq!(d.on_message(&item(1), 20, &mut out), None, "a repeat is ignored");
+        let Some(Outcome::Loaded(m)) = d.on_message(&item(0), 40, &mut out) else { panic!("not loaded") };
         assert_eq!(m.items.len(), 2);
         assert_eq!(m.opaque_id, 77);
         assert_eq!(m.items[1].x, 365_000_001);
         assert!(matches!(out.pop(), Some(MavMessage::MISSION_ACK(a)) if a.mavtype == MavMissionResult::MAV_MISSION_ACCEPTED));
         assert!(!d.busy());
+    }
+
+    /// A vehicle as auv-sitl in lockstep: the requests read at one 20 ms tick are answered at once,
+    /// the companion's next requests are read at the next tick. Vehicle time to download `n` items.
+    fn download_time_ms(n: u16, lose: impl Fn(u16) -> bool) -> u32 {
+        let mut d = Download::new((1, 1), 1.0);
+        let mut out = Vec::new();
+        d.start(0, &mut out);
+        let mut lost = std::collections::HashSet::new();
+        for tick in 1..100_000u32 {
+            let now = tick * 20;
+            let inbox: Vec<MavMessage> = std::mem::take(&mut out);
+            for m in inbox {
+                let answer = match m {
+                    MavMessage::MISSION_REQUEST_LIST(_) => count(n),
+                    MavMessage::MISSION_REQUEST_INT(r) if lose(r.seq) && lost.insert(r.seq) => continue,
+                    MavMessage::MISSION_REQUEST_INT(r) => item(r.seq),
+                    _ => continue,
+                };
+                if let Some(o) = d.on_message(&answer, now, &mut out) {
+                    let Outcome::Loaded(m) = o else { panic!("{o:?}") };
+                    assert_eq!(m.items.len(), usize::from(n));
+                    assert!(m.items.iter().enumerate().all(|(i, it)| usize::from(it.seq) == i));
+                    return now;
+                }
+            }
+            assert_eq!(d.tick(now, &mut out), None);
+        }
+        panic!("not loaded");
+    }
+
+    #[test]
+    fn the_download_is_pipelined() {
+        // issue 25 §8: one item per tick, 20 000 items in 400 s of vehicle time
+        let t = download_time_ms(20_000, |_| false);
+        println!("20 000 items: {:.1} s of vehicle time, {:.0} items/s", f64::from(t) * 1e-3, 20_000.0 / (f64::from(t) * 1e-3));
+        assert!(t <= 20_000 / u32::from(WINDOW) * 20 + 100, "{t} ms");
+        // every 7th item lost once: asked again on the timeout, the rest kept meanwhile
+        let t = download_time_ms(500, |seq| seq % 7 == 3);
+        assert!(t < 30_000, "{t} ms");
+    }
+
+    #[test]
+    fn nan_in_the_params_the_preview_does_not_read_is_accepted() {
+        // MAVSDK's DO_CHANGE_SPEED: NaN in param3, param4 and z; a waypoint with a NaN radius
+        let mut d = Download::new((1, 1), 1.0);
+        let mut out = Vec::new();
+        d.start(0, &mut out);
+        d.on_message(&count(3), 1, &mut out);
+        let MavMessage::MISSION_ITEM_INT(mut speed) = item(1) else { unreachable!() };
+        speed.command = MavCmd::MAV_CMD_DO_CHANGE_SPEED;
+        speed.frame = MavFrame::MAV_FRAME_MISSION;
+        (speed.param1, speed.param2, speed.param3, speed.param4, speed.z) = (1.0, 2.0, f32::NAN, f32::NAN, f32::NAN);
+        let MavMessage::MISSION_ITEM_INT(mut wp) = item(2) else { unreachable!() };
+        (wp.param1, wp.param2, wp.param3, wp.param4) = (f32::NAN, f32::NAN, f32::NAN, f32::NAN);
+        d.on_message(&item(0), 2, &mut out);
+        d.on_message(&MavMessage::MISSION_ITEM_INT(speed), 3, &mut out);
+        let Some(Outcome::Loaded(m)) = d.on_message(&MavMessage::MISSION_ITEM_INT(wp), 4, &mut out) else { panic!("not loaded") };
+        assert_eq!(m.items.len(), 3);
+        // a waypoint beyond the poles is refused, naming the field
+        d.start(0, &mut out);
+        d.on_message(&count(1), 1, &mut out);
+        let MavMessage::MISSION_ITEM_INT(mut bad) = item(0) else { unreachable!() };
+        bad.x = 910_000_000;
+        let r = d.on_message(&MavMessage::MISSION_ITEM_INT(bad), 2, &mut out);
+        assert!(matches!(&r, Some(Outcome::Failed(w)) if w == "item 0 x = 910000000 beyond ±90° of latitude"), "{r:?}");
     }
 
     #[test]

@@ -45,7 +45,8 @@
 //! ## When there is nothing to preview
 //! No mission yet, a download that failed (timeout, NAK, count 0, a non-finite item), no
 //! HOME_POSITION, no fresh position, a route the preview cannot use, or a mission changed on the
-//! vehicle (MISSION_CURRENT's mission_id or total differs from the downloaded one): [`Ahead`] is
+//! vehicle (MISSION_CURRENT's mission_id or total differs from the downloaded one; a total of 0 is
+//! the spec's "not supported", no count, and UINT16_MAX its "no mission present"): [`Ahead`] is
 //! empty and the controller is exactly `switching`. Each change of that state is said once
 //! ([`Preview::take_notices`]: the log and a STATUSTEXT), and the download is retried after
 //! `SPD_PV_RETRY` of vehicle time, or at once when MISSION_CURRENT shows a changed mission. A
@@ -335,9 +336,10 @@ impl Preview {
                 );
                 let Some(m) = &self.mission else { return };
                 let n = m.items.len();
+                // total: 0 "not supported" (no count to compare), UINT16_MAX "no mission present"
                 let changed = if c.total == u16::MAX {
                     Some("vehicle has no mission".to_string())
-                } else if usize::from(c.total) + 1 != n {
+                } else if c.total != 0 && usize::from(c.total) + 1 != n {
                     Some(format!("mission changed ({} items)", usize::from(c.total) + 1))
                 } else if c.mission_id != 0 && m.opaque_id != 0 && c.mission_id != m.opaque_id {
                     Some("mission changed (new id)".to_string())

@@ -322,3 +322,58 @@ fn the_floor_comes_near_and_in_a_turn_off_a_leg_with_a_current_across_it() {
     let a = p.tick(100, &Nav { u_mps: 2.0, yaw_rad: 0.2, current_ne_mps: None }, &mut out);
     assert_eq!(a.u_floor_mps, None);
 }
+
+#[test]
+fn a_mission_current_total_of_0_is_no_count_not_a_changed_mission() {
+    // issue 25 §8: total 0 ("not supported") read as a 1-item mission: a download per MISSION_CURRENT
+    let mut p = loaded();
+    let mut out = Vec::new();
+    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: None };
+    for t in (20..200_000).step_by(20) {
+        if t % 1000 == 0 {
+            p.on_message(&current(1, 0, 0), t, &mut out);
+            p.on_message(&current(1, 0, 42), t, &mut out);
+        }
+        p.tick(t, &nav, &mut out);
+    }
+    assert!(!out.iter().any(|m| matches!(m, MavMessage::MISSION_REQUEST_LIST(_))), "no download again");
+    assert!(p.take_notices().is_empty());
+    assert!(p.active());
+    assert_eq!(p.stats().downloads, 1);
+    // the id still tells a change; UINT16_MAX still says no mission
+    p.on_message(&current(1, 0, 43), 200_000, &mut out);
+    assert_eq!(p.take_notices(), [(true, "preview off: mission changed (new id)".to_string())]);
+}
+
+#[test]
+fn a_mavsdk_mission_with_nan_params_is_previewed() {
+    // issue 25 §8: DO_CHANGE_SPEED with NaN param3/param4 (MAVSDK) turned the preview off
+    let mut p = Preview::new(params(), (1, 1));
+    let mut out = Vec::new();
+    let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: None };
+    p.tick(0, &nav, &mut out);
+    p.on_message(&home(), 0, &mut out);
+    let count = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA { count: 4, opaque_id: 42, ..Default::default() });
+    p.on_message(&count, 0, &mut out);
+    let speed = MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+        seq: 2,
+        command: MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+        frame: MavFrame::MAV_FRAME_MISSION,
+        param1: 1.0,
+        param2: 2.0,
+        param3: f32::NAN,
+        param4: f32::NAN,
+        z: f32::NAN,
+        target_system: 1,
+        target_component: 191,
+        ..Default::default()
+    });
+    let MavMessage::MISSION_ITEM_INT(mut wp) = item(3, 200.0, 50.0, 170.0) else { unreachable!() };
+    (wp.param1, wp.param2, wp.param3, wp.param4) = (0.0, f32::NAN, 0.0, f32::NAN);
+    for m in [item(0, 0.0, 0.0, 0.0), item(1, 200.0, 0.0, 170.0), speed, MavMessage::MISSION_ITEM_INT(wp)] {
+        p.on_message(&m, 0, &mut out);
+    }
+    assert_eq!(p.take_notices(), [(false, "preview on: 3 waypoints".to_string())]);
+    let route = p.route.as_ref().unwrap();
+    assert_eq!(route.points[2].radius_m, None, "a NaN acceptance radius is the default");
+}
