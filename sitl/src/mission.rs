@@ -279,6 +279,19 @@ pub struct Home {
     pub lon_deg: f64,
 }
 
+/// A longitude or a difference of longitudes wrapped into (−180°, 180°]: east across the
+/// antimeridian is east (home 179.9995°, waypoint −179.9995° is 0.001° east, not 359.999° west).
+/// A value already in the range is returned unchanged, bit for bit.
+pub fn wrap_lon_deg(d: f64) -> f64 {
+    if d > 180.0 {
+        d - 360.0
+    } else if d <= -180.0 {
+        d + 360.0
+    } else {
+        d
+    }
+}
+
 const WGS84_A_M: f64 = 6_378_137.0;
 const WGS84_E2: f64 = 6.694_379_990_14e-3;
 
@@ -296,15 +309,16 @@ impl Home {
         let (r_m, r_n) = self.radii_m();
         Ned {
             north_m: (lat_deg - self.lat_deg).to_radians() * r_m,
-            east_m: (lon_deg - self.lon_deg).to_radians() * r_n * self.lat_deg.to_radians().cos(),
+            east_m: wrap_lon_deg(lon_deg - self.lon_deg).to_radians() * r_n * self.lat_deg.to_radians().cos(),
             down_m: depth_m,
         }
     }
 
-    /// Latitude and longitude [deg] of a local north/east offset.
+    /// Latitude and longitude [deg] of a local north/east offset; the longitude in (−180°, 180°].
     pub fn to_lat_lon(&self, north_m: f64, east_m: f64) -> (f64, f64) {
         let (r_m, r_n) = self.radii_m();
-        (self.lat_deg + (north_m / r_m).to_degrees(), self.lon_deg + (east_m / (r_n * self.lat_deg.to_radians().cos())).to_degrees())
+        let lon = self.lon_deg + (east_m / (r_n * self.lat_deg.to_radians().cos())).to_degrees();
+        (self.lat_deg + (north_m / r_m).to_degrees(), wrap_lon_deg(lon))
     }
 
     /// The NED target of a NAV item.
@@ -372,6 +386,22 @@ mod tests {
         let n = home.item_ned(&item);
         assert!((n.north_m - 1350.0).abs() < 0.02 && (n.east_m - 1000.0).abs() < 0.02, "{n:?}");
         assert_eq!(n.down_m, 170.0);
+    }
+
+    #[test]
+    fn east_across_the_antimeridian_is_east() {
+        // issue 25 §9: Δlon taken as −359.999°, the waypoint 100 m east placed 40 000 km west
+        let home = Home { lat_deg: 0.0, lon_deg: 179.9995 };
+        let n = home.to_ned(0.0, -179.9995, 0.0);
+        assert!((n.east_m - 111.3).abs() < 0.1, "{n:?}");
+        let n = Home { lat_deg: 0.0, lon_deg: -179.9995 }.to_ned(0.0, 179.9995, 0.0);
+        assert!((n.east_m + 111.3).abs() < 0.1, "{n:?}");
+        let (_, lon) = home.to_lat_lon(0.0, 111.32);
+        assert!(lon < -179.999 && lon > -180.0, "{lon}");
+        assert!(deg_to_e7(lon).is_some());
+        assert_eq!(wrap_lon_deg(180.0), 180.0);
+        assert_eq!(wrap_lon_deg(-180.0), 180.0);
+        assert_eq!(wrap_lon_deg(-121.9_f64).to_bits(), (-121.9_f64).to_bits());
     }
 
     #[test]

@@ -248,3 +248,48 @@ async fn another_systems_companion_is_refused_on_every_path() {
     assert_eq!(v.stats().setpoints_refused, 4, "{:?}", v.stats());
     v.shutdown().await.expect("stops");
 }
+
+/// Issue 25 §9: home at 179.9995° E, a waypoint at 179.9995° W (111 m east across the antimeridian,
+/// at the equator). Δlon was taken as −359.999°: the waypoint was placed 40 000 km west and flown
+/// west (y = −436 m after 200 s, wp_dist stuck at 65 535).
+#[test]
+fn a_waypoint_east_across_the_antimeridian_is_flown_east() {
+    use auv_sitl::mission::{CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, Home, MissionItem};
+    let mut cfg = auv_sitl::sim::SimConfig::default_nps_auv();
+    cfg.truth_sensors = true;
+    cfg.home = Home { lat_deg: 0.0, lon_deg: 179.9995 };
+    let mut sim = auv_sitl::sim::Sim::new(cfg).expect("sim");
+    let item = |seq: u16, frame: u8, lon_e7: i32, z: f32| MissionItem {
+        seq,
+        frame,
+        command: CMD_NAV_WAYPOINT,
+        current: seq == 0,
+        autocontinue: true,
+        param1: 0.0,
+        param2: 0.0,
+        param3: 0.0,
+        param4: 0.0,
+        x: 0,
+        y: lon_e7,
+        z,
+    };
+    let ap = sim.autopilot_mut();
+    ap.set_mission(vec![item(0, FRAME_GLOBAL, 1_799_995_000, 0.0), item(1, FRAME_GLOBAL_RELATIVE_ALT, -1_799_995_000, -5.0)]);
+    ap.set_mode(auv_sitl::autopilot::Mode::Mission).expect("mission mode");
+    ap.arm(true).expect("arm");
+    let mut events = Vec::new();
+    let mut min_y = f64::INFINITY;
+    let mut reached = None;
+    for period in 0..50 * 200 {
+        sim.step_control_period(&mut events);
+        min_y = min_y.min(sim.truth().y);
+        if reached.is_none() && events.iter().any(|e| matches!(e, auv_sitl::autopilot::Event::ItemReached(1))) {
+            reached = Some((f64::from(period) / 50.0, sim.truth().x, sim.truth().y));
+        }
+        events.clear();
+    }
+    println!("reached {reached:?}; least east {min_y:.1} m");
+    let (t, x, y) = reached.expect("waypoint 1 reached");
+    assert!(t < 120.0 && (y - 111.3).abs() < 20.0 && x.abs() < 20.0, "reached at {t} s at ({x:.1}, {y:.1})");
+    assert!(min_y > -5.0, "flown west: y = {min_y:.1} m");
+}

@@ -61,7 +61,7 @@ impl Route {
             points.push(Waypoint {
                 seq: it.seq,
                 north_m: (lat - lat0).to_radians() * r_m,
-                east_m: (lon - lon0).to_radians() * r_n * lat0.to_radians().cos(),
+                east_m: wrap_lon_deg(lon - lon0).to_radians() * r_n * lat0.to_radians().cos(),
                 depth_m: -f64::from(it.z),
                 radius_m: (it.param2 > 0.0).then_some(f64::from(it.param2)),
             });
@@ -93,6 +93,18 @@ impl Route {
         let course_in = self.leg_course_rad(i, from)?;
         let course_out = self.leg_course_rad(i + 1, from)?;
         Some(Turn { at: self.points[i], angle_rad: wrap_pi(course_out - course_in) })
+    }
+}
+
+/// A difference of longitudes wrapped into (−180°, 180°], as auv-sitl's `Home::to_ned` does: east
+/// across the antimeridian is east. Unchanged, bit for bit, when already in the range.
+pub fn wrap_lon_deg(d: f64) -> f64 {
+    if d > 180.0 {
+        d - 360.0
+    } else if d <= -180.0 {
+        d + 360.0
+    } else {
+        d
     }
 }
 
@@ -137,6 +149,14 @@ mod tests {
         let e = Route::new(&Mission { items: vec![wp(0, 0, 0.0, 0.0, 1.0)], opaque_id: 0 }, (36.6, -121.9)).unwrap_err();
         assert!(e.contains("no waypoint"), "{e}");
         assert!(Route::new(&Mission { items: vec![wp(1, 3, 0.0, 0.0, 1.0)], opaque_id: 0 }, (f64::NAN, 0.0)).is_err());
+    }
+
+    #[test]
+    fn east_across_the_antimeridian_is_east() {
+        // issue 25 §9: home 179.9995°, a waypoint at −179.9995° was placed 40 000 km west
+        let it = Item { seq: 1, frame: 3, command: 16, param2: 0.0, x: 0, y: -1_799_995_000, z: -5.0 };
+        let r = Route::new(&Mission { items: vec![it], opaque_id: 0 }, (0.0, 179.9995)).unwrap();
+        assert!((r.points[0].east_m - 111.3).abs() < 0.1, "{:?}", r.points[0]);
     }
 
     #[test]
