@@ -69,8 +69,9 @@ def test_companion_accepts_only_signed_frames(procs, tmp_path):
     # Against this unsigned vehicle the keyed companion refuses all telemetry, so it never commands
     # (and says nothing about it: rust-mavlink drops bad-signature frames silently).
     comp.stop()
-    stats = comp.log().rsplit("CompanionStats", 1)[-1]
-    assert "setpoints_sent: 0," in stats, f"want no setpoints from a keyed companion on an unsigned vehicle, got {stats}"
+    # the summary `auvspeed run` prints when it stops (src/companion/core/summary.rs)
+    stats = comp.log().rsplit("auvspeed run: stopped", 1)[-1]
+    assert "setpoints sent 0 " in stats, f"want no setpoints from a keyed companion on an unsigned vehicle, got {stats}"
 
 
 def test_vehicle_accepts_signed_setpoints_rejects_others_and_falls_back(procs, tmp_path):
