@@ -34,6 +34,9 @@
 //!   plus the held current estimate stands in for the bottom track while bottom lock is lost.
 //! - `SPD_DVL_QMIN`: with `SPD_VEL_SRC` 1, the lowest ODOMETRY `quality` (1..100, worst..best)
 //!   taken; a sample below it is rejected, as ArduPilot and PX4 do, not weighed.
+//! - `OBS_NU_R`: whether the observer's model is evaluated in the current estimate (Fossen's
+//!   ν_r = ν − ν_c, [`crate::observer::WaterCurrent`]): 1 (default) with the DVL (`SPD_VEL_SRC` 1),
+//!   2 always, 0 never (the still-water model, the unknown input carrying the current).
 //! - `SPD_RATE_SRC`: the q, r the speed law reads: the gyros (default) or the observer's estimate
 //!   (the paper's x̂), [`crate::companion`]'s `rates_for_law` says why.
 //! - `OBS_*`: the observer's adaptation gains and leakage (eq. 11) and its premise ranges (eq. 3,
@@ -140,6 +143,8 @@ auv_mavlink::param_table! {
     SPD_PV_CRAB:    "SPD_PV_CRAB",    "deg",     0.0,     60.0,    15.0,     live,  "switching-preview: near and in a turn, u_com is at least |c_cross| / sin(this), the speed that holds the crab angle in the current across its legs to this (0: off)";
     // ---- hardening the DVL input (issue 25), appended later
     SPD_DVL_QMIN:   "SPD_DVL_QMIN",   "%",       0.0,     100.0,   0.0,      live,  "SPD_VEL_SRC 1: a DVL ODOMETRY with quality 0..this (exclusive) is rejected, not fused (ArduPilot VISO_QUAL_MIN, PX4 EKF2_EV_QMIN; 0: every quality, unknown too)";
+    // ---- the current in the observer's model (issue 21), appended later
+    OBS_NU_R:       "OBS_NU_R",       "enum",    0.0,     2.0,     1.0,      start, "Observer model in the current estimate (Fossen's nu_r = nu - nu_c, the current held in NED): 0 never (still water), 1 with SPD_VEL_SRC 1 (the DVL), 2 always";
 }
 
 /// All parameters at their defaults.

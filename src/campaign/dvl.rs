@@ -19,6 +19,7 @@
 //! | `ts-hold-0-aided` | ts | 1 | `ts-hold-0` and `SPD_AID` 1 | yes |
 //! | `ts-wt` | ts | 1 | the SITL's DVL has its water track (`SPD_DVL_WT` 1, the default, uses it) | yes |
 //! | `ts-wt-aided` | ts | 1 | `ts-wt` and `SPD_AID` 1 | yes |
+//! | `ts-still` | ts | 1 | the still-water model, the unknown input carrying the current (`OBS_NU_R` 0) | yes |
 //!
 //! **Schedule** ([`DvlPlan`], [`schedule`]): `count` episodes of `length_s` each, their starts drawn
 //! from the condition's seed uniformly in [`from_s`, `to_s` − `length_s`] and redrawn until
@@ -65,7 +66,7 @@ const TS: Estimator = Estimator {
     overrides: &[],
     options: ObserverOptions { exact_f: false, hold_filter_s: None },
     water_track: false,
-    what: "T-S on the gyros, the model and the held unknown input in dropouts",
+    what: "T-S on the gyros, the model in the held current and the held unknown input in dropouts",
 };
 
 const HOLD_0: ObserverOptions = ObserverOptions { exact_f: false, hold_filter_s: Some(0.0) };
@@ -89,6 +90,7 @@ pub const ESTIMATORS: &[Estimator] = &[
     Estimator { name: "ts-hold-0-aided", overrides: &[("SPD_AID", 1.0)], options: HOLD_0, what: "ts-hold-0, SPD_AID 1", ..TS },
     Estimator { name: "ts-wt", water_track: true, what: "ts, the DVL's water track plus the held current in dropouts", ..TS },
     Estimator { name: "ts-wt-aided", water_track: true, overrides: &[("SPD_AID", 1.0)], what: "ts-wt, SPD_AID 1", ..TS },
+    Estimator { name: "ts-still", overrides: &[("OBS_NU_R", 0.0)], what: "ts in the still-water model (OBS_NU_R 0)", ..TS },
 ];
 
 /// The estimator called `name`.

@@ -229,6 +229,8 @@ pub struct Core {
     step_tau: Vector3<f64>,
     /// The body-axes current when the DVL was lost (the reference of the gyros-only offset).
     loss_body_current: Option<[f64; 3]>,
+    /// The current in body axes the observer's model ran in this step (`OBS_NU_R`), if any.
+    model_current_body: Option<[f64; 3]>,
     /// This step's velocity is the water track plus the current estimate (`SPD_DVL_WT`).
     step_water: bool,
     /// The NED current across headings.
@@ -309,6 +311,7 @@ impl Core {
             current: None,
             step_tau: Vector3::zeros(),
             loss_body_current: None,
+            model_current_body: None,
             step_water: false,
             current_fit: crate::observer::current::CurrentFit::new(control::CURRENT_WINDOW_S),
             known_current_ned: None,

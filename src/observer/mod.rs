@@ -23,4 +23,4 @@ pub mod gains;
 pub use baseline::LuenbergerObserver;
 pub use rules::{PremiseRanges, TsModel};
 pub use sensing::Sensing;
-pub use ts_observer::{Estimate, ObserverError, ObserverParams, ObserverStats, RuleGains, StateObserver, TsObserver};
+pub use ts_observer::{Estimate, ObserverError, ObserverParams, ObserverStats, RuleGains, StateObserver, TsObserver, WaterCurrent};

@@ -48,6 +48,17 @@
 //!   ~20 s it moves the true speed (the speed law holds û) by 0.1–0.2 m/s; averaged over T ≫ 1 s
 //!   that part shrinks (docs/observer-dvl.md, "The error budget"). 0 holds Θφ(x̂) as the paper's
 //!   laws would (the earlier default).
+//! * **The model in a current (Fossen's ν_r form, [`StateObserver::set_water_current`]; `OBS_NU_R`)**:
+//!   the paper's model (eq. 1–2) is the vehicle in still water, while y and x̂ are over ground. Given
+//!   the current ν_c = Rᵀv̂_c^n in body axes (held constant in NED, the companion's estimate), the
+//!   right-hand side is that of the plant, ν̇ = A(z_r)ν_r + D(z_r)τ + ν̇_c with ν_r = x̂ − ν_c, the
+//!   premises z_r taken at ν_r and ν̇_c = −ω × ν_c; x̂, y, the gains and the laws are unchanged
+//!   (the error dynamics of eq. 12 are those of the still-water observer with ν_c a known input).
+//!   Why: the hydrodynamics act on the velocity through the water. Without it the unknown input
+//!   carries the current's effect as an additive body-axes acceleration, f(x̂ − ν_c) − f(x̂), which
+//!   holds only at the speed, heading and attitude it was learned at; through a DVL dropout the
+//!   speed law changes the speed in every turn (the drag's current term 2X_uu u c scales with u),
+//!   and the held value is wrong by the change (docs/observer-dvl.md §9).
 
 use nalgebra::{Matrix5, SMatrix, SVector, Vector3, Vector5};
 
@@ -204,6 +215,11 @@ pub trait StateObserver {
     /// adaptive estimates cannot follow as the vehicle turns; the companion computes it,
     /// docs/observer-dvl.md). Cleared by a `Full` update. Default: ignored.
     fn set_gyros_input_offset(&mut self, _d: &Vector5<f64>) {}
+    /// The water current the model is evaluated in, from the next step on (Fossen's ν_r form,
+    /// module docs of [`TsObserver`]): `nu_c` = ν_c in body axes [m/s] and `nu_c_dot` = ν̇_c =
+    /// −ω × ν_c [m/s²]; None: the still-water model of eq. (1)–(2). Default: ignored (an estimator
+    /// whose model has no current).
+    fn set_water_current(&mut self, _current: Option<WaterCurrent>) {}
     /// Whether [`Estimate::disturbance`] is an estimate of the unknown input (what the current is
     /// read from); false for estimators that have none (the default).
     fn estimates_unknown_input(&self) -> bool {
@@ -214,6 +230,33 @@ pub trait StateObserver {
     fn reset(&mut self, x0: &Vector5<f64>);
     fn stats(&self) -> ObserverStats;
     fn name(&self) -> &'static str;
+}
+
+/// The current the observer's model is evaluated in ([`StateObserver::set_water_current`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WaterCurrent {
+    /// ν_c = Rᵀ v_c^n in body axes [m/s].
+    pub nu_c: Vector3<f64>,
+    /// ν̇_c = −ω × ν_c [m/s²] (the current is fixed in NED; the body axes turn under it).
+    pub nu_c_dot: Vector3<f64>,
+}
+
+impl WaterCurrent {
+    fn nu5(&self) -> Vector5<f64> {
+        Vector5::new(self.nu_c[0], self.nu_c[1], self.nu_c[2], 0.0, 0.0)
+    }
+
+    /// What the current adds to the still-water right-hand side A(z_r)x̂ + D(z_r)τ, A and D at
+    /// the premises of ν_r: −A ν_c + ν̇_c.
+    fn rhs_offset(&self, a: &Matrix5<f64>) -> Vector5<f64> {
+        let d = self.nu_c_dot;
+        -(a * self.nu5()) + Vector5::new(d[0], d[1], d[2], 0.0, 0.0)
+    }
+
+    /// x with ν_c taken off its velocities: ν_r, where the premises are taken.
+    fn relative(&self, x: &Vector5<f64>) -> Vector5<f64> {
+        x - self.nu5()
+    }
 }
 
 /// State integrated by RK4: x̂ and the adaptive estimates Θ = [Â_δ | B̂_δ | â] ∈ R^{5×9}, so that
@@ -272,6 +315,8 @@ pub struct TsObserver {
     gyros: Option<GyroGains>,
     /// [`StateObserver::set_gyros_input_offset`].
     gyros_offset: Vector5<f64>,
+    /// [`StateObserver::set_water_current`].
+    water: Option<WaterCurrent>,
     /// [A_i − L_i | D_i | L_i] jointly collapsed, when that is sparse (structured gains).
     fdl_blend: Option<MultilinearBlend<5, 13>>,
     /// M_i = I for every rule: skip the products with M and use N = P.
@@ -352,6 +397,7 @@ impl TsObserver {
             l_blend,
             gyros: None,
             gyros_offset: Vector5::zeros(),
+            water: None,
             fdl_blend,
             m_identity,
             gamma,
@@ -586,12 +632,14 @@ impl StateObserver for TsObserver {
             self.refresh_estimate(None);
             return Ok(&self.est);
         }
-        // premises from the measurement and the measured actuator positions
-        let z = ObserverModel::premises(y, tau);
+        // premises from the measurement (through the water, with a current) and the measured
+        // actuator positions
+        let z = ObserverModel::premises(&self.water.map_or(*y, |c| c.relative(y)), tau);
         let (f, d, l, m) = self.blend(&z);
+        let water = self.water.map_or_else(Vector5::zeros, |c| c.rhs_offset(&(f + l * self.ts.c)));
         let k = StepMatrices {
             f,
-            g: d * tau + l * y,
+            g: d * tau + l * y + water,
             n: m.as_ref().map_or(self.p, |m| m.transpose() * self.p),
             m,
             y: *y,
@@ -644,9 +692,10 @@ impl StateObserver for TsObserver {
             self.refresh_estimate(None);
             return Ok(&self.est);
         }
-        let z = ObserverModel::premises(&xz, tau);
+        let z = ObserverModel::premises(&self.water.map_or(xz, |c| c.relative(&xz)), tau);
         let mu = self.ts.mu(&z);
         let (a, d) = self.a_d(&z, &mu);
+        let water = self.water.map_or_else(Vector5::zeros, |c| c.rhs_offset(&a));
         tree_weights(&mu, &mut self.w);
         let Some(gy) = self.gyros.as_ref() else { return Ok(&self.est) };
         let l = gy.blend.eval(&mu, &self.w);
@@ -656,7 +705,7 @@ impl StateObserver for TsObserver {
         let held = self.td_filtered.filter(|_| self.params.hold_filter_s > 0.0);
         let k = StepMatrices {
             f: a - l * c,
-            g: d * tau + l * ym + off + held.unwrap_or_else(Vector5::zeros),
+            g: d * tau + l * ym + off + water + held.unwrap_or_else(Vector5::zeros),
             n: Matrix5::zeros(),
             m,
             y: ym,
@@ -686,15 +735,16 @@ impl StateObserver for TsObserver {
         self.est.since_measurement_s += dt_s;
         // premises from the estimate (no measurement); no correction, adaptive estimates frozen
         let tau = self.tau_last;
-        let z = ObserverModel::premises(&self.state.x, &tau);
+        let z = ObserverModel::premises(&self.water.map_or(self.state.x, |c| c.relative(&self.state.x)), &tau);
         let (f, d, l, m) = self.blend(&z);
         let a = f + l * self.ts.c; // no correction term during prediction
+        let water = self.water.map_or_else(Vector5::zeros, |c| c.rhs_offset(&a));
         let m = m.unwrap_or_else(Matrix5::identity);
         let tn = tau.component_div(&self.params.tau_ref);
         let (ad, bd, ah) = self.adaptive_estimates();
         let n = (dt_s / self.params.max_substep_s).ceil().clamp(1.0, 10_000.0) as usize;
         let h = dt_s / n as f64;
-        let rhs = |x: &Vector5<f64>| a * x + d * tau + m * (ad * x + bd * tn + ah);
+        let rhs = |x: &Vector5<f64>| a * x + d * tau + water + m * (ad * x + bd * tn + ah);
         let mut x = self.state.x;
         for _ in 0..n {
             x = rk4_step(&rhs, &x, h);
@@ -714,6 +764,10 @@ impl StateObserver for TsObserver {
         if d.iter().all(|v| v.is_finite()) {
             self.gyros_offset = *d;
         }
+    }
+
+    fn set_water_current(&mut self, current: Option<WaterCurrent>) {
+        self.water = current.filter(|c| c.nu_c.iter().chain(c.nu_c_dot.iter()).all(|v| v.is_finite()));
     }
 
     fn estimates_unknown_input(&self) -> bool {

@@ -462,3 +462,105 @@ fn filtered_hold_averages_the_noise_out_of_the_held_unknown_input() {
     }
     assert_eq!(obs.adaptive_estimates(), theta);
 }
+
+/// [`StateObserver::set_water_current`]: the model is evaluated at ν_r = x̂ − ν_c (premises too)
+/// and ν̇_c added, on every kind of step: with the exact f, the slope of a measured step that
+/// starts on the measurement, of a gyros-only step and of a prediction is f(x̂ − ν_c) + ν̇_c.
+#[test]
+fn in_a_current_the_model_is_the_still_water_one_at_nu_r() {
+    let m = model();
+    let x0 = Vector5::new(2.2, 0.08, -0.03, 0.02, 0.05);
+    let tau = Vector3::new(300.0, 0.1, -0.05);
+    let nu_c = Vector3::new(-0.4, 0.25, 0.05);
+    let omega = Vector3::new(0.01, x0[3], x0[4]);
+    let current = WaterCurrent { nu_c, nu_c_dot: -omega.cross(&nu_c) };
+    let x_r = Vector5::new(x0[0] - nu_c[0], x0[1] - nu_c[1], x0[2] - nu_c[2], x0[3], x0[4]);
+    let d = current.nu_c_dot;
+    let want = m.f(&x_r, &tau) + Vector5::new(d[0], d[1], d[2], 0.0, 0.0);
+    let dt = 1e-5;
+    let ts = TsModel::build(&m, &PremiseRanges::default());
+    let gains = RuleGains::pole_shift(&ts, 0.5);
+    let c = Sensing::Gyros.c();
+    let gyros = RuleGains { p: gains.p, l: gains.l.iter().map(|l| l * c).collect(), alpha: 0.0 };
+    let params = ObserverParams { adaptive: false, ..ObserverParams::default() };
+    let fresh = || {
+        let mut o = TsObserver::new(ts.clone(), gains.clone(), params, x0)
+            .expect("observer")
+            .with_gyro_gains(&gyros)
+            .expect("gyro gains")
+            .with_exact_model(m.clone());
+        o.set_water_current(Some(current));
+        o
+    };
+    let rel = |x: &Vector5<f64>| ((x - x0) / dt - want).norm() / want.norm();
+    let mut o = fresh();
+    let full = o.update(&x0, &tau, dt).expect("update").x_hat;
+    let mut o = fresh();
+    let gyro = o.update_sensed(&Vector5::new(f64::NAN, f64::NAN, f64::NAN, x0[3], x0[4]), Sensing::Gyros, &tau, dt).expect("gyros").x_hat;
+    let mut o = fresh();
+    o.update(&x0, &tau, 1e-9).expect("input");
+    let pred = o.predict(dt).expect("predict").x_hat;
+    for (what, x) in [("full", full), ("gyros", gyro), ("predict", pred)] {
+        assert!(rel(&x) < 1e-4, "{what}: slope {} vs f(x − ν_c) + ν̇_c {want}", (x - x0) / dt);
+    }
+    // and it is not the still-water slope
+    let mut o = fresh();
+    o.set_water_current(None);
+    let still = o.update(&x0, &tau, dt).expect("update").x_hat;
+    assert!(rel(&still) > 0.05, "still water: {}", (still - x0) / dt);
+    // a non-finite current is refused (the still-water model stays)
+    let mut o = fresh();
+    o.set_water_current(Some(WaterCurrent { nu_c: Vector3::new(f64::NAN, 0.0, 0.0), nu_c_dot: Vector3::zeros() }));
+    assert_eq!(o.update(&x0, &tau, dt).expect("update").x_hat, still);
+}
+
+/// Why the current belongs in the model: a vehicle in a 0.5 m/s current whose thrust changes by
+/// ±25 % loses its velocity measurement for 60 s. The still-water observer holds the current's
+/// effect as the additive acceleration it learned at the loss, f(x − ν_c) − f(x), which the drag's
+/// current term 2X_uu u c makes wrong as soon as the speed changes; given the current, the model
+/// is the truth's and only the held residual (≈ 0 here) is carried.
+#[test]
+fn through_a_dropout_the_model_in_the_current_keeps_surge_where_still_water_loses_it() {
+    let m = model();
+    let ts = TsModel::build(&m, &PremiseRanges::default());
+    let full = RuleGains::pole_shift(&ts, 0.5);
+    let c = Sensing::Gyros.c();
+    let gyros = RuleGains { p: full.p, l: full.l.iter().map(|l| l * c).collect(), alpha: 0.0 };
+    let nu_c = Vector3::new(-0.5, 0.0, 0.0); // against the vehicle, along its axis
+    let current = WaterCurrent { nu_c, nu_c_dot: Vector3::zeros() };
+    let shift = Vector5::new(nu_c[0], nu_c[1], nu_c[2], 0.0, 0.0);
+    let dt = 0.02;
+    let run = |in_model: bool| {
+        let x0 = Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0);
+        let mut obs = TsObserver::new(ts.clone(), full.clone(), ObserverParams::default(), x0)
+            .expect("observer")
+            .with_gyro_gains(&gyros)
+            .expect("gyro gains");
+        obs.set_water_current(in_model.then_some(current));
+        let mut x = x0;
+        let mut sq = 0.0;
+        let mut n = 0;
+        for k in 0..(260.0 / dt) as usize {
+            let t = k as f64 * dt;
+            // cruise thrust; in the dropout (200–260 s) a step down by a quarter, as a turn's u_min
+            let tau = Vector3::new(if t > 205.0 { 240.0 } else { 320.0 }, 0.0, 0.0);
+            let f = |x: &Vector5<f64>| m.f(&(x - shift), &tau);
+            for _ in 0..5 {
+                x = rk4_step(&f, &x, dt / 5.0);
+            }
+            if t < 200.0 {
+                obs.update_sensed(&x, Sensing::Full, &tau, dt).expect("update");
+            } else {
+                let y = Vector5::new(f64::NAN, f64::NAN, f64::NAN, x[3], x[4]);
+                let e = obs.update_sensed(&y, Sensing::Gyros, &tau, dt).expect("gyros");
+                sq += (e.x_hat[0] - x[0]).powi(2);
+                n += 1;
+            }
+        }
+        (sq / f64::from(n)).sqrt()
+    };
+    let (still, nu_r) = (run(false), run(true));
+    eprintln!("û RMS in the dropout: still water {still:.4} m/s, ν_r {nu_r:.4} m/s");
+    assert!(nu_r < 0.01, "ν_r: {nu_r}");
+    assert!(still > 4.0 * nu_r && still > 0.02, "still water {still} vs ν_r {nu_r}");
+}

@@ -66,10 +66,17 @@
 //!    A NaN command is taken as 0 (neutral) — callers validate commands; the plant must not be poisoned.
 //!
 //! # Propeller law and the u → 0 guard
-//! η_p = 0.012·n/u (n in rad/s, **earth-relative** u), X'_prop = C_d0(|η_p|η_p − 1), force
-//! ½ρL² u_r² X'_prop: thrust ½ρL² C_d0 u_r²|η_p|η_p minus the hull's resistance ½ρL² C_d0 u_r².
-//! With no current u_r = u and the thrust is ½ρL² C_d0 (0.012 n)|0.012 n|, independent of speed, so a
-//! thrust demand in newtons maps exactly to a shaft speed ([`Plant::thrust_to_rpm`]); at u = 0.012·n
+//! η_p = 0.012·n/u_a (n in rad/s), X'_prop = C_d0(|η_p|η_p − 1), force ½ρL² u_r² X'_prop: thrust
+//! ½ρL² C_d0 u_r²|η_p|η_p minus the hull's resistance ½ρL² C_d0 u_r². The advance speed u_a
+//! ([`Plant::advance_u`]) is **earth-relative u as published** (Healey & Lienard, MSS:
+//! [`PlantForm::Published`], [`PlantForm::MssCompat`]) and **u_r in the physics form**: a propeller's
+//! advance ratio is taken against the water it turns in. As published, the thrust of a shaft speed
+//! scales by (u_r/u)² in a current and the vehicle settles at u = 0.012·n *over ground* whatever the
+//! current (a 0.5 m/s current ahead adds 44 % thrust at 2.5 m/s), which no propeller does; with u_r the
+//! thrust is ½ρL² C_d0 (0.012 n)|0.012 n| in any current and the trim is u_r = 0.012·n through the
+//! water (test `the_propeller_sees_the_water_in_the_physics_form`, docs/vehicle.md §4.3).
+//! With no current u_r = u and both forms give ½ρL² C_d0 (0.012 n)|0.012 n|, independent of speed, so
+//! a thrust demand in newtons maps exactly to a shaft speed ([`Plant::thrust_to_rpm`]); at u = 0.012·n
 //! thrust and resistance cancel exactly (straight-and-level trim, η_p = 1, ε = 0).
 //!
 //! Guard ([`U_GUARD_MPS`] = 0.1 m/s): in η_p, in the sign of u in ε and in the thrust, u is replaced by
@@ -662,7 +669,7 @@ impl Plant {
             current.body_components(s.psi)
         };
         let n = sat(s.n_rpm, self.limits.n_min_rpm, self.limits.n_max_rpm) * RPM_TO_RAD_S;
-        let (thrust, _) = self.propeller(s.u, s.u - uc, n);
+        let (thrust, _) = self.propeller(self.advance_u(s.u, s.u - uc), s.u - uc, n);
         thrust
     }
 
@@ -696,7 +703,15 @@ impl Plant {
         (self.r_g[2] * self.weight_n - self.r_b[2] * self.buoyancy_n) * (1.0 - s.phi.cos() * s.theta.cos())
     }
 
-    /// Thrust and wash correction ε for earth-relative surge `u`, relative surge `ur`, shaft speed
+    /// The surge speed in the propeller's advance ratio η_p = 0.012 n / u: through the water in the
+    /// physics form (a propeller sees the water, not the ground), over ground as published (module
+    /// doc, "Propeller law").
+    #[inline]
+    fn advance_u(&self, u: f64, ur: f64) -> f64 {
+        if self.form == PlantForm::Physics { ur } else { u }
+    }
+
+    /// Thrust and wash correction ε for advance speed `u` ([`Plant::advance_u`]), relative surge `ur`, shaft speed
     /// `n_radps` (already saturated). Returns (thrust [N], ε).
     #[inline]
     fn propeller(&self, u: f64, ur: f64, n_radps: f64) -> (f64, f64) {
@@ -810,7 +825,7 @@ impl Plant {
         let [ix, iy, iz, ixy, iyz, ixz] = self.inertia;
         let (pp, qq, rr) = (p * p, q * q, r * r);
 
-        let (thrust, eps) = self.propeller(u, ur, n);
+        let (thrust, eps) = self.propeller(self.advance_u(u, ur), ur, n);
         let x_prop = thrust - self.cd0_r2 * ur * ur;
 
         // --- Cross-flow drag, strip theory (pitch-moment quirk (w_r + x q) kept, see module doc).

@@ -225,6 +225,36 @@ fn thrust_map_is_the_propeller_law_and_invertible() {
     }
 }
 
+/// The propeller's advance ratio is through the water in the physics form: a current along the
+/// hull changes neither the thrust of a shaft speed nor the speed through the water it settles at;
+/// as published (η_p with the speed over ground) the thrust scales by (u_r/u)² and the vehicle
+/// settles at u = 0.012 n **over ground** whatever the current.
+#[test]
+fn the_propeller_sees_the_water_in_the_physics_form() {
+    let physics = paper();
+    let published = paper().with_form(PlantForm::Published);
+    let n = physics.thrust_to_rpm(300.0);
+    // heading north (ψ = 0) into a current towards south, and with it towards north
+    for (towards, u_r) in [(std::f64::consts::PI, 2.5), (0.0, 1.5)] {
+        let cur = Current { speed_mps: 0.5, direction_rad: towards, vertical_mps: 0.0 };
+        let (uc, _, _) = cur.body_components(0.0);
+        let s = PlantState { u: u_r + uc, n_rpm: n, ..Default::default() };
+        let f = physics.propeller_force_n(&s, &cur);
+        assert!((f - 300.0).abs() < 1e-9, "physics, u_r {u_r}: {f}");
+        let f = published.propeller_force_n(&s, &cur);
+        let ratio = (u_r / s.u).powi(2);
+        assert!((f - 300.0 * ratio).abs() < 1e-9, "published, u_r {u_r}: {f} vs {}", 300.0 * ratio);
+    }
+    let cur = Current { speed_mps: 0.5, direction_rad: std::f64::consts::PI, vertical_mps: 0.0 };
+    let trim = physics.trim_speed_mps(n);
+    for (plant, over_ground) in [(&physics, trim - 0.5), (&published, trim)] {
+        let mut s = PlantState { u: trim, n_rpm: n, ..Default::default() };
+        let cmd = hold(&s);
+        run(plant, &mut s, &cmd, &cur, 0.01, 400.0);
+        assert!((s.u - over_ground).abs() < 2e-3, "{:?}: u = {} vs {over_ground}", plant.form(), s.u);
+    }
+}
+
 #[test]
 fn starts_from_rest_and_reaches_the_trim_speed() {
     let p = paper();

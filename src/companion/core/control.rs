@@ -86,6 +86,7 @@ impl Core {
         let (dt, first) = self.advance_time(t);
         let (y, tau) = self.measurement(a, t);
         let sensing = y.map(|(_, s)| s);
+        self.water_current(a);
         self.current_compensation(sensing, a, tau);
         let x = self.estimate(y, tau, dt, first);
         // On a water-track step the velocity is through the water plus the held current: for the
@@ -456,13 +457,40 @@ impl Core {
         snap.current = self.current;
     }
 
+    /// Whether the observer's model is evaluated in the current estimate (`OBS_NU_R`).
+    fn nu_r_model(&self) -> bool {
+        match self.p(P::OBS_NU_R).round() as i32 {
+            0 => false,
+            1 => self.dvl_source(),
+            _ => true,
+        }
+    }
+
+    /// `OBS_NU_R`: the current estimate, held in NED, seen from this attitude, for the observer's
+    /// model of this step (ν_c = Rᵀ v̂_c^n, ν̇_c = −ω × ν_c with ω the gyros of this ATTITUDE);
+    /// none before the current fit spans the plane.
+    fn water_current(&mut self, a: &ATTITUDE_DATA) {
+        self.model_current_body = None;
+        if !self.nu_r_model() {
+            return;
+        }
+        let c = self.current.map(|c| telemetry::ned_to_body(c.ned_mps, f64::from(a.roll), f64::from(a.pitch), f64::from(a.yaw)));
+        self.model_current_body = c;
+        self.observer.set_water_current(c.map(|c| {
+            let nu_c = Vector3::from(c);
+            let omega = Vector3::new(f64::from(a.rollspeed), f64::from(a.pitchspeed), f64::from(a.yawspeed));
+            crate::observer::WaterCurrent { nu_c, nu_c_dot: -omega.cross(&nu_c) }
+        }));
+    }
+
     /// On a gyros-only step: the change of the current's effect since the DVL was lost, as an
     /// input offset for the observer. The adaptive estimates are held in body axes, but the current
     /// is fixed in the water: after a 90° turn in a 0.5 m/s current the held estimate would push
     /// the vehicle the old way. With ν_c(t) = R(t)ᵀ v̂_c^n (the NED current held from the last
     /// locked step) the offset is f(x̂ − ν_c(t)) − f(x̂ − ν_c(t_loss)) (docs/observer-dvl.md).
+    /// Not with `OBS_NU_R`: the model then carries the current at every attitude itself.
     fn current_compensation(&mut self, sensing: Option<Sensing>, a: &ATTITUDE_DATA, tau: Option<Vector3<f64>>) {
-        if sensing != Some(Sensing::Gyros) {
+        if sensing != Some(Sensing::Gyros) || self.model_current_body.is_some() {
             self.loss_body_current = None;
             return;
         }
@@ -508,10 +536,14 @@ impl Core {
             // error budgets: the current as known (Core::set_known_current), not the fit
             return Some(current::CurrentEstimate::from_ned(ned, att, x[0]));
         }
+        // With the model in the current (OBS_NU_R) the unknown input carries only what the
+        // current estimate ν̂_c of the step misses: solved at ν_r = x̂ − ν̂_c, the sample is ν̂_c plus it.
+        let c0 = self.model_current_body.unwrap_or([0.0; 3]);
+        let x_r = Vector5::new(x[0] - c0[0], x[1] - c0[1], x[2] - c0[2], x[3], x[4]);
         if sensing == Some(Sensing::Full)
-            && let Some(c) = current::from_unknown_input(model, x, &self.step_tau, &self.observer.estimate().disturbance, att)
+            && let Some(c) = current::from_unknown_input(model, &x_r, &self.step_tau, &self.observer.estimate().disturbance, att)
         {
-            self.current_fit.add(f64::from(t) * 1e-3, c.body_mps[1], att);
+            self.current_fit.add(f64::from(t) * 1e-3, c0[1] + c.body_mps[1], att);
         }
         let [n, e] = self.current_fit.current_ne()?;
         Some(current::CurrentEstimate::from_ned([n, e, 0.0], att, x[0]))
