@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use std::path::PathBuf;
 
+use auv_mavlink::shipped::report_error;
 use clap::parser::ValueSource;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
@@ -59,17 +60,6 @@ fn shipped_defaults(m: Option<&clap::ArgMatches>, fields: &mut [(&str, &mut Path
         hints.extend(s.hint().map(str::to_owned));
     }
     hints
-}
-
-/// Prints `error`, then the hint of every missing shipped default the error names.
-fn report_error(prefix: &str, error: &dyn std::fmt::Display, hints: &[String]) {
-    let text = error.to_string();
-    eprintln!("{prefix}: {text}");
-    for h in hints {
-        if h.split(' ').next().is_some_and(|path| text.contains(path)) {
-            eprintln!("  hint: {h}");
-        }
-    }
 }
 
 fn main() -> ExitCode {

@@ -5,6 +5,7 @@
 //! | module | what |
 //! |---|---|
 //! | [`frame`] | v1/v2 frame scanner (byte-level resync, counts CRC errors, unknown ids, garbage, truncation; unknown ids pass for forwarding), the received [`frame::Frame`] with its raw bytes, and the MAVLink 2 [`frame::Encoder`] (patched payloads, optional signing) |
+//! | [`geo`] | longitudes wrapped into (−180°, 180°] ([`geo::wrap_lon_deg`]), as the vehicle places waypoints and the companion's preview reads them |
 //! | [`gcs`] | a small async ground station on tokio UDP (learn the vehicle's address, send/receive, mission upload, COMMAND_LONG with ACK), used by `auvspeed demo`, the integration tests and the UDP bench |
 //! | [`signing`] | MAVLink 2 signing on raw frames: [`signing::Signer`] (strictly increasing wall-clock timestamps) and [`signing::Verifier`] (per-stream replay check) |
 //! | [`link_url`] | link URLs (`udpin:` `udpout:` `tcpin:` `tcpout:` `serial:`) with typed errors naming the bad part ([`LinkUrl`], [`UrlError`]) |
@@ -16,6 +17,7 @@
 //! | [`signing_key`] | MAVLink 2 signing key files (`--signing-key`): 64 hex digits or 32 raw bytes |
 //! | [`ftp`] | the immediate MAVLink FTP NAK of a component without files (no 11 s MAVProxy stall) |
 //! | [`input`] | input files read with a bound on their size (16 MiB: `/dev/zero` is refused, not read until out of memory) |
+//! | [`shipped`] | the files a program ships with (`params/…`) found outside the repository root ([`shipped::resolve`]), and errors printed with the hint of a missing default they name ([`shipped::report_error`]) |
 //! | [`tlog`] | MAVProxy-compatible `.tlog` writer and reader (8-byte big-endian µs timestamp + raw frame; the low 2 bits carry a link number) |
 //!
 //! Everything is REAL32 on the wire (see `docs/mavlink.md` §8: integer
@@ -25,6 +27,7 @@ pub mod backoff;
 pub mod frame;
 pub mod ftp;
 pub mod gcs;
+pub mod geo;
 pub mod input;
 pub mod link_url;
 pub mod param_proto;

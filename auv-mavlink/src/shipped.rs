@@ -7,6 +7,9 @@
 //! typed is taken as typed. When the file is in neither place the default path is kept (a command
 //! that never reads it still runs) and [`Shipped::Missing`] carries the hint the program prints if
 //! the error it ends with names that file.
+//!
+//! [`report_error`] is that printing, for both programs: the error, then the hint of each missing
+//! default the error names.
 
 use std::path::{Path, PathBuf};
 
@@ -58,6 +61,27 @@ pub fn resolve(default: &Path, source_root: &Path, option: &str) -> Shipped {
     }
 }
 
+/// `prefix: error`, then a `  hint: …` line for every hint (of [`resolve`]) whose path the error
+/// names: a missing default the error is not about stays quiet. One line per entry, each ending in
+/// a newline.
+pub fn error_report(prefix: &str, error: &dyn std::fmt::Display, hints: &[String]) -> String {
+    let text = error.to_string();
+    let mut out = format!("{prefix}: {text}\n");
+    for h in hints {
+        if h.split(' ').next().is_some_and(|path| text.contains(path)) {
+            out.push_str("  hint: ");
+            out.push_str(h);
+            out.push('\n');
+        }
+    }
+    out
+}
+
+/// Prints [`error_report`] on stderr: how `auvspeed` and `auv-sitl` end on an error.
+pub fn report_error(prefix: &str, error: &dyn std::fmt::Display, hints: &[String]) {
+    eprint!("{}", error_report(prefix, error, hints));
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -74,5 +98,18 @@ mod tests {
         assert_eq!(s.path(), Path::new("params/none.toml"));
         let hint = s.hint().unwrap_or_default();
         assert!(hint.contains("--vehicle PATH") && hint.contains("params/none.toml"), "{hint}");
+    }
+
+    #[test]
+    fn an_error_gets_the_hints_of_the_missing_defaults_it_names_only() {
+        let hints = vec![
+            "params/vehicles/nps_auv.toml (the default of --vehicle) is neither under /x nor under the source tree /y: run from the repository root or pass --vehicle PATH".to_owned(),
+            "params/observer_gains.toml (the default of --gains) is neither under /x nor under the source tree /y: run from the repository root or pass --gains PATH".to_owned(),
+        ];
+        let e = "observer: params/vehicles/nps_auv.toml: No such file or directory";
+        let r = error_report("auvspeed run", &e, &hints);
+        assert_eq!(r, format!("auvspeed run: {e}\n  hint: {}\n", hints[0]));
+        assert_eq!(error_report("auv-sitl", &"bad link", &hints), "auv-sitl: bad link\n");
+        assert_eq!(error_report("auv-sitl", &"bad link", &[]), "auv-sitl: bad link\n");
     }
 }

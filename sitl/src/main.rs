@@ -8,6 +8,7 @@ use std::process::ExitCode;
 
 use std::path::{Path, PathBuf};
 
+use auv_mavlink::shipped::report_error;
 use clap::parser::ValueSource;
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
@@ -74,17 +75,6 @@ fn shipped_vehicle(m: &clap::ArgMatches, vehicle: &mut PathBuf) -> Vec<String> {
     let s = auv_mavlink::shipped::resolve(vehicle, Path::new(SOURCE_ROOT), "--vehicle");
     *vehicle = s.path().to_path_buf();
     s.hint().map(str::to_owned).into_iter().collect()
-}
-
-/// Prints `error`, then the hints of the missing shipped defaults it names.
-fn report_error(prefix: &str, error: &dyn std::fmt::Display, hints: &[String]) {
-    let text = error.to_string();
-    eprintln!("{prefix}: {text}");
-    for h in hints {
-        if h.split(' ').next().is_some_and(|path| text.contains(path)) {
-            eprintln!("  hint: {h}");
-        }
-    }
 }
 
 fn main() -> ExitCode {

@@ -9,6 +9,8 @@
 
 use std::fmt;
 
+use auv_mavlink::geo::wrap_lon_deg;
+
 /// MAV_CMD_NAV_WAYPOINT.
 pub const CMD_NAV_WAYPOINT: u16 = 16;
 /// MAV_CMD_DO_CHANGE_SPEED.
@@ -279,19 +281,6 @@ pub struct Home {
     pub lon_deg: f64,
 }
 
-/// A longitude or a difference of longitudes wrapped into (−180°, 180°]: east across the
-/// antimeridian is east (home 179.9995°, waypoint −179.9995° is 0.001° east, not 359.999° west).
-/// A value already in the range is returned unchanged, bit for bit.
-pub fn wrap_lon_deg(d: f64) -> f64 {
-    if d > 180.0 {
-        d - 360.0
-    } else if d <= -180.0 {
-        d + 360.0
-    } else {
-        d
-    }
-}
-
 const WGS84_A_M: f64 = 6_378_137.0;
 const WGS84_E2: f64 = 6.694_379_990_14e-3;
 
@@ -399,9 +388,6 @@ mod tests {
         let (_, lon) = home.to_lat_lon(0.0, 111.32);
         assert!(lon < -179.999 && lon > -180.0, "{lon}");
         assert!(deg_to_e7(lon).is_some());
-        assert_eq!(wrap_lon_deg(180.0), 180.0);
-        assert_eq!(wrap_lon_deg(-180.0), 180.0);
-        assert_eq!(wrap_lon_deg(-121.9_f64).to_bits(), (-121.9_f64).to_bits());
     }
 
     #[test]

@@ -8,6 +8,8 @@
 //! items (DO_CHANGE_SPEED) are not positions and are skipped. A waypoint in a local or unknown
 //! frame makes the route unusable (the preview then stays off): it would be guesswork.
 
+use auv_mavlink::geo::wrap_lon_deg;
+
 use super::download::{Item, Mission};
 
 const WGS84_A_M: f64 = 6_378_137.0;
@@ -93,18 +95,6 @@ impl Route {
         let course_in = self.leg_course_rad(i, from)?;
         let course_out = self.leg_course_rad(i + 1, from)?;
         Some(Turn { at: self.points[i], angle_rad: wrap_pi(course_out - course_in) })
-    }
-}
-
-/// A difference of longitudes wrapped into (−180°, 180°], as auv-sitl's `Home::to_ned` does: east
-/// across the antimeridian is east. Unchanged, bit for bit, when already in the range.
-pub fn wrap_lon_deg(d: f64) -> f64 {
-    if d > 180.0 {
-        d - 360.0
-    } else if d <= -180.0 {
-        d + 360.0
-    } else {
-        d
     }
 }
 
