@@ -83,6 +83,37 @@ pub fn interpolate(points: &[(f64, f64)], x: f64) -> Option<f64> {
     (p.len() == 1).then_some(first.1)
 }
 
+/// The error of [`interpolate`] at `x` as estimated from the curvature of the points:
+/// `interpolate(points, x)` − the curve's value, ≈ ½ f''·(x − x₀)(x₁ − x) between the bracketing
+/// points x₀ ≤ x ≤ x₁, with ½ f'' the second divided difference through three neighbouring points
+/// (x₋₁, x₀, x₁ and x₀, x₁, x₂, averaged where both exist: exact for a quadratic). Positive where the
+/// points lie on a convex curve: a chord lies above it, so a value compared with the polyline looks
+/// better (lower) than it is by this much. 0 at a point; `None` outside the points' range or with
+/// fewer than three distinct x (no curvature to estimate).
+pub fn interpolation_error(points: &[(f64, f64)], x: f64) -> Option<f64> {
+    let mut p: Vec<(f64, f64)> = points.iter().copied().filter(|(a, b)| a.is_finite() && b.is_finite()).collect();
+    p.sort_by(|a, b| a.0.total_cmp(&b.0));
+    p.dedup_by(|a, b| a.0 == b.0);
+    if p.len() < 3 || !(x >= p[0].0 && x <= p[p.len() - 1].0) {
+        return None;
+    }
+    let i = p.windows(2).position(|w| x >= w[0].0 && x <= w[1].0)?;
+    let (x0, x1) = (p[i].0, p[i + 1].0);
+    if x == x0 || x == x1 {
+        return Some(0.0);
+    }
+    let dd = |a: (f64, f64), b: (f64, f64), c: (f64, f64)| ((c.1 - b.1) / (c.0 - b.0) - (b.1 - a.1) / (b.0 - a.0)) / (c.0 - a.0);
+    let mut k = Vec::with_capacity(2);
+    if i >= 1 {
+        k.push(dd(p[i - 1], p[i], p[i + 1]));
+    }
+    if i + 2 < p.len() {
+        k.push(dd(p[i], p[i + 1], p[i + 2]));
+    }
+    let half_f2 = k.iter().sum::<f64>() / k.len() as f64;
+    Some(half_f2 * (x - x0) * (x1 - x))
+}
+
 /// Where a paired difference's interval lies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Verdict {
@@ -161,6 +192,21 @@ mod tests {
         assert_eq!(interpolate(&p, 0.9), None);
         assert_eq!(interpolate(&p, 3.1), None);
         assert_eq!(interpolate(&[(1.0, 5.0)], 1.0), Some(5.0));
+    }
+
+    #[test]
+    fn the_interpolation_error_of_a_parabola_is_found_exactly() {
+        // y = x², points at 1, 2, 4: the chord from 2 to 4 at 3 gives 10, the curve 9
+        let p = [(4.0, 16.0), (1.0, 1.0), (2.0, 4.0)];
+        assert_eq!(interpolate(&p, 3.0), Some(10.0));
+        assert!((interpolation_error(&p, 3.0).unwrap() - 1.0).abs() < 1e-12);
+        assert!((interpolation_error(&p, 1.5).unwrap() - 0.25).abs() < 1e-12);
+        assert_eq!(interpolation_error(&p, 2.0), Some(0.0));
+        // a line: no error; concave: negative; too few points or outside: none
+        assert_eq!(interpolation_error(&[(1.0, 1.0), (2.0, 2.0), (3.0, 3.0)], 2.5), Some(0.0));
+        assert!(interpolation_error(&[(1.0, -1.0), (2.0, -4.0), (4.0, -16.0)], 3.0).unwrap() < 0.0);
+        assert_eq!(interpolation_error(&[(1.0, 1.0), (2.0, 4.0)], 1.5), None);
+        assert_eq!(interpolation_error(&p, 4.5), None);
     }
 
     #[test]

@@ -11,6 +11,15 @@
 //! the frontier when it contains 0. The same polyline through (mission time, speed) gives each run's
 //! *equivalent constant speed*.
 //!
+//! A polyline through a convex curve lies above it between its points: with a coarse frontier
+//! (1.8 / 2.1 / 2.5 m/s) `pid` at 2.0 m/s, itself a frontier point, came out 26 kJ "below" it
+//! (issue 24 §2). So each pair also gets the interpolation's error as estimated from the curvature
+//! through three neighbouring frontier runs ([`super::stats::interpolation_error`]); where its mean
+//! reaches the metric's resolution with an interval that excludes 0, the verdict is marked and a
+//! warning under the table gives the curvature-corrected difference and its verdict. The verdicts
+//! stay those of the polyline (the correction is itself an estimate): the warning says that this
+//! frontier cannot give them, and that frontier speeds around the strategy's equivalent speed can.
+//!
 //! A plan with `[dvl]` gets a section of its own after these ([`dvl`]): the estimation errors in and
 //! out of the dropouts per estimator, and the Table 2 rows with dropouts minus without.
 
@@ -21,7 +30,7 @@ use std::fmt::Write;
 
 use super::plan::Expanded;
 use super::rows::Row;
-use super::stats::{Ci, Verdict, ci, interpolate};
+use super::stats::{Ci, Verdict, ci, interpolate, interpolation_error};
 use crate::report::metrics::{METRICS, MetricInfo};
 
 /// The abscissa of the frontier.
@@ -41,6 +50,20 @@ pub struct Paired {
     /// Conditions where the run's mission time lies outside the frontier's.
     pub out_of_range: usize,
     pub verdict: Verdict,
+    /// The error of the frontier's linear interpolation at the strategy's mission time, estimated
+    /// per pair from the curvature through three neighbouring frontier runs (frontier value −
+    /// curve; positive on a convex frontier). `None` with fewer than three frontier speeds.
+    pub interp_error: Option<Ci>,
+    /// d + that error: the difference against the curvature-corrected frontier, over the same pairs.
+    pub corrected: Option<Ci>,
+}
+
+impl Paired {
+    /// Whether the interpolation's estimated error reaches the metric's resolution with an interval
+    /// that excludes 0: then the frontier is too coarse for this verdict.
+    pub fn too_coarse(&self) -> bool {
+        self.interp_error.is_some_and(|b| matches!(Verdict::of(&b, true, resolution(self.metric.unit)), Verdict::Below | Verdict::Above))
+    }
 }
 
 /// The smallest difference that matters, by unit: 1 cm, 0.1°, 1 mm/s, 1e-4 rad/s (0.006 °/s),
@@ -187,19 +210,26 @@ pub fn against_frontier_where(rows: &[Row], label: &str, keep: impl Fn(&Row) -> 
         .iter()
         .filter(|m| !NOT_JUDGED.contains(&m.key))
         .map(|m| {
-            let mut d = Vec::new();
+            let (mut d, mut err, mut corrected) = (Vec::new(), Vec::new(), Vec::new());
             let mut out = 0;
             for (cond, rs) in &runs {
                 let (Some(run), Some(f)) = (rs.first(), frontier.get(cond)) else { continue };
                 let (Some(t), Some(v)) = (run.metric(TIME_KEY), run.metric(m.key)) else { continue };
-                match interpolate(&frontier_points(f, m.key), t) {
-                    Some(fv) => d.push(v - fv),
+                let pts = frontier_points(f, m.key);
+                match interpolate(&pts, t) {
+                    Some(fv) => {
+                        d.push(v - fv);
+                        if let Some(b) = interpolation_error(&pts, t) {
+                            err.push(b);
+                            corrected.push(v - fv + b);
+                        }
+                    }
                     None => out += 1,
                 }
             }
             let diff = ci(&d);
             let verdict = diff.as_ref().map_or(Verdict::Undecided, |c| Verdict::of(c, m.lower_is_better, resolution(m.unit)));
-            Paired { metric: m, diff, out_of_range: out, verdict }
+            Paired { metric: m, diff, out_of_range: out, verdict, interp_error: ci(&err), corrected: ci(&corrected) }
         })
         .collect();
     (paired, ci(&speeds))
@@ -334,20 +364,22 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
             let _ = writeln!(s, "Equivalent constant speed (the frontier's speed at the same mission time): {} m/s.\n", fmt_ci(u_eq));
             let _ = writeln!(s, "| metric | d = {l} − frontier | pairs | out of range | resolution | verdict |");
             let _ = writeln!(s, "|---|---|---|---|---|---|");
-            for p in paired {
+            for p in &paired {
                 let (unit, k) = shown(p.metric);
                 let _ = writeln!(
                     s,
-                    "| {} [{unit}] | {} | {} | {} | {} | {} |",
+                    "| {} [{unit}] | {} | {} | {} | {} | {}{} |",
                     p.metric.title,
                     fmt_ci(scaled(p.diff, k)),
                     p.diff.map_or(0, |d| d.n),
                     p.out_of_range,
                     if k == 1.0 { resolution(p.metric.unit).to_string() } else { sig(resolution(p.metric.unit) * k) },
-                    p.verdict.text()
+                    p.verdict.text(),
+                    if p.too_coarse() { " ⚠" } else { "" }
                 );
             }
             let _ = writeln!(s);
+            coarse_warning(&mut s, &paired, frontier.len());
             group_table(&mut s, rows, l);
         }
     }
@@ -359,6 +391,45 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
         }
     }
     s
+}
+
+/// Under a strategy's table: the metrics whose verdict the frontier is too coarse to give
+/// ([`Paired::too_coarse`]), with the interpolation's estimated error and the corrected difference;
+/// or, with fewer than three frontier speeds, that the error cannot be estimated.
+fn coarse_warning(s: &mut String, paired: &[Paired], frontier_speeds: usize) {
+    if frontier_speeds < 3 {
+        if paired.iter().any(|p| p.diff.is_some()) {
+            let _ = writeln!(
+                s,
+                "With {frontier_speeds} frontier speeds the error of the linear interpolation between them cannot be estimated (it needs three): on a curved frontier the differences above are biased by it.\n"
+            );
+        }
+        return;
+    }
+    let coarse: Vec<&Paired> = paired.iter().filter(|p| p.too_coarse()).collect();
+    if coarse.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "⚠ **The frontier is too coarse for {} of these verdicts.** The frontier is linear between its constant-speed runs; the curvature through three neighbouring runs says that line is off, at the strategy's mission time, by more than the metric's resolution (positive where the frontier is convex: the line lies above it, and every difference d reads low by that much, a strategy looking better than it is on a metric where lower is better). The verdicts above are the line's; these are against the curvature-corrected frontier, itself an estimate (a parabola through three runs): where the two verdicts differ neither holds. Add frontier speeds around the equivalent constant speed to decide.\n",
+        coarse.len()
+    );
+    let _ = writeln!(s, "| metric | interpolation error (line − curve) | d, corrected | verdict, corrected |");
+    let _ = writeln!(s, "|---|---|---|---|");
+    for p in coarse {
+        let (unit, k) = shown(p.metric);
+        let v = p.corrected.as_ref().map_or(Verdict::Undecided, |c| Verdict::of(c, p.metric.lower_is_better, resolution(p.metric.unit)));
+        let _ = writeln!(
+            s,
+            "| {} [{unit}] | {} | {} | {} |",
+            p.metric.title,
+            fmt_ci(scaled(p.interp_error, k)),
+            fmt_ci(scaled(p.corrected, k)),
+            v.text()
+        );
+    }
+    let _ = writeln!(s);
 }
 
 /// The per-group table of strategy `l`: d ± interval and verdict in each current group, the
@@ -480,6 +551,56 @@ mod tests {
         assert_eq!(v.every, Verdict::Above);
         assert_eq!(v.worst, Some(Group { current_mps: 0.5, towards_deg: 0.0 }));
         assert!((v.per_group[1].1.unwrap().mean - 0.51).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_frontier_point_between_coarse_frontier_runs_is_flagged_not_silently_below() {
+        // issue 24 §2: on a convex frontier (metric 0.01·(T − 50)² per condition, a seed's own level
+        // on top) the chord from T = 100 to 150 lies above the curve; a strategy *on* the curve at
+        // T = 125 came out 6.25 below it, "better", with an interval as tight as the noise allows
+        let mut rows = Vec::new();
+        for (k, level) in [0.0, 0.4, -0.3, 0.2].iter().enumerate() {
+            let c = format!("seed{k:03}/c0.00-000");
+            let y = |t: f64| 0.01 * (t - 50.0) * (t - 50.0) + level;
+            rows.push(row("const-2.50", &c, 2.5, 100.0, y(100.0)));
+            rows.push(row("const-1.67", &c, 1.67, 150.0, y(150.0)));
+            rows.push(row("const-1.00", &c, 1.0, 250.0, y(250.0)));
+            rows.push(row("on-curve", &c, 0.0, 125.0, y(125.0) + [0.02, -0.02, 0.01, -0.01][k]));
+        }
+        let first = METRICS[0].key;
+        let (p, _) = against_frontier(&rows, "on-curve");
+        let x = p.iter().find(|p| p.metric.key == first).unwrap();
+        // the line's verdict stands, but it is flagged: the estimated error is the whole difference
+        assert_eq!(x.verdict, Verdict::Below);
+        assert!((x.diff.unwrap().mean + 6.25).abs() < 1e-9, "{x:?}");
+        assert!(x.too_coarse(), "{x:?}");
+        assert!((x.interp_error.unwrap().mean - 6.25).abs() < 1e-9, "{x:?}");
+        let c = x.corrected.unwrap();
+        assert!(c.mean.abs() < 1e-9 && Verdict::of(&c, true, resolution(x.metric.unit)) == Verdict::On, "{c:?}");
+        let mut s = String::new();
+        coarse_warning(&mut s, &p, 3);
+        assert!(s.contains("too coarse for 1 of these verdicts") && s.contains("| 6.250 ± "), "{s}");
+        assert!(s.contains("| on the frontier |"), "{s}");
+        // a strategy at a frontier run's own time: no error, no warning
+        let at_run: Vec<Row> = rows
+            .iter()
+            .filter(|r| r.config != "on-curve")
+            .cloned()
+            .chain(rows.iter().filter(|r| r.config == "const-1.67").map(|r| Row {
+                config: "at-run".into(),
+                key: r.key.replace("const-1.67", "at-run"),
+                ..r.clone()
+            }))
+            .collect();
+        let (p, _) = against_frontier(&at_run, "at-run");
+        assert!(p.iter().all(|p| !p.too_coarse()), "{p:?}");
+        let mut s = String::new();
+        coarse_warning(&mut s, &p, 3);
+        assert!(s.is_empty(), "{s}");
+        // two frontier speeds: no curvature, said so
+        let mut s = String::new();
+        coarse_warning(&mut s, &p, 2);
+        assert!(s.contains("cannot be estimated"), "{s}");
     }
 
     #[test]
