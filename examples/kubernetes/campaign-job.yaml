@@ -1,3 +1,6 @@
+# NOT TESTED: this manifest has never been run on a cluster (the Slurm example is, by
+# tests/cluster/slurm.sh; docs/campaign.md §4).
+#
 # A campaign as a Kubernetes Indexed Job: `completions` shards, `parallelism` of them at a time,
 # each pod running shard JOB_COMPLETION_INDEX + 1 of N into a shared volume; then merge:
 #

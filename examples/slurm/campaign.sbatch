@@ -18,5 +18,7 @@ set -euo pipefail
 plan="${1:?usage: sbatch examples/slurm/campaign.sbatch PLAN.toml}"
 k="${SLURM_ARRAY_TASK_ID:?not in a Slurm array}"
 n="${SLURM_ARRAY_TASK_COUNT:?not in a Slurm array}"
-exec target/release/auvspeed campaign "$plan" --quiet --no-figures \
-  --shard "$k/$n" --jobs "${SLURM_CPUS_PER_TASK:-1}" --out "out/campaign/shards/$k-of-$n"
+# AUVSPEED (the binary) and SHARDS (the folder of the shard folders) can be set in the environment
+# sbatch is called from (tests/cluster/slurm.sh does); they default to the paths above.
+exec "${AUVSPEED:-target/release/auvspeed}" campaign "$plan" --quiet --no-figures \
+  --shard "$k/$n" --jobs "${SLURM_CPUS_PER_TASK:-1}" --out "${SHARDS:-out/campaign/shards}/$k-of-$n"
