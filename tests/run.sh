@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Runs every test of the workspace: the formatting and clippy gates, unit tests, the Rust
 # integration tests over real loopback sockets (UDP, TCP, a pseudo-terminal pair for serial), the
-# LMI design tests, doc tests, a short smoke run of every fuzz target (tests/fuzz.sh), and the
-# pymavlink/MAVSDK/MAVProxy interoperability suite in tests/interop/.
+# LMI design tests, doc tests, a short smoke run of every fuzz target (tests/fuzz.sh), the
+# pymavlink/MAVSDK/MAVProxy interoperability suite in tests/interop/, and a campaign sharded through
+# a one-node Slurm (tests/cluster/slurm.sh).
 # It sets up what it needs itself; the same command runs in CI (.ci/run).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -44,5 +45,15 @@ PATH="$PWD/.venv/interop/bin:$PATH" .venv/interop/bin/python -m pytest -p no:cac
 echo "== interop: MAVSDK 4.1.0 (native binding)"
 .venv/interop-mavsdk4/bin/python -m pytest -p no:cacheprovider -q -rxXs tests/interop/test_mavsdk4.py
 # ---- end interop ---------------------------------------------------------------------------------------
+
+# ---- the batch engine (issue 24 §3): a campaign sharded through a one-node Slurm on loopback -----------
+echo "== slurm: tests/cluster/slurm.sh (installs slurm-wlm and munge if missing)"
+slurm_rc=0
+tests/cluster/slurm.sh || slurm_rc=$?
+if [ "$slurm_rc" = 77 ]; then
+  echo "== slurm: SKIPPED: the packages cannot be installed here (the reason is printed above)"
+elif [ "$slurm_rc" != 0 ]; then
+  exit "$slurm_rc"
+fi
 
 echo "== all tests passed"
