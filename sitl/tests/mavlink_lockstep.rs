@@ -142,9 +142,10 @@ async fn lockstep_streams_go_to_the_companion_link_only() {
     {
         gcs_times.push(t);
     }
-    let late: Vec<u32> = gcs_times.iter().copied().filter(|t| *t >= 1_000).collect();
-    let dt: Vec<u32> = late.windows(2).map(|w| w[1] - w[0]).collect();
-    assert!(late.len() >= 15, "GCS still gets ATTITUDE: {gcs_times:?}");
-    assert!(dt.iter().all(|d| *d == 100), "GCS link: ATTITUDE at 10 Hz, not per tick: {dt:?}");
+    let dt: Vec<u32> = gcs_times.windows(2).map(|w| w[1] - w[0]).collect();
+    assert!(gcs_times.len() >= 2, "GCS still gets ATTITUDE: {gcs_times:?}");
+    // on its 10 Hz schedule of simulated time, and (issue 25 §10) at most 10 Hz of wall time: in
+    // lockstep the vehicle runs as fast as the companion answers, a ground link does not follow
+    assert!(dt.iter().all(|d| *d > 0 && *d % 100 == 0), "GCS link: ATTITUDE at 10 Hz, not per tick: {dt:?}");
     eprintln!("companion ATTITUDE {} frames, GCS ATTITUDE {} frames over 3 s simulated", comp_times.len(), gcs_times.len());
 }

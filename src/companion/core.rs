@@ -48,6 +48,7 @@ mod control;
 mod dvl;
 mod param_raw;
 mod summary;
+mod texts;
 mod timegate;
 
 pub use aiding::AidStats;
@@ -120,6 +121,8 @@ pub struct CompanionStats {
     /// Lockstep: held setpoints given up because the vehicle moved on to the next tick.
     pub setpoints_abandoned: u64,
     pub nvf_sent: u64,
+    /// Our STATUSTEXTs dropped by the wall-time rate limit ([`texts`]).
+    pub statustext_dropped: u64,
     pub heartbeats_sent: u64,
     pub interval_requests: u64,
     pub param_requests: u64,
@@ -217,6 +220,8 @@ pub struct Core {
     reject_logs: u64,
     /// `switching-preview` only: the mission ahead.
     preview: Option<crate::preview::Preview>,
+    /// Our STATUSTEXT's wall-time rate limit.
+    texts: texts::TextBucket,
     /// `SPD_VEL_SRC` = 1: the DVL's samples.
     dvl: dvl::DvlInput,
     /// `SPD_AID` = 1: the velocity sent to the autopilot while the DVL is out.
@@ -303,6 +308,7 @@ impl Core {
             stats: CompanionStats::default(),
             reject_logs: 0,
             preview,
+            texts: texts::TextBucket::default(),
             dvl: dvl::DvlInput::default(),
             aiding: aiding::Aiding::default(),
             current_model: None,
@@ -441,6 +447,18 @@ impl Core {
 
     /// Wall-clock housekeeping: 1 Hz heartbeat, staleness, interval (re-)requests.
     pub fn on_timer(&mut self, now: Instant, out: &mut Vec<MavMessage>) {
+        let start = out.len();
+        self.timer(now, out);
+        self.limit_texts(now, out, start);
+    }
+
+    /// Our STATUSTEXTs in `out[start..]` through the wall-time rate limit.
+    fn limit_texts(&mut self, now: Instant, out: &mut Vec<MavMessage>, start: usize) {
+        self.texts.limit(now, out, start);
+        self.stats.statustext_dropped = self.texts.dropped;
+    }
+
+    fn timer(&mut self, now: Instant, out: &mut Vec<MavMessage>) {
         if self.last_heartbeat.is_none_or(|t| now.duration_since(t) >= Duration::from_secs(1)) {
             self.last_heartbeat = Some(now);
             self.stats.heartbeats_sent += 1;
@@ -516,6 +534,12 @@ impl Core {
 
     /// One decoded frame.
     pub fn on_frame(&mut self, header: &MavHeader, msg: &MavMessage, now: Instant, out: &mut Vec<MavMessage>) {
+        let start = out.len();
+        self.frame(header, msg, now, out);
+        self.limit_texts(now, out, start);
+    }
+
+    fn frame(&mut self, header: &MavHeader, msg: &MavMessage, now: Instant, out: &mut Vec<MavMessage>) {
         self.stats.frames_in += 1;
         // Parameter protocol: anyone may ask (a GCS through the vehicle's router).
         // Only a PARAM_SET changes the set; the copy to revert to is taken for it alone (this runs on

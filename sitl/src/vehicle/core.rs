@@ -91,6 +91,8 @@ pub(super) struct Core {
     /// `--speedup max`: the least wall time between two DVL pings on a link outside lockstep.
     pub(super) dvl_wall_cap: Option<Duration>,
     pub(super) dvl_last_wall: std::collections::BTreeMap<usize, Instant>,
+    /// The DVL's wall-time cap on each ground link, at its ping rate (issue 25 §10).
+    pub(super) dvl_ground: std::collections::BTreeMap<usize, super::streams::WallBucket>,
     pub(super) stats: Arc<LinkStats>,
     pub(super) rx: InboundRx,
     /// Inbound messages from the core's own thread ([`super::MemoryVehicle`]), handled before `rx`.
@@ -190,6 +192,7 @@ impl Core {
             dvl_enc,
             dvl_wall_cap: wall_cap,
             dvl_last_wall: Default::default(),
+            dvl_ground: Default::default(),
             stats,
             rx,
             inbox: VecDeque::new(),

@@ -110,12 +110,22 @@ impl Core {
         let cap = self.dvl_wall_cap;
         let companion_links = &self.router.companion_links;
         let last = &mut self.dvl_last_wall;
+        let ground = &mut self.dvl_ground;
+        let uncapped = self.router.uncapped;
+        // a ground link gets the pings at most at the DVL's rate of wall time (as the streams)
+        let period_us = (1e6 / self.sim.sensors().dvl_config().rate_hz.max(1e-3)) as u64;
         links.retain(|&l| {
             if lockstep && gets_tick_streams(l, companion_links) {
                 return true;
             }
             if let (Some(cap), Some(t)) = (cap, last.get(&l))
                 && wall.duration_since(*t) < cap
+            {
+                return false;
+            }
+            if !uncapped
+                && !companion_links.contains(&l)
+                && !ground.entry(l).or_insert(super::streams::WallBucket::FULL).take(wall, period_us)
             {
                 return false;
             }

@@ -39,6 +39,25 @@ pub(super) struct Ep {
     pub(super) desc: String,
 }
 
+/// Most forwards per wall second of one (source, message id) to one ground link (every link but a
+/// learned companion's). A companion's NAMED_VALUE_FLOAT went out ~6 000 times a second in lockstep
+/// and a ground station's socket buffer overflowed, losing the one-shot messages among them.
+pub const FORWARD_HZ: f64 = 50.0;
+/// (destination, source, message id) whose last forward is remembered; past this the memory is
+/// cleared (a flood of made-up ids cannot grow it).
+const FORWARD_KEYS: usize = 4096;
+
+/// Never held back on a ground link: the messages a station acts on once (HEARTBEAT, the parameter
+/// and mission protocols, commands and their ACKs, FTP) and STATUSTEXT up to WARNING.
+pub(super) fn one_shot(frame: &Frame) -> bool {
+    match frame.msgid {
+        0 | 20..=23 | 37..=51 | 73 | 75..=77 | 110 => true,
+        // STATUSTEXT: severity is its first byte (0 emergency … 4 warning … 7 debug)
+        253 => frame.payload_padded(1)[0] <= 4,
+        _ => false,
+    }
+}
+
 /// Most (sysid, compid) the router remembers. ArduPilot keeps 20 routes; a SITL session has a few
 /// ground stations, a companion's components and tools, on up to 32 peers per `udpin` link: 64.
 pub(super) const MAX_ROUTES: usize = 64;
@@ -56,6 +75,34 @@ pub(super) struct Router {
     pub(super) companion_links: BTreeSet<usize>,
     full_log: Throttle,
     unknown_log: Throttle,
+    /// No wall-time caps on ground links: an in-process vehicle (`memory.rs`), whose ports are read
+    /// whole at every poll, with no socket buffer to overflow (the runner's station computes its
+    /// metrics from every forwarded NAMED_VALUE_FLOAT).
+    pub(super) uncapped: bool,
+    /// (destination, source, message id) → wall time of its last forward to a ground link.
+    forwarded_at: std::collections::HashMap<(EndpointId, (u8, u8), u32), Instant>,
+}
+
+impl Router {
+    /// Whether `frame` may be forwarded to endpoint `to` at `now`: always to a companion link and
+    /// for [`one_shot`] messages, else at most [`FORWARD_HZ`] per (source, message id).
+    fn may_forward(&mut self, to: EndpointId, frame: &Frame, now: Instant) -> bool {
+        let ground = !self.uncapped && self.eps.get(&to).is_some_and(|e| !self.companion_links.contains(&e.link));
+        if !ground || one_shot(frame) {
+            return true;
+        }
+        let key = (to, (frame.sysid, frame.compid), frame.msgid);
+        if let Some(last) = self.forwarded_at.get(&key)
+            && now.saturating_duration_since(*last).as_secs_f64() < 1.0 / FORWARD_HZ
+        {
+            return false;
+        }
+        if self.forwarded_at.len() >= FORWARD_KEYS && !self.forwarded_at.contains_key(&key) {
+            self.forwarded_at.clear();
+        }
+        self.forwarded_at.insert(key, now);
+        true
+    }
 }
 
 /// What [`Router::learn`] did.
@@ -81,6 +128,7 @@ impl Router {
             set.remove(&ep);
         }
         self.routes.retain(|_, s| !s.is_empty());
+        self.forwarded_at.retain(|k, _| k.0 != ep);
         self.eps.remove(&ep)
     }
 
@@ -277,7 +325,14 @@ impl Core {
         };
         let route = self.router.route(frame_target(&frame, msg.as_ref()), (self.sysid, COMPID), ep);
         let mut shared = None;
+        let now = (!route.forward.is_empty()).then(Instant::now);
         for d in route.forward {
+            if let Some(now) = now
+                && !self.router.may_forward(d, &frame, now)
+            {
+                bump(&self.stats.forwards_capped);
+                continue;
+            }
             bump(&self.stats.frames_forwarded);
             if let Some(e) = self.router.eps.get_mut(&d) {
                 e.tx.send(&frame.raw, &mut shared);

@@ -31,6 +31,9 @@ pub struct LinkStats {
     pub frames_sent: AtomicU64,
     /// Frames forwarded by the router, per destination.
     pub frames_forwarded: AtomicU64,
+    /// Telemetry frames not forwarded to a ground link: past [`super::router::FORWARD_HZ`] of wall
+    /// time for their (source, message id), per destination.
+    pub forwards_capped: AtomicU64,
     /// With a signing key: unsigned frames (v1, or v2 without the signed flag) rejected before handling
     /// or routing (not counted under `--allow-unsigned`).
     pub unsigned_rejected: AtomicU64,
@@ -91,6 +94,7 @@ pub struct StatsSnapshot {
     pub rejected_inputs: u64,
     pub frames_sent: u64,
     pub frames_forwarded: u64,
+    pub forwards_capped: u64,
     pub unsigned_rejected: u64,
     pub bad_signature: u64,
     pub replay_rejected: u64,
@@ -123,6 +127,7 @@ impl LinkStats {
             rejected_inputs: g(&self.rejected_inputs),
             frames_sent: g(&self.frames_sent),
             frames_forwarded: g(&self.frames_forwarded),
+            forwards_capped: g(&self.forwards_capped),
             unsigned_rejected: g(&self.unsigned_rejected),
             bad_signature: g(&self.bad_signature),
             replay_rejected: g(&self.replay_rejected),

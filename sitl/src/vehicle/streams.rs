@@ -4,6 +4,15 @@
 //! link the command came on, so a companion's 50 Hz requests do not flood the ground-station links.
 //! Under `--speedup max` each stream is also capped per wall second; in lockstep the companion links
 //! get ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW on every control tick (`lockstep.rs`).
+//!
+//! **Ground links** (every link but a learned companion's) also get each stream at most at its rate
+//! in **wall** time: a token bucket per stream and link ([`GROUND_BURST`] sends, refilled at the
+//! stream's rate per wall second). At 1× simulated time is wall time and nothing changes; at a
+//! speed-up, or in lockstep, where the vehicle runs as fast as its companion answers (ATTITUDE went
+//! to a ground link ~1 400 times a second), a ground station gets the rates it asked for, as
+//! ArduPilot's SRn_ rates are per wall second, and its one-shot messages (MISSION_ITEM_REACHED,
+//! COMMAND_ACK, …) are not lost in a full socket buffer. Companion links are never capped: what the
+//! companion hears stays on simulated time (lockstep stays bit for bit).
 
 use std::time::{Duration, Instant};
 
@@ -38,6 +47,35 @@ const LOCKSTEP_STREAMS: [u32; 3] = [ATTITUDE_DATA::ID, LOCAL_POSITION_NED_DATA::
 /// SET_MESSAGE_INTERVAL's shortest interval [µs] (1 kHz).
 const MIN_INTERVAL_US: f32 = 1000.0;
 
+/// Sends of one stream a ground link may get at once (the bucket's depth): jitter of the 1× pacing
+/// never skips a send.
+pub(super) const GROUND_BURST: f64 = 2.0;
+
+/// The wall-time bucket of one stream on a ground link.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct WallBucket {
+    tokens: f64,
+    last: Option<Instant>,
+}
+
+impl WallBucket {
+    pub(super) const FULL: WallBucket = WallBucket { tokens: GROUND_BURST, last: None };
+
+    /// Whether a send at `now` fits a rate of one per `interval_us` of wall time; takes its token.
+    pub(super) fn take(&mut self, now: Instant, interval_us: u64) -> bool {
+        if let Some(last) = self.last {
+            let refill = now.saturating_duration_since(last).as_secs_f64() * 1e6 / interval_us.max(1) as f64;
+            self.tokens = (self.tokens + refill).min(GROUND_BURST);
+        }
+        self.last = Some(now);
+        if self.tokens < 1.0 {
+            return false;
+        }
+        self.tokens -= 1.0;
+        true
+    }
+}
+
 struct Stream {
     msgid: u32,
     default_us: u64,
@@ -49,6 +87,8 @@ struct Stream {
     /// The interval a companion of this vehicle asked for on this link: nobody else may make the
     /// stream slower (or turn it off) while it stands.
     companion_us: Option<u64>,
+    /// The wall-time cap on a ground link.
+    wall: WallBucket,
 }
 
 pub(super) struct Streams {
@@ -77,7 +117,15 @@ impl Streams {
                 .iter()
                 .map(|&(msgid, hz)| {
                     let us = (1e6 / hz) as u64;
-                    Stream { msgid, default_us: us, interval_us: Some(us), next_us: 0, last_wall: None, companion_us: None }
+                    Stream {
+                        msgid,
+                        default_us: us,
+                        interval_us: Some(us),
+                        next_us: 0,
+                        last_wall: None,
+                        companion_us: None,
+                        wall: WallBucket::FULL,
+                    }
                 })
                 .collect()
         };
@@ -94,12 +142,20 @@ impl Streams {
     /// not due; advances their due times. `forced(link)`: that link gets the lockstep streams on this
     /// tick whatever their interval (a forced send restarts the interval). The answer lives in
     /// `self` (no allocation per tick): [`Core::emit_streams`] takes it and puts it back.
-    fn due(&mut self, now_us: u64, wall: Instant, forced: impl Fn(usize) -> bool) -> &mut Vec<(u32, Vec<usize>)> {
+    /// `ground(link)`: that link is capped in wall time at each stream's rate (a ground link).
+    fn due(
+        &mut self,
+        now_us: u64,
+        wall: Instant,
+        forced: impl Fn(usize) -> bool,
+        ground: impl Fn(usize) -> bool,
+    ) -> &mut Vec<(u32, Vec<usize>)> {
         for (_, l) in self.due.iter_mut() {
             l.clear();
         }
         for (link, streams) in self.links.iter_mut().enumerate() {
             let forced_here = forced(link);
+            let ground_here = !forced_here && ground(link);
             for (i, s) in streams.iter_mut().enumerate() {
                 if forced_here && LOCKSTEP_STREAMS.contains(&s.msgid) {
                     self.due[i].1.push(link);
@@ -120,6 +176,9 @@ impl Streams {
                     && let (Some(cap), Some(last)) = (self.wall_cap, s.last_wall)
                     && wall.duration_since(last) < cap
                 {
+                    continue;
+                }
+                if ground_here && !s.wall.take(wall, iv) {
                     continue;
                 }
                 s.last_wall = Some(wall);
@@ -190,7 +249,13 @@ impl Core {
         }
         self.mission_current_on_change();
         let companion_links = &self.router.companion_links;
-        let due = self.streams.due(self.sim.time_us(), Instant::now(), |link| lockstep && gets_tick_streams(link, companion_links));
+        let uncapped = self.router.uncapped;
+        let due = self.streams.due(
+            self.sim.time_us(),
+            Instant::now(),
+            |link| lockstep && gets_tick_streams(link, companion_links),
+            |link| !uncapped && !companion_links.contains(&link),
+        );
         let due = std::mem::take(due);
         for (mid, links) in &due {
             if links.is_empty() {
@@ -218,7 +283,7 @@ mod tests {
 
     impl Streams {
         fn due_now(&mut self, now_us: u64, wall: Instant, forced: impl Fn(usize) -> bool) -> Due {
-            self.due(now_us, wall, forced).iter().filter(|(_, l)| !l.is_empty()).cloned().collect()
+            self.due(now_us, wall, forced, |_| false).iter().filter(|(_, l)| !l.is_empty()).cloned().collect()
         }
     }
 
@@ -293,6 +358,33 @@ mod tests {
         assert!(tick.iter().all(|(_, l)| l.iter().eq([1].iter())));
         // a forced send restarts the interval of that link only
         assert_eq!(links_of(&s.due_now(100_000, w, |_| false), ATT), vec![0]);
+    }
+
+    #[test]
+    fn a_ground_link_gets_each_stream_at_most_at_its_rate_in_wall_time() {
+        // issue 25 §10: in lockstep 1 s of simulated time can pass in 7 ms of wall time
+        let mut s = Streams::new(2, None);
+        let w = Instant::now();
+        let mut sent = [0u32; 2];
+        for tick in 0..50_000u64 {
+            // 1 000 s simulated at 50 Hz within 10 s of wall time (100×)
+            let wall = w + Duration::from_micros(tick * 200);
+            let due = s.due(tick * 20_000, wall, |_| false, |link| link == 1).clone();
+            for (i, link) in [0, 1].iter().enumerate() {
+                sent[i] += u32::from(links_of(&due, ATT).contains(link));
+            }
+        }
+        assert_eq!(sent[0], 10_000, "the companion link: 10 Hz of simulated time");
+        assert!((100..=103).contains(&sent[1]), "the ground link: 10 Hz of wall time: {}", sent[1]);
+        // at 1×, with the pacing's jitter, nothing is skipped
+        let mut s = Streams::new(1, None);
+        let mut n = 0;
+        for tick in 0..5_000u64 {
+            let jitter = if tick % 3 == 0 { 7_000 } else { 0 };
+            let due = s.due(tick * 20_000, w + Duration::from_micros(tick * 20_000 + jitter), |_| false, |_| true).clone();
+            n += u32::from(!links_of(&due, ATT).is_empty());
+        }
+        assert_eq!(n, 1_000);
     }
 
     #[test]
