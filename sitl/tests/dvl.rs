@@ -204,17 +204,14 @@ fn bad_dvl_settings_are_refused_naming_the_field() {
 #[tokio::test]
 async fn odometry_at_5_hz_from_compid_158_over_udp() {
     common::init_tracing();
-    // companions of the vehicle (a ground link gets the pings at most at 5 Hz of wall time)
-    let mut a = Client::bind(1, 191).await;
-    let mut b = Client::bind(1, 192).await;
+    let mut a = Client::bind(255, 190).await;
+    let mut b = Client::bind(255, 191).await;
     let mut cfg = config(&[&a, &b]);
     cfg.sim.truth_sensors = false;
     cfg.sim.bottom_depth_m = 50.0; // 50 m altitude at the surface: in range
     cfg.sim.dvl.dropouts = vec![(20.0, 10.0)];
     cfg.pace = Pace::RealTime(20.0);
     let v = start_vehicle(cfg).await;
-    a.connect().await;
-    b.connect().await;
     let (ra, rb) = tokio::join!(collect(&mut a), collect(&mut b));
     v.shutdown().await.expect("stops");
     for (odo, dist, att_ms, hb_158) in [ra, rb] {

@@ -63,9 +63,10 @@ async fn table1_mission_completes_over_udp_at_max_speed() {
     let sim_s = s.sim_time_us as f64 * 1e-6;
     println!(
         "Table 1 over UDP at --speedup max: complete; {sim_s:.0} s simulated (incl. pre-arm) in {wall:.2} s wall after MISSION \
-         (≈ {:.0}× real time); frames sent {}, received ok {}",
+         (≈ {:.0}× real time); frames sent {}, received ok {}; {} NAV_CONTROLLER_OUTPUT while it flew",
         sim_s / s.wall_s,
         s.stats.frames_sent,
-        s.stats.frames_ok
+        s.stats.frames_ok,
+        nav.len()
     );
 }

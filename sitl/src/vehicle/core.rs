@@ -199,7 +199,8 @@ impl Core {
             out_buf: Vec::new(),
             cork: Default::default(),
             stop,
-            router: Router::default(),
+            // lockstep: the companion sets the pace, a ground link is capped in wall time (issue 25 §10)
+            router: Router::new(cfg.lockstep.is_some()),
             verifier,
             rejects: RejectLog::default(),
             aiding: Default::default(),

@@ -111,8 +111,8 @@ impl Core {
         let companion_links = &self.router.companion_links;
         let last = &mut self.dvl_last_wall;
         let ground = &mut self.dvl_ground;
-        let uncapped = self.router.uncapped;
-        // a ground link gets the pings at most at the DVL's rate of wall time (as the streams)
+        let capped = self.router.ground_capped;
+        // in lockstep a ground link gets the pings at most at the DVL's rate of wall time (as the streams)
         let period_us = (1e6 / self.sim.sensors().dvl_config().rate_hz.max(1e-3)) as u64;
         links.retain(|&l| {
             if lockstep && gets_tick_streams(l, companion_links) {
@@ -123,9 +123,7 @@ impl Core {
             {
                 return false;
             }
-            if !uncapped
-                && !companion_links.contains(&l)
-                && !ground.entry(l).or_insert(super::streams::WallBucket::FULL).take(wall, period_us)
+            if capped && !companion_links.contains(&l) && !ground.entry(l).or_insert(super::streams::WallBucket::FULL).take(wall, period_us)
             {
                 return false;
             }

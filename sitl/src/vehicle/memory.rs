@@ -80,7 +80,7 @@ impl MemoryVehicle {
         let mut core = Core::new(cfg, links, rx, stats.clone(), Arc::new(AtomicBool::new(false)))?;
         // ports read whole at every poll: no wall-time caps on ground links (issue 25 §10 is a
         // socket's buffer overflowing)
-        core.router.uncapped = true;
+        core.router.ground_capped = false;
         let mut v = MemoryVehicle { core, ports: Vec::new(), stats, frames: Vec::new(), wait: None, done: false };
         // the caller steps the vehicle and its companion in turn: setpoints cannot lag at Pace::Max
         v.core.warn_unpaced = false;
@@ -223,8 +223,6 @@ mod tests {
     fn a_port_never_read_keeps_its_newest_frames_only() {
         let mut v = vehicle();
         let port = v.add_port(0);
-        // a companion's port (a ground link gets each stream at most at its rate of wall time)
-        v.push(port, &Encoder::new(1, 191).encode(&MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())));
         // ~50 frames per simulated second to every port: 60 s is ~3 000, far beyond the cap
         while v.sim_time_us() < 60_000_000 {
             assert_eq!(v.poll(), Poll::Stepped);

@@ -51,7 +51,10 @@
 //! flood the ground-station links. `REQUEST_MESSAGE` (512) sends one to the requester. Every
 //! `time_boot_ms`/`time_usec` is `Sim::time_us()`. Under `--speedup max` a stream is in addition sent at
 //! most 50 times per wall second ([`VehicleConfig::max_stream_wall_hz`]), so a ground station is not
-//! flooded with 20 000× real-time telemetry.
+//! flooded with 20 000× real-time telemetry. In `--lockstep`, where the companion sets the pace, a
+//! ground link (every link but a companion's) gets each stream at most at its own rate (the default
+//! or what it asked for) per wall second, and forwarded telemetry at most 50 Hz per (source, message
+//! id), one-shot messages never held (issue 25 §10; `streams.rs`, `router.rs`).
 //!
 //! # Router
 //! As ArduPilot: every (sysid, compid) seen is remembered with the endpoint it came from. Messages

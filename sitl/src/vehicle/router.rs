@@ -75,19 +75,27 @@ pub(super) struct Router {
     pub(super) companion_links: BTreeSet<usize>,
     full_log: Throttle,
     unknown_log: Throttle,
-    /// No wall-time caps on ground links: an in-process vehicle (`memory.rs`), whose ports are read
-    /// whole at every poll, with no socket buffer to overflow (the runner's station computes its
-    /// metrics from every forwarded NAMED_VALUE_FLOAT).
-    pub(super) uncapped: bool,
+    /// Ground links get streams and forwards capped in wall time ([`FORWARD_HZ`], the streams'
+    /// buckets): in lockstep over real links only, where the companion, not the user, sets the
+    /// pace. Outside lockstep the user chose it (`--speedup N`: N times the rates; `--speedup max`:
+    /// [`super::VehicleConfig::max_stream_wall_hz`]), and an in-process vehicle (`memory.rs`) has
+    /// its ports read whole at every poll, with no socket buffer to overflow (the runner's station
+    /// computes its metrics from every forwarded NAMED_VALUE_FLOAT).
+    pub(super) ground_capped: bool,
     /// (destination, source, message id) → wall time of its last forward to a ground link.
     forwarded_at: std::collections::HashMap<(EndpointId, (u8, u8), u32), Instant>,
 }
 
 impl Router {
-    /// Whether `frame` may be forwarded to endpoint `to` at `now`: always to a companion link and
-    /// for [`one_shot`] messages, else at most [`FORWARD_HZ`] per (source, message id).
+    pub(super) fn new(ground_capped: bool) -> Self {
+        Router { ground_capped, ..Router::default() }
+    }
+
+    /// Whether `frame` may be forwarded to endpoint `to` at `now`: always to a companion link, for
+    /// [`one_shot`] messages and when ground links are not capped ([`Router::ground_capped`]), else
+    /// at most [`FORWARD_HZ`] per (source, message id).
     fn may_forward(&mut self, to: EndpointId, frame: &Frame, now: Instant) -> bool {
-        let ground = !self.uncapped && self.eps.get(&to).is_some_and(|e| !self.companion_links.contains(&e.link));
+        let ground = self.ground_capped && self.eps.get(&to).is_some_and(|e| !self.companion_links.contains(&e.link));
         if !ground || one_shot(frame) {
             return true;
         }

@@ -5,14 +5,20 @@
 //! Under `--speedup max` each stream is also capped per wall second; in lockstep the companion links
 //! get ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW on every control tick (`lockstep.rs`).
 //!
-//! **Ground links** (every link but a learned companion's) also get each stream at most at its rate
-//! in **wall** time: a token bucket per stream and link ([`GROUND_BURST`] sends, refilled at the
-//! stream's rate per wall second). At 1× simulated time is wall time and nothing changes; at a
-//! speed-up, or in lockstep, where the vehicle runs as fast as its companion answers (ATTITUDE went
-//! to a ground link ~1 400 times a second), a ground station gets the rates it asked for, as
-//! ArduPilot's SRn_ rates are per wall second, and its one-shot messages (MISSION_ITEM_REACHED,
-//! COMMAND_ACK, …) are not lost in a full socket buffer. Companion links are never capped: what the
-//! companion hears stays on simulated time (lockstep stays bit for bit).
+//! **In lockstep, ground links** (every link but a learned companion's) also get each stream at most
+//! at its rate in **wall** time: a token bucket per stream and link ([`GROUND_BURST`] sends, refilled
+//! at the stream's rate per wall second; an interval the ground station set with
+//! SET_MESSAGE_INTERVAL is that rate). In lockstep the companion, not the user, sets the pace: the
+//! vehicle runs as fast as its companion answers (ATTITUDE went to a ground link ~1 400 times a
+//! second, issue 25 §10), and a slow reader's socket buffer overflowed and lost the one-shot messages
+//! (MISSION_ITEM_REACHED, COMMAND_ACK, …) among the streams. When lockstep runs at or below real time
+//! the bucket never binds. Outside lockstep the user chose the pace, and the streams stay on
+//! simulated time as ArduPilot's and PX4's schedulers run on the SITL clock: `--speedup N` gives N
+//! times the rates, `--speedup max` caps each stream at
+//! [`super::VehicleConfig::max_stream_wall_hz`] (50 Hz) of wall time, so a station sees the mission
+//! go by (NAV_CONTROLLER_OUTPUT at up to 50 Hz, `sitl/tests/mavlink_table1.rs`). Companion links
+//! and the in-process vehicle (`memory.rs`) are never capped: what the companion hears stays on
+//! simulated time (lockstep stays bit for bit).
 
 use std::time::{Duration, Instant};
 
@@ -249,12 +255,12 @@ impl Core {
         }
         self.mission_current_on_change();
         let companion_links = &self.router.companion_links;
-        let uncapped = self.router.uncapped;
+        let capped = self.router.ground_capped;
         let due = self.streams.due(
             self.sim.time_us(),
             Instant::now(),
             |link| lockstep && gets_tick_streams(link, companion_links),
-            |link| !uncapped && !companion_links.contains(&link),
+            |link| capped && !companion_links.contains(&link),
         );
         let due = std::mem::take(due);
         for (mid, links) in &due {
@@ -385,6 +391,20 @@ mod tests {
             n += u32::from(!links_of(&due, ATT).is_empty());
         }
         assert_eq!(n, 1_000);
+    }
+
+    #[test]
+    fn a_rate_a_ground_station_asked_for_is_its_rate_in_wall_time() {
+        // lockstep at 100×: the ground station asked ATTITUDE at 50 Hz on its link (1)
+        let mut s = Streams::new(2, None);
+        assert_eq!(s.set_interval(Some(1), i64::from(ATT), 20_000.0, 0, false), Ok((Some(20_000), false)));
+        let w = Instant::now();
+        let mut sent = 0u32;
+        for tick in 0..50_000u64 {
+            let due = s.due(tick * 20_000, w + Duration::from_micros(tick * 200), |_| false, |link| link == 1).clone();
+            sent += u32::from(links_of(&due, ATT).contains(&1));
+        }
+        assert!((500..=503).contains(&sent), "50 Hz over 10 s of wall time: {sent}");
     }
 
     #[test]
