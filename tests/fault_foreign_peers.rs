@@ -17,7 +17,8 @@ use auv_mavlink::frame::Encoder;
 use auv_sitl::vehicle::peers::UDPIN_MAX_PEERS;
 use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig};
 use auvspeed::companion::{self, CompanionConfig};
-use common::proxy::{self, Faults};
+use common::proxy::{self, DOWN, Faults};
+use mavlink::MessageData;
 use mavlink::dialects::common::*;
 
 const PEERS: usize = 1000;
@@ -56,8 +57,16 @@ async fn a_thousand_foreign_peers_neither_take_the_speed_nor_grow_the_process() 
     }
     let rss0 = common::vm_rss_kb();
     let kernel_drops0 = udp_rcvbuf_errors();
-    let before = comp.stats();
-    let t_base_s = f64::from(comp.snapshot().last.expect("output").time_boot_ms) * 1e-3;
+    // one snapshot: the steps so far and the vehicle time of the last (the ATTITUDE it stepped on)
+    let base = comp.snapshot();
+    let before = base.stats;
+    let t_base_ms = base.last.expect("output").time_boot_ms;
+    let t_base_s = f64::from(t_base_ms) * 1e-3;
+    // where an ATTITUDE on its way to the companion can be lost, each counted: the proxy's loss
+    // (by message id), the proxy's socket from the vehicle and the companion's (their kernel drops)
+    let comp_port = p.client().await.expect("the companion talks through the proxy").port();
+    let att_lost = || p.stats[DOWN].dropped_of(ATTITUDE_DATA::ID) + udp_socket_drops(comp_port) + udp_socket_drops(p.back_addr.port());
+    let att_lost0 = att_lost();
     let stop = Arc::new(AtomicBool::new(false));
     let flood = {
         let stop = stop.clone();
@@ -95,6 +104,18 @@ async fn a_thousand_foreign_peers_neither_take_the_speed_nor_grow_the_process() 
     let kernel_drops = udp_rcvbuf_errors().saturating_sub(kernel_drops0);
     let sent = flood.await.expect("flood");
     let s = comp.stats();
+    // the companion reads what is still queued for it before its steps are counted (it goes stale
+    // meanwhile, the vehicle having stopped: `s` is taken before)
+    let mut end_steps = s.control_steps;
+    for _ in 0..50 {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let n = comp.stats().control_steps;
+        if n == end_steps {
+            break;
+        }
+        end_steps = n;
+    }
+    let att_lost = att_lost() - att_lost0;
     comp.shutdown().await.expect("shutdown");
     let v = summary.stats;
     let truth = &summary.truth;
@@ -123,8 +144,13 @@ async fn a_thousand_foreign_peers_neither_take_the_speed_nor_grow_the_process() 
             unexplained += usize::from(source[k] == 1.0);
         }
     }
-    let steps = s.control_steps - before.control_steps;
+    let steps = end_steps - before.control_steps;
     let sim_flooded = t.last().expect("rows") - t_base_s;
+    // The vehicle's control ticks after the baseline, on its own clock: each sends the companion an
+    // ATTITUDE (asked at SPD_CTRL_HZ 50, the vehicle's 50 Hz) stamped with the tick's time, and the
+    // companion takes one control step per ATTITUDE it receives (`time_boot_ms` new).
+    let ticks = ((t.last().expect("rows") * 1e3).round() as u64).saturating_sub(u64::from(t_base_ms)) / 20;
+    let missed = ticks.saturating_sub(steps);
     println!(
         "{PEERS} foreign peers, {sent} heartbeats: RSS {rss0} kB -> {rss1} kB; {} datagrams refused beyond {UDPIN_MAX_PEERS} peers, {} routes refused; companion {s:?}; authority {:.2} %; {:.0} m north, item {}",
         v.udp_peers_refused,
@@ -145,8 +171,11 @@ async fn a_thousand_foreign_peers_neither_take_the_speed_nor_grow_the_process() 
         held * 100.0
     );
     println!(
-        "figure: 1 000 foreign peers on the companion's port | companion control steps during the flood | {steps} ({:.0} % of 50 Hz)",
-        100.0 * steps as f64 / (50.0 * sim_flooded)
+        "figure: 1 000 foreign peers on the companion's port | companion control steps during the flood | {steps} of {ticks} vehicle ticks ({:.1} %, {sim_flooded:.1} s simulated); {missed} missed, {att_lost} ATTITUDE lost on the way (proxy {}, sockets {}), {} frames dropped from the vehicle's queues",
+        100.0 * steps as f64 / ticks.max(1) as f64,
+        p.stats[DOWN].dropped_of(ATTITUDE_DATA::ID),
+        udp_socket_drops(comp_port) + udp_socket_drops(p.back_addr.port()),
+        v.queue_dropped
     );
     assert!(sent >= 2 * PEERS as u64, "the flood ran: {sent} heartbeats");
     assert!(summary.sim_time_us >= (sim_s * 1e6) as u64 - 100_000, "{summary:?}");
@@ -163,7 +192,20 @@ async fn a_thousand_foreign_peers_neither_take_the_speed_nor_grow_the_process() 
     assert_eq!(unexplained, 0, "rows with the authority after a setpoint gap, of {gap_rows}");
     // no floor on `held` itself: it measures the machine (89.9 % with a build on the other core, every
     // lost row after a gap), not the flood
-    assert!(steps as f64 >= 0.85 * 50.0 * sim_flooded, "{steps} control steps in {sim_flooded:.1} s simulated");
+    // The companion stepped on every vehicle tick of the flood that reached it: each tick without a
+    // step is an ATTITUDE counted lost on the way (the seeded 5 % loss, a full socket buffer when a
+    // loaded machine stalls a reader), dropped from the vehicle's queue or a sample the companion
+    // rejected (counted). Counted on the vehicle's
+    // clock and from counted drops, not from how fast the machine ran (it was ≥ 85 % of 50 Hz: a
+    // machine property). Two ticks of slack at the end: the vehicle may stop before its last
+    // tick's ATTITUDE goes out.
+    assert!(steps <= ticks + 1, "{steps} steps on {ticks} vehicle ticks: a step per ATTITUDE at most");
+    let refused = s.rejected_samples - before.rejected_samples;
+    assert!(
+        missed <= att_lost + v.queue_dropped + refused + 2,
+        "{missed} of {ticks} vehicle ticks without a companion step, {att_lost} ATTITUDE counted lost, {} queue drops, {refused} samples the companion rejected",
+        v.queue_dropped
+    );
     assert!(x.last().expect("rows") - x[first] > 50.0, "the mission progressed");
     assert!(rss1.saturating_sub(rss0) < 16 * 1024, "RSS {rss0} kB -> {rss1} kB");
 }
@@ -180,4 +222,18 @@ fn udp_rcvbuf_errors() -> u64 {
         .find(|(n, _)| *n == "RcvbufErrors")
         .and_then(|(_, v)| v.parse().ok())
         .unwrap_or(0)
+}
+
+/// Datagrams the kernel dropped at the IPv4 UDP socket bound to local `port` (`/proc/net/udp`'s
+/// `drops`, a full receive buffer); 0 where the file cannot be read or no such socket is open.
+fn udp_socket_drops(port: u16) -> u64 {
+    let text = std::fs::read_to_string("/proc/net/udp").unwrap_or_default();
+    text.lines()
+        .skip(1)
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            let local_port = u16::from_str_radix(f.get(1)?.rsplit(':').next()?, 16).ok()?;
+            (local_port == port).then(|| f.last()?.parse::<u64>().ok())?
+        })
+        .sum()
 }

@@ -50,6 +50,8 @@ pub struct DirStats {
     pub cut_dropped: AtomicU64,
     pub duplicated: AtomicU64,
     pub reordered: AtomicU64,
+    /// Of `dropped`, the MAVLink frames per message id (every frame of a dropped datagram).
+    pub dropped_ids: std::sync::Mutex<std::collections::BTreeMap<u32, u64>>,
 }
 
 impl DirStats {
@@ -57,10 +59,46 @@ impl DirStats {
         let g = |a: &AtomicU64| a.load(Ordering::Relaxed);
         [g(&self.seen), g(&self.dropped), g(&self.cut_dropped), g(&self.duplicated), g(&self.reordered)]
     }
+
+    /// MAVLink frames of message id `msgid` in the datagrams dropped so far.
+    pub fn dropped_of(&self, msgid: u32) -> u64 {
+        self.dropped_ids.lock().map(|m| m.get(&msgid).copied().unwrap_or(0)).unwrap_or(0)
+    }
+
+    fn count_dropped(&self, buf: &[u8]) {
+        self.dropped.fetch_add(1, Ordering::Relaxed);
+        if let Ok(mut m) = self.dropped_ids.lock() {
+            for id in frame_ids(buf) {
+                *m.entry(id).or_insert(0) += 1;
+            }
+        }
+    }
+}
+
+/// The message ids of the MAVLink frames of a datagram, as far as it frames (v2 with or without a
+/// signature, v1).
+fn frame_ids(d: &[u8]) -> Vec<u32> {
+    let mut ids = Vec::new();
+    let mut i = 0;
+    while i + 8 <= d.len() {
+        let (id, len) = match d[i] {
+            0xFD if i + 10 <= d.len() => {
+                let signed = if d[i + 2] & 1 != 0 { 13 } else { 0 };
+                (u32::from(d[i + 7]) | u32::from(d[i + 8]) << 8 | u32::from(d[i + 9]) << 16, usize::from(d[i + 1]) + 12 + signed)
+            }
+            0xFE => (u32::from(d[i + 5]), usize::from(d[i + 1]) + 8),
+            _ => break,
+        };
+        ids.push(id);
+        i += len;
+    }
+    ids
 }
 
 pub struct Proxy {
     pub addr: SocketAddr,
+    /// The proxy's own socket towards the upstream (the vehicle sees the client at this address).
+    pub back_addr: SocketAddr,
     /// client → upstream ([`UP`]), upstream → client ([`DOWN`]).
     pub stats: Arc<[DirStats; 2]>,
     /// Set to drop everything of that direction (a one-way cut).
@@ -117,14 +155,14 @@ impl Dir {
     fn relay(&mut self, sock: &Arc<UdpSocket>, buf: Vec<u8>, to: SocketAddr, st: &DirStats, cut: &AtomicBool) {
         st.seen.fetch_add(1, Ordering::Relaxed);
         if cut.load(Ordering::Relaxed) {
-            st.dropped.fetch_add(1, Ordering::Relaxed);
+            st.count_dropped(&buf);
             st.cut_dropped.fetch_add(1, Ordering::Relaxed);
             return;
         }
         // the draws in the order of the proxy before reordering existed (loss, duplication, a delay
         // per copy), so that a seed gives the faults it gave then; the hold-back draw only with it
         if self.rng.next_f64() < self.f.loss {
-            st.dropped.fetch_add(1, Ordering::Relaxed);
+            st.count_dropped(&buf);
             return;
         }
         let copies = if self.rng.next_f64() < self.f.dup {
@@ -184,6 +222,7 @@ pub async fn start(upstream: SocketAddr, up: Faults, down: Faults, seed: u64) ->
     let front = Arc::new(UdpSocket::bind("127.0.0.1:0").await.expect("proxy front"));
     let back = Arc::new(UdpSocket::bind("127.0.0.1:0").await.expect("proxy back"));
     let addr = front.local_addr().expect("proxy addr");
+    let back_addr = back.local_addr().expect("proxy back addr");
     let stats: Arc<[DirStats; 2]> = Arc::new(Default::default());
     let cut: Arc<[AtomicBool; 2]> = Arc::new(Default::default());
     let client: Arc<Mutex<Option<SocketAddr>>> = Arc::new(Mutex::new(None));
@@ -219,5 +258,5 @@ pub async fn start(upstream: SocketAddr, up: Faults, down: Faults, seed: u64) ->
             }
         })
     };
-    Proxy { addr, stats, cut, client, front, tasks: vec![t_up, t_down] }
+    Proxy { addr, back_addr, stats, cut, client, front, tasks: vec![t_up, t_down] }
 }
