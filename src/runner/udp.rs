@@ -85,6 +85,9 @@ pub(crate) fn vehicle_config(spec: &RunSpec, prep: &Prepared, links: Vec<LinkSpe
     cfg.pace = Pace::Max;
     cfg.lockstep = Some(Duration::from_millis(200));
     cfg.max_stream_wall_hz = Some(50.0);
+    // the station computes the observer columns from every forwarded NAMED_VALUE_FLOAT and reads
+    // its socket as fast as it fills: no wall-time caps on its link (issue 25 §10)
+    cfg.ground_wall_caps = false;
     cfg.tlog = if spec.tlog { prep.paths.as_ref().map(|p| p.tlog()) } else { None };
     cfg
 }

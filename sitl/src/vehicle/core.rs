@@ -200,7 +200,7 @@ impl Core {
             cork: Default::default(),
             stop,
             // lockstep: the companion sets the pace, a ground link is capped in wall time (issue 25 §10)
-            router: Router::new(cfg.lockstep.is_some()),
+            router: Router::new(cfg.lockstep.is_some() && cfg.ground_wall_caps),
             verifier,
             rejects: RejectLog::default(),
             aiding: Default::default(),

@@ -419,6 +419,11 @@ pub struct VehicleConfig {
     pub signing: Option<SigningCfg>,
     /// Wall time after which a silent `udpin` peer is forgotten ([`peers::UDPIN_PEER_TIMEOUT`]).
     pub udp_peer_timeout: Duration,
+    /// In lockstep, cap what a ground link (every link but a companion's) gets in wall time: each
+    /// stream at its own rate, forwarded telemetry at 50 Hz per (source, message id) (issue 25
+    /// §10; `true` by default). `false` for a ground station that reads everything and needs it:
+    /// the campaign runner's, which computes its metrics from every forwarded NAMED_VALUE_FLOAT.
+    pub ground_wall_caps: bool,
 }
 
 impl VehicleConfig {
@@ -440,6 +445,7 @@ impl VehicleConfig {
             max_stream_wall_hz: None,
             signing: None,
             udp_peer_timeout: peers::UDPIN_PEER_TIMEOUT,
+            ground_wall_caps: true,
         }
     }
 

@@ -77,7 +77,7 @@ pub(super) struct Router {
     unknown_log: Throttle,
     /// Ground links get streams and forwards capped in wall time ([`FORWARD_HZ`], the streams'
     /// buckets): in lockstep over real links only, where the companion, not the user, sets the
-    /// pace. Outside lockstep the user chose it (`--speedup N`: N times the rates; `--speedup max`:
+    /// pace, unless [`super::VehicleConfig::ground_wall_caps`] is off. Outside lockstep the user chose it (`--speedup N`: N times the rates; `--speedup max`:
     /// [`super::VehicleConfig::max_stream_wall_hz`]), and an in-process vehicle (`memory.rs`) has
     /// its ports read whole at every poll, with no socket buffer to overflow (the runner's station
     /// computes its metrics from every forwarded NAMED_VALUE_FLOAT).

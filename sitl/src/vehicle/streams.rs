@@ -16,8 +16,9 @@
 //! simulated time as ArduPilot's and PX4's schedulers run on the SITL clock: `--speedup N` gives N
 //! times the rates, `--speedup max` caps each stream at
 //! [`super::VehicleConfig::max_stream_wall_hz`] (50 Hz) of wall time, so a station sees the mission
-//! go by (NAV_CONTROLLER_OUTPUT at up to 50 Hz, `sitl/tests/mavlink_table1.rs`). Companion links
-//! and the in-process vehicle (`memory.rs`) are never capped: what the companion hears stays on
+//! go by (NAV_CONTROLLER_OUTPUT at up to 50 Hz, `sitl/tests/mavlink_table1.rs`). Companion links,
+//! the in-process vehicle (`memory.rs`) and a vehicle with `ground_wall_caps` off (the campaign
+//! runner's over UDP) are never capped: what the companion hears stays on
 //! simulated time (lockstep stays bit for bit).
 
 use std::time::{Duration, Instant};
