@@ -77,7 +77,10 @@ impl MemoryVehicle {
         let stats = Arc::new(LinkStats::default());
         // nothing sends on the channel: everything comes through the core's inbox
         let (_, rx) = super::inbound::channel(1, stats.clone());
-        let core = Core::new(cfg, links, rx, stats.clone(), Arc::new(AtomicBool::new(false)))?;
+        let mut core = Core::new(cfg, links, rx, stats.clone(), Arc::new(AtomicBool::new(false)))?;
+        // ports read whole at every poll: no wall-time caps on ground links (issue 25 §10 is a
+        // socket's buffer overflowing)
+        core.router.ground_capped = false;
         let mut v = MemoryVehicle { core, ports: Vec::new(), stats, frames: Vec::new(), wait: None, done: false };
         // the caller steps the vehicle and its companion in turn: setpoints cannot lag at Pace::Max
         v.core.warn_unpaced = false;

@@ -51,7 +51,10 @@
 //! flood the ground-station links. `REQUEST_MESSAGE` (512) sends one to the requester. Every
 //! `time_boot_ms`/`time_usec` is `Sim::time_us()`. Under `--speedup max` a stream is in addition sent at
 //! most 50 times per wall second ([`VehicleConfig::max_stream_wall_hz`]), so a ground station is not
-//! flooded with 20 000× real-time telemetry.
+//! flooded with 20 000× real-time telemetry. In `--lockstep`, where the companion sets the pace, a
+//! ground link (every link but a companion's) gets each stream at most at its own rate (the default
+//! or what it asked for) per wall second, and forwarded telemetry at most 50 Hz per (source, message
+//! id), one-shot messages never held (issue 25 §10; `streams.rs`, `router.rs`).
 //!
 //! # Router
 //! As ArduPilot: every (sysid, compid) seen is remembered with the endpoint it came from. Messages
@@ -416,6 +419,11 @@ pub struct VehicleConfig {
     pub signing: Option<SigningCfg>,
     /// Wall time after which a silent `udpin` peer is forgotten ([`peers::UDPIN_PEER_TIMEOUT`]).
     pub udp_peer_timeout: Duration,
+    /// In lockstep, cap what a ground link (every link but a companion's) gets in wall time: each
+    /// stream at its own rate, forwarded telemetry at 50 Hz per (source, message id) (issue 25
+    /// §10; `true` by default). `false` for a ground station that reads everything and needs it:
+    /// the campaign runner's, which computes its metrics from every forwarded NAMED_VALUE_FLOAT.
+    pub ground_wall_caps: bool,
 }
 
 impl VehicleConfig {
@@ -437,6 +445,7 @@ impl VehicleConfig {
             max_stream_wall_hz: None,
             signing: None,
             udp_peer_timeout: peers::UDPIN_PEER_TIMEOUT,
+            ground_wall_caps: true,
         }
     }
 
