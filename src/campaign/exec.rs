@@ -44,6 +44,7 @@ pub fn spec(e: &Expanded, job: &Job, transport: Transport) -> RunSpec {
     // the observer's RMS error needs the estimates; 1 Hz (the default) is plenty for an RMS over
     // ~50 min; a DVL plan may ask for more (its dropouts are a minute long)
     s.estimates_hz = e.estimates_hz;
+    s.plant_form = e.plant_form;
     if let Some(d) = &p.dvl {
         s.dvl = Some(auv_sitl::sensors::dvl::DvlConfig {
             max_range_m: d.max_range_m,

@@ -160,6 +160,9 @@ pub struct Plan {
     /// Parameters set for every run, after `params` (name = value).
     #[serde(default)]
     pub overrides: BTreeMap<String, f64>,
+    /// The plant's equations: `physics` (the default) or `published` (docs/vehicle.md §4).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plant_form: Option<String>,
 }
 
 /// One configuration of the plan: a strategy under test (with an estimator when the plan has an
@@ -221,6 +224,8 @@ pub struct Expanded {
     pub mission_items: Vec<auv_sitl::mission::MissionItem>,
     /// SPD_NVF_HZ of every run.
     pub estimates_hz: f64,
+    /// The plant's equations of every run (`plant_form`).
+    pub plant_form: auv_sitl::plant::PlantForm,
     /// With `[dvl]`: each seed's dropout episodes, (start, length) [s].
     pub schedules: BTreeMap<u64, Vec<(f64, f64)>>,
 }
@@ -347,6 +352,13 @@ impl Plan {
         let estimators = self.check_estimators()?;
         let estimates_hz = self.check_estimates_hz()?;
         let schedules = self.check_dvl(&seeds)?;
+        let plant_form = match self.plant_form.as_deref() {
+            None => auv_sitl::plant::PlantForm::Physics,
+            Some(name) => match auv_sitl::plant::PlantForm::from_name(name) {
+                Some(f @ (auv_sitl::plant::PlantForm::Physics | auv_sitl::plant::PlantForm::Published)) => f,
+                _ => return Err(invalid("plant_form", format!("`{name}`: expected physics or published"))),
+            },
+        };
 
         // parameters: the file, then the plan's overrides, each checked against the table
         let mut base = crate::params::defaults();
@@ -465,7 +477,18 @@ impl Plan {
                 configs.iter().enumerate().map(move |(i, c)| Job { key: format!("{}/{}", c.label, cond.key()), config: i, cond: *cond })
             })
             .collect();
-        Ok(Expanded { plan: self.clone(), strategies, observer, configs, conditions, jobs, mission_items, estimates_hz, schedules })
+        Ok(Expanded {
+            plan: self.clone(),
+            strategies,
+            observer,
+            configs,
+            conditions,
+            jobs,
+            mission_items,
+            estimates_hz,
+            plant_form,
+            schedules,
+        })
     }
 
     /// The number of runs, counted from the plan's sets before any is expanded: at most
@@ -687,6 +710,18 @@ mod tests {
         keys.sort_unstable();
         keys.dedup();
         assert_eq!(keys.len(), e.jobs.len());
+    }
+
+    /// `plant_form`: physics by default, published on request, anything else refused by name.
+    #[test]
+    fn a_plan_chooses_the_plant_form() {
+        assert_eq!(Plan::parse(&plan(GOOD)).unwrap().expand().unwrap().plant_form, auv_sitl::plant::PlantForm::Physics);
+        let e = Plan::parse(&plan(&format!("plant_form = \"published\"\n{GOOD}"))).unwrap().expand().unwrap();
+        assert_eq!(e.plant_form, auv_sitl::plant::PlantForm::Published);
+        for bad in ["mss-compat", "Physics", ""] {
+            let e = refused(&format!("plant_form = \"{bad}\"\n{GOOD}"));
+            assert!(e.contains("plant_form") && e.contains(&format!("`{bad}`")), "{e}");
+        }
     }
 
     fn refused(extra: &str) -> String {

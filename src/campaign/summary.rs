@@ -309,7 +309,7 @@ pub fn markdown(e: &Expanded, rows: &[Row], title: &str) -> String {
                 p.rel
             ),
             None => "nominal".into(),
-        }
+        } + if e.plant_form == auv_sitl::plant::PlantForm::Published { ", in its published form" } else { "" }
     );
     let _ = writeln!(s, "Every cell is the mean over the conditions ± the half-width of its 95 % confidence interval (Student's t).\n");
 

@@ -118,6 +118,10 @@ pub struct DemoArgs {
     /// State estimator of the companion.
     #[arg(long, value_enum, default_value_t = ObserverKind::Ts)]
     pub observer: ObserverKind,
+    /// The plant's equations: physics (the default) or published (Healey & Lienard as printed,
+    /// docs/vehicle.md §4).
+    #[arg(long, value_enum, default_value_t = auv_sitl::plant::PlantForm::Physics, value_name = "physics|published")]
+    pub plant_form: auv_sitl::plant::PlantForm,
     /// Rate of the truth log [Hz] (a divisor of the 100 Hz physics rate, at most 50).
     #[arg(long, default_value_t = 10, value_name = "HZ")]
     pub log_hz: u32,
@@ -177,6 +181,7 @@ fn run_spec(args: &DemoArgs, strategy: StrategyArg, items: &[auv_sitl::mission::
     spec.vehicle = args.vehicle.clone();
     spec.gains = args.gains.clone();
     spec.observer = args.observer;
+    spec.plant_form = args.plant_form;
     spec.seed = args.seed;
     spec.truth_sensors = args.truth;
     spec.current = auv_sitl::plant::Current { speed_mps: args.current_mps, direction_rad: 0.0, vertical_mps: 0.0 };
@@ -228,6 +233,11 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
         return Err(DemoError::Config(format!("--estimates-hz {}: must be in (0, 50]", args.estimates_hz)));
     }
     let currents = auv_sitl::vehicle::CURRENT_RANGE_MPS;
+    if args.plant_form == auv_sitl::plant::PlantForm::MssCompat {
+        return Err(DemoError::Config(
+            "--plant-form mss-compat: for `auv-sitl xdot` only (it has no u -> 0 guard); fly physics or published".into(),
+        ));
+    }
     if !(args.current_mps.is_finite() && currents.contains(&args.current_mps)) {
         return Err(DemoError::Config(format!("--current-mps {}: want {} … {} m/s", args.current_mps, currents.start(), currents.end())));
     }

@@ -261,11 +261,13 @@ pub enum LimitSet {
 pub enum PlantForm {
     /// The published model as this plant ran it by default until the physics form replaced it: the
     /// cross-flow pitch-moment quirk `(w_r + x q)` and the current projected through yaw only, with
-    /// ν̇_c = [r v_c, −r u_c, 0]; Newton–Euler rigid-body signs, no regularisation epsilons, the
-    /// u → 0 guard. Kept for comparison with the literature (`--plant-form published`).
+    /// ν̇_c = [r v_c, −r u_c, 0], the propeller's advance ratio on the speed over ground; Newton–Euler
+    /// rigid-body signs, no regularisation epsilons, the u → 0 guard. Kept for comparison with the
+    /// literature (`--plant-form published`).
     Published,
     /// The physics (the default): the cross-flow pitch moment of r × F, `(x q − w_r)`, and the
-    /// current in body axes through the whole rotation, ν_c = Rᵀ(φ, θ, ψ) v_c^n, ν̇_c = −ω × ν_c.
+    /// current in body axes through the whole rotation, ν_c = Rᵀ(φ, θ, ψ) v_c^n, ν̇_c = −ω × ν_c, and
+    /// the propeller's advance ratio through the water (η_p = 0.012 n / u_r).
     #[default]
     Physics,
     /// The published file term for term (`auv-sitl xdot --mss-compat`): [`PlantForm::Published`]
