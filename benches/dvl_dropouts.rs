@@ -44,9 +44,10 @@ use auvspeed::campaign::dvl::{self, DvlFigures, DvlPlan};
 use auvspeed::campaign::plan::{Plan, Seeds};
 use auvspeed::campaign::stats::{Ci, ci};
 use auvspeed::campaign::{CampaignArgs, exec, rows, run_plan};
-use auvspeed::companion::{ObserverKind, ObserverOptions, StrategyArg};
+use auvspeed::companion::{ObserverKind, ObserverOptions};
 use auvspeed::report::metrics::{EstimateSample, TruthSample};
 use auvspeed::runner::{ActuatorFeed, CompanionCurrent, RunSpec, Transport, run_mission};
+use auvspeed::speed::StrategyKind;
 
 #[derive(Clone, Copy)]
 struct Estimator {
@@ -408,8 +409,8 @@ fn campaign(args: &Args, root: &Path) -> Result<(), String> {
 
 /// `--budget`: the budget's lines on every condition, by the bench's own loop.
 fn budget(args: &Args, root: &Path) -> Result<(), String> {
-    let strategy = <StrategyArg as clap::ValueEnum>::from_str(&args.strategy, false)
-        .map_err(|_| format!("--strategy {}: switching, switching-preview, pid or thrust", args.strategy))?;
+    let strategy = StrategyKind::from_name(&args.strategy)
+        .ok_or_else(|| format!("--strategy {}: {}", args.strategy, StrategyKind::expected_names()))?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/dvl"));
     let mission_file = root.join("params/missions/adcp_sss.waypoints");
     let mission = auv_sitl::vehicle::wpl::load_wpl(&mission_file).map_err(|e| e.to_string())?;

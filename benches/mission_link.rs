@@ -20,8 +20,8 @@ use std::time::Instant;
 
 use auv_sitl::autopilot::{Event, Mode};
 use auv_sitl::sim::{Sim, SimConfig};
-use auvspeed::companion::StrategyArg;
 use auvspeed::runner::{RunSpec, Transport, run_mission};
+use auvspeed::speed::StrategyKind;
 
 fn root(p: &str) -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(p)
@@ -30,7 +30,7 @@ fn root(p: &str) -> std::path::PathBuf {
 fn spec(transport: Transport) -> RunSpec {
     let file = root("params/missions/adcp_sss.waypoints");
     let items = auv_sitl::vehicle::wpl::load_wpl(&file).expect("mission");
-    let mut s = RunSpec::new(StrategyArg::Switching, items, file.display().to_string());
+    let mut s = RunSpec::new(StrategyKind::Switching, items, file.display().to_string());
     s.params_file = root("params/speed.parm");
     s.vehicle = root("params/vehicles/nps_auv.toml");
     s.gains = root("params/observer_gains.toml");
@@ -62,7 +62,7 @@ fn companion_compute(n: u32) -> f64 {
     use mavlink::dialects::common::*;
     let s = spec(Transport::Memory);
     let mut cfg = CompanionConfig::new("udpout:127.0.0.1:9".parse().expect("url"));
-    cfg.core = CoreConfig { sysid: Some(1), strategy: s.strategy.into(), output: OutputMode::Thrust, lockstep: true };
+    cfg.core = CoreConfig { sysid: Some(1), strategy: s.strategy, output: OutputMode::Thrust, lockstep: true };
     cfg.observer = s.observer;
     cfg.vehicle = s.vehicle.clone();
     cfg.gains = s.gains.clone();

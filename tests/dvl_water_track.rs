@@ -6,8 +6,8 @@
 //! 0.5 m/s current across the comb leg, one 60 s dropout on it.
 
 use auv_sitl::sensors::dvl::DvlConfig;
-use auvspeed::companion::StrategyArg;
 use auvspeed::runner::{RunSpec, Transport, run_mission};
+use auvspeed::speed::StrategyKind;
 
 /// û RMS error [m/s] over the dropout and the share of its estimates that used the DVL.
 fn fly(water_track: bool) -> (f64, f64) {
@@ -15,7 +15,7 @@ fn fly(water_track: bool) -> (f64, f64) {
     let file = root.join("params/missions/adcp_sss.waypoints");
     let mission = auv_sitl::vehicle::wpl::load_wpl(&file).unwrap();
     // home, the dive, the first comb leg and the first crossing leg: ~700 s
-    let mut spec = RunSpec::new(StrategyArg::Switching, mission[..6].to_vec(), file.display().to_string());
+    let mut spec = RunSpec::new(StrategyKind::Switching, mission[..6].to_vec(), file.display().to_string());
     spec.params_file = root.join("params/speed.parm");
     spec.vehicle = root.join("params/vehicles/nps_auv.toml");
     spec.gains = root.join("params/observer_gains.toml");

@@ -6,11 +6,11 @@
 
 mod common;
 
-use auvspeed::companion::StrategyArg;
 use auvspeed::runner::{RunSpec, Transport, run_mission};
+use auvspeed::speed::StrategyKind;
 
 fn spec(transport: Transport) -> RunSpec {
-    let mut s = RunSpec::new(StrategyArg::Switching, common::short_mission("memory_link_short.waypoints"), "short.waypoints".into());
+    let mut s = RunSpec::new(StrategyKind::Switching, common::short_mission("memory_link_short.waypoints"), "short.waypoints".into());
     s.seed = 7;
     s.transport = transport;
     s.timeout_s = 900.0;

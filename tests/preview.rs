@@ -6,11 +6,11 @@
 
 mod common;
 
-use auvspeed::companion::StrategyArg;
 use auvspeed::report::metrics::TruthSample;
 use auvspeed::runner::{RunOutput, RunSpec, Transport, run_mission};
+use auvspeed::speed::StrategyKind;
 
-fn run(strategy: StrategyArg, transport: Transport) -> RunOutput {
+fn run(strategy: StrategyKind, transport: Transport) -> RunOutput {
     let mut s = RunSpec::new(strategy, common::short_mission("preview_short.waypoints"), "short.waypoints".into());
     s.seed = 7;
     s.transport = transport;
@@ -33,8 +33,8 @@ fn turn(o: &RunOutput) -> (f64, f64) {
 
 #[test]
 fn preview_slows_before_the_turn_and_heels_less_in_it() {
-    let plain = run(StrategyArg::Switching, Transport::Memory);
-    let preview = run(StrategyArg::SwitchingPreview, Transport::Memory);
+    let plain = run(StrategyKind::Switching, Transport::Memory);
+    let preview = run(StrategyKind::SwitchingPreview, Transport::Memory);
     let (u_plain, heel_plain) = turn(&plain);
     let (u_preview, heel_preview) = turn(&preview);
     println!("at the turn: switching {u_plain:.3} m/s, {heel_plain:.1}°; switching-preview {u_preview:.3} m/s, {heel_preview:.1}°");
@@ -43,7 +43,7 @@ fn preview_slows_before_the_turn_and_heels_less_in_it() {
     // measured: 6.3° against 10.8° (seed 7)
     assert!(heel_preview < 0.75 * heel_plain, "heel {heel_preview:.1}° vs {heel_plain:.1}°");
 
-    let udp = run(StrategyArg::SwitchingPreview, Transport::Udp);
+    let udp = run(StrategyKind::SwitchingPreview, Transport::Udp);
     let n = preview.truth.len().min(udp.truth.len());
     assert!(n > 1000);
     for i in 0..n {

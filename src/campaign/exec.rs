@@ -64,7 +64,7 @@ pub fn expected_row(e: &Expanded, job: &Job) -> Row {
     Row {
         key: job.key.clone(),
         config: c.label.clone(),
-        strategy: c.strategy.name().to_string(),
+        strategy: c.strategy.name(),
         seed: job.cond.seed,
         current_mps: job.cond.current_mps,
         current_dir_deg: job.cond.current_dir_deg,

@@ -26,7 +26,8 @@ use clap::ValueEnum;
 use serde::{Deserialize, Serialize};
 
 use super::dvl::{self, DvlPlan};
-use crate::companion::{ObserverKind, ObserverOptions, StrategyArg};
+use crate::companion::{ObserverKind, ObserverOptions};
+use crate::speed::StrategyKind;
 
 /// The most runs a plan may have: 10⁶, ~25 core-days of the ADCP/SSS mission, expanded in ~2 s and
 /// ~120 MB (docs/campaign.md, "How big a plan"). A plan past it is refused before it is expanded.
@@ -168,7 +169,7 @@ pub struct Plan {
 pub struct Config {
     /// `pid`, `thrust`, `switching`, `const-2.10` for the frontier, `switching:ts` with estimators.
     pub label: String,
-    pub strategy: StrategyArg,
+    pub strategy: StrategyKind,
     pub frontier: bool,
     pub spd_cruise_mps: f64,
     pub thr_cruise_n: f64,
@@ -212,7 +213,7 @@ pub struct Job {
 #[derive(Debug, Clone)]
 pub struct Expanded {
     pub plan: Plan,
-    pub strategies: Vec<StrategyArg>,
+    pub strategies: Vec<StrategyKind>,
     pub observer: ObserverKind,
     pub configs: Vec<Config>,
     pub conditions: Vec<Condition>,
@@ -297,8 +298,8 @@ impl Plan {
             return Err(invalid("strategies", "empty"));
         }
         for s in &self.strategies {
-            let a = StrategyArg::from_str(s, false)
-                .map_err(|_| invalid("strategies", format!("`{s}`: expected pid, thrust, switching or switching-preview")))?;
+            let a = StrategyKind::from_name(s)
+                .ok_or_else(|| invalid("strategies", format!("`{s}`: expected {}", StrategyKind::expected_names())))?;
             if strategies.contains(&a) {
                 return Err(invalid("strategies", format!("`{s}` is repeated")));
             }
@@ -390,14 +391,14 @@ impl Plan {
         let dropouts = self.dvl.is_some();
         for &s in &strategies {
             let (thr, extra) = match s {
-                StrategyArg::Thrust => {
+                StrategyKind::Thrust => {
                     let t = crate::demo::trim_thrust_n(&plant, sp.spd_cruise_mps);
                     (t, vec![("THR_CRUISE", t)])
                 }
                 _ => (sp.thr_cruise_n, vec![]),
             };
             let plain = Config {
-                label: s.name().to_string(),
+                label: s.name(),
                 strategy: s,
                 frontier: false,
                 spd_cruise_mps: sp.spd_cruise_mps,
@@ -431,7 +432,7 @@ impl Plan {
                 let t = crate::demo::trim_thrust_n(&plant, u);
                 configs.push(Config {
                     label: format!("const-{u:.2}"),
-                    strategy: StrategyArg::Pid,
+                    strategy: StrategyKind::Pid,
                     frontier: true,
                     spd_cruise_mps: u,
                     thr_cruise_n: t,

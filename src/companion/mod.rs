@@ -53,40 +53,6 @@ pub enum CompanionError {
     Task(#[from] tokio::task::JoinError),
 }
 
-/// `--strategy` values (clap), mapped onto [`StrategyKind`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum StrategyArg {
-    #[default]
-    Switching,
-    /// The switching law fed with the mission ahead (downloaded from the vehicle).
-    SwitchingPreview,
-    Pid,
-    Thrust,
-}
-
-impl StrategyArg {
-    /// The `--strategy` spelling: `switching`, `switching-preview`, `pid`, `thrust`.
-    pub fn name(self) -> &'static str {
-        match self {
-            StrategyArg::Switching => "switching",
-            StrategyArg::SwitchingPreview => "switching-preview",
-            StrategyArg::Pid => "pid",
-            StrategyArg::Thrust => "thrust",
-        }
-    }
-}
-
-impl From<StrategyArg> for StrategyKind {
-    fn from(s: StrategyArg) -> Self {
-        match s {
-            StrategyArg::Switching => StrategyKind::Switching,
-            StrategyArg::SwitchingPreview => StrategyKind::SwitchingPreview,
-            StrategyArg::Pid => StrategyKind::Pid,
-            StrategyArg::Thrust => StrategyKind::Thrust,
-        }
-    }
-}
-
 /// `auvspeed run` options (the `run` subcommand of `src/main.rs`).
 #[derive(Debug, Clone, clap::Args)]
 pub struct RunArgs {
@@ -97,8 +63,8 @@ pub struct RunArgs {
     #[arg(long, value_name = "URL")]
     pub connect: String,
     /// Speed strategy: the paper's switching law, or one of its two baselines.
-    #[arg(long, value_enum, default_value_t = StrategyArg::Switching)]
-    pub strategy: StrategyArg,
+    #[arg(long, value_enum, default_value_t = StrategyKind::Switching)]
+    pub strategy: StrategyKind,
     /// How the thrust reaches the vehicle.
     #[arg(long, value_enum, default_value_t = OutputMode::Thrust)]
     pub output: OutputMode,
@@ -178,7 +144,7 @@ impl RunArgs {
             None => None,
         };
         let mut c = CompanionConfig::new(url);
-        c.core = CoreConfig { sysid: self.sysid, strategy: self.strategy.into(), output: self.output, lockstep: self.lockstep };
+        c.core = CoreConfig { sysid: self.sysid, strategy: self.strategy, output: self.output, lockstep: self.lockstep };
         c.params = self.params.clone();
         c.signing_key = signing_key;
         c.tlog = self.tlog.clone();

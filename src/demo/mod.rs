@@ -24,10 +24,11 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use crate::companion::{ObserverKind, StrategyArg};
+use crate::companion::ObserverKind;
 use crate::report::data::RunPaths;
 use crate::report::{self, DemoManifest, ReportError};
 use crate::runner::{self, RunError, RunSpec, Transport};
+use crate::speed::StrategyKind;
 
 /// Errors that fail the demo.
 #[derive(Debug, thiserror::Error)]
@@ -96,7 +97,7 @@ pub struct DemoArgs {
     pub quiet: bool,
     /// Strategies to run (comma-separated), reported in the order pid, thrust, switching, switching-preview.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "switching,switching-preview,thrust,pid")]
-    pub strategies: Vec<StrategyArg>,
+    pub strategies: Vec<StrategyKind>,
     /// THR_CRUISE of the thrust baseline: cruise (trim thrust at SPD_CRUISE, the pid baseline's
     /// speed), mean-speed (trim thrust at the switching run's mean surge speed; runs switching
     /// first), u-max (trim thrust at SPD_U_MAX), or a thrust in N.
@@ -169,7 +170,7 @@ pub fn trim_thrust_n(plant: &auv_sitl::plant::Plant, u_mps: f64) -> f64 {
 }
 
 /// The run spec of `strategy` in the demo (`thr_cruise_n`: the thrust baseline's THR_CRUISE).
-fn run_spec(args: &DemoArgs, strategy: StrategyArg, items: &[auv_sitl::mission::MissionItem], thr_cruise_n: Option<f64>) -> RunSpec {
+fn run_spec(args: &DemoArgs, strategy: StrategyKind, items: &[auv_sitl::mission::MissionItem], thr_cruise_n: Option<f64>) -> RunSpec {
     let mut spec = RunSpec::new(strategy, items.to_vec(), args.mission.display().to_string());
     let name = strategy.name();
     spec.params_file = args.params.clone();
@@ -185,7 +186,7 @@ fn run_spec(args: &DemoArgs, strategy: StrategyArg, items: &[auv_sitl::mission::
     spec.tail_s = args.tail_s;
     spec.log_hz = args.log_hz;
     spec.estimates_hz = args.estimates_hz;
-    spec.out_dir = Some(RunPaths::new(&args.out, name).dir);
+    spec.out_dir = Some(RunPaths::new(&args.out, &name).dir);
     spec.tlog = !args.no_tlog;
     spec
 }
@@ -252,12 +253,12 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
     } else {
         indicatif::MultiProgress::new()
     };
-    let mut order: Vec<StrategyArg> = args.strategies.clone();
+    let mut order: Vec<StrategyKind> = args.strategies.clone();
     order.sort_by_key(|s| match s {
-        StrategyArg::Switching => 0,
-        StrategyArg::SwitchingPreview => 1,
-        StrategyArg::Thrust => 2,
-        StrategyArg::Pid => 3,
+        StrategyKind::Switching => 0,
+        StrategyKind::SwitchingPreview => 1,
+        StrategyKind::Thrust => 2,
+        StrategyKind::Pid => 3,
     });
     order.dedup();
     let thrust_for = |u_mean: Option<f64>| -> (f64, String) {
@@ -289,17 +290,20 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
         }
     };
     // mean-speed needs the switching run before the thrust run; everything else runs in one wave
-    let second_wave = args.thrust_baseline == ThrustBaseline::MeanSpeed && order.contains(&StrategyArg::Switching);
-    let (first, second): (Vec<StrategyArg>, Vec<StrategyArg>) = order.iter().partition(|s| !(second_wave && **s == StrategyArg::Thrust));
+    let second_wave = args.thrust_baseline == ThrustBaseline::MeanSpeed && order.contains(&StrategyKind::Switching);
+    let (first, second): (Vec<StrategyKind>, Vec<StrategyKind>) = order.iter().partition(|s| !(second_wave && **s == StrategyKind::Thrust));
     let wall0 = Instant::now();
     let mut sim_s = 0.0;
     let mut thrust_note = String::from("not run");
     let jobs = args.jobs.max(1);
     for (wave, list) in [first, second].into_iter().enumerate() {
         let mut thr = None;
-        if list.contains(&StrategyArg::Thrust) {
-            let u_mean =
-                if wave == 1 { Some(report::load_run(&RunPaths::new(&args.out, "switching"))?.metrics.mean_surge_mps) } else { None };
+        if list.contains(&StrategyKind::Thrust) {
+            let u_mean = if wave == 1 {
+                Some(report::load_run(&RunPaths::new(&args.out, &StrategyKind::Switching.name()))?.metrics.mean_surge_mps)
+            } else {
+                None
+            };
             let (t, why) = thrust_for(u_mean);
             thrust_note = why;
             thr = Some(t);
@@ -308,7 +312,7 @@ pub async fn run_demo(args: &DemoArgs) -> Result<String, DemoError> {
         let mut set = tokio::task::JoinSet::new();
         for s in list {
             let (sem, progress) = (sem.clone(), progress.clone());
-            let t = if s == StrategyArg::Thrust { thr } else { None };
+            let t = if s == StrategyKind::Thrust { thr } else { None };
             let spec = run_spec(args, s, &items, t);
             let expected_s = (runner::path_length_m(&geo) / base.spd_cruise_mps.max(0.5)).max(10.0);
             set.spawn(async move {

@@ -27,6 +27,7 @@ use plotters::prelude::*;
 
 use super::metrics::{MissionGeometry, leg_axis, mission_window};
 use super::{LoadedRun, ReportError};
+use crate::speed::StrategyKind;
 
 static FONT: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 static FONT_ONCE: Once = Once::new();
@@ -41,12 +42,12 @@ pub(crate) fn register_font() {
 
 /// Colour of a strategy's curves.
 pub fn colour(strategy: &str) -> RGBColor {
-    match strategy {
-        "pid" => RGBColor(214, 39, 40),
-        "thrust" => RGBColor(31, 119, 180),
-        "switching" => RGBColor(44, 160, 44),
-        "switching-preview" => RGBColor(148, 103, 189),
-        _ => RGBColor(80, 80, 80),
+    match StrategyKind::from_name(strategy) {
+        Some(StrategyKind::Pid) => RGBColor(214, 39, 40),
+        Some(StrategyKind::Thrust) => RGBColor(31, 119, 180),
+        Some(StrategyKind::Switching) => RGBColor(44, 160, 44),
+        Some(StrategyKind::SwitchingPreview) => RGBColor(148, 103, 189),
+        None => RGBColor(80, 80, 80),
     }
 }
 
@@ -54,9 +55,9 @@ pub fn colour(strategy: &str) -> RGBColor {
 /// (e.g. a switching run that settles on the speed-kept strategy at SPD_CRUISE, which is the pid
 /// baseline) show as a coloured core inside the other's outline instead of hiding it.
 pub fn width(strategy: &str) -> u32 {
-    match strategy {
-        "pid" => 4,
-        "thrust" => 3,
+    match StrategyKind::from_name(strategy) {
+        Some(StrategyKind::Pid) => 4,
+        Some(StrategyKind::Thrust) => 3,
         _ => 2,
     }
 }

@@ -21,11 +21,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::speed::StrategyKind;
 use data::{RunManifest, RunPaths};
 use metrics::{EstimateSample, RunMetrics, TruthSample};
-
-/// The strategies of the paper's §5, in the order of its Table 2.
-pub const STRATEGIES: [&str; 4] = ["pid", "thrust", "switching", "switching-preview"];
 
 /// Errors of the report (and of the demo's file handling).
 #[derive(Debug, thiserror::Error)]
@@ -140,11 +138,12 @@ pub fn resolve(p: &str) -> PathBuf {
     if alt.exists() { alt } else { path }
 }
 
-/// Loads every strategy present in `dir` (in [`STRATEGIES`] order).
+/// Loads every strategy present in `dir` (in [`StrategyKind::TABLE_ORDER`], the order of the
+/// paper's Table 2).
 pub fn load_runs(dir: &Path) -> Result<Vec<LoadedRun>, ReportError> {
     let mut runs = Vec::new();
-    for s in STRATEGIES {
-        let p = RunPaths::new(dir, s);
+    for s in StrategyKind::TABLE_ORDER {
+        let p = RunPaths::new(dir, &s.name());
         if p.manifest().exists() {
             runs.push(load_run(&p)?);
         }

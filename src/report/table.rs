@@ -7,25 +7,27 @@ use std::path::{Path, PathBuf};
 
 use super::metrics::{RunMetrics, WindowClose};
 use super::{DemoManifest, LoadedRun};
+use crate::speed::StrategyKind;
 
-/// The paper's Table 2 [m], per strategy in [`super::STRATEGIES`] order: diving, surfacing
+/// The paper's Table 2 [m], per strategy in [`StrategyKind::TABLE_ORDER`] order: diving, surfacing
 /// ("surging"), max along x, max along y (its "overlength" rows, beside our overshoots).
 pub const PAPER_TABLE2_M: [[f64; 4]; 3] = [[12.33, 1.50, 34.96, 20.02], [10.73, 1.50, 20.31, 12.86], [0.0, 0.72, 10.28, 7.71]];
 
 /// Column titles of the strategies.
 pub fn title(strategy: &str) -> &'static str {
-    match strategy {
-        "pid" => "speed kept by PID",
-        "thrust" => "thrust kept",
-        "switching" => "switching (paper's method)",
-        "switching-preview" => "switching fed the mission ahead",
-        _ => "?",
+    match StrategyKind::from_name(strategy) {
+        Some(StrategyKind::Pid) => "speed kept by PID",
+        Some(StrategyKind::Thrust) => "thrust kept",
+        Some(StrategyKind::Switching) => "switching (paper's method)",
+        Some(StrategyKind::SwitchingPreview) => "switching fed the mission ahead",
+        None => "?",
     }
 }
 
 fn paper_index(strategy: &str) -> Option<usize> {
     // the paper has no preview column
-    super::STRATEGIES.iter().position(|s| *s == strategy).filter(|&i| i < PAPER_TABLE2_M.len())
+    let kind = StrategyKind::from_name(strategy)?;
+    StrategyKind::TABLE_ORDER.iter().position(|s| *s == kind).filter(|&i| i < PAPER_TABLE2_M.len())
 }
 
 fn opt(v: Option<f64>, digits: usize) -> String {

@@ -35,10 +35,11 @@ use auv_sitl::mission::MissionItem;
 use auv_sitl::sim::TruthRow;
 use mavlink::dialects::common::NAMED_VALUE_FLOAT_DATA;
 
-use crate::companion::{self, ObserverKind, StrategyArg};
+use crate::companion::{self, ObserverKind};
 use crate::report::ReportError;
 use crate::report::data::{RunManifest, RunPaths, write_estimates};
 use crate::report::metrics::{self, EstimateSample, MissionGeometry, RunMetrics, TruthSample};
+use crate::speed::StrategyKind;
 
 /// How the vehicle, the companion and the ground station are joined (`--link memory|udp`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Default)]
@@ -92,7 +93,7 @@ pub enum ActuatorFeed {
 pub struct RunSpec {
     /// Label for progress and errors ("switching", or a campaign key).
     pub name: String,
-    pub strategy: StrategyArg,
+    pub strategy: StrategyKind,
     /// Companion parameters (.parm).
     pub params_file: PathBuf,
     /// Applied after `params_file` and `estimates_hz` (SPD_CRUISE, THR_CRUISE, SPD_NVF_HZ ...), each
@@ -144,9 +145,9 @@ impl RunSpec {
     /// The demo's defaults: `params/speed.parm`, the NPS AUV, the LMI gains and the T-S observer,
     /// seed 1, noisy sensors, 0.25 m/s current towards north, no perturbation, the memory transport,
     /// 8000 s timeout, 30 s tail, 10 Hz truth, 5 Hz estimates, nothing written.
-    pub fn new(strategy: StrategyArg, mission: Vec<MissionItem>, mission_file: String) -> Self {
+    pub fn new(strategy: StrategyKind, mission: Vec<MissionItem>, mission_file: String) -> Self {
         RunSpec {
-            name: strategy.name().to_string(),
+            name: strategy.name(),
             strategy,
             params_file: PathBuf::from("params/speed.parm"),
             overrides: Vec::new(),
@@ -451,7 +452,7 @@ pub fn run_mission(spec: &RunSpec, progress: &dyn Fn(f64)) -> Result<RunOutput, 
     let truth = truth_samples(&raw.truth, &prep.plant, &spec.current)?;
     let metrics = metrics::compute(&truth, &raw.estimates, &prep.geo, raw.strategy_switches);
     let manifest = RunManifest {
-        strategy: spec.strategy.name().into(),
+        strategy: spec.strategy.name(),
         seed: spec.seed,
         truth_sensors: spec.truth_sensors,
         current_mps: spec.current.speed_mps,
@@ -492,7 +493,7 @@ mod tests {
     #[test]
     fn budget_switches_default_off_and_the_feed_needs_the_memory_transport() {
         let items = auv_sitl::sim::table1_mission(&auv_sitl::sim::DEFAULT_HOME).expect("mission");
-        let mut spec = RunSpec::new(StrategyArg::Switching, items, "table1".into());
+        let mut spec = RunSpec::new(StrategyKind::Switching, items, "table1".into());
         assert_eq!(spec.plant_form, auv_sitl::plant::PlantForm::Physics);
         assert_eq!(spec.companion_current, CompanionCurrent::Estimated);
         assert_eq!(spec.actuator_feed, ActuatorFeed::Servo);

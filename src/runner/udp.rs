@@ -92,7 +92,7 @@ pub(crate) fn vehicle_config(spec: &RunSpec, prep: &Prepared, links: Vec<LinkSpe
 /// The companion's configuration (its link URL is only used by the UDP transport).
 pub(crate) fn companion_config(spec: &RunSpec, url: ConnectUrl) -> CompanionConfig {
     let mut c = CompanionConfig::new(url);
-    c.core = CoreConfig { sysid: Some(1), strategy: spec.strategy.into(), output: OutputMode::Thrust, lockstep: true };
+    c.core = CoreConfig { sysid: Some(1), strategy: spec.strategy, output: OutputMode::Thrust, lockstep: true };
     c.observer = spec.observer;
     c.observer_options = spec.observer_options;
     c.vehicle = spec.vehicle.clone();

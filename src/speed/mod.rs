@@ -123,13 +123,17 @@ impl Strategy {
     }
 }
 
-/// Which controller runs (`--strategy switching|pid|thrust`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+/// Which controller runs: the one strategy enum of the crate. Its clap spellings (the kebab-case
+/// of the variants: `switching`, `switching-preview`, `pid`, `thrust`) are what users type after
+/// `--strategy` / `--strategies`, what a campaign plan lists and what manifests and `runs.csv`
+/// carry ([`name`](Self::name)); the variant docs are the `--help` text of each value.
+/// `switching-preview` is fed through [`Ahead`] from [`crate::preview`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 pub enum StrategyKind {
-    /// The paper's method: f1 / f2 / kept under the switching law (default).
+    /// The paper's method: f1 / f2 / kept under the switching law.
     #[default]
     Switching,
-    /// The same law fed with what is ahead ([`Ahead`], [`crate::preview`]).
+    /// The switching law fed with the mission ahead (downloaded from the vehicle).
     SwitchingPreview,
     /// Baseline: speed kept at SPD_CRUISE by the PID.
     Pid,
@@ -137,16 +141,44 @@ pub enum StrategyKind {
     Thrust,
 }
 
+impl StrategyKind {
+    /// The strategies in the order of the paper's Table 2 (the preview, which it lacks, last): the
+    /// order of reports and of the names listed in error messages.
+    pub const TABLE_ORDER: [StrategyKind; 4] =
+        [StrategyKind::Pid, StrategyKind::Thrust, StrategyKind::Switching, StrategyKind::SwitchingPreview];
+
+    /// The spelling users type and files carry (clap's name of the value).
+    pub fn name(self) -> String {
+        // never empty: no variant is skipped, so every one has a possible value
+        clap::ValueEnum::to_possible_value(&self).map(|v| v.get_name().to_owned()).unwrap_or_default()
+    }
+
+    /// The strategy spelled `s` (exactly: no case folding), if any.
+    pub fn from_name(s: &str) -> Option<Self> {
+        <Self as clap::ValueEnum>::from_str(s, false).ok()
+    }
+
+    /// The names in [`TABLE_ORDER`](Self::TABLE_ORDER) as prose: "pid, thrust, switching or
+    /// switching-preview".
+    pub fn expected_names() -> String {
+        let names: Vec<String> = Self::TABLE_ORDER.iter().map(|k| k.name()).collect();
+        match names.split_last() {
+            Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
+            _ => names.concat(),
+        }
+    }
+}
+
+impl std::fmt::Display for StrategyKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.name())
+    }
+}
+
 impl std::str::FromStr for StrategyKind {
     type Err = SpeedError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "switching" => Ok(StrategyKind::Switching),
-            "switching-preview" => Ok(StrategyKind::SwitchingPreview),
-            "pid" => Ok(StrategyKind::Pid),
-            "thrust" => Ok(StrategyKind::Thrust),
-            other => Err(SpeedError::UnknownStrategy(other.to_string())),
-        }
+        Self::from_name(s).ok_or_else(|| SpeedError::UnknownStrategy(s.to_string()))
     }
 }
 
@@ -185,7 +217,7 @@ pub enum SpeedError {
     #[error("switching law: {0}")]
     Switching(#[from] SwitchingError),
     /// Unknown `--strategy` name.
-    #[error("unknown strategy {0:?} (expected switching, switching-preview, pid or thrust)")]
+    #[error("unknown strategy {0:?} (expected {expected})", expected = StrategyKind::expected_names())]
     UnknownStrategy(String),
 }
 

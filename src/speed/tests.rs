@@ -141,6 +141,20 @@ fn parameters_are_validated() {
 }
 
 #[test]
+fn strategy_names_are_the_cli_spellings() {
+    // users type these, plans list them and runs.csv carries them: they must not move
+    let names: Vec<String> = StrategyKind::TABLE_ORDER.iter().map(|k| k.name()).collect();
+    assert_eq!(names, ["pid", "thrust", "switching", "switching-preview"]);
+    for k in <StrategyKind as clap::ValueEnum>::value_variants() {
+        assert_eq!(StrategyKind::from_name(&k.name()), Some(*k));
+        assert_eq!(k.to_string(), k.name());
+        assert!(StrategyKind::TABLE_ORDER.contains(k));
+    }
+    assert_eq!(StrategyKind::from_name("PID"), None);
+    assert_eq!(StrategyKind::expected_names(), "pid, thrust, switching or switching-preview");
+}
+
+#[test]
 fn unstable_average_is_reported_by_the_controller() {
     let mut a1 = -Mat5::identity();
     a1[(0, 1)] = 4.0;

@@ -122,7 +122,7 @@ fn blocks(e: &Expanded) -> Vec<(Option<String>, Vec<Line>)> {
                 .filter(|c| c.strategy == *st)
                 .filter_map(|c| Some(Line { label: c.label.clone(), name: c.estimator?.name.to_string(), dropouts: c.dropouts }))
                 .collect();
-            ((e.strategies.len() > 1).then(|| format!("`{}`", st.name())), lines)
+            ((e.strategies.len() > 1).then(|| format!("`{st}`")), lines)
         })
         .collect()
 }
