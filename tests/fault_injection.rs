@@ -40,7 +40,7 @@ use std::time::{Duration, Instant};
 use auv_mavlink::frame::{EncodeMissionItem, Encoder};
 use auv_mavlink::gcs::Gcs;
 use auv_sitl::mission::MissionItem;
-use auv_sitl::sim::TruthRow;
+use auv_sitl::sim::{TruthRow, truth_mode};
 use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig, VehicleHandle};
 use auvspeed::companion::{self, CompanionConfig, LinkState};
 use auvspeed::link::ConnectUrl;
@@ -383,7 +383,9 @@ impl Authority {
     }
     /// Rows where the companion lost the authority in MISSION mode (the stale-setpoint failsafe).
     fn fallbacks(&self) -> Vec<usize> {
-        (1..self.t.len()).filter(|&i| self.source[i - 1] == 1.0 && self.source[i] == 0.0 && self.mode[i] == 2.0).collect()
+        (1..self.t.len())
+            .filter(|&i| self.source[i - 1] == 1.0 && self.source[i] == 0.0 && self.mode[i] == f64::from(truth_mode::MISSION))
+            .collect()
     }
     /// Rows where the companion took the authority.
     fn takeovers(&self) -> Vec<usize> {

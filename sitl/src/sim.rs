@@ -24,7 +24,7 @@
 //! | `u v w p q r x y z phi theta psi delta_r delta_s delta_bp delta_bs n_rpm` | the 17 plant states (as `auv-sitl xdot`) |
 //! | `mission_seq` | MISSION_CURRENT seq |
 //! | `mission_state` | MISSION_STATE value (1 none … 3 active, 4 paused, 5 complete) |
-//! | `mode` | 0 MANUAL, 1 HOLD, 2 MISSION |
+//! | `mode` | 0 MANUAL, 1 HOLD, 2 MISSION ([`truth_mode`]) |
 //! | `armed` | 0/1 |
 //! | `speed_source` | 0 own cruise-speed control, 1 companion |
 //! | `sp_kind` | last companion setpoint received: 0 none, 1 thrust [N], 2 speed [m/s] |
@@ -57,7 +57,7 @@ use std::path::PathBuf;
 
 use vehicle_file::VehicleFile;
 
-use crate::autopilot::{Autopilot, Event, Mode, SpeedSetpoint, SpeedSource};
+use crate::autopilot::{Autopilot, Event, SpeedSetpoint, SpeedSource};
 use crate::mission::{self, CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, Home, MissionItem};
 use crate::plant::{ActuatorCmd, Current, Plant, PlantState};
 use crate::sensors::dvl::{DvlConfig, DvlConfigError, DvlPing};
@@ -166,6 +166,29 @@ pub struct Sim {
     log_error: Option<std::io::Error>,
     /// `Some`: the rows of [`SimConfig::truth_memory`].
     rows: Option<Vec<TruthRow>>,
+}
+
+/// The truth log's `mode` codes (the `mode` column of the module docs): [`Sim::truth_row`] writes
+/// them and the log's readers (auvspeed's report and campaign) compare with them, so they are
+/// written here only.
+pub mod truth_mode {
+    use crate::autopilot::Mode;
+
+    /// [`Mode::Manual`].
+    pub const MANUAL: u8 = 0;
+    /// [`Mode::Hold`].
+    pub const HOLD: u8 = 1;
+    /// [`Mode::Mission`].
+    pub const MISSION: u8 = 2;
+
+    /// The code of `mode`.
+    pub const fn code(mode: Mode) -> u8 {
+        match mode {
+            Mode::Manual => MANUAL,
+            Mode::Hold => HOLD,
+            Mode::Mission => MISSION,
+        }
+    }
 }
 
 /// Number of truth-log columns ([`LOG_HEADER`]).
@@ -415,11 +438,7 @@ impl Sim {
             Some((SpeedSetpoint::ThrustN(v), t)) => (1.0, v, t as f64 * 1e-6),
             Some((SpeedSetpoint::SpeedMps(v), t)) => (2.0, v, t as f64 * 1e-6),
         };
-        let mode = match ap.mode() {
-            Mode::Manual => 0.0,
-            Mode::Hold => 1.0,
-            Mode::Mission => 2.0,
-        };
+        let mode = f64::from(truth_mode::code(ap.mode()));
         let source = match ap.speed_source() {
             SpeedSource::Cruise => 0.0,
             SpeedSource::Companion => 1.0,

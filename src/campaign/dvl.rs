@@ -335,7 +335,7 @@ mod tests {
             .map(|i| TruthSample {
                 t_s: 700.0 + i as f64,
                 u_mps: 2.0,
-                mode: crate::report::metrics::MODE_MISSION,
+                mode: auv_sitl::sim::truth_mode::MISSION,
                 armed: true,
                 mission_state: if i == 10 { crate::report::metrics::MISSION_STATE_COMPLETE } else { 3 },
                 dvl_locked: !(3..5).contains(&i),

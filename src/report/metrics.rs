@@ -43,12 +43,11 @@
 //! [`METRICS`] names every scalar of [`RunMetrics`] with a stable key, in the order of
 //! [`RunMetrics::values`], for the campaign code.
 
+use auv_sitl::sim::truth_mode;
 use serde::{Deserialize, Serialize};
 
 /// MAVLink MISSION_STATE_COMPLETE.
 pub const MISSION_STATE_COMPLETE: u8 = 5;
-/// The truth log's `mode` value for MISSION.
-pub const MODE_MISSION: u8 = 2;
 /// Legs within this angle of an axis count as parallel to it [rad] (1°).
 pub const PARALLEL_TOL_RAD: f64 = std::f64::consts::PI / 180.0;
 /// Legs shorter than this (horizontally) have no direction [m].
@@ -296,7 +295,7 @@ impl RunMetrics {
 
 /// Index range `[start, end)` of the mission window.
 pub fn mission_window(truth: &[TruthSample]) -> Option<(usize, usize)> {
-    let start = truth.iter().position(|s| s.mode == MODE_MISSION && s.armed)?;
+    let start = truth.iter().position(|s| s.mode == truth_mode::MISSION && s.armed)?;
     let end = truth[start..].iter().position(|s| s.mission_state == MISSION_STATE_COMPLETE).map_or(truth.len(), |k| start + k);
     (end > start).then_some((start, end))
 }
@@ -519,11 +518,11 @@ pub fn observer_rms(truth: &[TruthSample], est: &[EstimateSample]) -> Option<[f6
 /// station may miss on UDP.
 pub fn items_reached(truth: &[TruthSample], first_seq: u16) -> Vec<(u16, f64)> {
     let mut out = Vec::new();
-    let Some(start) = truth.iter().position(|s| s.mode == MODE_MISSION) else { return out };
+    let Some(start) = truth.iter().position(|s| s.mode == truth_mode::MISSION) else { return out };
     out.extend((first_seq..truth[start].seq).map(|s| (s, truth[start].t_s)));
     for w in truth[start..].windows(2) {
         let (a, b) = (&w[0], &w[1]);
-        if b.seq > a.seq && (a.mode == MODE_MISSION || b.mode == MODE_MISSION) {
+        if b.seq > a.seq && (a.mode == truth_mode::MISSION || b.mode == truth_mode::MISSION) {
             out.extend((a.seq..b.seq).map(|s| (s, b.t_s)));
         }
         if b.mission_state == MISSION_STATE_COMPLETE && a.mission_state != MISSION_STATE_COMPLETE {
@@ -595,7 +594,7 @@ mod tests {
             y_m: y,
             z_m: z,
             seq,
-            mode: MODE_MISSION,
+            mode: truth_mode::MISSION,
             armed: true,
             mission_state: 3,
             u_mps: 2.0,
@@ -625,7 +624,7 @@ mod tests {
     #[test]
     fn window_starts_in_mission_armed_and_ends_at_complete() {
         let mut v: Vec<_> = (0..10).map(|i| sample(f64::from(i), 2, 0.0, 0.0, 0.0)).collect();
-        v[0].mode = 1;
+        v[0].mode = truth_mode::HOLD;
         v[1].armed = false;
         v[7].mission_state = MISSION_STATE_COMPLETE;
         assert_eq!(mission_window(&v), Some((2, 7)));
@@ -855,11 +854,11 @@ mod tests {
     #[test]
     fn items_reached_from_seq_transitions_and_completion() {
         let mut v: Vec<_> = (0..8).map(|k| sample(f64::from(k), [1, 2, 2, 3, 5, 6, 6, 6][k as usize], 0.0, 0.0, 0.0)).collect();
-        v[0].mode = 1;
+        v[0].mode = truth_mode::HOLD;
         v[6].mission_state = MISSION_STATE_COMPLETE;
-        v[6].mode = 1; // HOLD after completion
+        v[6].mode = truth_mode::HOLD; // after completion
         v[7].mission_state = MISSION_STATE_COMPLETE;
-        v[7].mode = 1;
+        v[7].mode = truth_mode::HOLD;
         assert_eq!(items_reached(&v, 1), vec![(1, 1.0), (2, 3.0), (3, 4.0), (4, 4.0), (5, 5.0), (6, 6.0)]);
         // MISSION entered before the first sample, item 1 already reached there
         assert_eq!(items_reached(&v[1..], 1)[..2], [(1, 1.0), (2, 3.0)]);
@@ -867,7 +866,7 @@ mod tests {
 
     #[test]
     fn undefined_without_a_mission() {
-        let v: Vec<_> = (0..5).map(|k| TruthSample { mode: 1, ..sample(f64::from(k), 4, 0.0, 0.0, 0.0) }).collect();
+        let v: Vec<_> = (0..5).map(|k| TruthSample { mode: truth_mode::HOLD, ..sample(f64::from(k), 4, 0.0, 0.0, 0.0) }).collect();
         let m = compute(&v, &[], &table1(), 0);
         assert_eq!((m.dive_overshoot_m, m.surfacing_overshoot_m, m.turn_overshoot_x_m, m.turn_overshoot_y_m), (None, None, None, None));
         assert_eq!((m.max_heel_rad, m.max_sway_mps, m.surfacing_closed_by), (None, None, None));
