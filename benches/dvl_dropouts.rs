@@ -1,9 +1,9 @@
-//! The DVL-dropout bench (issue 12 §3, issue 21): does the T-S observer earn its keep on the sensing a
-//! real AUV has? Whole missions on the bundled SITL (in-memory link), seeds × currents, each with
+//! The DVL-dropout bench (docs/observer-dvl.md): does the T-S observer earn its keep on the sensing
+//! a real AUV has? Whole missions on the bundled SITL (in-memory link), seeds × currents, each with
 //! three 60 s bottom-lock dropouts placed by the seed, flown with each estimator in the loop.
 //!
-//! **The estimators** (the default) and **aiding** (`--aiding`, issue 21 §4) are campaigns
-//! (issue 21 §5): this bench is a thin wrapper that reads `params/campaigns/dvl.toml` (currents, the
+//! **The estimators** (the default) and **aiding** (`--aiding`, docs/observer-dvl.md §7) are
+//! campaigns: this bench is a thin wrapper that reads `params/campaigns/dvl.toml` (currents, the
 //! `[dvl]` schedule and DVL, the estimate rate), sets its seeds (`--seeds N`: 1..=N), strategy and
 //! estimators, and runs it through the campaign engine ([`auvspeed::campaign::run_plan`]) into
 //! `DIR` (`--out`; default `out/dvl`, with `--aiding` `out/dvl-aiding`): `runs.csv`, `summary.md`,
@@ -18,7 +18,7 @@
 //! The same runs without the bench: `auvspeed campaign params/campaigns/dvl.toml` with the plan's
 //! `seeds`, `strategies` and `estimators` edited to these.
 //!
-//! **The error budget** (`--budget [--lines L1,L2,...]`, issue 21 §1, docs/observer-dvl.md "The
+//! **The error budget** (`--budget [--lines L1,L2,...]`, docs/observer-dvl.md "The
 //! error budget") stays here: its lines need switches a plan does not have. The `ts` estimator is
 //! flown with one error source removed at a time (the lines of [`BUDGET`]), each paired by
 //! condition with `ts` itself, which is always flown. Writes `DIR/budget.md`. The switches are

@@ -111,11 +111,12 @@ auv_mavlink::param_table! {
     OBS_Q_MAX:      "OBS_Q_MAX",      "rad/s",   0.01,    3.0,     0.2,      start, "Premise range of q: +-this";
     OBS_R_MAX:      "OBS_R_MAX",      "rad/s",   0.01,    3.0,     0.3,      start, "Premise range of r: +-this";
     OBS_FIN_MAX:    "OBS_FIN_MAX",    "deg",     1.0,     60.0,    30.0,     start, "Premise ranges of the rudder and stern plane: +-this";
-    // ---- switching law, eq. (22)-(27), appended later (param_index order only grows)
+    // ---- switching law, eq. (22)-(27); from here on the groups are in the order they were
+    // appended: the order is PARAM_VALUE.param_index and only grows at the end (module docs)
     SPD_SW_RULE:    "SPD_SW_RULE",    "bool",    0.0,     1.0,     1.0,      live,  "Switching instants: 0 = (27) as printed (leave sigma when x'Q_sigma x > 0), 1 = min-projection (argmin every tick, dwell time)";
     SPD_SW_TIE:     "SPD_SW_TIE",     "1",       0.0,     100.0,   3.0,      live,  "Tie band of the argmin (26): forms within this of the minimum go to the lowest sigma";
     SPD_SW_ESCALE:  "SPD_SW_ESCALE",  "m/s",     0.01,    2.0,     0.1,      live,  "Scale of the speed error u - u_com in the switching state chi";
-    // ---- switching-preview (src/preview), appended later
+    // ---- switching-preview (src/preview)
     SPD_PV_COAST:   "SPD_PV_COAST",   "m",       1.0,     2000.0,  102.0,    live,  "Coast length L = m_eff/c_d: with zero thrust u falls as exp(-s/L) (102 m: 5650 kg / 55.4 kg/m)";
     SPD_PV_MARGIN:  "SPD_PV_MARGIN",  "m",       0.0,     500.0,   10.0,     live,  "Added to the coast-down distance L*ln(u/u_min) when previewing a turn or level-off";
     SPD_PV_WP_RAD:  "SPD_PV_WP_RAD",  "m",       1.0,     1000.0,  15.0,     live,  "The autopilot's acceptance radius, where a turn begins (auv-sitl WP_RADIUS_M; an item's param2 > 0 wins)";
@@ -125,25 +126,25 @@ auv_mavlink::param_table! {
     SPD_PV_LVL:     "SPD_PV_LVL",     "m",       0.0,     200.0,   20.0,     live,  "Depth error at which the autopilot's depth loop leaves its pitch bound (auv-sitl: about 18-21 m)";
     SPD_PV_TMO:     "SPD_PV_TMO",     "s",       0.1,     30.0,    1.0,      live,  "Mission download: vehicle time to wait for each answer (3 tries)";
     SPD_PV_RETRY:   "SPD_PV_RETRY",   "s",       1.0,     600.0,   10.0,     live,  "Vehicle time before a failed mission download (or HOME_POSITION request) is tried again";
-    // ---- velocity source: the DVL (docs/observer-dvl.md), appended later
+    // ---- velocity source: the DVL (docs/observer-dvl.md)
     SPD_VEL_SRC:    "SPD_VEL_SRC",    "enum",    0.0,     1.0,     0.0,      start, "Velocity measurement: 0 = LOCAL_POSITION_NED (the autopilot's estimate), 1 = the DVL's ODOMETRY (compid 158) and the gyros, C chosen by bottom lock";
     SPD_DVL_TMO_S:  "SPD_DVL_TMO_S",  "s",       0.05,    5.0,     0.5,      live,  "SPD_VEL_SRC 1: a DVL sample older than this (vehicle time) is not used, the observer runs on the gyros alone";
-    // ---- the water, not the ground (issue 20), appended later
+    // ---- the water, not the ground (docs/observer-dvl.md §3)
     SPD_SW_REL:     "SPD_SW_REL",     "enum",    0.0,     2.0,     1.0,      live,  "Velocity eq. (13)-(27) see, once the current is estimated: 0 over ground, 1 v,w through the water and the speed loop over ground, 2 all through the water";
     SPD_PV_ALAT:    "SPD_PV_ALAT",    "m/s^2",   0.0,     5.0,     0.22,     live,  "switching-preview: lateral acceleration allowed in a turn, caps u_com at sqrt(a*R) before and in it (0: no cap)";
-    // ---- DVL dropouts (docs/observer-dvl.md 6), appended later
+    // ---- DVL dropouts (docs/observer-dvl.md 6)
     OBS_HOLD_TAU:   "OBS_HOLD_TAU",   "s",       0.0,     600.0,   30.0,     start, "DVL lost: hold the unknown input low-passed over this time while locked (0: the laws' value at the loss)";
-    // ---- aiding the vehicle through a DVL dropout (issue 21), appended later
+    // ---- aiding the vehicle through a DVL dropout (docs/observer-dvl.md §7)
     SPD_AID:        "SPD_AID",        "bool",    0.0,     1.0,     0.0,      live,  "SPD_VEL_SRC 1: while the DVL is not locked, send the velocity estimate to the autopilot as ODOMETRY (5 Hz, covariance growing with the time since the loss)";
-    // ---- the gyros where the observer is worse than them (issue 21 part 2), appended later
+    // ---- the gyros where the observer is worse than them
     SPD_RATE_SRC:   "SPD_RATE_SRC",   "enum",    0.0,     1.0,     1.0,      live,  "q, r the speed law reads (and SPD_Q/SPD_R report): 0 the observer's q, r estimate, 1 the gyros of this ATTITUDE";
-    // ---- the DVL's water track (issue 21 part 2), appended later
+    // ---- the DVL's water track (docs/observer-dvl.md §8)
     SPD_DVL_WT:     "SPD_DVL_WT",     "bool",    0.0,     1.0,     1.0,      live,  "SPD_VEL_SRC 1, bottom lock lost: use the DVL's water track (ODOMETRY, estimator_type NAIVE) plus the current estimate as the velocity (C = I)";
-    // ---- the preview's floor in a cross current (issue 20), appended later
+    // ---- the preview's floor in a cross current
     SPD_PV_CRAB:    "SPD_PV_CRAB",    "deg",     0.0,     60.0,    15.0,     live,  "switching-preview: near and in a turn, u_com is at least |c_cross| / sin(this), the speed that holds the crab angle in the current across its legs to this (0: off)";
-    // ---- hardening the DVL input (issue 25), appended later
+    // ---- hardening the DVL input
     SPD_DVL_QMIN:   "SPD_DVL_QMIN",   "%",       0.0,     100.0,   0.0,      live,  "SPD_VEL_SRC 1: a DVL ODOMETRY with quality 0..this (exclusive) is rejected, not fused (ArduPilot VISO_QUAL_MIN, PX4 EKF2_EV_QMIN; 0: every quality, unknown too)";
-    // ---- the current in the observer's model (issue 21), appended later
+    // ---- the current in the observer's model
     OBS_NU_R:       "OBS_NU_R",       "enum",    0.0,     2.0,     1.0,      start, "Observer model in the current estimate (Fossen's nu_r = nu - nu_c, the current held in NED): 0 never (still water), 1 with SPD_VEL_SRC 1 (the DVL), 2 always";
 }
 

@@ -10,8 +10,8 @@
 //! with `SimConfig.seed` and drawn through `rand_distr::StandardNormal` (`sitl/src/sensors/mod.rs`);
 //! that stream *is* the simulated trajectory (the lockstep state hashes), so it cannot be swapped for
 //! this one, and moving a one-line `ChaCha8Rng::seed_from_u64` into a shared crate would only pull
-//! `rand` into the companion. Neither MAVLink crate is a home for a PRNG; this crate is the one whose
-//! two generators (this and an xorshift64* in the gain verification) were the duplicate.
+//! `rand` into the companion. Neither MAVLink crate is a home for a PRNG; in this crate it is
+//! the one generator (the gain verification and the campaigns draw from it too).
 
 /// SplitMix64 with its 64-bit state (the seed).
 #[derive(Debug, Clone, PartialEq, Eq)]

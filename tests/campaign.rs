@@ -3,10 +3,10 @@
 //! strategies and a two-speed frontier × two seeds × two currents, run whole and as three shards that
 //! are merged; the merged `runs.csv` must equal the unsharded one byte for byte (the rows depend on
 //! simulated time only). Also: an interrupted campaign resumes without redoing finished runs, and a
-//! bad plan is refused before anything runs. The tests of issue 25 (two writers on one folder,
-//! hand-edited rows, plans and input files past their bounds, `--jobs`) and of issue 24 §2 (a
-//! frontier outside [u_min, u_max], the exit status of an incomplete campaign or merge) run the
-//! real binary.
+//! bad plan is refused before anything runs. The tests of campaign data and input bounds
+//! (docs/hardening.md: two writers on one folder, hand-edited rows, plans and input files past
+//! their bounds, `--jobs`) and those of a frontier outside [u_min, u_max] and of the exit status
+//! of an incomplete campaign or merge run the real binary.
 
 use std::path::{Path, PathBuf};
 
@@ -92,7 +92,7 @@ fn three_shards_merged_equal_the_whole_campaign_row_for_row() {
     let summary = std::fs::read_to_string(whole.join("summary.md")).unwrap();
     assert!(summary.contains("Against the frontier at equal mission time"), "{summary}");
     assert!(summary.contains("### switching") && summary.contains("Equivalent constant speed"), "{summary}");
-    // the README's units (issue 24 §2); runs.csv stays SI
+    // the README's units; runs.csv stays SI
     assert!(summary.contains("| Propulsive energy [kJ] |") && !summary.contains("[J]"), "{summary}");
     assert!(summary.contains("| Observer RMS error u [mm/s] |") && summary.contains("| Observer RMS error q [°/s] |"), "{summary}");
     assert!(text.lines().next().unwrap().contains("energy_j"), "{text}");

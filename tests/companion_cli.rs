@@ -1,6 +1,6 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 //! `auvspeed run` refusing a link it cannot use, as a process: it must exit non-zero with a message
-//! naming the address, not retry forever (issue 10).
+//! naming the address, not retry forever.
 
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -55,7 +55,7 @@ fn port_0_as_a_destination_is_refused() {
     }
 }
 
-/// A folder outside the repository (issue 24 §2).
+/// A folder outside the repository.
 fn elsewhere(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("auvspeed-elsewhere-{name}-{}", std::process::id()));
     std::fs::create_dir_all(&d).unwrap();

@@ -1,9 +1,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-//! The DVL's water track end to end (issue 21 part 2): auv-sitl's DVL sends its velocity relative
-//! to the water as a second ODOMETRY, the companion adds its held current estimate and runs the
-//! observer with C = I through a bottom-lock dropout, instead of on the gyros alone. A real mission
-//! (the first five waypoints of Table 1's) on the in-memory MAVLink link, the physics plant, a
-//! 0.5 m/s current across the comb leg, one 60 s dropout on it.
+//! The DVL's water track end to end (docs/observer-dvl.md §8): auv-sitl's DVL sends its velocity
+//! relative to the water as a second ODOMETRY, the companion adds its held current estimate and
+//! runs the observer with C = I through a bottom-lock dropout, instead of on the gyros alone. A
+//! real mission (the first five waypoints of Table 1's) on the in-memory MAVLink link, the physics
+//! plant, a 0.5 m/s current across the comb leg, one 60 s dropout on it.
 
 use auv_sitl::sensors::dvl::DvlConfig;
 use auvspeed::runner::{RunSpec, Transport, run_mission};

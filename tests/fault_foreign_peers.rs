@@ -1,10 +1,10 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-//! Part of the fault-injection suite (issue 10), in a test binary of its own so that the resident
-//! set measured (`/proc/self/status`) is this run's and no other test's: the companion flies Table 1
-//! through the seeded proxy (5 % loss) while 1 000 foreign peers (one socket each, ground-station
-//! ids 2…251 / 190) send a HEARTBEAT every second to the same `udpin` port of the vehicle. The
-//! vehicle keeps [`UDPIN_MAX_PEERS`] peers and refuses the rest; the companion keeps the speed
-//! authority throughout (no fallback), the mission progresses, the process does not grow.
+//! Part of the fault-injection suite (docs/hardening.md), in a test binary of its own so that the
+//! resident set measured (`/proc/self/status`) is this run's and no other test's: the companion
+//! flies Table 1 through the seeded proxy (5 % loss) while 1 000 foreign peers (one socket each,
+//! ground-station ids 2…251 / 190) send a HEARTBEAT every second to the same `udpin` port of the
+//! vehicle. The vehicle keeps [`UDPIN_MAX_PEERS`] peers and refuses the rest; the companion keeps
+//! the speed authority throughout (no fallback), the mission progresses, the process does not grow.
 
 mod common;
 

@@ -1,7 +1,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-//! The fault-injection suite of issue 10: the companion and the in-process auv-sitl through a
-//! seeded link proxy (`common::proxy`: loss, duplication, reordering, delay and jitter, one-way cuts,
-//! per direction; real UDP sockets on loopback), flying Table 1 or the short mission from t = 0:
+//! The fault-injection suite (docs/hardening.md): the companion and the in-process auv-sitl through
+//! a seeded link proxy (`common::proxy`: loss, duplication, reordering, delay and jitter, one-way
+//! cuts, per direction; real UDP sockets on loopback), flying Table 1 or the short mission from
+//! t = 0:
 //! - the proxy itself: the same seed gives the same faults, reordering and cuts do what they say;
 //! - free-run with 5 % loss; with 30 % loss, 10 % duplication and 50 ms of jitter (vehicle time; 5 ms
 //!   of wall time at `--speedup 10`); with 10 % duplication and reordering: the companion never goes
@@ -162,9 +163,9 @@ async fn lockstep_recovers_lost_frames_by_resending_the_tick() {
     }
 }
 
-/// Issue 25 §5: with `SPD_VEL_SRC` 1 lockstep was not bit for bit under loss: a resent tick
-/// carried ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW but not the DVL's ODOMETRY, so a lost
-/// tick lost its sample (5 % loss: 82 samples, up to 75 N of thrust). Now the whole tick is resent:
+/// With `SPD_VEL_SRC` 1, lockstep is bit for bit under loss only if a resent tick carries the DVL's
+/// ODOMETRY beside ATTITUDE, LOCAL_POSITION_NED and SERVO_OUTPUT_RAW (else a lost tick loses its
+/// sample and moves the thrust). So the whole tick is resent:
 /// the companion takes every DVL sample the lossless run takes (a copy it already has is a
 /// repeat), and the final state hash is the lossless run's.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -282,7 +283,7 @@ async fn lockstep_runs_on_without_a_dead_companion() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The rest of the suite (issue 10): the proxy itself, a companion and a vehicle killed and
+// The rest of the suite: the proxy itself, a companion and a vehicle killed and
 // restarted, the mission and parameters through 30 % loss, spoofed telemetry and setpoints, and a
 // whole mission through 5 % loss. Every figure is printed as a `figure:` line.
 
@@ -584,7 +585,7 @@ async fn lockstep_companion_killed_and_restarted_hands_the_speed_over_and_back()
     assert!(s2.observer_updates as f64 >= 0.95 * s2.control_steps as f64, "{s2:?}");
     // When the ticks the restarted companion read jump more than 1 s from the tick the vehicle then
     // waits on, the vehicle's resends of that tick confirm the new timeline (in lockstep a repeated
-    // tick counts): no stale spell at the rejoin (it used to cost ~10 ticks and 1 s in half the runs)
+    // tick counts): no stale spell at the rejoin
     figure(
         scenario,
         "restarted companion: samples rejected, stale events at the rejoin",

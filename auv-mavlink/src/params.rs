@@ -192,7 +192,7 @@ impl ParamSet {
         if !(value >= d.min && value <= d.max) {
             return Err(ParamError::OutOfRange { name: d.name, value, min: d.min, max: d.max });
         }
-        // an enum or a bool is one of its values: 0.5 of SPD_VEL_SRC was taken and read as 1
+        // an enum or a bool is one of its values: 0.5 of SPD_VEL_SRC would be read as 1
         if d.is_integral() && value.fract() != 0.0 {
             return Err(ParamError::NotAnInteger { name: d.name, value, unit: d.unit });
         }
@@ -251,7 +251,7 @@ mod tests {
         assert!(s.value(9usize).is_nan());
     }
 
-    /// Issue 25 §6: `SPD_VEL_SRC` (an enum) took 0.5.
+    /// An enum such as `SPD_VEL_SRC` must not take 0.5.
     #[test]
     fn enums_and_bools_take_whole_numbers_only() {
         static E: &[ParamDef] = &[

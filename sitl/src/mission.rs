@@ -379,7 +379,7 @@ mod tests {
 
     #[test]
     fn east_across_the_antimeridian_is_east() {
-        // issue 25 §9: Δlon taken as −359.999°, the waypoint 100 m east placed 40 000 km west
+        // Δlon taken as −359.999° would place the waypoint 100 m east 40 000 km west
         let home = Home { lat_deg: 0.0, lon_deg: 179.9995 };
         let n = home.to_ned(0.0, -179.9995, 0.0);
         assert!((n.east_m - 111.3).abs() < 0.1, "{n:?}");

@@ -1,5 +1,5 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-//! auv-sitl run from a folder outside the repository (issue 24 §2): the shipped vehicle file is
+//! auv-sitl run from a folder outside the repository: the shipped vehicle file is
 //! found in the source tree when it is the default, a typed path is taken as typed.
 
 use std::io::Write;

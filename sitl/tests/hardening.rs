@@ -1,5 +1,5 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-//! auv-sitl refusing what it used to accept or leave unanswered (issue 10), over real UDP on
+//! auv-sitl refusing what it must not accept or leave unanswered, over real UDP on
 //! loopback: mission and parameter messages with enum values the dialect does not know, a second
 //! ground station's upload while one is in progress.
 
@@ -103,7 +103,7 @@ async fn a_second_ground_station_is_denied_until_the_first_upload_times_out() {
     let first = a.wait_msg(WAIT, |m| if let MavMessage::MISSION_REQUEST_INT(r) = m { Some(r.seq) } else { None }).await;
     assert_eq!(first, Some(0));
     let t0 = Instant::now();
-    // B's upload used to take A's over silently: now DENIED, B is told at once
+    // B's upload must not take A's over silently: DENIED, B is told at once
     assert_eq!(b.upload(&items[..2]).await, Some(MavMissionResult::MAV_MISSION_DENIED as u8));
     assert!(t0.elapsed() < Duration::from_secs(1));
     // A's upload times out (5 re-requests 1 s apart) and A is told
@@ -193,9 +193,9 @@ async fn sys_status_publishes_what_the_vehicle_refused() {
     v.shutdown().await.expect("stops");
 }
 
-/// Issue 25 §0 over real sockets: compid 191 of system 2 is refused on every path that trusts the
-/// companion (DO_CHANGE_SPEED as COMMAND_LONG and COMMAND_INT: DENIED, where it was ACCEPTED and
-/// set the speed setpoint; SET_ATTITUDE_TARGET; MANUAL_CONTROL; the aiding ODOMETRY), each counted;
+/// Over real sockets: compid 191 of system 2 is refused on every path that trusts the companion
+/// (DO_CHANGE_SPEED as COMMAND_LONG and COMMAND_INT: DENIED, not ACCEPTED with the speed setpoint
+/// set; SET_ATTITUDE_TARGET; MANUAL_CONTROL; the aiding ODOMETRY), each counted;
 /// this vehicle's companion (1, 191) is still taken.
 #[tokio::test]
 async fn another_systems_companion_is_refused_on_every_path() {
@@ -249,9 +249,9 @@ async fn another_systems_companion_is_refused_on_every_path() {
     v.shutdown().await.expect("stops");
 }
 
-/// Issue 25 §9: home at 179.9995° E, a waypoint at 179.9995° W (111 m east across the antimeridian,
-/// at the equator). Δlon was taken as −359.999°: the waypoint was placed 40 000 km west and flown
-/// west (y = −436 m after 200 s, wp_dist stuck at 65 535).
+/// Home at 179.9995° E, a waypoint at 179.9995° W (111 m east across the antimeridian, at the
+/// equator). A Δlon taken as −359.999° would place the waypoint 40 000 km west and fly west
+/// (y < 0, wp_dist stuck at 65 535).
 #[test]
 fn a_waypoint_east_across_the_antimeridian_is_flown_east() {
     use auv_sitl::mission::{CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, Home, MissionItem};

@@ -1,11 +1,11 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-//! The channel from the links to the vehicle core under a flood (issue 10), over real UDP on
+//! The channel from the links to the vehicle core under a flood, over real UDP on
 //! loopback: one peer on a `udpin` link sends datagrams packed with PARAM_REQUEST_LIST frames for the
 //! vehicle, each of which costs the core a PARAM_VALUE per parameter, far more frames than the core
-//! can handle. The channel used to be unbounded (the flood queued without limit, and a ground
-//! station's request waited behind all of it); now each endpoint has a bounded share served round
-//! robin. The vehicle runs in this process, so its RSS is ours (`/proc/self/status`). One test in
-//! this binary, so no other test's memory is counted.
+//! can handle. Unbounded, the channel would queue the flood without limit, and a ground station's
+//! request would wait behind all of it; so each endpoint has a bounded share served round robin.
+//! The vehicle runs in this process, so its RSS is ours (`/proc/self/status`). One test in this
+//! binary, so no other test's memory is counted.
 
 mod common;
 

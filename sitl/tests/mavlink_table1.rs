@@ -1,5 +1,5 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-//! The headline integration test (issue 2 §5): over real UDP on loopback, a ground-station client
+//! The headline integration test: over real UDP on loopback, a ground-station client
 //! uploads the Table 1 mission from `params/missions/adcp_sss.waypoints`, arms, switches to MISSION
 //! the way MAVSDK's `start_mission()` does, and the mission completes (MISSION_ITEM_REACHED for the
 //! last item, MISSION_CURRENT COMPLETE) under the vehicle's own speed control, at `--speedup max`.

@@ -1,5 +1,5 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-//! `auv-sitl --mission` with a QGroundControl `.plan` (issue 24 §4), as a process: the shipped
+//! `auv-sitl --mission` with a QGroundControl `.plan`, as a process: the shipped
 //! ADCP/SSS mission as .plan flies the same trajectory as the .waypoints (same state hash after 300 s
 //! of simulated time on the vehicle's own speed control), and a ComplexItem stops the start naming
 //! the file and the item.

@@ -1,5 +1,5 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-//! A `tcpin` link serves at most `TCPIN_MAX_CLIENTS` clients (issue 10), over real TCP on loopback:
+//! A `tcpin` link serves at most `TCPIN_MAX_CLIENTS` clients, over real TCP on loopback:
 //! the connections beyond the cap are closed at once and counted, the clients in use keep getting
 //! the vehicle's HEARTBEAT, and a client that disconnects frees its slot.
 

@@ -1,10 +1,9 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-//! A `udpin` link under a flood of source ports (issue 10, defect 1), over real UDP on loopback: one
-//! HEARTBEAT from each of 10 000 short-lived sockets. The vehicle used to make every source a
-//! permanent endpoint with an unbounded queue (1 000 ports: 5.9 MB → 1.14 GB RSS in 63 s at
-//! `--speedup 20`, the simulation down to 2–14× real time). Now its peer table is capped, silent
-//! peers expire, queues are bounded; the vehicle runs in this process, so its RSS is ours
-//! (`/proc/self/status`). One test in this binary, so no other test's memory is counted.
+//! A `udpin` link under a flood of source ports, over real UDP on loopback: one HEARTBEAT from each
+//! of 10 000 short-lived sockets. Were every source a permanent endpoint with an unbounded queue,
+//! the vehicle's memory would grow with the ports and the simulation slow down; so its peer table
+//! is capped, silent peers expire, queues are bounded; the vehicle runs in this process, so its RSS
+//! is ours (`/proc/self/status`). One test in this binary, so no other test's memory is counted.
 //!
 //! The speed is judged against itself: the real-time factor during the flood must be at least half
 //! the one measured in the same run just before it (on a loaded machine both are lower; before the

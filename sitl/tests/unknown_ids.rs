@@ -1,5 +1,5 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-//! Frames of unknown message ids from unknown sources (issue 10, defect 2), over real UDP on
+//! Frames of unknown message ids from unknown sources, over real UDP on
 //! loopback: 600 000 frames with random ids the dialect does not know, from random (sysid, compid),
 //! sent into a ground-station link. The router used to forward every one of them to every other
 //! endpoint (no CRC can be checked for an unknown id) and to remember each source for good (+7.3 MB

@@ -1,5 +1,5 @@
-//! DVL dropouts in a campaign (issue 21 part 5): the plan's `[dvl]` table (the long-range DVL and
-//! the dropout schedule), the `estimators` axis, and the estimation errors each run adds to
+//! DVL dropouts in a campaign (docs/observer-dvl.md): the plan's `[dvl]` table (the long-range DVL
+//! and the dropout schedule), the `estimators` axis, and the estimation errors each run adds to
 //! `runs.csv` ([`DVL_METRICS`]).
 //!
 //! **Estimators** ([`ESTIMATORS`], the labels of the dropout bench): each is an observer, a

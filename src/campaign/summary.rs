@@ -12,8 +12,8 @@
 //! *equivalent constant speed*.
 //!
 //! A polyline through a convex curve lies above it between its points: with a coarse frontier
-//! (1.8 / 2.1 / 2.5 m/s) `pid` at 2.0 m/s, itself a frontier point, came out 26 kJ "below" it
-//! (issue 24 §2). So each pair also gets the interpolation's error as estimated from the curvature
+//! (1.8 / 2.1 / 2.5 m/s) `pid` at 2.0 m/s, itself a frontier point, comes out 26 kJ "below" it.
+//! So each pair also gets the interpolation's error as estimated from the curvature
 //! through three neighbouring frontier runs ([`super::stats::interpolation_error`]); where its mean
 //! reaches the metric's resolution with an interval that excludes 0, the verdict is marked and a
 //! warning under the table gives the curvature-corrected difference and its verdict. The verdicts
@@ -115,7 +115,7 @@ fn by_condition(rows: &[Row], pick: impl Fn(&Row) -> bool) -> BTreeMap<String, V
 
 /// A current group: the conditions of one current (speed, direction towards); every direction of a
 /// 0 m/s current is the one group "none". A speed law is judged in each group as well as pooled:
-/// an average over currents can hide a group where it does worse (issue 20).
+/// an average over currents can hide a group where it does worse.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Group {
     pub current_mps: f64,
@@ -555,9 +555,9 @@ mod tests {
 
     #[test]
     fn a_frontier_point_between_coarse_frontier_runs_is_flagged_not_silently_below() {
-        // issue 24 §2: on a convex frontier (metric 0.01·(T − 50)² per condition, a seed's own level
-        // on top) the chord from T = 100 to 150 lies above the curve; a strategy *on* the curve at
-        // T = 125 came out 6.25 below it, "better", with an interval as tight as the noise allows
+        // on a convex frontier (metric 0.01·(T − 50)² per condition, a seed's own level on top) the
+        // chord from T = 100 to 150 lies above the curve; a strategy *on* the curve at T = 125
+        // comes out 6.25 below it, "better", with an interval as tight as the noise allows
         let mut rows = Vec::new();
         for (k, level) in [0.0, 0.4, -0.3, 0.2].iter().enumerate() {
             let c = format!("seed{k:03}/c0.00-000");

@@ -426,8 +426,8 @@ impl Core {
     }
 
     /// A parameter as the running companion uses it: a `live` row's current value, a `start`
-    /// row's value at start (a PARAM_SET of it applies at the next start: issue 25 §6,
-    /// `SPD_VEL_SRC` applied at once, without the gyros-only gains it needs).
+    /// row's value at start (a PARAM_SET of it applies at the next start: `SPD_VEL_SRC` applied at
+    /// once would run without the gyros-only gains it needs).
     fn p(&self, p: P) -> f64 {
         if p.def().live { params::get(&self.params, p) } else { params::get(&self.start_params, p) }
     }
@@ -459,7 +459,8 @@ impl Core {
         }
         // After a check that found a stream missing or slow, the next comes after a quarter of
         // SPD_REQ_S, FAST_RECHECKS times at most: a request lost on a lossy link (30 %: the first
-        // ones often are) used to wait SPD_REQ_S of wall time, 20 s simulated at --speedup 10.
+        // ones often are) would otherwise wait SPD_REQ_S of wall time, 20 s
+        // simulated at --speedup 10.
         let mut period = Duration::from_secs_f64(self.p(P::SPD_REQ_S));
         if (1..=FAST_RECHECKS).contains(&self.slow_checks) {
             period /= 4;

@@ -1,5 +1,5 @@
 //! The DVL path of the companion (`SPD_VEL_SRC` = 1): which C a step runs with, what is rejected
-//! and counted, and what is said (issue 12's bad-input list).
+//! and counted, and what is said (the bad input of docs/observer-dvl.md §4).
 
 use super::*;
 use crate::companion::estimator::PassThrough;
@@ -254,10 +254,10 @@ fn odo_us(t_us: u64, v: [f32; 3], quality: i8) -> MavMessage {
     MavMessage::ODOMETRY(o)
 }
 
-/// Issue 25 §1: one ODOMETRY with `time_usec` = 2⁶⁴−1 before the first ATTITUDE, or one at
-/// +0.99 s (inside the old 1 s timeline tolerance), became the reference every later genuine sample
-/// was judged against: all of them were rejected as going back, for the whole run. Now the time
-/// gate rejects both (no clock yet; dated ahead of the clock) and neither becomes the reference:
+/// One ODOMETRY with `time_usec` = 2⁶⁴−1 before the first ATTITUDE, or one at +0.99 s (inside a
+/// 1 s timeline tolerance), taken as the reference would have every later genuine sample rejected
+/// as going back, for the whole run. The time gate rejects both (no clock yet; dated ahead of the
+/// clock) and neither becomes the reference:
 /// every genuine sample after them is used. Bottom and water track alike, lockstep or not.
 #[test]
 fn a_forward_dated_odometry_does_not_lock_the_dvl_out() {
@@ -302,7 +302,7 @@ fn a_forward_dated_odometry_does_not_lock_the_dvl_out() {
 
 /// A sample with the time of one already taken: the same in every field (a lockstep resend of a
 /// tick whose answer was lost) it is ignored and counted as a repeat; with other values it is a
-/// duplicate, rejected — it used to replace the sample silently.
+/// duplicate, rejected, so that it cannot replace the sample silently.
 #[test]
 fn a_repeated_sample_is_ignored_and_a_duplicate_time_rejected() {
     let mut c = dvl_core(false);
@@ -351,8 +351,8 @@ fn samples_below_the_minimum_quality_are_rejected() {
     assert!(texts(&out).contains(&"auvspeed: DVL sample rejected: low quality".to_string()));
 }
 
-/// Issue 25 §7: finite absurd velocities (1 000 m/s, 1e30, f32::MAX) were taken while NaN was not
-/// (16–46 observer resets, up to 831 N of thrust error for ~8 s). Beyond the physical bound from
+/// Finite absurd velocities (1 000 m/s, 1e30, f32::MAX) are refused as NaN is: taken, they would
+/// reset the observer and throw the thrust off for seconds. Beyond the physical bound from
 /// the vehicle file (3 × the top speed: 18 m/s for the NPS AUV) a sample is rejected, counted, and
 /// a STATUSTEXT names the field.
 #[test]

@@ -511,9 +511,9 @@ fn local_position_passes_the_time_gate() {
     assert!((c.last_control().unwrap().x_hat[0] - 2.0).abs() < 1e-6, "{:?}", c.last_control());
 }
 
-/// Issue 25 §6: `SPD_VEL_SRC` is a `start` row but a PARAM_SET applied it at once (thrust jumped
-/// 326 N, the gyros-only gains never loaded), and 0.5 was taken for an enum. Now: stored and
-/// reported, a STATUSTEXT says a restart applies it, the running companion keeps its source; 0.5
+/// `SPD_VEL_SRC` is a `start` row: applied at once, a PARAM_SET would make the thrust jump with
+/// the gyros-only gains never loaded, and 0.5 is no value of an enum. So: stored and reported, a
+/// STATUSTEXT says a restart applies it, the running companion keeps its source; 0.5
 /// is refused and the stored value echoed. A live row still applies at once.
 #[test]
 fn a_start_row_set_over_mavlink_applies_at_the_next_start() {

@@ -413,7 +413,7 @@ async fn connection_loop_inner(
 
 /// Waits out a reconnection backoff of `d` with no link (true: stopped meanwhile). The core's
 /// wall-clock housekeeping goes on every `every`, so the vehicle goes stale after `SPD_NAV_TMO_S`
-/// whether or not a link is open (a TCP vehicle that died used to stay `Commanding` until a
+/// whether or not a link is open (else a TCP vehicle that died would stay `Commanding` until a
 /// reconnection succeeded); what it would send has nowhere to go, is dropped and not counted as sent.
 async fn idle(core: &mut Core, shared: &Arc<Mutex<Shared>>, d: Duration, every: Duration, stop: &mut oneshot::Receiver<()>) -> bool {
     let end = tokio::time::Instant::now() + d;

@@ -1,4 +1,4 @@
-//! Baseline for comparison (issue 3 §3): a single-model Luenberger observer at the nominal operating
+//! Baseline for comparison: a single-model Luenberger observer at the nominal operating
 //! point x₀ = [u₀, 0, 0, 0, 0] (u₀ = 2 m/s by default, trim thrust, fins at 0):
 //!
 //! ```text

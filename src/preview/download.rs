@@ -352,7 +352,7 @@ mod tests {
 
     #[test]
     fn the_download_is_pipelined() {
-        // issue 25 §8: one item per tick, 20 000 items in 400 s of vehicle time
+        // one item per tick would take 400 s of vehicle time for 20 000 items
         let t = download_time_ms(20_000, |_| false);
         println!("20 000 items: {:.1} s of vehicle time, {:.0} items/s", f64::from(t) * 1e-3, 20_000.0 / (f64::from(t) * 1e-3));
         assert!(t <= 20_000 / u32::from(WINDOW) * 20 + 100, "{t} ms");

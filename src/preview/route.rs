@@ -143,7 +143,8 @@ mod tests {
 
     #[test]
     fn east_across_the_antimeridian_is_east() {
-        // issue 25 §9: home 179.9995°, a waypoint at −179.9995° was placed 40 000 km west
+        // home 179.9995°, a waypoint at −179.9995°: a Δlon of −359.999° would place it
+        // 40 000 km west
         let it = Item { seq: 1, frame: 3, command: 16, param2: 0.0, x: 0, y: -1_799_995_000, z: -5.0 };
         let r = Route::new(&Mission { items: vec![it], opaque_id: 0 }, (0.0, 179.9995)).unwrap();
         assert!((r.points[0].east_m - 111.3).abs() < 0.1, "{:?}", r.points[0]);

@@ -325,7 +325,7 @@ fn the_floor_comes_near_and_in_a_turn_off_a_leg_with_a_current_across_it() {
 
 #[test]
 fn a_mission_current_total_of_0_is_no_count_not_a_changed_mission() {
-    // issue 25 §8: total 0 ("not supported") read as a 1-item mission: a download per MISSION_CURRENT
+    // total 0 ("not supported") read as a 1-item mission would start a download per MISSION_CURRENT
     let mut p = loaded();
     let mut out = Vec::new();
     let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: None };
@@ -347,7 +347,7 @@ fn a_mission_current_total_of_0_is_no_count_not_a_changed_mission() {
 
 #[test]
 fn a_mavsdk_mission_with_nan_params_is_previewed() {
-    // issue 25 §8: DO_CHANGE_SPEED with NaN param3/param4 (MAVSDK) turned the preview off
+    // DO_CHANGE_SPEED with NaN param3/param4 (MAVSDK) must not turn the preview off
     let mut p = Preview::new(params(), (1, 1));
     let mut out = Vec::new();
     let nav = Nav { u_mps: 2.5, yaw_rad: 0.0, current_ne_mps: None };

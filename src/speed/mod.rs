@@ -264,8 +264,8 @@ impl SpeedController {
         Self::build(params, kind, law)
     }
 
-    /// The earlier, rejected reading (kept for comparison and its tests): A_i from `plant` with each
-    /// strategy's f-slope closed through the speed dependence of its plane
+    /// The coupled reading, not the one in force (kept for comparison and its tests): A_i from
+    /// `plant` with each strategy's f-slope closed through the speed dependence of its plane
     /// ([`switching::strategy_matrices`]), χ unscaled, (27) as printed, no tie band.
     pub fn with_plant(params: SpeedParams, kind: StrategyKind, plant: &LinearPlant) -> Result<Self, SpeedError> {
         params.validate()?;

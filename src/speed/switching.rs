@@ -90,7 +90,7 @@
 //! where tan is smooth; vertical: the bell's steepest slope, on a dive; kept: none) and closed
 //! through the speed dependence of its plane's rate (see [`strategy_matrices`]). The defaults
 //! are from the NPS AUV (docs/vehicle.md: ½ρL^k scaling, mass 5443 kg, I_y = I_z = 13 587 kg·m² plus
-//! added inertia). The reading in force no longer takes its dynamics from [`LinearPlant`]: it
+//! added inertia). The reading in force does not take its dynamics from [`LinearPlant`]: it
 //! linearises the observer model ([`closed_loop_from_model`]) and uses [`LinearPlant`] only for the
 //! fin-loop gains, the restoring pitch stiffness and the speed-loop bandwidth it closes around it.
 //!

@@ -227,7 +227,8 @@ fn observer_model_closed_loop_and_q_definiteness() {
         assert!(e[4] < 0.05, "Q_{} has a clearly positive eigenvalue: {e:?}", i + 1);
         assert!(e[0] < -1.0);
     }
-    // the earlier coupled reading, for comparison (all negative definite or nearly)
+    // the coupled reading (`SpeedController::with_plant`), for comparison (all negative definite
+    // or nearly)
     let old = SwitchingLaw::new(switching::strategy_matrices(&LinearPlant::default(), &p), [1.0 / 3.0; 3], 2.0).unwrap();
     for (i, q) in old.q().iter().enumerate() {
         println!("coupled reading Q_{} eigenvalues {:?}", i + 1, sym_eigs(q).iter().map(|v| (v * 1e4).round() / 1e4).collect::<Vec<_>>());

@@ -1,5 +1,5 @@
-//! An external velocity fused into the autopilot's dead reckoning while the DVL is out (issue 21
-//! part 4): what is plausible, and the blend.
+//! An external velocity fused into the autopilot's dead reckoning while the DVL is out
+//! (docs/observer-dvl.md §7): what is plausible, and the blend.
 //!
 //! While bottom lock is lost the autopilot coasts on its IMU ([`super::dvl`]: v̂ drifts with a 1 mg
 //! accelerometer bias, ≈ 0.6 m/s per axis after 60 s). The companion's observer has a better

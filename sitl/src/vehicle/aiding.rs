@@ -1,5 +1,5 @@
-//! ODOMETRY from the companion as an aiding velocity for the dead reckoning (issue 21 part 4,
-//! `docs/mavlink.md` §10.2): who may send it, what is checked, what is counted and said.
+//! ODOMETRY from the companion as an aiding velocity for the dead reckoning (`docs/mavlink.md`
+//! §10.2): who may send it, what is checked, what is counted and said.
 //!
 //! Through a DVL dropout the autopilot's velocity is dead-reckoned from its IMU and drifts
 //! (`sensors::dvl`); the companion's observer has a better estimate and sends it as ODOMETRY

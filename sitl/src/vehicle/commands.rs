@@ -180,7 +180,7 @@ impl Core {
     /// p1 first item (0: carry on from the current item, > 0: start at that item), p2 last item
     /// (checked, not enforced: the mission runs to its end). Both must be integers 0..=65535 and are
     /// DENIED otherwise: a sequence is a u16, and `65 537 as u16` would silently start at item 1
-    /// (NaN, negative and 1e9 were taken as "no item" and ACCEPTED too).
+    /// (negative values and 1e9 are DENIED too, not taken as "no item"; NaN is "not set": 0).
     fn cmd_mission_start(&mut self, cmd: &Cmd) -> Outcome {
         // NaN is "not set" in the command protocol (MAVSDK sends it for unused params): the default 0
         let p1 = if cmd.p[0].is_nan() { 0.0 } else { self.need(cmd, 0)? };
@@ -375,9 +375,9 @@ mod tests {
         assert!(core.lockstep.released());
     }
 
-    /// Issue 25 §0: DO_CHANGE_SPEED from compid 191 of system 2 was ACCEPTED, set the speed
-    /// setpoint and released the lockstep tick, with nothing counted (the path checked the compid
-    /// alone). Now: DENIED and counted as a refused setpoint, as COMMAND_LONG and as COMMAND_INT.
+    /// DO_CHANGE_SPEED from compid 191 of system 2 is not our companion: a check of the compid
+    /// alone would accept it, set the speed setpoint and release the lockstep tick, with nothing
+    /// counted. It is DENIED and counted as a refused setpoint, as COMMAND_LONG and as COMMAND_INT.
     #[test]
     fn do_change_speed_from_another_systems_companion_is_denied() {
         let mut core = Core::for_tests(1);

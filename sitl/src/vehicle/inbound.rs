@@ -1,5 +1,5 @@
-//! The channel from the link tasks to the vehicle core (issue 10): what peers send waits here until
-//! the core thread handles it, bounded **per endpoint** and served **round robin**.
+//! The channel from the link tasks to the vehicle core (docs/mavlink.md §13): what peers send waits
+//! here until the core thread handles it, bounded **per endpoint** and served **round robin**.
 //!
 //! - Each endpoint has its own queue of at most [`INBOUND_EP_FRAMES`] frames. When it is full the
 //!   endpoint's **oldest** frame is dropped (counted in `inbound_dropped`, logged at most once per

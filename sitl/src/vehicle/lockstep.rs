@@ -9,24 +9,25 @@
 //! so that the blocking loop of the vehicle thread and the non-blocking [`Core::poll`] of
 //! [`super::memory`] share them.
 //!
-//! **Loss** (a lost ATTITUDE or setpoint used to cost the whole `--lockstep-wait-ms`, 200 ms, per
-//! frame): once the companion has joined, a tick not answered within the retransmission timeout is
-//! sent again (its ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW, and the DVL's frames when it
-//! pinged at that tick; a tick's frames to a companion
-//! link go out as one write, one UDP datagram: `send.rs`), up to the wait's bound. The
+//! **Loss** (without a resend, a lost ATTITUDE or setpoint would cost the whole
+//! `--lockstep-wait-ms`, 200 ms, per frame): once the companion has joined, a tick not answered
+//! within the retransmission timeout is sent again (its ATTITUDE, LOCAL_POSITION_NED,
+//! SERVO_OUTPUT_RAW, and the DVL's frames when it pinged at that tick; a tick's frames to a
+//! companion link go out as one write, one UDP datagram: `send.rs`), up to the wait's bound. The
 //! timeout adapts to the answer time as TCP's does (RFC 6298's smoothed mean and mean deviation,
 //! over ticks answered without a resend: Karn's rule), but tighter ([`Lockstep::rto`]), within
-//! [`RTO_MIN`] and a quarter of the bound. The first [`RESENDS_BEFORE_BACKOFF`] resends of a tick keep that timeout (a lost
-//! frame is the likely cause on a lossy link), later ones double it up to [`BACKOFF_MAX`] times
-//! (a slow companion, not a lossy link, should not get a copy every timeout; but a lossy link
-//! must not leave a tick unsent for most of its bound). The companion answers a repeated ATTITUDE (same
-//! `time_boot_ms`) with its last setpoint again, a lost ATTITUDE's copy as the original, and holds
-//! its setpoint until the tick's LOCAL_POSITION_NED and SERVO_OUTPUT_RAW have arrived too
-//! (`src/companion/core/control.rs` of auvspeed): whatever of a tick is lost and recovered, the
-//! trajectory is the one without loss. After [`ABSENT_AFTER`] ticks in a row end by the bound, the companion is declared absent:
-//! the vehicle stops waiting and runs at full speed on its own speed control (its stale-setpoint
-//! fallback) until any setpoint arrives, then waits again. The in-memory vehicle does not resend:
-//! nothing is lost there, and its wall-clock timers must not reach the simulation.
+//! [`RTO_MIN`] and a quarter of the bound. The first [`RESENDS_BEFORE_BACKOFF`] resends of a tick
+//! keep that timeout (a lost frame is the likely cause on a lossy link), later ones double it up to
+//! [`BACKOFF_MAX`] times (a slow companion, not a lossy link, should not get a copy every timeout;
+//! but a lossy link must not leave a tick unsent for most of its bound). The companion answers a
+//! repeated ATTITUDE (same `time_boot_ms`) with its last setpoint again, a lost ATTITUDE's copy as
+//! the original, and holds its setpoint until the tick's LOCAL_POSITION_NED and SERVO_OUTPUT_RAW
+//! have arrived too (`src/companion/core/control.rs` of auvspeed): whatever of a tick is lost and
+//! recovered, the trajectory is the one without loss. After [`ABSENT_AFTER`] ticks in a row end by
+//! the bound, the companion is declared absent: the vehicle stops waiting and runs at full speed on
+//! its own speed control (its stale-setpoint fallback) until any setpoint arrives, then waits
+//! again. The in-memory vehicle does not resend: nothing is lost there, and its wall-clock timers
+//! must not reach the simulation.
 
 use std::collections::BTreeSet;
 use std::sync::mpsc::RecvTimeoutError;
@@ -340,13 +341,13 @@ impl Core {
     /// The tick again, to the links that get the tick streams (a companion that has just started
     /// answers the ATTITUDE): ATTITUDE, LOCAL_POSITION_NED, SERVO_OUTPUT_RAW and, once the companion
     /// has joined (`with_dvl`) and if the DVL pinged at this tick, its ODOMETRY (bottom and water
-    /// track) and DISTANCE_SENSOR. Without the DVL's frames a lost tick lost its sample for good:
-    /// with `SPD_VEL_SRC` 1, 5 % loss lost 82 samples and moved the thrust by up to 75 N (issue 25
-    /// §5); a copy the companion already has is the same sample again and changes nothing
-    /// (`src/companion/core/dvl.rs`). The t = 0 hold repeats the three streams only, as it always
-    /// has and as a newcomer gets them ([`Self::tick_telemetry_to`]): a companion that joins meets
-    /// the vehicle after that tick's emit, so whether it has the t = 0 ping must not depend on how
-    /// many join resends it took (a lossless and a lossy run differed by that one sample).
+    /// track) and DISTANCE_SENSOR. Without the DVL's frames a lost tick would lose its sample for
+    /// good, and with `SPD_VEL_SRC` 1 that moves the thrust; a copy the companion already has is
+    /// the same sample again and changes nothing (`src/companion/core/dvl.rs`). The t = 0 hold
+    /// repeats the three streams only, as it always has and as a newcomer gets them
+    /// ([`Self::tick_telemetry_to`]): a companion that joins meets the vehicle after that tick's
+    /// emit, so whether it has the t = 0 ping must not depend on how many join resends it took (a
+    /// lossless and a lossy run differed by that one sample).
     fn resend_tick_telemetry(&mut self, with_dvl: bool) {
         let links: Vec<usize> =
             self.router.eps.values().map(|e| e.link).filter(|l| gets_tick_streams(*l, &self.router.companion_links)).collect();

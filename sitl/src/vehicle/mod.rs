@@ -239,7 +239,7 @@ pub enum Pace {
 pub const SPEEDUP_RANGE: std::ops::RangeInclusive<f64> = 0.01..=1000.0;
 
 /// The `--current-mps` accepted [m/s]: up to the strongest tidal streams a survey AUV is sent into
-/// (ocean currents stay below about 2.5 m/s); 1e9 m/s was accepted before.
+/// (ocean currents stay below about 2.5 m/s).
 pub const CURRENT_RANGE_MPS: std::ops::RangeInclusive<f64> = 0.0..=5.0;
 
 impl std::str::FromStr for Pace {

@@ -1,5 +1,5 @@
-//! Bounds on what peers can make the vehicle hold (issue 10): the peer table of a `udpin` link and
-//! the frame queue of every endpoint.
+//! Bounds on what peers can make the vehicle hold (docs/mavlink.md §13): the peer table of a
+//! `udpin` link and the frame queue of every endpoint.
 //!
 //! - [`PeerTable`]: a `udpin` link keeps at most [`UDPIN_MAX_PEERS`] source addresses. A peer is
 //!   admitted only by a datagram holding a CRC-valid frame (random bytes make no peer), and is

@@ -1,7 +1,7 @@
-//! Aiding the vehicle through a DVL dropout (`SPD_AID` 1, issue 21 part 4): while the observer runs
-//! on the gyros alone, the companion sends its velocity estimate to the autopilot as ODOMETRY, so
-//! that the autopilot's dead reckoning is not left to its IMU (≈ 0.6 m/s of drift per axis after
-//! 60 s, 19–37 m off the track per mission).
+//! Aiding the vehicle through a DVL dropout (`SPD_AID` 1, docs/observer-dvl.md §7): while the
+//! observer runs on the gyros alone, the companion sends its velocity estimate to the autopilot as
+//! ODOMETRY, so that the autopilot's dead reckoning is not left to its IMU (≈ 0.6 m/s of drift per
+//! axis after 60 s, 19–37 m off the track per mission).
 //!
 //! **When**: `SPD_VEL_SRC` 1, `SPD_AID` 1, the step ran on the gyros (`Sensing::Gyros`), and the DVL
 //! was locked at least once before (an observer never corrected by a DVL knows nothing the

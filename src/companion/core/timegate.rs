@@ -1,21 +1,21 @@
-//! One gate for the time of every timestamped input the control path keeps (issue 25 §1):
+//! One gate for the time of every timestamped input the control path keeps:
 //! LOCAL_POSITION_NED (`time_boot_ms`) and the DVL's bottom- and water-track ODOMETRY
 //! (`time_usec`). Each keeps its newest accepted sample as the reference a later one must not go
 //! back from; the gate decides, on the vehicle's clock (the `time_boot_ms` of the last accepted
 //! ATTITUDE), whether a sample may be taken — and so whether it may become that reference:
 //!
 //! - **no clock yet** (no ATTITUDE accepted since the start or a time-base restart): rejected. One
-//!   ODOMETRY with `time_usec` = 2⁶⁴−1 before the first ATTITUDE used to become the DVL's reference,
-//!   and every genuine sample of the run after it was rejected as going back (2 500 in the probe);
+//!   ODOMETRY with `time_usec` = 2⁶⁴−1 before the first ATTITUDE would otherwise become the DVL's
+//!   reference, and every genuine sample of the run after it would be rejected as going back;
 //! - **ahead of the clock** by more than [`ahead_tolerance_ms`] (one ATTITUDE period plus
-//!   [`AHEAD_MARGIN_MS`]): rejected. Within the old 1 s timeline tolerance, 427 frames at +0.99 s
-//!   blocked 1 707 genuine ones; a forward sample the gate lets through can now hold the genuine
-//!   ones off for at most the tolerance (70 ms at 50 Hz: less than one DVL period of 200 ms);
+//!   [`AHEAD_MARGIN_MS`]): rejected. With a 1 s tolerance, frames at +0.99 s would block the
+//!   genuine ones; a forward sample the gate lets through holds the genuine ones off for at most
+//!   the tolerance (70 ms at 50 Hz: less than one DVL period of 200 ms);
 //! - **behind the clock** by more than [`super::control::TIME_JUMP_MS`]: off the timeline, rejected;
 //! - **older than the reference**: going back (reordering), rejected;
 //! - **the reference's own time**: a copy with the same content is the same sample again (a
 //!   lockstep resend of a tick whose answer was lost) and is ignored, counted as a repeat; with
-//!   other content it is a duplicate and rejected — it used to replace the sample silently.
+//!   other content it is a duplicate and rejected, so that it cannot replace the sample silently.
 //!
 //! A rejected sample never becomes the reference.
 
