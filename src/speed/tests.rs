@@ -141,6 +141,20 @@ fn parameters_are_validated() {
 }
 
 #[test]
+fn strategy_names_are_the_cli_spellings() {
+    // users type these, plans list them and runs.csv carries them: they must not move
+    let names: Vec<String> = StrategyKind::TABLE_ORDER.iter().map(|k| k.name()).collect();
+    assert_eq!(names, ["pid", "thrust", "switching", "switching-preview"]);
+    for k in <StrategyKind as clap::ValueEnum>::value_variants() {
+        assert_eq!(StrategyKind::from_name(&k.name()), Some(*k));
+        assert_eq!(k.to_string(), k.name());
+        assert!(StrategyKind::TABLE_ORDER.contains(k));
+    }
+    assert_eq!(StrategyKind::from_name("PID"), None);
+    assert_eq!(StrategyKind::expected_names(), "pid, thrust, switching or switching-preview");
+}
+
+#[test]
 fn unstable_average_is_reported_by_the_controller() {
     let mut a1 = -Mat5::identity();
     a1[(0, 1)] = 4.0;
@@ -213,7 +227,8 @@ fn observer_model_closed_loop_and_q_definiteness() {
         assert!(e[4] < 0.05, "Q_{} has a clearly positive eigenvalue: {e:?}", i + 1);
         assert!(e[0] < -1.0);
     }
-    // the earlier coupled reading, for comparison (all negative definite or nearly)
+    // the coupled reading (`SpeedController::with_plant`), for comparison (all negative definite
+    // or nearly)
     let old = SwitchingLaw::new(switching::strategy_matrices(&LinearPlant::default(), &p), [1.0 / 3.0; 3], 2.0).unwrap();
     for (i, q) in old.q().iter().enumerate() {
         println!("coupled reading Q_{} eigenvalues {:?}", i + 1, sym_eigs(q).iter().map(|v| (v * 1e4).round() / 1e4).collect::<Vec<_>>());
