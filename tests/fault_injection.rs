@@ -290,6 +290,8 @@ async fn lockstep_runs_on_without_a_dead_companion() {
 /// The vehicle's SP_TIMEOUT_S default (`sitl/src/autopilot/params.rs`): a companion setpoint stream
 /// silent this long (simulated time) hands the speed back to the vehicle's own control.
 const SP_TIMEOUT_S: f64 = 1.0;
+/// The vehicle's CRUISE_SPEED default (`sitl/src/autopilot/params.rs`): what its own speed loop holds.
+const CRUISE_SPEED_MPS: f64 = 2.0;
 /// One control period at 50 Hz [s].
 const CONTROL_PERIOD_S: f64 = 0.02;
 
@@ -493,9 +495,15 @@ fn check_handover(scenario: &str, a: &Authority, killed_s: f64) -> (f64, f64) {
     let back = *tk.iter().find(|&&j| j > i).unwrap_or_else(|| panic!("{scenario}: the restarted companion never took the speed back"));
     // the vehicle flew on on its own speed control meanwhile
     let own = &a.u[i..back];
-    let (u_min, thrust_min) =
-        (own.iter().copied().fold(f64::INFINITY, f64::min), a.thrust[i..back].iter().copied().fold(f64::INFINITY, f64::min));
-    assert!(u_min > 1.0 && thrust_min > 0.0, "{scenario}: flying on its own: u ≥ {u_min:.2} m/s, thrust ≥ {thrust_min:.0} N");
+    let u_min = own.iter().copied().fold(f64::INFINITY, f64::min);
+    // its own loop holds CRUISE_SPEED (2 m/s over ground) with no reverse thrust: flying faster than
+    // that after the companion's 2.5 m/s it cuts the thrust to 0 until it has slowed down, and only then
+    let cut_while_slow = (i..back).filter(|&k| a.thrust[k] <= 0.0 && a.u[k] <= CRUISE_SPEED_MPS).count();
+    let reverse = a.thrust[i..back].iter().filter(|t| **t < 0.0).count();
+    assert!(
+        u_min > 1.0 && cut_while_slow == 0 && reverse == 0,
+        "{scenario}: flying on its own: u ≥ {u_min:.2} m/s; rows without thrust at ≤ {CRUISE_SPEED_MPS} m/s {cut_while_slow}, with reverse thrust {reverse}"
+    );
     // and the restarted companion kept it to the end
     let share = a.companion_share(back);
     assert!(share >= 0.99, "{scenario}: companion authority after the restart {:.1} % of the control periods", share * 100.0);
