@@ -132,14 +132,17 @@ async fn a_thousand_foreign_peers_neither_take_the_speed_nor_grow_the_process() 
     // the share of rows held is a figure, not a test (it was asserted ≥ 99.9 % and failed once at 98.6 %). What
     // the flood must never do is take the speed while the companion's setpoints arrive: in every row
     // whose last setpoint is fresh the companion has it, and every row without it had a gap.
+    // the timeout in force: at ×10 without lockstep the vehicle raises SP_TIMEOUT_S to 0.25 s of
+    // wall time (`stream_timeout_floor_s`)
+    let timeout_s = SP_TIMEOUT_S.max(auv_sitl::vehicle::stream_timeout_floor_s(Pace::RealTime(10.0), false));
     let band_s = 0.05; // a control period either side of the timeout: rows stamped between ticks
     let (mut fresh, mut fresh_lost, mut gap_rows, mut unexplained) = (0usize, 0usize, 0usize, 0usize);
     for k in first..source.len() {
         let age = t[k] - sp_t[k]; // NaN: no setpoint yet, a gap
-        if age <= SP_TIMEOUT_S - band_s {
+        if age <= timeout_s - band_s {
             fresh += 1;
             fresh_lost += usize::from(source[k] != 1.0);
-        } else if age.is_nan() || age > SP_TIMEOUT_S + band_s {
+        } else if age.is_nan() || age > timeout_s + band_s {
             gap_rows += 1;
             unexplained += usize::from(source[k] == 1.0);
         }

@@ -290,6 +290,12 @@ async fn lockstep_runs_on_without_a_dead_companion() {
 /// The vehicle's SP_TIMEOUT_S default (`sitl/src/autopilot/params.rs`): a companion setpoint stream
 /// silent this long (simulated time) hands the speed back to the vehicle's own control.
 const SP_TIMEOUT_S: f64 = 1.0;
+
+/// The setpoint-stream timeout the vehicle applies: SP_TIMEOUT_S, raised to its wall-time floor when
+/// paced by the wall clock without lockstep (`auv_sitl::vehicle::stream_timeout_floor_s`).
+fn timeout_in_force(pace: Pace, lockstep: bool) -> f64 {
+    SP_TIMEOUT_S.max(auv_sitl::vehicle::stream_timeout_floor_s(pace, lockstep))
+}
 /// The vehicle's CRUISE_SPEED default (`sitl/src/autopilot/params.rs`): what its own speed loop holds.
 const CRUISE_SPEED_MPS: f64 = 2.0;
 /// One control period at 50 Hz [s].
@@ -476,16 +482,17 @@ async fn the_proxy_drops_duplicates_reorders_and_cuts_as_seeded() {
 
 /// Checks the failsafe and the handover back in `a` around a companion killed at `killed_s`
 /// (simulated); returns (failsafe delay, simulated time without the companion's authority).
-fn check_handover(scenario: &str, a: &Authority, killed_s: f64) -> (f64, f64) {
+fn check_handover(scenario: &str, a: &Authority, killed_s: f64, timeout_s: f64) -> (f64, f64) {
     let fb = a.fallbacks();
     let tk = a.takeovers();
     assert_eq!(fb.len(), 1, "{scenario}: one fallback, at the kill: at {:?} s", fb.iter().map(|&i| a.t[i]).collect::<Vec<_>>());
     let i = fb[0];
     let delay = a.failsafe_delay(i);
-    // the stream is stale once SP_TIMEOUT_S passed since its last setpoint: at the next control period
+    // the stream is stale once the timeout in force passed since its last setpoint: at the next
+    // control period
     assert!(
-        (SP_TIMEOUT_S..=SP_TIMEOUT_S + 2.0 * CONTROL_PERIOD_S + 1e-6).contains(&delay),
-        "{scenario}: the failsafe fired {delay:.3} s after the last setpoint (SP_TIMEOUT_S = {SP_TIMEOUT_S})"
+        (timeout_s..=timeout_s + 2.0 * CONTROL_PERIOD_S + 1e-6).contains(&delay),
+        "{scenario}: the failsafe fired {delay:.3} s after the last setpoint (timeout {timeout_s} s)"
     );
     assert!(
         a.sp_time[i] <= killed_s + 0.1 && a.sp_time[i] >= killed_s - 1.0,
@@ -511,7 +518,7 @@ fn check_handover(scenario: &str, a: &Authority, killed_s: f64) -> (f64, f64) {
     let seq_end = *a.seq.last().expect("rows");
     assert!(seq_end > seq_kill, "{scenario}: the mission progressed: item {seq_kill} at the kill, {seq_end} at the end");
     let without = a.t[back] - a.t[i];
-    figure(scenario, "failsafe after the last setpoint (SP_TIMEOUT_S 1 s)", format!("{delay:.2} s simulated"));
+    figure(scenario, &format!("failsafe after the last setpoint (timeout in force {timeout_s} s)"), format!("{delay:.2} s simulated"));
     figure(scenario, "own speed control until the restarted companion took over", format!("{without:.1} s simulated, u ≥ {u_min:.2} m/s"));
     figure(scenario, "companion authority after the restart", format!("{:.1} % of control periods", share * 100.0));
     figure(scenario, "mission item at the kill → at the end", format!("{seq_kill} → {seq_end}"));
@@ -542,7 +549,8 @@ async fn free_run_companion_killed_and_restarted_hands_the_speed_over_and_back()
     second.shutdown().await.expect("shutdown");
     println!("restarted companion: {s2:?}");
     let a = Authority::of(&summary.truth);
-    check_handover(scenario, &a, killed_s);
+    // at --speedup 10 without lockstep the vehicle raises SP_TIMEOUT_S to 0.25 s of wall time
+    check_handover(scenario, &a, killed_s, timeout_in_force(Pace::RealTime(10.0), false));
     // the restarted companion estimates and commands as the first did
     assert_eq!(s2.stale_events, 0, "{s2:?}");
     assert!(s2.setpoints_sent >= 500 && s2.observer_updates as f64 >= 0.95 * s2.control_steps as f64, "{s2:?}");
@@ -585,7 +593,7 @@ async fn lockstep_companion_killed_and_restarted_hands_the_speed_over_and_back()
         summary.lockstep_timeouts
     );
     let a = Authority::of(&summary.truth);
-    check_handover(scenario, &a, f64::from(killed_ms) * 1e-3);
+    check_handover(scenario, &a, f64::from(killed_ms) * 1e-3, timeout_in_force(Pace::Max, true));
     figure(scenario, "ticks waited out by the vehicle (bound 100 ms)", format!("{}", summary.lockstep_timeouts));
     // 25 ticks to declare the companion absent, then a few while the restarted companion works
     // through the ticks sent meanwhile: fewer than another 25 (in a row, it would be absent again)

@@ -30,7 +30,9 @@
 //!   [`MissionState::Complete`] until the mission is replaced or restarted.
 //! - **Speed authority**: in MISSION mode (armed, mission not complete) the companion's setpoint stream
 //!   when it is live; otherwise the cruise-speed PID (feed-forward `CRUISE_FF`·u² + PID on the DVL surge
-//!   speed). The stream is stale when no setpoint arrived for `SP_TIMEOUT_S` of *simulated* time; the
+//!   speed). The stream is stale when no setpoint arrived for `SP_TIMEOUT_S` of *simulated* time (at
+//!   `--speedup N` without lockstep raised to N × 0.25 s, so that it is never less than 250 ms of
+//!   wall time: `crate::vehicle::stream_timeout_floor_s`); the
 //!   authority follows it at once, and what is told (STATUSTEXT + log line) has hysteresis
 //!   ([`announce`]): stale at once, live after 2 s, a flapping stream once as flapping. On the switch to
 //!   the own PID the integrator is preloaded with the last companion thrust (bumpless transfer).
@@ -195,6 +197,9 @@ pub struct Autopilot {
     hold: Option<HoldTarget>,
     cruise_override_mps: Option<f64>,
     companion: Option<(SpeedSetpoint, u64)>,
+    /// `SP_TIMEOUT_S` is raised to this [s of simulated time] (the wall-clock floor of an unpaced
+    /// companion, `crate::vehicle::stream_timeout_floor_s`; 0 in lockstep and for the bare `Sim`).
+    stream_timeout_floor_s: f64,
     stream_live: bool,
     /// What is told of the stream's changes (STATUSTEXT + log), with hysteresis.
     stream_announcer: Announcer,
@@ -231,6 +236,7 @@ impl Autopilot {
             hold: None,
             cruise_override_mps: None,
             companion: None,
+            stream_timeout_floor_s: 0.0,
             stream_live: false,
             stream_announcer: speed::new_stream_announcer(),
             source: SpeedSource::Cruise,

@@ -34,8 +34,18 @@ impl Autopilot {
         (ff + self.pid_speed.update(&g, v_cmd - u, -accel, dt)).clamp(0.0, max_thrust)
     }
 
+    /// Raises `SP_TIMEOUT_S` to `floor_s` of simulated time (see `crate::vehicle::stream_timeout_floor_s`).
+    pub fn set_stream_timeout_floor_s(&mut self, floor_s: f64) {
+        self.stream_timeout_floor_s = if floor_s.is_finite() { floor_s.max(0.0) } else { 0.0 };
+    }
+
+    /// The setpoint stream's timeout in force [s of simulated time].
+    pub fn stream_timeout_s(&self) -> f64 {
+        self.params.value(P::SP_TIMEOUT_S).max(self.stream_timeout_floor_s)
+    }
+
     pub(super) fn update_stream(&mut self, now_us: u64, events: &mut Vec<Event>) {
-        let timeout_s = self.params.value(P::SP_TIMEOUT_S);
+        let timeout_s = self.stream_timeout_s();
         let timeout_us = (timeout_s * 1e6).round() as u64;
         let live = self.companion.is_some_and(|(_, t)| now_us.saturating_sub(t) <= timeout_us);
         if live != self.stream_live {

@@ -309,3 +309,28 @@ fn mavsdk_style_mission_without_home_flies_seq_0() {
     only.frame = crate::mission::FRAME_GLOBAL_RELATIVE_ALT;
     assert!(armed_in_mission(vec![only]).mission_state() == MissionState::Active);
 }
+
+#[test]
+fn the_wall_clock_floor_raises_the_setpoint_timeout_and_zero_keeps_sp_timeout_s() {
+    use crate::vehicle::{Pace, stream_timeout_floor_s};
+    // --speedup 20 without lockstep: 1 s simulated would be 50 ms of wall time; the floor is 5 s
+    assert_eq!(stream_timeout_floor_s(Pace::RealTime(20.0), false), 5.0);
+    assert_eq!(stream_timeout_floor_s(Pace::RealTime(1.0), false), 0.25);
+    assert_eq!(stream_timeout_floor_s(Pace::RealTime(20.0), true), 0.0, "lockstep: simulated time only");
+    assert_eq!(stream_timeout_floor_s(Pace::Max, false), 0.0);
+    for (floor, live_after_2s) in [(0.0, false), (5.0, true)] {
+        let mut a = armed_in_mission(vec![wp(0, 0.0, 0.0, 0.0), wp(1, 1000.0, 0.0, 0.0)]);
+        a.set_stream_timeout_floor_s(floor);
+        assert_eq!(a.stream_timeout_s(), f64::max(1.0, floor));
+        let mut ev = Vec::new();
+        let m = at(0.0, 0.0, 0.0, 0.0);
+        a.companion_setpoint(SpeedSetpoint::ThrustN(300.0), 0);
+        a.update(&m, 0, DT, &mut ev);
+        let mut t = 0;
+        while t < 2_000_000 {
+            t += DT_US;
+            a.update(&m, t, DT, &mut ev);
+        }
+        assert_eq!(a.speed_source() == SpeedSource::Companion, live_after_2s, "floor {floor}");
+    }
+}

@@ -156,6 +156,8 @@ impl Core {
         stats: Arc<LinkStats>,
         stop: Arc<AtomicBool>,
     ) -> Result<Self, VehicleError> {
+        let mut sim = sim;
+        sim.autopilot_mut().set_stream_timeout_floor_s(super::stream_timeout_floor_s(cfg.pace, cfg.lockstep.is_some()));
         let physics_hz = cfg.sim.physics_hz.max(1);
         // `--mission` that cannot be flown is a start-up error naming the item and field, not a
         // vehicle that runs without its mission and exits 0

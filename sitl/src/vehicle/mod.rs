@@ -262,6 +262,23 @@ impl std::str::FromStr for Pace {
     }
 }
 
+/// The least wall time a companion's setpoint stream may pause before the vehicle calls it stale,
+/// when the simulation is paced by the wall clock (`--speedup N` without `--lockstep`).
+pub const STREAM_TIMEOUT_WALL_FLOOR_S: f64 = 0.25;
+
+/// The floor of the setpoint-stream timeout in simulated seconds (`SP_TIMEOUT_S` is raised to it):
+/// at `--speedup N` without lockstep the 1 s of simulated time would be 1/N s of wall time (50 ms
+/// at 20, less than a loaded machine's scheduling hiccup: the companion was reported flapping), so
+/// the timeout is at least [`STREAM_TIMEOUT_WALL_FLOOR_S`] of wall time, N × 0.25 s simulated. In
+/// lockstep (and `--speedup max`, nothing to wait for) no floor: simulated time only, so lockstep
+/// runs stay the same bit for bit.
+pub fn stream_timeout_floor_s(pace: Pace, lockstep: bool) -> f64 {
+    match (pace, lockstep) {
+        (Pace::RealTime(n), false) => STREAM_TIMEOUT_WALL_FLOOR_S * n,
+        _ => 0.0,
+    }
+}
+
 /// What `--speedup max` without `--lockstep` does to a companion, logged once at start. Warned, not
 /// refused: `--speedup max` without a companion (a mission flown by the vehicle's own speed control,
 /// `--start-mission`) is a normal use, and the default links always include the companion's
