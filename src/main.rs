@@ -24,7 +24,7 @@ enum Command {
     /// Design the observer gains by LMI (eq. 12) and write params/observer_gains.toml;
     /// `--check` re-verifies the shipped file against the current model.
     Design(auvspeed::observer::gains::DesignArgs),
-    /// The paper's §5 experiment over MAVLink: the bundled SITL in lockstep, the three strategies
+    /// The paper's §5 experiment over MAVLink: the bundled SITL in lockstep, the four strategies (two baselines, the paper's law and its preview)
     /// on the ADCP/SSS mission, Table 2 and the figures in out/.
     #[cfg(feature = "sim")]
     Demo(auvspeed::demo::DemoArgs),
