@@ -17,7 +17,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
 
-TARGETS=(vehicle_stream companion_frames parm wpl vehicle_toml xdot_rows)
+TARGETS=(vehicle_stream companion_frames parm wpl vehicle_toml xdot_rows runs_csv)
 HOST=$(rustc -vV | sed -n 's/^host: //p')
 # Its own target directory: the instrumented build must not thrash the workspace's.
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$ROOT/target}/fuzz"
