@@ -570,13 +570,21 @@ pub const TABLE1_NED_M: [[f64; 3]; 16] = [
 /// waypoints (frame 3, z = −depth, lat/lon from [`Home::to_lat_lon`] truncated to 1e-7°), acceptance
 /// radius 0 (the autopilot's WP_RADIUS_M). Returns None only if `home` is not a valid position.
 pub fn table1_mission(home: &Home) -> Option<Vec<MissionItem>> {
-    TABLE1_NED_M
+    mission_from_ned(home, &TABLE1_NED_M)
+}
+
+/// Points [north, east, depth] [m] from `home` as a mission: item 0 (the first point, frame 0) the
+/// home position, the others NAV_WAYPOINTs in frame 3 at z = −depth, lat/lon from
+/// [`Home::to_lat_lon`] truncated to 1e-7°, acceptance radius 0 (the autopilot's WP_RADIUS_M). None
+/// only if a point is not a valid position.
+pub fn mission_from_ned(home: &Home, points_ned_m: &[[f64; 3]]) -> Option<Vec<MissionItem>> {
+    points_ned_m
         .iter()
         .enumerate()
         .map(|(i, p)| {
             let (lat, lon) = home.to_lat_lon(p[0], p[1]);
             Some(MissionItem {
-                seq: i as u16,
+                seq: u16::try_from(i).ok()?,
                 frame: if i == 0 { FRAME_GLOBAL } else { FRAME_GLOBAL_RELATIVE_ALT },
                 command: CMD_NAV_WAYPOINT,
                 current: i == 0,

@@ -11,7 +11,7 @@ use std::collections::BTreeSet;
 use std::net::UdpSocket;
 use std::time::{Duration, Instant};
 
-use auv_sitl::mission::{CMD_NAV_WAYPOINT, FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, MissionItem, deg_to_e7};
+use auv_sitl::mission::MissionItem;
 use auv_sitl::sim::DEFAULT_HOME;
 use auv_sitl::vehicle::{LinkSpec, Pace, VehicleConfig};
 use common::*;
@@ -22,25 +22,8 @@ const WAYPOINTS: u16 = 16;
 
 /// Home, then `WAYPOINTS` waypoints 30 m apart due north, 2 m deep.
 fn line_mission() -> Vec<MissionItem> {
-    (0..=WAYPOINTS)
-        .map(|i| {
-            let (lat, lon) = DEFAULT_HOME.to_lat_lon(30.0 * f64::from(i), 0.0);
-            MissionItem {
-                seq: i,
-                frame: if i == 0 { FRAME_GLOBAL } else { FRAME_GLOBAL_RELATIVE_ALT },
-                command: CMD_NAV_WAYPOINT,
-                current: i == 0,
-                autocontinue: true,
-                param1: 0.0,
-                param2: 0.0,
-                param3: 0.0,
-                param4: 0.0,
-                x: deg_to_e7(lat).unwrap(),
-                y: deg_to_e7(lon).unwrap(),
-                z: if i == 0 { 0.0 } else { -2.0 },
-            }
-        })
-        .collect()
+    let points: Vec<[f64; 3]> = (0..=WAYPOINTS).map(|i| [30.0 * f64::from(i), 0.0, if i == 0 { 0.0 } else { 2.0 }]).collect();
+    auv_sitl::sim::mission_from_ned(&DEFAULT_HOME, &points).expect("a valid home")
 }
 
 /// The message ids (and MISSION_ITEM_REACHED seqs) of the MAVLink frames of one datagram.

@@ -26,6 +26,10 @@
 //! [`CurrentFit`] takes the NED current from the sway component alone, across headings, by
 //! exponentially forgetting least squares: c_v = r_v(φ, θ, ψ) · [c_N, c_E] with r_v the second row
 //! of Rᵀ; one heading gives one direction of it, the lawnmower's legs give both.
+//!
+//! With the observer's model in the current (`OBS_NU_R`, [`crate::observer::WaterCurrent`]) the
+//! unknown input carries only what the model's current ν̂_c misses: the companion solves it at
+//! ν_r = x̂ − ν̂_c and gives the fit ν̂_c plus that residual (`Core::current_estimate`).
 
 use nalgebra::{Matrix3, Vector3, Vector5};
 
