@@ -296,8 +296,6 @@ const SP_TIMEOUT_S: f64 = 1.0;
 fn timeout_in_force(pace: Pace, lockstep: bool) -> f64 {
     SP_TIMEOUT_S.max(auv_sitl::vehicle::stream_timeout_floor_s(pace, lockstep))
 }
-/// The vehicle's CRUISE_SPEED default (`sitl/src/autopilot/params.rs`): what its own speed loop holds.
-const CRUISE_SPEED_MPS: f64 = 2.0;
 /// One control period at 50 Hz [s].
 const CONTROL_PERIOD_S: f64 = 0.02;
 
@@ -503,13 +501,14 @@ fn check_handover(scenario: &str, a: &Authority, killed_s: f64, timeout_s: f64) 
     // the vehicle flew on on its own speed control meanwhile
     let own = &a.u[i..back];
     let u_min = own.iter().copied().fold(f64::INFINITY, f64::min);
-    // its own loop holds CRUISE_SPEED (2 m/s over ground) with no reverse thrust: flying faster than
+    // its own loop holds CRUISE_SPEED (2 m/s over ground by default) with no reverse thrust: flying faster than
     // that after the companion's 2.5 m/s it cuts the thrust to 0 until it has slowed down, and only then
-    let cut_while_slow = (i..back).filter(|&k| a.thrust[k] <= 0.0 && a.u[k] <= CRUISE_SPEED_MPS).count();
+    let cruise_mps = auv_sitl::autopilot::params::defaults().value(auv_sitl::autopilot::params::P::CRUISE_SPEED);
+    let cut_while_slow = (i..back).filter(|&k| a.thrust[k] <= 0.0 && a.u[k] <= cruise_mps).count();
     let reverse = a.thrust[i..back].iter().filter(|t| **t < 0.0).count();
     assert!(
         u_min > 1.0 && cut_while_slow == 0 && reverse == 0,
-        "{scenario}: flying on its own: u ≥ {u_min:.2} m/s; rows without thrust at ≤ {CRUISE_SPEED_MPS} m/s {cut_while_slow}, with reverse thrust {reverse}"
+        "{scenario}: flying on its own: u ≥ {u_min:.2} m/s; rows without thrust at ≤ {cruise_mps} m/s {cut_while_slow}, with reverse thrust {reverse}"
     );
     // and the restarted companion kept it to the end
     let share = a.companion_share(back);

@@ -108,15 +108,7 @@ async fn a_slow_ground_reader_hears_every_mission_item_reached_in_lockstep() {
             comp.send(&m).await;
             nvf += 1;
         }
-        let sp = MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
-            time_boot_ms: t,
-            q: [1.0, 0.0, 0.0, 0.0],
-            target_system: 1,
-            target_component: 1,
-            type_mask: THRUST_BODY_ONLY,
-            thrust_body: [0.4, 0.0, 0.0],
-            ..Default::default()
-        });
+        let sp = thrust_setpoint(t, 0.4);
         comp.send(&sp).await;
         if t >= 140_000 {
             break;

@@ -51,15 +51,7 @@ async fn lockstep_run(gain: f32) -> (RunSummary, u32) {
         comp.wait_msg(Duration::from_secs(3), |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None }).await
     {
         let x = gain * (0.4 + 0.2 * (t as f32 * 1e-3).sin());
-        let sp = MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
-            time_boot_ms: t,
-            q: [1.0, 0.0, 0.0, 0.0],
-            target_system: 1,
-            target_component: 1,
-            type_mask: THRUST_BODY_ONLY,
-            thrust_body: [x, 0.0, 0.0],
-            ..Default::default()
-        });
+        let sp = thrust_setpoint(t, x);
         comp.send(&sp).await;
         answered += u32::from(last != Some(t));
         last = Some(t);
@@ -115,15 +107,7 @@ async fn lockstep_streams_go_to_the_companion_link_only() {
         comp.wait_msg(Duration::from_secs(3), |m| if let MavMessage::ATTITUDE(a) = m { Some(a.time_boot_ms) } else { None }).await
     {
         comp_times.push(t);
-        let sp = MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
-            time_boot_ms: t,
-            q: [1.0, 0.0, 0.0, 0.0],
-            target_system: 1,
-            target_component: 1,
-            type_mask: THRUST_BODY_ONLY,
-            thrust_body: [0.5, 0.0, 0.0],
-            ..Default::default()
-        });
+        let sp = thrust_setpoint(t, 0.5);
         comp.send(&sp).await;
         if t >= 3_000 {
             break;

@@ -427,18 +427,6 @@ async fn router_companion_params_reach_the_gcs() {
     v.shutdown().await.expect("stops");
 }
 
-fn thrust_sp(time_boot_ms: u32, x: f32) -> MavMessage {
-    MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
-        time_boot_ms,
-        q: [1.0, 0.0, 0.0, 0.0],
-        target_system: 1,
-        target_component: 1,
-        type_mask: THRUST_BODY_ONLY,
-        thrust_body: [x, 0.0, 0.0],
-        ..Default::default()
-    })
-}
-
 #[tokio::test]
 async fn companion_setpoints_take_authority_and_go_stale() {
     init_tracing();
@@ -455,7 +443,7 @@ async fn companion_setpoints_take_authority_and_go_stale() {
 
     // NaN thrust: rejected and counted, with the field named.
     let r0 = v.stats().rejected_inputs;
-    comp.send(&thrust_sp(0, f32::NAN)).await;
+    comp.send(&thrust_setpoint(0, f32::NAN)).await;
     let named = gcs
         .wait_msg(WAIT, |m| match m {
             MavMessage::STATUSTEXT(t) => t.text.to_str().ok().filter(|s| s.contains("thrust_body[0]")).map(str::to_string),
@@ -469,7 +457,7 @@ async fn companion_setpoints_take_authority_and_go_stale() {
     let mut live = false;
     let mut servo3 = 0u16;
     for _ in 0..60 {
-        comp.send(&thrust_sp(0, 0.6)).await;
+        comp.send(&thrust_setpoint(0, 0.6)).await;
         let _ = gcs
             .wait_msg(Duration::from_millis(100), |m| match m {
                 MavMessage::STATUSTEXT(t) if t.text.to_str().is_ok_and(|s| s.contains("live")) => {
@@ -494,8 +482,8 @@ async fn companion_setpoints_take_authority_and_go_stale() {
     let refused0 = v.stats().setpoints_refused;
     let (mut told, mut servo3_max) = (0, 0u16);
     for _ in 0..15 {
-        gcs.send(&thrust_sp(0, 1.0)).await;
-        comp.send(&thrust_sp(0, 0.6)).await;
+        gcs.send(&thrust_setpoint(0, 1.0)).await;
+        comp.send(&thrust_setpoint(0, 0.6)).await;
         let _ = gcs
             .wait_msg(Duration::from_millis(60), |m| match m {
                 MavMessage::STATUSTEXT(t) if t.text.to_str().is_ok_and(|s| s.contains("Refused thrust from 255/190: not a companion")) => {
@@ -620,7 +608,7 @@ async fn statustext_flood_is_rate_limited_per_link_and_counted() {
     // 300 refused setpoints as fast as the socket takes them: each one is a "Rejected: ..." text.
     let t0 = std::time::Instant::now();
     for _ in 0..300 {
-        comp.send(&thrust_sp(0, f32::NAN)).await;
+        comp.send(&thrust_setpoint(0, f32::NAN)).await;
     }
     // Collect until the queue has drained (it lets one out every 1/PER_S s).
     let mut texts = Vec::new();

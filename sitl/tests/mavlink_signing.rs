@@ -23,18 +23,6 @@ const KEY: [u8; 32] = {
 };
 const WRONG: [u8; 32] = [0x5a; 32];
 
-fn thrust_sp(x: f32) -> MavMessage {
-    MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
-        time_boot_ms: 0,
-        q: [1.0, 0.0, 0.0, 0.0],
-        target_system: 1,
-        target_component: 1,
-        type_mask: THRUST_BODY_ONLY,
-        thrust_body: [x, 0.0, 0.0],
-        ..Default::default()
-    })
-}
-
 fn status_with(m: &MavMessage, needle: &str) -> Option<String> {
     match m {
         MavMessage::STATUSTEXT(t) => t.text.to_str().ok().filter(|s| s.contains(needle)).map(str::to_string),
@@ -45,7 +33,7 @@ fn status_with(m: &MavMessage, needle: &str) -> Option<String> {
 /// Streams setpoints from `comp` (every 50 ms wall) until the GCS sees a STATUSTEXT containing `needle`.
 async fn stream_until(comp: &mut Client, gcs: &mut Client, x: f32, needle: &str, rounds: usize) -> Option<String> {
     for _ in 0..rounds {
-        comp.send(&thrust_sp(x)).await;
+        comp.send(&thrust_setpoint(0, x)).await;
         if let Some(s) = gcs.wait_msg(Duration::from_millis(50), |m| status_with(m, needle)).await {
             return Some(s);
         }

@@ -9,6 +9,16 @@ fn model() -> ObserverModel {
     ObserverModel::from_coefficients(ModelCoefficients::nps_auv_reference()).expect("model")
 }
 
+/// The rule model, pole-shift gains for C = I (α = 0.5) and those gains with the u, v, w columns
+/// dropped for C = [`Sensing::Gyros`].
+fn pole_shift_with_gyros(m: &ObserverModel) -> (TsModel, RuleGains, RuleGains) {
+    let ts = TsModel::build(m, &PremiseRanges::default());
+    let full = RuleGains::pole_shift(&ts, 0.5);
+    let c = Sensing::Gyros.c();
+    let gyros = RuleGains { p: full.p, l: full.l.iter().map(|l| l * c).collect(), alpha: 0.0 };
+    (ts, full, gyros)
+}
+
 fn ts_observer(m: &ObserverModel, params: ObserverParams, x0: Vector5<f64>) -> TsObserver {
     let ts = TsModel::build(m, &PremiseRanges::default());
     let gains = RuleGains::pole_shift(&ts, 0.5);
@@ -329,10 +339,7 @@ fn converges_with_the_shipped_lmi_gains() {
 #[test]
 fn gyros_only_holds_the_adaptation_and_predicts_through_the_model() {
     let m = model();
-    let ts = TsModel::build(&m, &PremiseRanges::default());
-    let full = RuleGains::pole_shift(&ts, 0.5);
-    let c = Sensing::Gyros.c();
-    let gyros = RuleGains { p: full.p, l: full.l.iter().map(|l| l * c).collect(), alpha: 0.0 };
+    let (ts, full, gyros) = pole_shift_with_gyros(&m);
     // the laws' Θφ(x̂) held (OBS_HOLD_TAU 0): on the noise-free model the laws are still converging
     // at the loss, which a 30 s low-pass lags (the filtered hold has its own test below)
     let params = ObserverParams { hold_filter_s: 0.0, ..ObserverParams::default() };
@@ -418,10 +425,7 @@ fn filtered_hold_averages_the_noise_out_of_the_held_unknown_input() {
     };
     assert!(matches!(bad(f64::NAN), Err(ObserverError::InvalidParam(_))));
     assert!(matches!(bad(-1.0), Err(ObserverError::InvalidParam(_))));
-    let ts = TsModel::build(&m, &PremiseRanges::default());
-    let full = RuleGains::pole_shift(&ts, 0.5);
-    let c = Sensing::Gyros.c();
-    let gyros = RuleGains { p: full.p, l: full.l.iter().map(|l| l * c).collect(), alpha: 0.0 };
+    let (ts, full, gyros) = pole_shift_with_gyros(&m);
     let x0 = Vector5::new(2.0, 0.0, 0.0, 0.0, 0.0);
     let params = ObserverParams { hold_filter_s: 30.0, ..Default::default() };
     let mut obs = TsObserver::new(ts, full, params, x0).expect("observer").with_gyro_gains(&gyros).expect("gyro gains");
@@ -478,10 +482,7 @@ fn in_a_current_the_model_is_the_still_water_one_at_nu_r() {
     let d = current.nu_c_dot;
     let want = m.f(&x_r, &tau) + Vector5::new(d[0], d[1], d[2], 0.0, 0.0);
     let dt = 1e-5;
-    let ts = TsModel::build(&m, &PremiseRanges::default());
-    let gains = RuleGains::pole_shift(&ts, 0.5);
-    let c = Sensing::Gyros.c();
-    let gyros = RuleGains { p: gains.p, l: gains.l.iter().map(|l| l * c).collect(), alpha: 0.0 };
+    let (ts, gains, gyros) = pole_shift_with_gyros(&m);
     let params = ObserverParams { adaptive: false, ..ObserverParams::default() };
     let fresh = || {
         let mut o = TsObserver::new(ts.clone(), gains.clone(), params, x0)
@@ -522,10 +523,7 @@ fn in_a_current_the_model_is_the_still_water_one_at_nu_r() {
 #[test]
 fn through_a_dropout_the_model_in_the_current_keeps_surge_where_still_water_loses_it() {
     let m = model();
-    let ts = TsModel::build(&m, &PremiseRanges::default());
-    let full = RuleGains::pole_shift(&ts, 0.5);
-    let c = Sensing::Gyros.c();
-    let gyros = RuleGains { p: full.p, l: full.l.iter().map(|l| l * c).collect(), alpha: 0.0 };
+    let (ts, full, gyros) = pole_shift_with_gyros(&m);
     let nu_c = Vector3::new(-0.5, 0.0, 0.0); // against the vehicle, along its axis
     let current = WaterCurrent { nu_c, nu_c_dot: Vector3::zeros() };
     let shift = Vector5::new(nu_c[0], nu_c[1], nu_c[2], 0.0, 0.0);

@@ -29,6 +29,20 @@ pub const THRUST_BODY_ONLY: AttitudeTargetTypemask = AttitudeTargetTypemask::ATT
     .union(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE)
     .union(AttitudeTargetTypemask::ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE);
 
+/// The companion's thrust setpoint to vehicle 1/1: SET_ATTITUDE_TARGET with [`THRUST_BODY_ONLY`],
+/// the identity quaternion and `thrust_body` = [x, 0, 0].
+pub fn thrust_setpoint(time_boot_ms: u32, x: f32) -> MavMessage {
+    MavMessage::SET_ATTITUDE_TARGET(SET_ATTITUDE_TARGET_DATA {
+        time_boot_ms,
+        q: [1.0, 0.0, 0.0, 0.0],
+        target_system: 1,
+        target_component: 1,
+        type_mask: THRUST_BODY_ONLY,
+        thrust_body: [x, 0.0, 0.0],
+        ..Default::default()
+    })
+}
+
 pub fn repo_path(rel: &str) -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join(rel)
 }
